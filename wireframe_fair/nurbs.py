@@ -1,0 +1,135 @@
+"""Exact curve geometry as read from or written to STEP: a (rational) B-spline value.
+
+:class:`NurbsData` is the interchange value between the STEP layer (which converts every
+OCCT curve, lines and conics included, to its exact NURBS form) and the numerical layers.
+Evaluation is numpy only. Periodic OCCT curves are stored unperiodised (flat, clamped or
+not), so ``knots`` is always the full flat knot vector of length ``n + degree + 1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+
+__all__ = ["NurbsData"]
+
+
+@dataclass(frozen=True, eq=False)
+class NurbsData:
+    """A NURBS curve: ``C(u) = sum N_i w_i P_i / sum N_i w_i``.
+
+    degree : int; knots : (n + degree + 1,) flat; poles : (n, 3);
+    weights : (n,) or None (polynomial); domain : (u0, u1) trimmed parameter range.
+    """
+
+    degree: int
+    knots: np.ndarray
+    poles: np.ndarray
+    weights: np.ndarray | None = None
+    domain: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        t = np.asarray(self.knots, float)
+        p = np.asarray(self.poles, float)
+        object.__setattr__(self, "knots", t)
+        object.__setattr__(self, "poles", p)
+        if self.weights is not None:
+            w = np.asarray(self.weights, float)
+            object.__setattr__(self, "weights", None if np.allclose(w, w[0], rtol=0, atol=0) and w[0] == 1 else w)
+        if self.domain is None:
+            k, n = self.degree, p.shape[0]
+            object.__setattr__(self, "domain", (float(t[k]), float(t[n])))
+
+    # --------------------------------------------------------------- conversion
+    @classmethod
+    def from_bspline(cls, curve: BSplineCurve) -> "NurbsData":
+        """Exact flat (unperiodised) form of a :class:`BSplineCurve`."""
+        if not curve.closed:
+            return cls(curve.degree, curve.knots, curve.control, None, curve.domain)
+        k, n = curve.degree, curve.n_control
+        poles = np.vstack([curve.control, curve.control[:k]])
+        return cls(k, curve.knots, poles, None, curve.domain)
+
+    def to_bspline(self) -> BSplineCurve:
+        """Polynomial curves only: the same curve as an open :class:`BSplineCurve`
+        (knots clamped to the domain first)."""
+        if self.is_rational:
+            raise ValueError("a rational curve has no exact polynomial B-spline form")
+        return BSplineCurve(self.knots, self.poles, self.degree, closed=False)
+
+    @property
+    def is_rational(self) -> bool:
+        return self.weights is not None
+
+    @property
+    def n_poles(self) -> int:
+        return self.poles.shape[0]
+
+    # --------------------------------------------------------------- evaluation
+    def derivatives(self, u, nder: int = 1) -> np.ndarray:
+        """``(nder + 1, m, 3)`` points and derivatives (rational: up to second order)."""
+        if nder > 2:
+            raise ValueError("NurbsData evaluates up to second derivatives")
+        u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
+        k, n = self.degree, self.n_poles
+        spans = find_spans(self.knots, k, n, u)
+        nd = min(nder, k)
+        ders = basis_functions(self.knots, k, u, spans, nd)
+        idx = spans[:, None] - k + np.arange(k + 1)[None, :]
+        w = np.ones(n) if self.weights is None else self.weights
+        hom = np.concatenate([self.poles * w[:, None], w[:, None]], axis=1)[idx]  # (m, k+1, 4)
+        A = np.einsum("qdj,qjc->dqc", ders, hom)
+        if nd < nder:
+            A = np.concatenate([A, np.zeros((nder - nd,) + A.shape[1:])])
+        Aw, wt = A[..., :3], A[..., 3:]
+        out = np.empty((nder + 1,) + Aw.shape[1:])
+        out[0] = Aw[0] / wt[0]
+        if nder >= 1:
+            out[1] = (Aw[1] - wt[1] * out[0]) / wt[0]
+        if nder >= 2:
+            out[2] = (Aw[2] - 2 * wt[1] * out[1] - wt[2] * out[0]) / wt[0]
+        return out
+
+    def __call__(self, u, nu: int = 0) -> np.ndarray:
+        return self.derivatives(u, nu)[nu]
+
+    def breakpoints(self) -> np.ndarray:
+        a, b = self.domain
+        t = self.knots
+        return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+
+    def quadrature(self, n_gauss: int | None = None, subdivide: int | None = None):
+        """Gauss points and weights over every span; rational spans are subdivided
+        (their integrands are not polynomial)."""
+        g = self.degree + 3 if n_gauss is None else n_gauss
+        xg, wg = gauss_legendre(g)
+        br = self.breakpoints()
+        s = subdivide or (16 if self.is_rational else 1)
+        if s > 1:
+            br = np.unique(np.concatenate([np.linspace(a, b, s + 1) for a, b in zip(br[:-1], br[1:])]))
+        h = np.diff(br)
+        return ((br[:-1, None] + h[:, None] * xg).ravel(), (h[:, None] * wg).ravel())
+
+    def length(self) -> float:
+        u, w = self.quadrature()
+        return float(np.sum(w * np.linalg.norm(self(u, 1), axis=1)))
+
+    def sample(self, m: int = 200) -> np.ndarray:
+        a, b = self.domain
+        return self(np.linspace(a, b, m))
+
+    def end_points(self) -> np.ndarray:
+        """``(2, 3)``: start and end point."""
+        return self(np.array(self.domain))
+
+    def end_tangents(self) -> np.ndarray:
+        """``(2, 3)`` unit tangents at start and end, in the curve's direction."""
+        d = self(np.array(self.domain), 1)
+        return d / np.linalg.norm(d, axis=1)[:, None]
+
+    def is_finite(self) -> bool:
+        ok = np.all(np.isfinite(self.poles)) and np.all(np.isfinite(self.knots))
+        return bool(ok and (self.weights is None or np.all(np.isfinite(self.weights))))
