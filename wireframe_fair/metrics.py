@@ -1,0 +1,420 @@
+"""Geometric fairness measures of one curve (numpy only).
+
+A curve is a :class:`~wireframe_fair.nurbs.NurbsData` or a
+:class:`~wireframe_fair.bspline.BSplineCurve`. All measures are geometric (independent of
+the parametrisation) and in the curve's length unit: curvature ``k`` in 1/length, arc
+length ``s`` in length.
+
+Derivatives. Both types are evaluated here from their knots and poles up to the **third**
+derivative (Piegl & Tiller A2.3 for the basis, A4.2 for the rational quotient rule
+``C^(j) = (A^(j) - sum_{i=1..j} binom(j, i) w^(i) C^(j-i)) / w``), so ``dk/ds`` uses the
+exact formula, with ``c = x' x x''`` and ``c' = x' x x'''``::
+
+    k     = |c| / |x'|^3
+    dk/du = (c . c') / (|c| |x'|^3) - 3 |c| (x' . x'') / |x'|^5
+    dk/ds = (dk/du) / |x'|
+
+Quadrature. Every integral ``int f ds = int f |x'| du`` is split at the knots inside the
+domain (the integrand is smooth inside a span), every span is cut into ``subdivide``
+equal pieces and each piece gets ``n_gauss`` Gauss-Legendre points. Default: 8 points,
+4 pieces per polynomial span and 16 per rational span (the integrands are not
+polynomial); on the test curves this is exact to ~1e-12 relative. A curve that is only
+C1 at a knot (degree 2, or a multiple knot) has a curvature *jump* there; the jump is a
+Dirac term in ``dk/ds`` that no finite integral carries, so ``curvature_variation`` counts
+the smooth part inside the spans only (the jumps still show in ``curvature_extrema``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+from .nurbs import NurbsData
+
+__all__ = [
+    "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
+    "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
+    "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed",
+]
+
+#: Gauss points per quadrature piece.
+N_GAUSS = 8
+#: Pieces per knot span: polynomial, rational.
+SUBDIVIDE = (4, 16)
+#: Curvature samples per knot span for extrema counting (x 4 for rational spans).
+EXTREMA_SAMPLES = 24
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _check_curve(curve):
+    if not isinstance(curve, (NurbsData, BSplineCurve)):
+        raise TypeError(f"expected NurbsData or BSplineCurve, got {type(curve).__name__}")
+
+
+def _is_rational(curve) -> bool:
+    return isinstance(curve, NurbsData) and curve.is_rational
+
+
+def derivatives3(curve, u) -> np.ndarray:
+    """``(4, m, 3)``: points and first three derivatives at parameters ``u``.
+
+    Derivatives above the degree are zero inside a span. NurbsData parameters are clipped
+    to the domain; closed BSplineCurve parameters wrap (as their own evaluation does).
+    """
+    _check_curve(curve)
+    if isinstance(curve, BSplineCurve):
+        nd = min(3, curve.degree)
+        d = curve.derivatives(u, nd)
+        return np.concatenate([d, np.zeros((3 - nd,) + d.shape[1:])]) if nd < 3 else d
+    return _nurbs_derivatives3(curve, u)
+
+
+def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
+    u = np.clip(np.atleast_1d(np.asarray(u, float)), *curve.domain)
+    k, n = curve.degree, curve.n_poles
+    spans = find_spans(curve.knots, k, n, u)
+    nd = min(3, k)
+    ders = basis_functions(curve.knots, k, u, spans, nd)
+    idx = spans[:, None] - k + np.arange(k + 1)[None, :]
+    w = np.ones(n) if curve.weights is None else curve.weights
+    hom = np.concatenate([curve.poles * w[:, None], w[:, None]], axis=1)[idx]
+    A = np.einsum("qdj,qjc->dqc", ders, hom)
+    if nd < 3:
+        A = np.concatenate([A, np.zeros((3 - nd,) + A.shape[1:])])
+    Aw, wt = A[..., :3], A[..., 3:]
+    out = np.empty_like(Aw)
+    for j in range(4):
+        acc = Aw[j].copy()
+        for i in range(1, j + 1):
+            acc -= comb(j, i) * wt[i] * out[j - i]
+        out[j] = acc / wt[0]
+    return out
+
+
+def _breaks(curve) -> np.ndarray:
+    a, b = curve.domain
+    t = curve.knots
+    return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+
+
+def _pieces(curve, per_span: int) -> np.ndarray:
+    """Breakpoints with every span cut into ``per_span`` equal pieces (sorted, unique)."""
+    br = _breaks(curve)
+    f = np.linspace(0.0, 1.0, per_span + 1)[:-1]
+    inner = (br[:-1, None] + np.diff(br)[:, None] * f[None, :]).ravel()
+    return np.append(inner, br[-1])
+
+
+def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
+    """Gauss points ``u`` and weights ``w`` (in ``du``) over the domain (see module doc)."""
+    g = N_GAUSS if n_gauss is None else int(n_gauss)
+    s = SUBDIVIDE[_is_rational(curve)] if subdivide is None else int(subdivide)
+    if g < 1 or s < 1:
+        raise ValueError(f"n_gauss and subdivide must be >= 1, got {g} and {s}")
+    xg, wg = gauss_legendre(g)
+    br = _pieces(curve, s)
+    h = np.diff(br)
+    return (br[:-1, None] + h[:, None] * xg).ravel(), (h[:, None] * wg).ravel()
+
+
+@dataclass(frozen=True)
+class _Local:
+    """Differential quantities at parameters: speed, curvature, dk/ds."""
+
+    speed: np.ndarray
+    k: np.ndarray
+    dk_ds: np.ndarray
+
+
+def _local(curve, u) -> _Local:
+    _, d1, d2, d3 = derivatives3(curve, u)
+    sp = np.linalg.norm(d1, axis=1)
+    c = np.cross(d1, d2)
+    cn = np.linalg.norm(c, axis=1)
+    cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
+    d12 = np.einsum("qc,qc->q", d1, d2)
+    first = np.divide(cdot, cn * sp**3, out=np.zeros_like(cn), where=cn > 1e-300)
+    dk_du = first - 3.0 * cn * d12 / sp**5
+    return _Local(sp, cn / sp**3, dk_du / sp)
+
+
+def curvature(curve, u) -> np.ndarray:
+    """Unsigned curvature ``k = |x' x x''| / |x'|^3`` at parameters ``u``: ``(m,)``."""
+    return _local(curve, u).k
+
+
+def curvature_vectors(curve, u) -> np.ndarray:
+    """``(m, 3)`` curvature vectors ``k N = (x'' |x'|^2 - x' (x'.x'')) / |x'|^4``."""
+    _, d1, d2, _ = derivatives3(curve, u)
+    s2 = np.einsum("qc,qc->q", d1, d1)
+    dot = np.einsum("qc,qc->q", d1, d2)
+    return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
+
+
+# --------------------------------------------------------------------------- integrals
+
+
+@dataclass(frozen=True)
+class CurveMetrics:
+    """Fairness measures of one curve (length unit of the curve).
+
+    length = int ds; bending_energy = int k^2 ds (1/length);
+    curvature_variation = int (dk/ds)^2 ds (1/length^3); curvature_extrema = number of
+    significant strict local extrema of k (see :func:`curvature_extrema`).
+    """
+
+    length: float
+    bending_energy: float
+    curvature_variation: float
+    curvature_extrema: int
+
+
+def _integrals(curve, n_gauss, subdivide):
+    u, w = quadrature(curve, n_gauss, subdivide)
+    loc = _local(curve, u)
+    ds = w * loc.speed
+    return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
+
+
+def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
+    """All measures of :class:`CurveMetrics` with one quadrature pass."""
+    _check_curve(curve)
+    L, e, v = _integrals(curve, n_gauss, subdivide)
+    return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L))
+
+
+def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
+    """Arc length ``int |x'| du`` (quadrature of the module docstring)."""
+    _check_curve(curve)
+    return _integrals(curve, n_gauss, subdivide)[0]
+
+
+def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
+    """``int k^2 ds``; a circle of radius r gives ``2 pi / r``."""
+    _check_curve(curve)
+    return _integrals(curve, n_gauss, subdivide)[1]
+
+
+def curvature_variation(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
+    """``int (dk/ds)^2 ds`` over the spans (curvature jumps at knots excluded)."""
+    _check_curve(curve)
+    return _integrals(curve, n_gauss, subdivide)[2]
+
+
+# --------------------------------------------------------------------------- extrema
+
+
+def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
+    """Closed: a periodic BSplineCurve, or a NurbsData whose ends meet (within
+    ``rtol`` x its chord size) with tangents within ``angle_deg``."""
+    _check_curve(curve)
+    if isinstance(curve, BSplineCurve):
+        return curve.closed
+    p = curve.sample(64)
+    size = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    a, b = curve.end_points()
+    if size == 0.0 or np.linalg.norm(b - a) > rtol * size:
+        return False
+    t0, t1 = curve.end_tangents()
+    return tangent_angle_deg(t1, t0) <= angle_deg
+
+
+def count_extrema(values, delta: float, cyclic: bool = False) -> int:
+    """Strict local extrema of a sampled function whose prominence exceeds ``delta``.
+
+    Hysteresis (zig-zag) walk: a maximum is counted once the values fall more than
+    ``delta`` below it, a minimum once they rise more than ``delta`` above it. On an
+    open sequence the end samples are not extrema (a dip at an end smaller than
+    ``delta`` is ignored). A cyclic sequence is rotated to start at its maximum, which
+    counts as one extremum when any other is found (the count is then even).
+    """
+    v = np.asarray(values, float)
+    if v.ndim != 1 or v.size < 3:
+        return 0
+    if cyclic:
+        i = int(np.argmax(v))
+        v = np.concatenate([v[i:], v[:i], v[i:i + 1]])
+    count = _zigzag(v, float(delta))
+    return count + 1 if cyclic and count else count
+
+
+def _zigzag(v, delta):
+    trend, ext, count = 0, v[0], 0
+    for x in v[1:]:
+        if trend == 0:
+            if abs(x - v[0]) > delta:
+                trend, ext = (1 if x > v[0] else -1), x
+        elif trend * (x - ext) > 0:
+            ext = x
+        elif trend * (ext - x) > delta:
+            count += 1
+            trend, ext = -trend, x
+    return count
+
+
+def _extrema_params(curve, per_span=None):
+    n = EXTREMA_SAMPLES if per_span is None else int(per_span)
+    return _pieces(curve, n * (4 if _is_rational(curve) else 1))
+
+
+def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-6,
+                      per_span: int | None = None, closed: bool | None = None,
+                      _length: float | None = None) -> int:
+    """Number of strict local extrema of the curvature (curve "vertices").
+
+    ``k`` is sampled at ``per_span`` points per knot span (default
+    :data:`EXTREMA_SAMPLES`, x 4 on rational spans, knots included) and counted by
+    :func:`count_extrema` with prominence threshold
+    ``delta = rel (k_max - k_min) + floor max(k_max, 1 / L)`` (defaults 1e-6 and 1e-6:
+    round-off ripples of an exact line or circle, and relative curvature ripples below
+    1e-6 of a fine B-spline approximation of a helix, count 0). The ends of an open curve are not extrema; a closed
+    curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
+    """
+    _check_curve(curve)
+    k = curvature(curve, _extrema_params(curve, per_span))
+    L = length(curve) if _length is None else _length
+    kmax, kmin = float(k.max()), float(k.min())
+    delta = rel * (kmax - kmin) + floor * max(kmax, 1.0 / L if L > 0 else 0.0)
+    cyc = is_closed(curve) if closed is None else bool(closed)
+    return count_extrema(k[:-1] if cyc else k, delta, cyclic=cyc)
+
+
+# --------------------------------------------------------------------------- profile
+
+
+def _cumulative_length(curve, grid, n_gauss=N_GAUSS):
+    xg, wg = gauss_legendre(n_gauss)
+    h = np.diff(grid)
+    u = (grid[:-1, None] + h[:, None] * xg).ravel()
+    sp = np.linalg.norm(derivatives3(curve, u)[1], axis=1).reshape(h.size, n_gauss)
+    return np.concatenate([[0.0], np.cumsum(h * (sp @ wg))])
+
+
+def arc_length_params(curve, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, s)``: ``m`` parameters spaced (nearly) uniformly in arc length, and their
+    exact arc lengths from the start (Gauss quadrature from the nearest grid node)."""
+    grid = _pieces(curve, 8 * (4 if _is_rational(curve) else 1))
+    S = _cumulative_length(curve, grid)
+    u = np.interp(np.linspace(0.0, S[-1], m), S, grid)
+    j = np.clip(np.searchsorted(grid, u, side="right") - 1, 0, grid.size - 2)
+    xg, wg = gauss_legendre(N_GAUSS)
+    h = u - grid[j]
+    uq = grid[j][:, None] + h[:, None] * xg[None, :]
+    sp = np.linalg.norm(derivatives3(curve, uq.ravel())[1], axis=1).reshape(uq.shape)
+    return u, S[j] + h * (sp @ wg)
+
+
+def curvature_profile(curve, m: int = 200, signed: bool = False):
+    """``(s, k)``: ``m`` arc-length positions (uniform in s) and the curvature there.
+
+    ``signed=True`` (plane curves only) gives ``k`` the sign of ``(x' x x'') . n`` with
+    ``n`` the plane normal (from the SVD of samples, oriented so its largest component
+    is positive); a space curve raises ValueError naming its out-of-plane extent.
+    """
+    _check_curve(curve)
+    if m < 2:
+        raise ValueError(f"a curvature profile needs m >= 2 samples, got {m}")
+    u, s = arc_length_params(curve, int(m))
+    k = curvature(curve, u)
+    if signed:
+        k = k * _plane_sign(curve, u)
+    return s, k
+
+
+def _plane_sign(curve, u):
+    p = derivatives3(curve, _pieces(curve, 8))[0]
+    q = p - p.mean(axis=0)
+    _, sv, vt = np.linalg.svd(q, full_matrices=False)
+    size = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    out = float(np.abs(q @ vt[2]).max())
+    if out > 1e-9 * max(size, 1e-300):
+        raise ValueError(f"signed curvature needs a plane curve; points leave the best "
+                         f"plane by {out:.3g} (size {size:.3g})")
+    n = vt[2] * np.sign(vt[2][np.argmax(np.abs(vt[2]))])
+    _, d1, d2, _ = derivatives3(curve, u)
+    return np.sign(np.cross(d1, d2) @ n)
+
+
+# --------------------------------------------------------------------------- deviation
+
+
+def _params(curve, count: int) -> np.ndarray:
+    nspan = _breaks(curve).size - 1
+    return _pieces(curve, max(2, -(-int(count) // nspan)))
+
+
+def _seed(points, ref_pts, chunk=1024):
+    """Index of the nearest reference sample: ``|r|^2 - 2 p.r`` by matrix product."""
+    best = np.empty(points.shape[0], dtype=np.int64)
+    r2 = np.einsum("qc,qc->q", ref_pts, ref_pts)
+    for i in range(0, points.shape[0], chunk):
+        best[i:i + chunk] = np.argmin(r2[None, :] - 2.0 * points[i:i + chunk] @ ref_pts.T, axis=1)
+    return best
+
+
+def project(points, reference, iterations: int = 12) -> np.ndarray:
+    """Distances of ``points`` ``(m, 3)`` to the curve ``reference``.
+
+    Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all). Then
+    safeguarded Newton on ``g(u) = (R(u) - p) . R'(u)``, ``g' = |R'|^2 + (R - p) . R''``,
+    steps limited to one seed cell and accepted only when the distance decreases;
+    parameters are clipped to the domain (open curves project onto their ends).
+    """
+    _check_curve(reference)
+    p = np.asarray(points, float).reshape(-1, 3)
+    ug = _params(reference, 400)
+    ug = np.unique(np.concatenate([ug, _pieces(reference, 8)]))
+    u = ug[_seed(p, derivatives3(reference, ug)[0])]
+    cell = float(np.max(np.diff(ug)))
+    lo, hi = reference.domain
+    d = _dist(reference, p, u)
+    for _ in range(iterations):
+        x, d1, d2, _ = derivatives3(reference, u)
+        r = x - p
+        g = np.einsum("qc,qc->q", r, d1)
+        gp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
+        step = np.where(gp > 0, -g / np.where(gp > 0, gp, 1.0), -np.sign(g) * cell)
+        un = np.clip(u + np.clip(step, -cell, cell), lo, hi)
+        dn = _dist(reference, p, un)
+        better = dn < d
+        if not np.any(better):
+            break
+        u, d = np.where(better, un, u), np.where(better, dn, d)
+    return d
+
+
+def _dist(curve, p, u):
+    return np.linalg.norm(derivatives3(curve, u)[0] - p, axis=1)
+
+
+def max_deviation(curve, reference, samples: int = 400) -> float:
+    """``max_u dist(curve(u), reference)``: one-sided Hausdorff distance.
+
+    ``curve`` is sampled at >= ``samples`` parameters spread over its knot spans
+    (knots and ends included); each point is projected onto ``reference`` by
+    :func:`project`. Accurate to the projection (~1e-12 relative); the maximum is over
+    the samples, so a deviation peak narrower than the sample spacing may be missed.
+    """
+    _check_curve(curve)
+    pts = derivatives3(curve, _params(curve, samples))[0]
+    return float(np.max(project(pts, reference)))
+
+
+def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:
+    """Angle in degrees between two tangent vectors: ``atan2(|a x b|, a . b)``.
+
+    0 for a smooth (G1, same sense) continuation, 180 for a cusp. Accurate down to
+    round-off (~1e-14 deg), unlike ``arccos``. Zero vectors raise ValueError.
+    """
+    a = np.asarray(a_end_tangent, float).reshape(3)
+    b = np.asarray(b_start_tangent, float).reshape(3)
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if not (na > 0 and nb > 0):
+        raise ValueError(f"tangent vectors must be non-zero, got norms {na} and {nb}")
+    a, b = a / na, b / nb
+    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
