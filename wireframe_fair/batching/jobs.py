@@ -1,0 +1,144 @@
+"""The registry of per-file jobs a batch can run.
+
+A job is ``job(input_path, output_path, options: dict, *, report_path=None,
+plots_dir=None) -> dict``: it reads one STEP file, writes one STEP file, and returns a
+JSON-able report whose ``report["summary"]`` holds the metrics a batch records
+(:data:`wireframe_fair.batching.records.METRIC_KEYS`). Failures raise
+:class:`~wireframe_fair.errors.WireframeFairError` subclasses. Jobs run inside the
+isolated worker process (:mod:`wireframe_fair._worker`), so they may import the STEP layer
+and may crash without harming the batch.
+
+* ``fair`` -- :func:`wireframe_fair.fairing.fair_file` (the product);
+* ``convert`` -- read, fit B-splines, write (no fairing): the batch plumbing without
+  the flows, useful to re-export a folder and to test the batch itself;
+* ``selftest-fault`` -- **test only**, refused unless ``WIREFRAME_FAIR_SELFTEST=1``:
+  injects a real fault (``segv``: the worker process kills itself with SIGSEGV;
+  ``abort``: SIGABRT; ``hang``: sleeps forever; ``memory``: allocates until the memory
+  limit; ``exit``: ``os._exit(3)``) for inputs whose file name is a key of
+  ``options["faults"]`` and runs ``options.get("then", "convert")`` (with
+  ``options.get("options", {})``) on all others.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+from ..errors import UsageError
+
+__all__ = ["JOBS", "get_job", "available_jobs", "fair_job", "convert_job",
+           "selftest_fault_job"]
+
+
+def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
+    """Fair one file with :func:`wireframe_fair.fairing.fair_file`."""
+    from ..fairing import fair_file
+
+    report = fair_file(input_path, output_path, dict(options), report_path=report_path,
+                       plots_dir=plots_dir)
+    _ensure_report(report, report_path)
+    return report
+
+
+def convert_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
+    """Read, fit every curve as a B-spline, write; the report times each stage.
+
+    ``options`` may hold ``fit_tolerance`` (relative to the model diagonal) and
+    ``degree``; they are passed to :func:`wireframe_fair.fit.fit_wireframe` when it
+    accepts them.
+    """
+    from ..fit import fit_wireframe
+    from ..step import read_step, write_step
+
+    t0 = time.perf_counter()
+    wire = read_step(input_path)
+    t1 = time.perf_counter()
+    fitted = fit_wireframe(wire, **_fit_kwargs(options))
+    fitted, deviation = _split_fit_result(fitted)
+    t2 = time.perf_counter()
+    write_step(fitted, output_path)
+    t3 = time.perf_counter()
+    summary = {"curves": len(fitted.curves), "g1_joins": None, "max_g1_angle_deg": None,
+               "max_deviation": deviation, "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
+               "write_seconds": t3 - t2}
+    report = {"job": "convert", "input": str(input_path), "output": str(output_path),
+              "options": dict(options), "summary": summary}
+    _ensure_report(report, report_path)
+    return report
+
+
+def _fit_kwargs(options) -> dict:
+    keys = ("fit_tolerance", "degree", "tolerance")
+    return {k: options[k] for k in keys if k in options}
+
+
+def _split_fit_result(result):
+    """``fit_wireframe`` returns a wireframe, or ``(wireframe, info)`` with deviations."""
+    if isinstance(result, tuple):
+        wire, info = result[0], result[1]
+        dev = info.get("max_deviation") if isinstance(info, dict) else getattr(
+            info, "max_deviation", None)
+        return wire, None if dev is None else float(dev)
+    return result, None
+
+
+def _ensure_report(report: dict, report_path) -> None:
+    if report_path and not os.path.exists(report_path):
+        with open(report_path, "w", encoding="utf-8") as fh:
+            json.dump(report, fh, indent=2, default=str)
+
+
+# --------------------------------------------------------------------------- test only
+
+_FAULTS = ("segv", "abort", "hang", "memory", "exit")
+
+
+def selftest_fault_job(input_path, output_path, options, *, report_path=None,
+                       plots_dir=None) -> dict:
+    """Test only: inject the fault named for this file, else run the ``then`` job."""
+    if os.environ.get("WIREFRAME_FAIR_SELFTEST") != "1":
+        raise UsageError("job 'selftest-fault' is for the test suite only "
+                         "(set WIREFRAME_FAIR_SELFTEST=1)")
+    fault = dict(options.get("faults", {})).get(os.path.basename(str(input_path)))
+    if fault is None:
+        job = get_job(options.get("then", "convert"))
+        return job(input_path, output_path, dict(options.get("options", {})),
+                   report_path=report_path, plots_dir=plots_dir)
+    _inject(fault)
+    raise UsageError(f"unknown fault {fault!r}; expected one of {_FAULTS}")
+
+
+def _inject(fault: str) -> None:
+    if fault == "segv":
+        os.kill(os.getpid(), signal.SIGSEGV)
+    elif fault == "abort":
+        os.abort()
+    elif fault == "hang":
+        while True:
+            time.sleep(3600)
+    elif fault == "memory":
+        hog = []
+        while True:
+            hog.append(bytearray(64 << 20))
+    elif fault == "exit":
+        os._exit(3)
+
+
+#: job name -> callable run in the worker process (see the module docstring).
+JOBS = {"fair": fair_job, "convert": convert_job, "selftest-fault": selftest_fault_job}
+
+
+def get_job(name: str):
+    if name not in JOBS:
+        raise UsageError(f"unknown job {name!r}; expected one of {sorted(JOBS)}")
+    return JOBS[name]
+
+
+def available_jobs() -> tuple[str, ...]:
+    """User-facing jobs whose modules are importable here (test-only jobs excluded)."""
+    import importlib.util
+
+    need = {"fair": "wireframe_fair.fairing", "convert": "wireframe_fair.fit"}
+    return tuple(n for n, mod in need.items() if importlib.util.find_spec(mod) is not None)
