@@ -45,9 +45,10 @@ def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=No
 def convert_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
     """Read, fit every curve as a B-spline, write; the report times each stage.
 
-    ``options`` may hold ``fit_tolerance`` (relative to the model diagonal) and
-    ``degree``; they are passed to :func:`wireframe_fair.fit.fit_wireframe` when it
-    accepts them.
+    ``options`` may hold ``tolerance`` (model units; default ``TOL.fit`` x diagonal),
+    ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, passed to
+    :func:`wireframe_fair.fit.fit_wireframe`; ``max_deviation`` is the largest measured
+    fit deviation over all curves.
     """
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
@@ -55,8 +56,7 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     t0 = time.perf_counter()
     wire = read_step(input_path)
     t1 = time.perf_counter()
-    fitted = fit_wireframe(wire, **_fit_kwargs(options))
-    fitted, deviation = _split_fit_result(fitted)
+    fitted, deviation = _split_fit_result(fit_wireframe(wire, **_fit_kwargs(options)))
     t2 = time.perf_counter()
     write_step(fitted, output_path)
     t3 = time.perf_counter()
@@ -70,18 +70,16 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
 
 
 def _fit_kwargs(options) -> dict:
-    keys = ("fit_tolerance", "degree", "tolerance")
+    keys = ("tolerance", "degree", "keep_knots", "n_control", "fixed_every")
     return {k: options[k] for k in keys if k in options}
 
 
 def _split_fit_result(result):
-    """``fit_wireframe`` returns a wireframe, or ``(wireframe, info)`` with deviations."""
-    if isinstance(result, tuple):
-        wire, info = result[0], result[1]
-        dev = info.get("max_deviation") if isinstance(info, dict) else getattr(
-            info, "max_deviation", None)
-        return wire, None if dev is None else float(dev)
-    return result, None
+    """``fit_wireframe`` returns ``(wireframe, [FitResult, ...])``: the wireframe and the
+    largest measured deviation (model units; ``None`` without curves)."""
+    wire, fits = result
+    devs = [float(r.max_deviation) for r in fits]
+    return wire, (max(devs) if devs else None)
 
 
 def _ensure_report(report: dict, report_path) -> None:
