@@ -15,10 +15,14 @@ exact formula, with ``c = x' x x''`` and ``c' = x' x x'''``::
     dk/ds = (dk/du) / |x'|
 
 Quadrature. Every integral ``int f ds = int f |x'| du`` is split at the knots inside the
-domain (the integrand is smooth inside a span), every span is cut into ``subdivide``
-equal pieces and each piece gets ``n_gauss`` Gauss-Legendre points. Default: 8 points,
-4 pieces per polynomial span and 16 per rational span (the integrands are not
-polynomial); on the test curves this is exact to ~1e-12 relative. A curve that is only
+domain (the integrand is smooth inside a span). With ``subdivide=n`` every span is cut
+into ``n`` equal pieces with ``n_gauss`` Gauss-Legendre points each (a fixed rule, used
+to measure convergence). By default the rule is *adaptive*: 8 points on every span (4
+pieces per rational span), and a piece is halved while the 8-point rule on its halves
+differs from the rule on the whole by more than ``RTOL = 1e-10`` of the running total
+(at most 16 halvings). The integrands are not polynomial, and near an inflection of a
+space curve (``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the
+adaptive rule resolves it. On the test curves the result is exact to ~1e-12 relative. A curve that is only
 C1 at a knot (degree 2, or a multiple knot) has a curvature *jump* there; the jump is a
 Dirac term in ``dk/ds`` that no finite integral carries, so ``curvature_variation`` counts
 the smooth part inside the spans only (the jumps still show in ``curvature_extrema``).
@@ -42,8 +46,11 @@ __all__ = [
 
 #: Gauss points per quadrature piece.
 N_GAUSS = 8
-#: Pieces per knot span: polynomial, rational.
-SUBDIVIDE = (4, 16)
+#: Initial pieces per knot span (adaptive quadrature): polynomial, rational.
+SUBDIVIDE = (1, 4)
+#: Adaptive quadrature: relative accuracy and maximum number of halvings of a piece.
+RTOL = 1e-10
+MAX_LEVEL = 16
 #: Curvature samples per knot span for extrema counting (x 4 for rational spans).
 EXTREMA_SAMPLES = 24
 
@@ -111,7 +118,8 @@ def _pieces(curve, per_span: int) -> np.ndarray:
 
 
 def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
-    """Gauss points ``u`` and weights ``w`` (in ``du``) over the domain (see module doc)."""
+    """Fixed rule: Gauss points ``u`` and weights ``w`` (in ``du``), ``subdivide`` pieces
+    per knot span (default :data:`SUBDIVIDE`), ``n_gauss`` points per piece."""
     g = N_GAUSS if n_gauss is None else int(n_gauss)
     s = SUBDIVIDE[_is_rational(curve)] if subdivide is None else int(subdivide)
     if g < 1 or s < 1:
@@ -174,11 +182,51 @@ class CurveMetrics:
     curvature_extrema: int
 
 
-def _integrals(curve, n_gauss, subdivide):
-    u, w = quadrature(curve, n_gauss, subdivide)
-    loc = _local(curve, u)
-    ds = w * loc.speed
-    return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
+def _piece_integrals(curve, a, b, xg, wg):
+    """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``."""
+    h = b - a
+    loc = _local(curve, (a[:, None] + h[:, None] * xg).ravel())
+    f = np.stack([np.ones_like(loc.k), loc.k**2, loc.dk_ds**2], axis=1) * loc.speed[:, None]
+    return np.einsum("pgc,g->pc", f.reshape(a.size, xg.size, 3), wg) * h[:, None]
+
+
+def _adaptive(curve, g, s, rtol, max_level):
+    """Adaptive Gauss-Legendre: a piece is halved while its two halves disagree with it
+    by more than ``rtol`` x the running totals (floors ``rtol x (L, 1/L, 1/L^3)``)."""
+    xg, wg = gauss_legendre(g)
+    br = _pieces(curve, s)
+    a, b = br[:-1], br[1:]
+    whole = _piece_integrals(curve, a, b, xg, wg)
+    done = np.zeros(3)
+    for _ in range(max_level):
+        mid = 0.5 * (a + b)
+        both = _piece_integrals(curve, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
+        left, right = both[:a.size], both[a.size:]
+        halves = left + right
+        est = done + halves.sum(axis=0)
+        L = max(est[0], 1e-300)
+        tol = rtol * np.maximum(np.abs(est), [L, 1.0 / L, L**-3])
+        ok = np.all(np.abs(halves - whole) <= tol, axis=1)
+        done += halves[ok].sum(axis=0)
+        bad = ~ok
+        a, b = np.concatenate([a[bad], mid[bad]]), np.concatenate([mid[bad], b[bad]])
+        whole = np.concatenate([left[bad], right[bad]])
+        if a.size == 0:
+            break
+    return done + whole.sum(axis=0)
+
+
+def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
+    """``(length, int k^2 ds, int (dk/ds)^2 ds)``: fixed rule when ``subdivide`` is
+    given, else adaptive from :data:`SUBDIVIDE` pieces per span."""
+    g = N_GAUSS if n_gauss is None else int(n_gauss)
+    if subdivide is not None:
+        u, w = quadrature(curve, g, subdivide)
+        loc = _local(curve, u)
+        ds = w * loc.speed
+        return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
+    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level)
+    return tuple(float(x) for x in out)
 
 
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
@@ -272,12 +320,15 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-6,
     :func:`count_extrema` with prominence threshold
     ``delta = rel (k_max - k_min) + floor max(k_max, 1 / L)`` (defaults 1e-6 and 1e-6:
     round-off ripples of an exact line or circle, and relative curvature ripples below
-    1e-6 of a fine B-spline approximation of a helix, count 0). The ends of an open curve are not extrema; a closed
+    1e-6 of a fine B-spline approximation of a helix, count 0); ``L`` is the length
+    (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
     """
     _check_curve(curve)
-    k = curvature(curve, _extrema_params(curve, per_span))
-    L = length(curve) if _length is None else _length
+    u = _extrema_params(curve, per_span)
+    k = curvature(curve, u)
+    L = _length if _length is not None else float(np.sum(np.linalg.norm(np.diff(
+        derivatives3(curve, u)[0], axis=0), axis=1)))
     kmax, kmin = float(k.max()), float(k.min())
     delta = rel * (kmax - kmin) + floor * max(kmax, 1.0 / L if L > 0 else 0.0)
     cyc = is_closed(curve) if closed is None else bool(closed)
@@ -295,18 +346,32 @@ def _cumulative_length(curve, grid, n_gauss=N_GAUSS):
     return np.concatenate([[0.0], np.cumsum(h * (sp @ wg))])
 
 
-def arc_length_params(curve, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(u, s)``: ``m`` parameters spaced (nearly) uniformly in arc length, and their
-    exact arc lengths from the start (Gauss quadrature from the nearest grid node)."""
+def arc_length_params(curve, m: int, newton: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, s)``: ``m`` parameters uniform in arc length and their arc lengths.
+
+    ``s(u)`` is tabulated on a grid (8 pieces per span, 8-point Gauss each), inverted
+    by linear interpolation and refined by ``newton`` steps ``u += (s* - s(u)) / |x'(u)|``
+    with ``s(u)`` integrated exactly from the nearest grid node (to ~1e-12 relative).
+    """
     grid = _pieces(curve, 8 * (4 if _is_rational(curve) else 1))
     S = _cumulative_length(curve, grid)
-    u = np.interp(np.linspace(0.0, S[-1], m), S, grid)
+    target = np.linspace(0.0, S[-1], m)
+    u = np.interp(target, S, grid)
+    for _ in range(newton):
+        s = _length_to(curve, grid, S, u)
+        speed = np.linalg.norm(derivatives3(curve, u)[1], axis=1)
+        step = np.divide(target - s, speed, out=np.zeros_like(s), where=speed > 0)
+        u = np.clip(u + step, grid[0], grid[-1])
+    return u, _length_to(curve, grid, S, u)
+
+
+def _length_to(curve, grid, S, u):
     j = np.clip(np.searchsorted(grid, u, side="right") - 1, 0, grid.size - 2)
     xg, wg = gauss_legendre(N_GAUSS)
     h = u - grid[j]
     uq = grid[j][:, None] + h[:, None] * xg[None, :]
     sp = np.linalg.norm(derivatives3(curve, uq.ravel())[1], axis=1).reshape(uq.shape)
-    return u, S[j] + h * (sp @ wg)
+    return S[j] + h * (sp @ wg)
 
 
 def curvature_profile(curve, m: int = 200, signed: bool = False):
