@@ -1,0 +1,282 @@
+"""The wireframe graph: curve end points merged into shared vertices, joins classified.
+
+trimesh style: the vertices are shared data and every curve indexes into them
+(``curve_ends[c] = (start vertex, end vertex)``). Files written as
+``geometric_curve_set`` carry no shared vertices (see ``docs/step-io.md``), so joins are
+found by merging end points within a tolerance.
+
+Directions at a curve end are *outgoing*: at the start ``o = +x'(a)/|x'(a)|``, at the end
+``o = -x'(b)/|x'(b)|`` (pointing from the vertex into the curve). Two ends continue each
+other smoothly when ``o_i = -o_j``; the tangent angle of a pair is
+``angle(o_i, -o_j) = arccos(-o_i . o_j)``: 0 deg is a smooth continuation, 180 deg a cusp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .errors import UsageError
+from .nurbs import NurbsData
+from .tolerances import TOL
+from .wireframe import Wireframe
+
+__all__ = ["Join", "Chain", "WireframeGraph", "build_graph", "chains",
+           "default_merge_tol", "end_directions", "pair_angle_deg"]
+
+#: Absolute merge distance in millimetres (CATIA's default merging distance).
+MERGE_MM = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class Join:
+    """A join at a shared vertex.
+
+    vertex : vertex index; ends : ``((ci, ei), (cj, ej))`` for a pair, or the set of
+    remaining ends of a corner (G0) at a vertex of valence >= 3 (``ei`` 0 = start,
+    1 = end); angle_deg : tangent angle of the pair (for a corner set: the smallest angle
+    between one of its ends and any other end at the vertex, ``nan`` if there is none);
+    smooth : the pair continues below the angle threshold (G1); corner_set : the
+    leftover ends of a vertex of valence >= 3 (G0 to the vertex).
+    """
+
+    vertex: int
+    ends: tuple[tuple[int, int], ...]
+    angle_deg: float
+    smooth: bool
+
+    corner_set: bool = False
+
+    @property
+    def is_pair(self) -> bool:
+        """Two ends paired (smooth or not), as opposed to a corner set."""
+        return not self.corner_set
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """Curves joined end to end by smooth joins, in order.
+
+    curves : curve indices; reversed : per curve, traversed from end to start;
+    closed : the last curve joins the first smoothly.
+    """
+
+    curves: tuple[int, ...]
+    reversed: tuple[bool, ...]
+    closed: bool
+
+
+@dataclass(frozen=True, eq=False)
+class WireframeGraph:
+    """Shared vertices, curve ends and joins of a wireframe (immutable).
+
+    vertices : (V, 3) float64; curve_ends : (C, 2) int64 vertex of each start/end;
+    directions : (C, 2, 3) outgoing unit directions at each end; kinds : input curve
+    kinds; joins : every join (pairs and corner sets); merge_tol : distance used;
+    angle_deg : smooth-join threshold used.
+    """
+
+    vertices: np.ndarray
+    curve_ends: np.ndarray
+    directions: np.ndarray
+    kinds: tuple[str, ...]
+    joins: tuple[Join, ...]
+    merge_tol: float
+    angle_deg: float
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def n_curves(self) -> int:
+        return int(self.curve_ends.shape[0])
+
+    @property
+    def valence(self) -> np.ndarray:
+        """(V,) int64: number of curve ends at each vertex (a closed curve counts 2)."""
+        return np.bincount(self.curve_ends.ravel(), minlength=self.n_vertices).astype(np.int64)
+
+    def incident(self, vertex: int) -> tuple[tuple[int, int], ...]:
+        """The ``(curve, end)`` pairs at ``vertex``, in curve order."""
+        c, e = np.nonzero(self.curve_ends == int(vertex))
+        return tuple((int(a), int(b)) for a, b in zip(c, e))
+
+    @property
+    def free_ends(self) -> tuple[tuple[int, int], ...]:
+        """Curve ends at valence-1 vertices."""
+        free = np.nonzero(self.valence == 1)[0]
+        return tuple(x for v in free for x in self.incident(v))
+
+    def smooth_partner(self) -> dict:
+        """``{(ci, ei): (cj, ej)}`` for both ends of every smooth pair."""
+        out = {}
+        for j in self.joins:
+            if j.smooth:
+                a, b = j.ends
+                out[a], out[b] = b, a
+        return out
+
+
+# --------------------------------------------------------------------------- merging
+
+
+def default_merge_tol(wireframe: Wireframe) -> float:
+    """``max(TOL.merge x diagonal, 0.001 mm in model units)``; relative only when the
+    unit is unknown (``unit_mm is None``)."""
+    rel = TOL.merge * wireframe.diagonal()
+    if wireframe.unit_mm is None or not wireframe.unit_mm > 0:
+        return rel
+    return max(rel, MERGE_MM / wireframe.unit_mm)
+
+
+def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Transitive merge of points closer than ``tol`` (``<=``).
+
+    Returns ``(vertices (V, 3), index (P,) int64)``: vertices are numbered by first
+    occurrence and placed at the mean of their members (deterministic).
+    """
+    p = np.asarray(points, float)
+    n = p.shape[0]
+    pairs = cKDTree(p).query_pairs(r=tol, output_type="ndarray") if tol > 0 else np.empty((0, 2), int)
+    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(adj, directed=False)
+    _, first = np.unique(label, return_index=True)
+    order = np.argsort(first)           # components by first occurrence
+    relabel = np.empty_like(order)
+    relabel[order] = np.arange(order.size)
+    index = relabel[label].astype(np.int64)
+    counts = np.bincount(index)
+    verts = np.zeros((counts.size, 3))
+    np.add.at(verts, index, p)
+    return verts / counts[:, None], index
+
+
+# --------------------------------------------------------------------------- directions
+
+
+def end_directions(geometry: NurbsData) -> np.ndarray:
+    """``(2, 3)`` unit tangents at start and end, in the curve's sense.
+
+    Robust to a vanishing first derivative (repeated end poles): falls back to the
+    second derivative, then to the secant to a point 1e-6 of the domain inside.
+    """
+    a, b = geometry.domain
+    _, d1, d2 = geometry.derivatives(np.array([a, b]), 2)
+    scale = max(float(np.linalg.norm(np.ptp(geometry.poles, axis=0))), 1e-300) / max(b - a, 1e-300)
+    out = np.empty((2, 3))
+    for i, sign in ((0, 1.0), (1, -1.0)):
+        v = d1[i]
+        if np.linalg.norm(v) <= 1e-12 * scale:
+            v = sign * d2[i]
+        if np.linalg.norm(v) <= 1e-12 * scale / max(b - a, 1e-300):
+            h = 1e-6 * (b - a)
+            p = geometry(np.array([a, a + h] if i == 0 else [b - h, b]))
+            v = p[1] - p[0]
+        nv = np.linalg.norm(v)
+        out[i] = v / nv if nv > 0 else np.nan
+    return out
+
+
+def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
+    """Tangent angle of two outgoing directions: 0 smooth continuation, 180 cusp."""
+    c = float(np.clip(-np.dot(o_i, o_j), -1.0, 1.0))
+    if not np.isfinite(c):
+        return float("nan")
+    return float(np.degrees(np.arccos(c)))
+
+
+# --------------------------------------------------------------------------- joins
+
+
+def _vertex_joins(v: int, ends, dirs, angle_deg: float) -> list[Join]:
+    """Joins at one vertex: one pair at valence 2; greedy smooth pairs, then a corner."""
+    if len(ends) < 2:
+        return []
+    out_dir = [dirs[c, e] for c, e in ends]
+    if len(ends) == 2:
+        ang = pair_angle_deg(out_dir[0], out_dir[1])
+        return [Join(v, tuple(ends), ang, bool(ang < angle_deg))]
+    cand = sorted((pair_angle_deg(out_dir[i], out_dir[j]), i, j)
+                  for i in range(len(ends)) for j in range(i + 1, len(ends)))
+    used, joins = set(), []
+    for ang, i, j in cand:
+        if ang < angle_deg and i not in used and j not in used:
+            used.update((i, j))
+            joins.append(Join(v, (ends[i], ends[j]), ang, True))
+    rest = [i for i in range(len(ends)) if i not in used]
+    if rest:
+        angs = [a for a, i, j in cand if (i in rest or j in rest) and np.isfinite(a)]
+        joins.append(Join(v, tuple(ends[i] for i in rest),
+                          min(angs) if angs else float("nan"), False, True))
+    return joins
+
+
+def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
+                merge_tol: float | None = None) -> WireframeGraph:
+    """Merge curve end points into vertices and classify the joins.
+
+    merge_tol : model units, default :func:`default_merge_tol`; angle_deg : smooth
+    threshold, default ``TOL.smooth_angle_deg`` (3 deg, Rhino's 0.05 rad).
+    """
+    angle = TOL.smooth_angle_deg if angle_deg is None else float(angle_deg)
+    if not 0 <= angle <= 180:
+        raise UsageError(f"angle_deg must be in [0, 180], got {angle}")
+    tol = default_merge_tol(wireframe) if merge_tol is None else float(merge_tol)
+    if not (np.isfinite(tol) and tol >= 0):
+        raise UsageError(f"merge_tol must be finite and >= 0, got {tol}")
+    n = len(wireframe.curves)
+    ends = np.array([c.geometry.end_points() for c in wireframe.curves]).reshape(2 * n, 3)
+    dirs = np.array([end_directions(c.geometry) * np.array([[1.0], [-1.0]])
+                     for c in wireframe.curves]).reshape(n, 2, 3)
+    verts, index = merge_points(ends, tol) if n else (np.zeros((0, 3)), np.zeros(0, np.int64))
+    curve_ends = index.reshape(n, 2)
+    joins = []
+    for v in range(verts.shape[0]):
+        c, e = np.nonzero(curve_ends == v)
+        joins += _vertex_joins(v, [(int(a), int(b)) for a, b in zip(c, e)], dirs, angle)
+    verts.setflags(write=False)
+    curve_ends.setflags(write=False)
+    dirs.setflags(write=False)
+    return WireframeGraph(verts, curve_ends, dirs, tuple(c.kind for c in wireframe.curves),
+                          tuple(joins), tol, angle)
+
+
+# --------------------------------------------------------------------------- chains
+
+
+def _walk(start: int, start_end: int, partner: dict, seen: set):
+    """Follow smooth joins from curve ``start`` entered at ``start_end``."""
+    curves, rev = [], []
+    c, entry = start, start_end
+    while c not in seen:
+        seen.add(c)
+        curves.append(c)
+        rev.append(entry == 1)
+        nxt = partner.get((c, 1 - entry))
+        if nxt is None:
+            return curves, rev, False
+        c, entry = nxt
+    return curves, rev, (c == start and entry == start_end)
+
+
+def chains(graph: WireframeGraph) -> tuple[Chain, ...]:
+    """Maximal sequences of curves joined by smooth joins, open chains first (from a
+    curve end without smooth partner, lowest curve first), then closed loops."""
+    partner = graph.smooth_partner()
+    seen: set = set()
+    out = []
+    for c in range(graph.n_curves):
+        for e in (0, 1):
+            if c not in seen and (c, e) not in partner:
+                curves, rev, _ = _walk(c, e, partner, seen)
+                out.append(Chain(tuple(curves), tuple(rev), False))
+    for c in range(graph.n_curves):
+        if c not in seen:
+            curves, rev, closed = _walk(c, 0, partner, seen)
+            out.append(Chain(tuple(curves), tuple(rev), closed))
+    return tuple(out)
