@@ -481,7 +481,7 @@ def _search(pb: _Problem, tol: float) -> FitResult:
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
     deviation is within ``tol`` or ``MAX_SPANS`` is reached (then the last fit)."""
     k = pb.degree
-    knots = _initial_knots(pb, max(1, pb.g.breakpoints().size - 1))
+    knots = _initial_knots(pb, int(np.clip(pb.g.breakpoints().size - 1, 1, 8)))
     pool, work, per, last = _Pool(pb), tol, 6, None
     while True:
         pool.ensure(knots, per)

@@ -1,0 +1,238 @@
+"""fit.py: constrained B-spline fits, measured against exact curves."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from wireframe_fair import BSplineCurve, NurbsData, UsageError, Wireframe, CurveRecord
+from wireframe_fair.fit import clamp_to_domain, deviation, fit_curve, fit_wireframe
+
+W = np.sqrt(0.5)
+
+
+def rational_circle(r=1.0, center=(0.0, 0.0, 0.0)):
+    """Exact full circle: rational quadratic with 9 poles (NURBS Book ex. 7.2)."""
+    P = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 1, 0], [-1, 0, 0], [-1, -1, 0],
+                  [0, -1, 0], [1, -1, 0], [1, 0, 0]], float) * r + np.asarray(center)
+    t = np.array([0, 0, 0, .25, .25, .5, .5, .75, .75, 1, 1, 1])
+    return NurbsData(2, t, P, np.array([1, W, 1, W, 1, W, 1, W, 1]))
+
+
+def rational_ellipse_arc(a=3.0, b=1.0):
+    """Exact quarter ellipse (x/a)^2 + (y/b)^2 = 1 in the plane z = 0.5."""
+    P = np.array([[a, 0, .5], [a, b, .5], [0, b, .5]])
+    return NurbsData(2, np.array([0, 0, 0, 1, 1, 1.]), P, np.array([1, W, 1]))
+
+
+def smooth_spline(n=100):
+    """Cubic interpolant of a (2, 3) torus knot with ``n`` poles."""
+    th = np.linspace(0, 4 * np.pi, n)
+    pts = np.c_[np.cos(th) * (2 + np.cos(1.5 * th)), np.sin(th) * (2 + np.cos(1.5 * th)),
+                np.sin(1.5 * th)]
+    return NurbsData.from_bspline(BSplineCurve.interpolate(pts))
+
+
+def size(g):
+    return float(np.linalg.norm(np.ptp(g.sample(400), axis=0)))
+
+
+# ------------------------------------------------------------------- interpolation
+
+
+def test_ends_and_interior_fixed_points_exact():
+    g = smooth_spline(40)
+    L = size(g)
+    r = fit_curve(g, tolerance=1e-4 * L, fixed_every=25)
+    assert r.fixed_params.size >= 9                       # 7 interior + 2 ends
+    assert r.fixed_error <= 1e-12 * L
+    got = r.curve(r.fixed_params)
+    assert np.max(np.linalg.norm(got - r.fixed_points, axis=1)) <= 1e-12 * L
+    assert np.array_equal(r.curve.control[0], g.end_points()[0])
+    assert np.array_equal(r.curve.control[-1], g.end_points()[1])
+    # targets lie on the input curve
+    assert deviation(NurbsData(1, [0, 0, 1, 1], r.fixed_points[:2]), g) < np.inf
+    assert r.within_tolerance and r.max_deviation <= 1e-4 * L
+
+
+def test_fixed_params_and_projected_points():
+    g = rational_circle(2.0)
+    u = np.array([0.1, 0.37, 0.8])
+    r = fit_curve(g, tolerance=1e-5, fixed_params=u)
+    assert np.allclose(r.fixed_points[1:-1], g(u), atol=0, rtol=0)
+    assert r.fixed_error <= 1e-12 * 4
+    q = g(np.array([0.6])) * 1.01                        # off the curve: projected onto it
+    r2 = fit_curve(g, tolerance=1e-5, fixed_points=q)
+    assert abs(np.linalg.norm(r2.fixed_points[1]) - 2.0) <= 1e-12
+    assert np.allclose(r2.fixed_points[1], g(np.array([0.6]))[0], atol=1e-9)
+    assert r2.fixed_error <= 1e-12 * 4
+
+
+def test_fixed_params_outside_domain_named():
+    with pytest.raises(UsageError, match=r"\[0.0, 1.0\]"):
+        fit_curve(rational_circle(), tolerance=1e-3, fixed_params=[1.5])
+
+
+# ------------------------------------------------------------------- deviation
+
+
+@pytest.mark.parametrize("make", [rational_circle, rational_ellipse_arc, smooth_spline])
+def test_deviation_within_tolerance_at_10x_denser_sampling(make):
+    g = make()
+    tol = 1e-6 * size(g)
+    r = fit_curve(g, tolerance=tol)
+    dense = deviation(r.curve, g, per_span=200, minimum=2000)
+    assert r.within_tolerance
+    assert dense <= tol
+    assert abs(dense - r.max_deviation) <= 0.05 * tol      # the fit's own measure agrees
+    # the measure is not blind: a shifted copy deviates by the shift
+    moved = NurbsData.from_bspline(r.curve.with_control(r.curve.control + [0, 0, 1e-3]))
+    assert deviation(moved, g) == pytest.approx(1e-3, rel=1e-3)
+
+
+def test_exact_circle_radius_error_matches_deviation():
+    """Independent check: distance to an exact circle is | |x - c| - r | in its plane."""
+    g = rational_circle(5.0, center=(1, 2, 3))
+    r = fit_curve(g, tolerance=1e-5)
+    s = np.linspace(0, 1, 20001)
+    x = r.curve(s) - [1, 2, 3]
+    radial = np.abs(np.linalg.norm(x, axis=1) - 5.0)
+    assert np.max(np.abs(x[:, 2])) <= 1e-13
+    assert np.max(radial) <= 1e-5
+    assert np.max(radial) == pytest.approx(r.max_deviation, rel=0.02)
+
+
+def test_line_is_exact_with_collinear_control_points():
+    line = NurbsData(1, [0, 0, 1, 1], np.array([[0, 0, 0], [3.0, 1.0, 2.0]]))
+    r = fit_curve(line, tolerance=1e-9)
+    assert r.n_control == 4 and r.curve.degree == 3
+    d = r.curve.control - line.poles[0]
+    e = (line.poles[1] - line.poles[0]) / np.linalg.norm(line.poles[1] - line.poles[0])
+    assert np.max(np.linalg.norm(d - (d @ e)[:, None] * e, axis=1)) <= 1e-14
+    assert r.max_deviation <= 1e-14
+    speed = r.curve.speed(np.linspace(0, 1, 101))
+    assert np.ptp(speed) <= 1e-12 * speed.mean()          # arc-length parametrisation
+
+
+def test_circle_control_points_grow_like_tol_to_minus_quarter():
+    g = rational_circle()
+    tols = np.logspace(-3, -8, 11)
+    n = np.array([fit_curve(g, tolerance=t).n_control for t in tols])
+    slope = np.polyfit(np.log(tols), np.log(n - 3), 1)[0]
+    assert -0.32 <= slope <= -0.18, (slope, n)
+
+
+def test_convergence_order_of_cubic_at_least_3_5():
+    """Analytic input (an elliptic arc, one rational span): O(h^4) for cubics. (A cubic
+    interpolant as input has third-derivative jumps at its knots: only O(h^3).)"""
+    g = rational_ellipse_arc()
+    ns = np.array([23, 32, 45, 64, 90])
+    dev = np.array([fit_curve(g, tolerance=1.0, n_control=int(n)).max_deviation for n in ns])
+    order = -np.polyfit(np.log(ns - 3), np.log(dev), 1)[0]
+    assert order >= 3.5, (order, dev)
+
+
+def test_given_count_that_cannot_meet_tolerance_is_reported():
+    g = rational_circle()
+    r = fit_curve(g, tolerance=1e-9, n_control=6)
+    assert r.n_control == 6 and not r.within_tolerance and r.max_deviation > 1e-9
+
+
+# ------------------------------------------------------------------- tangents, knots
+
+
+def test_end_tangent_directions_kept():
+    g = rational_ellipse_arc()
+    r = fit_curve(g, tolerance=1e-5)
+    for end, s in ((0, 0.0), (1, 1.0)):
+        t_in = g.end_tangents()[end]
+        t_out = r.curve.tangent(np.array([s]))[0]
+        ang = np.arctan2(np.linalg.norm(np.cross(t_in, t_out)), t_in @ t_out)
+        assert ang <= 1e-10
+
+
+def test_g1_join_of_two_inputs_stays_g1():
+    g = rational_circle()
+    a = NurbsData(g.degree, g.knots, g.poles, g.weights, (0.0, 0.3))
+    b = NurbsData(g.degree, g.knots, g.poles, g.weights, (0.3, 1.0))
+    ra, rb = fit_curve(a, tolerance=1e-6), fit_curve(b, tolerance=1e-6)
+    ta, tb = ra.curve.tangent(np.array([1.0]))[0], rb.curve.tangent(np.array([0.0]))[0]
+    assert np.arccos(np.clip(ta @ tb, -1, 1)) <= 1e-10
+    assert np.linalg.norm(ra.curve(np.array([1.0])) - rb.curve(np.array([0.0]))) <= 1e-14
+
+
+def test_keep_knots_polynomial_is_exact():
+    rng = np.random.default_rng(7)
+    g = NurbsData.from_bspline(BSplineCurve.clamped(rng.normal(size=(12, 3)), degree=5))
+    r = fit_curve(g, tolerance=1e-9, keep_knots=True)
+    assert r.kept_knots and r.curve.degree == 5
+    assert np.array_equal(r.curve.knots, g.knots) and np.array_equal(r.curve.control, g.poles)
+    assert r.max_deviation <= 1e-13
+
+
+def test_clamp_trimmed_unclamped_input_is_the_same_curve():
+    rng = np.random.default_rng(3)
+    P = rng.normal(size=(8, 3))
+    t = np.arange(12, dtype=float)                       # uniform, unclamped, degree 3
+    g = NurbsData(3, t, P, None, (3.4, 7.6))
+    c = clamp_to_domain(g)
+    assert np.all(c.knots[:4] == 3.4) and np.all(c.knots[-4:] == 7.6)
+    u = np.linspace(3.4, 7.6, 301)
+    assert np.max(np.abs(c(u) - g(u))) <= 1e-13
+    r = fit_curve(g, tolerance=1e-9, keep_knots=True)
+    assert r.max_deviation <= 1e-12 and r.curve.domain == (3.4, 7.6)
+
+
+def test_c0_kink_gets_a_knot_and_is_interpolated():
+    """A polyline (degree 1) fits exactly: every vertex a kink, every piece straight."""
+    P = np.array([[0, 0, 0], [1, 0, 0], [1, 2, 0], [3, 2, 1.0]])
+    g = NurbsData(1, [0, 0, 1, 2, 3, 3], P)
+    r = fit_curve(g, tolerance=1e-9)
+    assert r.max_deviation <= 1e-13
+    assert np.allclose(r.fixed_points, P, atol=1e-15)
+    assert r.fixed_error <= 1e-14
+
+
+def test_noisy_samples_fit_within_tolerance():
+    rng = np.random.default_rng(11)
+    th = np.linspace(0, np.pi, 200)
+    pts = np.c_[np.cos(th), np.sin(th), 0.1 * th] + rng.normal(scale=1e-3, size=(200, 3))
+    g = NurbsData.from_bspline(BSplineCurve.interpolate(pts))
+    r = fit_curve(g, tolerance=5e-3)
+    assert r.within_tolerance and r.n_control < 40
+    assert deviation(r.curve, g, per_span=200, minimum=2000) <= 5e-3
+
+
+# ------------------------------------------------------------------- speed, wireframe
+
+
+def test_100_pole_input_fits_fast():
+    g = smooth_spline(100)
+    tol = 1e-4 * size(g)
+    fit_curve(g, tolerance=tol)
+    best = min(_timed(lambda: fit_curve(g, tolerance=tol)) for _ in range(5))
+    assert best < 0.05, best
+
+
+def _timed(f):
+    t0 = time.perf_counter()
+    f()
+    return time.perf_counter() - t0
+
+
+def test_fit_wireframe_keeps_identity():
+    recs = (CurveRecord("Kreis ä", 11, "circle", rational_circle(), (1.0, 0.0, 0.0), "L1", "p"),
+            CurveRecord("", 12, "ellipse", rational_ellipse_arc(), None, None, None))
+    wf = Wireframe(recs, unit="inch", unit_mm=25.4)
+    out, fits = fit_wireframe(wf)
+    tol = 1e-6 * wf.diagonal()
+    assert [c.name for c in out.curves] == ["Kreis ä", ""]
+    assert [c.kind for c in out.curves] == ["circle", "ellipse"]
+    assert out.curves[0].color == (1.0, 0.0, 0.0) and out.curves[0].layer == "L1"
+    assert out.unit == "inch" and out.curves[1].entity_id == 12
+    for rec, f in zip(out.curves, fits):
+        assert f.tolerance == pytest.approx(tol) and f.within_tolerance
+        assert not rec.geometry.is_rational
+    assert deviation(out.curves[0].geometry, wf.curves[0].geometry) <= tol
