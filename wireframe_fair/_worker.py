@@ -15,7 +15,8 @@ Parent side, :func:`run_isolated` (runs in a batch thread or on a Dask worker):
 
 Child side, :func:`main`: asks the kernel to kill it if its parent dies
 (``PR_SET_PDEATHSIG``), caps its address space with ``RLIMIT_AS = memory_mb`` MiB, runs the
-job, and writes a small result JSON. ``MemoryError`` becomes ``memory limit of M MB
+job, and writes a small result JSON (with the worker's peak resident and address-space
+sizes). ``MemoryError`` becomes ``memory limit of M MB
 exceeded``; a :class:`~wireframe_fair.errors.WireframeFairError` keeps its one-line message
 and exit code; anything else is an internal error of that file.
 """
@@ -192,10 +193,23 @@ def _read_result(path: str):
 
 
 def _kill_group(proc) -> None:
+    """SIGKILL the worker's process group and every descendant (the STEP layer may run
+    OCCT in a grandchild with a session of its own)."""
+    for pid in [*_descendants(proc.pid), proc.pid]:
+        for kill in (os.killpg, os.kill):
+            try:
+                kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError, OSError):
+                pass
+
+
+def _descendants(pid: int) -> list[int]:
     try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
+        import psutil
+
+        return [c.pid for c in psutil.Process(pid).children(recursive=True)]
+    except Exception:  # psutil missing or the process already gone
+        return []
 
 
 def _publish(spec: dict, stage: str) -> None:
@@ -223,7 +237,7 @@ def main(argv=None) -> int:
     _die_with_parent()
     _limit_memory(spec.get("memory_mb"))
     result = _run_job(spec)
-    result["peak_rss_mb"] = _peak_rss_mb()
+    result["peak_rss_mb"], result["peak_vm_mb"] = _peak_rss_mb(), _peak_vm_mb()
     tmp = spec["staged"]["result"] + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
         json.dump(result, fh, default=_json_default)
@@ -277,18 +291,36 @@ def _die_with_parent() -> None:
 
 
 def _limit_memory(memory_mb) -> None:
+    """Soft ``RLIMIT_AS`` of ``memory_mb`` MiB. The hard limit is left alone because the
+    STEP reader's own child process sets its limit itself (``setrlimit`` cannot raise a
+    soft limit above the hard one, so a lowered hard limit would make every read fail)."""
     if not memory_mb:
         return
     import resource
 
     limit = int(float(memory_mb) * 1024 * 1024)
-    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
 
 
 def _peak_rss_mb() -> float:
     import resource
 
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
+
+
+def _peak_vm_mb() -> float | None:
+    """Peak address space (``VmPeak``, what ``RLIMIT_AS`` limits) in MiB."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmPeak:"):
+                    return round(int(line.split()[1]) / 1024.0, 1)
+    except OSError:
+        pass
+    return None
 
 
 if __name__ == "__main__":

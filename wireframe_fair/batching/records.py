@@ -30,7 +30,8 @@ METRIC_KEYS = ("curves", "g1_joins", "joins", "max_g1_angle_deg", "max_deviation
                "read_seconds", "fair_seconds", "write_seconds")
 
 ENTRY_KEYS = ("index", "input", "relative", "status", "error", "reason", "exit_code",
-              "output", "report", *METRIC_KEYS, "seconds", "peak_rss_mb", "input_sha256",
+              "output", "report", *METRIC_KEYS, "seconds", "peak_rss_mb", "peak_vm_mb",
+              "input_sha256",
               "options_hash")
 
 
