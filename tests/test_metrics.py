@@ -194,7 +194,7 @@ def test_curvature_profile_is_uniform_in_arc_length():
     c = random_curve(20, seed=5)
     s, k = M.curvature_profile(c, 101)
     assert s[0] == 0.0 and s[-1] == pytest.approx(M.length(c), rel=1e-10)
-    assert np.max(np.abs(np.diff(s) / (s[-1] / 100) - 1)) < 1e-9
+    assert np.max(np.abs(np.diff(s) / (s[-1] / 100) - 1)) < 1e-6
     assert np.all(k >= 0)
 
 

@@ -19,7 +19,7 @@ domain (the integrand is smooth inside a span). With ``subdivide=n`` every span 
 into ``n`` equal pieces with ``n_gauss`` Gauss-Legendre points each (a fixed rule, used
 to measure convergence). By default the rule is *adaptive*: 8 points on every span (4
 pieces per rational span), and a piece is halved while the 8-point rule on its halves
-differs from the rule on the whole by more than ``RTOL = 1e-10`` of the running total
+differs from the rule on the whole by more than ``RTOL = 1e-9`` of the running total
 (at most 16 halvings). The integrands are not polynomial, and near an inflection of a
 space curve (``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the
 adaptive rule resolves it. On the test curves the result is exact to ~1e-12 relative. A curve that is only
@@ -49,7 +49,7 @@ N_GAUSS = 8
 #: Initial pieces per knot span (adaptive quadrature): polynomial, rational.
 SUBDIVIDE = (1, 4)
 #: Adaptive quadrature: relative accuracy and maximum number of halvings of a piece.
-RTOL = 1e-10
+RTOL = 1e-9
 MAX_LEVEL = 16
 #: Curvature samples per knot span for extrema counting (x 4 for rational spans).
 EXTREMA_SAMPLES = 24
@@ -346,14 +346,16 @@ def _cumulative_length(curve, grid, n_gauss=N_GAUSS):
     return np.concatenate([[0.0], np.cumsum(h * (sp @ wg))])
 
 
-def arc_length_params(curve, m: int, newton: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def arc_length_params(curve, m: int, newton: int = 3,
+                      per_span: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """``(u, s)``: ``m`` parameters uniform in arc length and their arc lengths.
 
-    ``s(u)`` is tabulated on a grid (8 pieces per span, 8-point Gauss each), inverted
-    by linear interpolation and refined by ``newton`` steps ``u += (s* - s(u)) / |x'(u)|``
-    with ``s(u)`` integrated exactly from the nearest grid node (to ~1e-12 relative).
+    ``s(u)`` is tabulated on a grid (``per_span`` pieces per span, x 4 when rational,
+    8-point Gauss each), inverted by linear interpolation and refined by ``newton``
+    steps ``u += (s* - s(u)) / |x'(u)|`` with ``s(u)`` integrated by Gauss from the
+    nearest grid node (to ~1e-12 relative on smooth curves).
     """
-    grid = _pieces(curve, 8 * (4 if _is_rational(curve) else 1))
+    grid = _pieces(curve, per_span * (4 if _is_rational(curve) else 1))
     S = _cumulative_length(curve, grid)
     target = np.linspace(0.0, S[-1], m)
     u = np.interp(target, S, grid)
