@@ -273,29 +273,39 @@ def test_cli_batch_with_bad_files_exits_7(tmp_path):
 
 
 @pytest.mark.corpus
-def test_injected_faults_fail_alone(local_run, tmp_path, monkeypatch):
-    """Test-only job: a real SIGSEGV, a hang and a memory blow-up of the worker process."""
+def test_faults_fail_alone(local_run, tmp_path, monkeypatch):
+    """A real time limit (the large file reads and fits for far longer than a small file
+    takes), and through the test-only job a real SIGSEGV and a real MemoryError under the
+    worker's RLIMIT_AS; each fails alone with its reason, the good file completes."""
     monkeypatch.setenv("WIREFRAME_FAIR_SELFTEST", "1")
-    src = corpus_dir() / SMALL[0]
-    for name in ("seg.stp", "hog.stp", "hang.stp", "good.stp"):
-        shutil.copy(src, tmp_path / name)
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("seg.stp", "hog.stp", "good.stp"):
+        shutil.copy(corpus_dir() / SMALL[0], src / name)
+    shutil.copy(corpus_dir() / BIG, src / "big.step")
     good_secs = max(e["seconds"] for e in local_run[1]["files"])
-    timeout = max(20.0, 3 * good_secs)
-    faults = {"seg.stp": "segv", "hog.stp": "memory", "hang.stp": "hang"}
-    s = batch([tmp_path], tmp_path / "out", job="selftest-fault", jobs=2, timeout=timeout,
+    timeout = round(max(12.0, 2.5 * good_secs), 1)
+    faults = {"seg.stp": "segv", "hog.stp": "memory"}
+    s = batch([src], tmp_path / "out", job="selftest-fault", jobs=2, timeout=timeout,
               memory_mb=3000, options={"faults": faults, "then": JOB})
     e = _by_name(s)
     assert e["good.stp"]["status"] == "ok" and e["good.stp"]["curves"] > 0
     assert e["seg.stp"]["error"].startswith("worker crashed: SIGSEGV")
     assert e["hog.stp"]["error"] == "memory limit of 3000 MB exceeded (MemoryError)"
-    assert e["hang.stp"]["error"] == f"time limit of {timeout:g} s exceeded; worker killed"
-    assert e["hang.stp"]["seconds"] == pytest.approx(timeout, abs=5.0)
+    assert e["big.step"]["error"] == f"time limit of {timeout:g} s exceeded; worker killed"
+    assert e["big.step"]["seconds"] == pytest.approx(timeout, abs=5.0)
+    assert [x["exit_code"] for x in s["files"] if x["status"] == "failed"] == [3, 3, 3]
     assert sorted(p.name for p in (tmp_path / "out").glob("*.step")) == ["good.step"]
     assert _leftovers(tmp_path / "out") == []
     monkeypatch.delenv("WIREFRAME_FAIR_SELFTEST")
-    refused = batch([tmp_path / "seg.stp"], tmp_path / "o2", job="selftest-fault",
+    refused = batch([src / "seg.stp"], tmp_path / "o2", job="selftest-fault",
                     options={"faults": faults})
     assert "for the test suite only" in refused["files"][0]["error"]
+
+
+def _default_sigint():
+    """A child of a background shell inherits SIGINT ignored; Ctrl-C must reach it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.mark.corpus
@@ -306,7 +316,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     files = _files(SMALL) + _files([BIG])
     proc = subprocess.Popen([sys.executable, "-m", "wireframe_fair.cli", "batch", *files, "-o",
                              str(out), "--job", JOB], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     first = out / "tr9_asd-db.step"
     deadline = time.monotonic() + 300
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
