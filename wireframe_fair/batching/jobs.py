@@ -47,16 +47,18 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
 
     ``options`` may hold ``tolerance`` (model units; default ``TOL.fit`` x diagonal),
     ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, passed to
-    :func:`wireframe_fair.fit.fit_wireframe`; ``max_deviation`` is the largest measured
-    fit deviation over all curves.
+    :func:`wireframe_fair.fit.fit_wireframe`, and ``keep_going`` for the reader;
+    ``max_deviation`` is the largest measured fit deviation over all curves.
     """
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
 
     t0 = time.perf_counter()
-    wire = read_step(input_path)
+    wire = read_step(input_path, keep_going=bool(options.get("keep_going", False)))
     t1 = time.perf_counter()
-    fitted, deviation = _split_fit_result(fit_wireframe(wire, **_fit_kwargs(options)))
+    fitted, fits = fit_wireframe(wire, **_fit_kwargs(options))
+    _check_fits(wire, fits, options, input_path)
+    deviation = max((float(f.max_deviation) for f in fits), default=None)
     t2 = time.perf_counter()
     write_step(fitted, output_path)
     t3 = time.perf_counter()
@@ -74,12 +76,16 @@ def _fit_kwargs(options) -> dict:
     return {k: options[k] for k in keys if k in options}
 
 
-def _split_fit_result(result):
-    """``fit_wireframe`` returns ``(wireframe, [FitResult, ...])``: the wireframe and the
-    largest measured deviation (model units; ``None`` without curves)."""
-    wire, fits = result
-    devs = [float(r.max_deviation) for r in fits]
-    return wire, (max(devs) if devs else None)
+def _check_fits(wire, fits, options, input_path) -> None:
+    """As ``wireframe-fair convert``: a curve beyond the fit tolerance fails the file
+    (unless a fixed ``n_control`` was asked for)."""
+    from ..errors import FairingFailed
+
+    over = [c.label for c, f in zip(wire.curves, fits) if not f.within_tolerance]
+    if over and options.get("n_control") is None:
+        raise FairingFailed(f"{len(over)} curve(s) exceed the fit tolerance "
+                            f"{fits[0].tolerance:.3g} {wire.unit}: {', '.join(over[:5])}",
+                            str(input_path))
 
 
 def _ensure_report(report: dict, report_path) -> None:
