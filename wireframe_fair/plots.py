@@ -124,19 +124,31 @@ def plot_curvature_chains(curves, chains, path, samples: int = 200, unit: str = 
     return out
 
 
+def _clip_to_after(ax, k_before, k_after, ratio=4.0) -> bool:
+    """Zoom the k axis onto the faired curve when the input curvature is more than
+    ``ratio`` times larger (noisy input would flatten the result to a line)."""
+    kb, ka = np.nanmax(k_before), np.nanmax(k_after)
+    if not (ka > 0 and kb > ratio * ka):
+        return False
+    ax.set_ylim(min(0.0, np.nanmin(k_after)), 1.5 * ka)
+    return True
+
+
 def _chain_page(curves, profiles, chains, numbers, path, unit, title):
     height = 0.7 + 1.9 * len(chains)
     fig = Figure(figsize=(10, height))
     axes = fig.subplots(len(chains), 1, squeeze=False)[:, 0]
-    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.45 / height, bottom=0.4 / height,
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.65 / height, bottom=0.4 / height,
                         hspace=0.6)
     for ax, chain, number in zip(axes, chains, numbers):
-        for prof, style in zip(profiles, (BEFORE, AFTER)):
-            s, k, joins = _chain_profile(prof, chain)
-            ax.plot(s, k, **style)
+        (s0, k0, _), (s1, k1, joins) = (_chain_profile(p, chain) for p in profiles)
+        ax.plot(s0, k0, **BEFORE)
+        ax.plot(s1, k1, **AFTER)
         for x in joins:
             ax.axvline(x, color="tab:red", ls=":", lw=0.9)
-        ax.set_title(f"chain {number}: {_chain_title(curves, chain)}", fontsize=8, loc="left")
+        clipped = _clip_to_after(ax, k0, k1)
+        ax.set_title(f"chain {number}: {_chain_title(curves, chain)}"
+                     + ("  (before clipped)" if clipped else ""), fontsize=8, loc="left")
         ax.set_ylabel(f"k [1/{unit}]" if unit else "k", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[-1].set_xlabel(f"arc length s [{unit}]" if unit else "arc length s", fontsize=8)
@@ -180,11 +192,12 @@ def _draw_network(ax, polylines, combs, scale, cap, lo, hi, title):
         teeth, tips = _comb_segments(combs, scale, cap)
         ax.add_collection3d(Line3DCollection(teeth, colors="tab:orange", linewidths=0.4))
         ax.add_collection3d(Line3DCollection(tips, colors="tab:red", linewidths=0.6))
-    c, r = 0.5 * (lo + hi), 0.5 * np.max(hi - lo) * 1.15
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
+    span = np.maximum(hi - lo, 0.05 * np.max(hi - lo))
+    c, r = 0.5 * (lo + hi), 0.5 * span * 1.1 + cap
+    ax.set_xlim(c[0] - r[0], c[0] + r[0])
+    ax.set_ylim(c[1] - r[1], c[1] + r[1])
+    ax.set_zlim(c[2] - r[2], c[2] + r[2])
+    ax.set_box_aspect(tuple(r / r.max()))  # true proportions (flat axes kept visible)
     ax.set_title(title, fontsize=9)
     ax.tick_params(labelsize=6)
 
@@ -193,8 +206,8 @@ def plot_combs_3d(curves_before, curves_after, path, teeth: int = 40,
                   fraction: float = 0.08) -> Path:
     """3-D view of the network before (left) and after (right) with curvature combs:
     teeth ``-k N * scale`` at ``teeth`` arc-length-uniform points per curve, one scale
-    for both views so that the 95th percentile of ``k`` draws ``fraction`` of the model
-    size (longer teeth are clipped at twice that)."""
+    for both views, set so that the 95th percentile of ``k`` *after* draws ``fraction``
+    of the model size; longer teeth (spikes, noisy input) are clipped at twice that."""
     if len(curves_before) != len(curves_after):
         raise ValueError(f"{len(curves_before)} curves before but {len(curves_after)} after")
     lines = {s: [_polyline(c) for c in cs] for s, cs in (("b", curves_before), ("a", curves_after))}
@@ -202,7 +215,7 @@ def plot_combs_3d(curves_before, curves_after, path, teeth: int = 40,
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     size = float(np.linalg.norm(hi - lo)) or 1.0
     combs = {s: [_comb(c, teeth) for c in cs] for s, cs in (("b", curves_before), ("a", curves_after))}
-    scale = _scale(combs["b"] + combs["a"], size, fraction)
+    scale = _scale(combs["a"], size, fraction) or _scale(combs["b"], size, fraction)
     fig = Figure(figsize=(11, 5.2))
     for pos, (s, title) in enumerate((("b", "before"), ("a", "after"))):
         ax = fig.add_subplot(1, 2, pos + 1, projection="3d")
