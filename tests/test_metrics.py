@@ -255,3 +255,72 @@ def test_metrics_of_a_100_pole_curve_take_milliseconds():
         M.max_deviation(other, c)
         times.append(time.perf_counter() - t0)
     assert min(times) < 0.1  # measured ~15 ms on 2 cores
+
+
+# --------------------------------------------------------------------------- real STEP curves
+
+
+def _occt_bspline_edges(path, limit):
+    """B-spline edges of a real STEP file, read with OCCT directly: ``(Geom_BSplineCurve,
+    NurbsData)`` pairs, both over the whole curve (no trimming involved)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAbs import GeomAbs_BSplineCurve
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    out, seen = [], set()
+    exp = TopExp_Explorer(shape, TopAbs_EDGE)
+    while exp.More() and len(out) < limit:
+        edge = TopoDS.Edge_s(exp.Current())
+        exp.Next()
+        if BRepAdaptor_Curve(edge).GetType() != GeomAbs_BSplineCurve:
+            continue
+        bs = BRepAdaptor_Curve(edge).BSpline()
+        key = (bs.Degree(), bs.NbPoles(), round(bs.Pole(1).X(), 9), round(bs.Pole(1).Y(), 9))
+        if bs.IsPeriodic() or bs.Degree() < 2 or key in seen:  # faces share their edges
+            continue
+        seen.add(key)
+        knots = np.repeat([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)],
+                          [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)])
+        poles = [[bs.Pole(i).X(), bs.Pole(i).Y(), bs.Pole(i).Z()] for i in range(1, bs.NbPoles() + 1)]
+        w = [bs.Weight(i) for i in range(1, bs.NbPoles() + 1)] if bs.IsRational() else None
+        out.append((bs, NurbsData(bs.Degree(), knots, poles, w)))
+    return out
+
+
+@pytest.mark.corpus
+def test_length_and_curvature_agree_with_occt_on_real_step_curves():
+    from conftest import corpus_dir
+    from OCP.GCPnts import GCPnts_AbscissaPoint
+    from OCP.GeomAdaptor import GeomAdaptor_Curve
+    from OCP.GeomLProp import GeomLProp_CLProps
+
+    path = corpus_dir() / "occt" / "trj4_s1-tu-214.stp"  # CAx-IF s1 shell, rational, <= 148 poles
+    edges = _occt_bspline_edges(path, limit=60)
+    assert len(edges) >= 30
+    rational = 0
+    for bs, nd in edges:
+        rational += nd.is_rational
+        L = GCPnts_AbscissaPoint.Length_s(GeomAdaptor_Curve(bs), 1e-12)
+        m = M.curve_metrics(nd)
+        assert m.length == pytest.approx(L, rel=1e-8), f"{nd.n_poles} poles, degree {nd.degree}"
+        assert np.isfinite(m.bending_energy) and np.isfinite(m.curvature_variation)
+        assert m.curvature_extrema >= 0
+        u = np.linspace(*nd.domain, 7)[1:-1]
+        props = GeomLProp_CLProps(bs, 2, 1e-12)
+        occ = []
+        for x in u:
+            props.SetParameter(float(x))
+            occ.append(props.Curvature())
+        k = M.curvature(nd, u)
+        assert np.allclose(k, occ, rtol=1e-8, atol=1e-10 / L)
+        assert M.max_deviation(nd, nd) < 1e-9 * L
+    assert rational > 0
