@@ -324,3 +324,18 @@ def test_length_and_curvature_agree_with_occt_on_real_step_curves():
         assert np.allclose(k, occ, rtol=1e-8, atol=1e-10 / L)
         assert M.max_deviation(nd, nd) < 1e-9 * L
     assert rational > 0
+
+
+def test_singular_end_parametrisation_is_tolerated():
+    # a double end pole makes x'(0) = 0: k is undefined there, the integrals are not
+    P = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0], [4, 0, 0.5]], float)
+    c = BSplineCurve.clamped(P)
+    assert np.isnan(M.curvature(c, [0.0]))[0]
+    with np.errstate(all="raise"):
+        m = M.curve_metrics(c)
+        s, k = M.curvature_profile(c, 50)
+    assert all(np.isfinite([m.length, m.bending_energy, m.curvature_variation]))
+    assert m.length == pytest.approx(M.length(NurbsData.from_bspline(c)), rel=1e-12)
+    regular = BSplineCurve.clamped(P[1:])
+    assert 0 < m.curvature_extrema < 20 and M.curvature_extrema(regular) < 20
+    assert np.isnan(k[0]) and np.all(np.isfinite(k[1:]))

@@ -140,19 +140,25 @@ class _Local:
 
 
 def _local(curve, u) -> _Local:
+    """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``."""
     _, d1, d2, d3 = derivatives3(curve, u)
     sp = np.linalg.norm(d1, axis=1)
     c = np.cross(d1, d2)
     cn = np.linalg.norm(c, axis=1)
     cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
-    first = np.divide(cdot, cn * sp**3, out=np.zeros_like(cn), where=cn > 1e-300)
-    dk_du = first - 3.0 * cn * d12 / sp**5
-    return _Local(sp, cn / sp**3, dk_du / sp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        first = np.divide(cdot, cn * sp**3, out=np.zeros_like(cn), where=cn > 1e-300)
+        dk_du = first - 3.0 * cn * d12 / sp**5
+        bad = sp == 0
+        k, dk_ds = cn / sp**3, dk_du / sp
+    k[bad], dk_ds[bad] = np.nan, np.nan
+    return _Local(sp, k, dk_ds)
 
 
 def curvature(curve, u) -> np.ndarray:
-    """Unsigned curvature ``k = |x' x x''| / |x'|^3`` at parameters ``u``: ``(m,)``."""
+    """Unsigned curvature ``k = |x' x x''| / |x'|^3`` at parameters ``u``: ``(m,)``;
+    NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole)."""
     return _local(curve, u).k
 
 
@@ -323,10 +329,15 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-6,
     1e-6 of a fine B-spline approximation of a helix, count 0); ``L`` is the length
     (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
+    Samples where ``k`` is undefined (``x' = 0``) are left out.
     """
     _check_curve(curve)
     u = _extrema_params(curve, per_span)
     k = curvature(curve, u)
+    if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
+        u, k = u[np.isfinite(k)], k[np.isfinite(k)]
+    if k.size < 3:
+        return 0
     L = _length if _length is not None else float(np.sum(np.linalg.norm(np.diff(
         derivatives3(curve, u)[0], axis=0), axis=1)))
     kmax, kmin = float(k.max()), float(k.min())
