@@ -217,9 +217,10 @@ def test_100_pole_input_fits_fast():
 
 
 def _timed(f):
-    t0 = time.perf_counter()
+    """CPU time of this process (the suite shares 2 cores with other jobs)."""
+    t0 = time.process_time()
     f()
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def test_fit_wireframe_keeps_identity():
