@@ -249,12 +249,12 @@ def test_metrics_of_a_100_pole_curve_take_milliseconds():
     other = c.with_control(c.control * 1.001)
     M.curve_metrics(c)
     times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
+    for _ in range(5):  # CPU time: the suite runs in parallel on a shared machine
+        t0 = time.process_time()
         M.curve_metrics(c)
         M.max_deviation(other, c)
-        times.append(time.perf_counter() - t0)
-    assert min(times) < 0.1  # measured ~15 ms on 2 cores
+        times.append(time.process_time() - t0)
+    assert min(times) < 0.15  # measured ~15 ms CPU
 
 
 # --------------------------------------------------------------------------- real STEP curves

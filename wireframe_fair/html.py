@@ -111,9 +111,12 @@ def _run_section(run: dict) -> str:
 
 
 def _summary_section(report: dict) -> str:
-    rows = [f"<tr><td class=\"t\">{escape(k)}</td>{_cell(v, st if st != 'info' else '')}"
-            f"{_cell(b)}<td class=\"t {st if st != 'info' else ''}\">{st}</td></tr>"
-            for k, v, b, st in summary_checks(report)]
+    rows = []
+    for k, v, b, st in summary_checks(report):
+        cls = "" if st == "info" else st
+        bound = "" if b is None else escape(format_value(b))
+        rows.append(f'<tr><td class="t">{escape(k)}</td>{_cell(v, cls)}<td>{bound}</td>'
+                    f'{_cell(st, cls, text=True)}</tr>')
     return "<h2>Summary</h2>\n" + _table(["metric", "value", "bound", "status"], rows)
 
 

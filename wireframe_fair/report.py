@@ -14,6 +14,8 @@ denominator.
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import json
 import math
 import os
@@ -61,7 +63,12 @@ LESS_FAIR_RTOL = 1e-9
 
 def to_json_value(x):
     """Plain JSON value: numpy scalars/arrays to Python, tuples to lists, paths to
-    strings, non-finite floats to ``None``; dict keys become strings."""
+    strings, enums to their values, dataclasses to dicts, non-finite floats to ``None``;
+    dict keys become strings."""
+    if isinstance(x, enum.Enum):
+        return to_json_value(x.value)
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return to_json_value(dataclasses.asdict(x))
     if isinstance(x, dict):
         return {str(k): to_json_value(v) for k, v in x.items()}
     if isinstance(x, (list, tuple, np.ndarray)):
