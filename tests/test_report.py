@@ -99,7 +99,7 @@ def test_summary_values_are_the_maxima_over_curves_and_joins(rep, inputs):
     curves, joins, _, timings = inputs
     s = rep["summary"]
     assert s["curves"] == 4 and s["faired_curves"] == 3
-    assert s["g1_joins"] == 2 and s["corner_joins"] == 1
+    assert s["g1_joins"] == 2 and s["corner_joins"] == 1 and s["joins"] == 3
     assert s["max_g1_angle_deg"] == max(j["angle_out_deg"] for j in joins if j["kind"] == "g1")
     assert s["max_fixed_point_error"] == max(c["fixed_point_error"] for c in curves)
     assert s["max_deviation"] == max(c["deviation"] for c in curves)

@@ -42,7 +42,7 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "length_in", "length_out",
 JOIN_KEYS = ("vertex", "curves", "kind", "angle_in_deg", "angle_out_deg", "same_sense",
              "position_error")
 #: Keys of ``report["summary"]``.
-SUMMARY_KEYS = ("curves", "faired_curves", "g1_joins", "corner_joins", "max_g1_angle_deg",
+SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins", "max_g1_angle_deg",
                 "max_corner_angle_change_deg", "max_position_error", "max_fixed_point_error",
                 "max_length_change_rel", "max_deviation", "curves_less_fair", "read_seconds",
                 "fair_seconds", "write_seconds", "total_seconds", "fair_to_io_ratio", "unit")
@@ -161,7 +161,7 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
     return to_json_value({
         "curves": len(curves),
         "faired_curves": sum(1 for c in curves if c["faired"]),
-        "g1_joins": len(g1), "corner_joins": len(corner),
+        "joins": len(joins), "g1_joins": len(g1), "corner_joins": len(corner),
         "max_g1_angle_deg": _max(j["angle_out_deg"] for j in g1),
         "max_corner_angle_change_deg": _max(turn),
         "max_position_error": _max(j["position_error"] for j in joins),
