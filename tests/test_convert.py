@@ -41,8 +41,10 @@ def test_convert_round_trip(name, tmp_path):
     from wireframe_fair.commands.convert_cmd import convert
     from wireframe_fair.step import read_step
     src, out = root / name, tmp_path / "out.step"
-    summary = convert(_args(src, out))
-    wf_in, wf_out = read_step(src), read_step(out)
+    # keep_going: a few "readable" files lose a curve in OCCT (e.g. a composite curve);
+    # convert then writes what was read, and that is what must round-trip
+    summary = convert(_args(src, out, keep_going=True))
+    wf_in, wf_out = read_step(src, keep_going=True), read_step(out)
     tol = summary["tolerance"]
     assert tol == pytest.approx(1e-6 * wf_in.diagonal())
     assert len(wf_out.curves) == len(wf_in.curves) > 0
