@@ -125,13 +125,15 @@ def plot_curvature_chains(curves, chains, path, samples: int = 200, unit: str = 
 
 
 def _clip_to_after(ax, k_before, k_after, ratio=4.0) -> bool:
-    """Zoom the k axis onto the faired curve when the input curvature is more than
-    ``ratio`` times larger (noisy input would flatten the result to a line)."""
+    """k axis from 0; zoomed onto the faired curve when the input curvature is more than
+    ``ratio`` times larger (noisy input would flatten the result to a line). Returns
+    whether the input curve was clipped."""
     kb, ka = np.nanmax(k_before), np.nanmax(k_after)
-    if not (ka > 0 and kb > ratio * ka):
-        return False
-    ax.set_ylim(min(0.0, np.nanmin(k_after)), 1.5 * ka)
-    return True
+    clipped = bool(ka > 0 and kb > ratio * ka)
+    top = 1.5 * ka if clipped else 1.1 * max(kb, ka)
+    ax.set_ylim(0.0, top if top > 0 else 1.0)
+    ax.ticklabel_format(axis="y", useOffset=False)
+    return clipped
 
 
 def _chain_page(curves, profiles, chains, numbers, path, unit, title):

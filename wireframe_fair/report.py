@@ -42,7 +42,8 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "length_in", "length_out",
 JOIN_KEYS = ("vertex", "curves", "kind", "angle_in_deg", "angle_out_deg", "same_sense",
              "position_error")
 #: Keys of ``report["summary"]``.
-SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins", "max_g1_angle_deg",
+SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins",
+                "max_g1_angle_deg",
                 "max_corner_angle_change_deg", "max_position_error", "max_fixed_point_error",
                 "max_length_change_rel", "max_deviation", "curves_less_fair", "read_seconds",
                 "fair_seconds", "write_seconds", "total_seconds", "fair_to_io_ratio", "unit")
