@@ -122,10 +122,12 @@ def _inject(fault: str) -> None:
     elif fault == "hang":
         while True:
             time.sleep(3600)
-    elif fault == "memory":
+    elif fault == "memory":  # address space (what RLIMIT_AS caps), no pages touched
+        import numpy as np
+
         hog = []
         while True:
-            hog.append(bytearray(64 << 20))
+            hog.append(np.empty(64 << 20, dtype=np.uint8))
     elif fault == "exit":
         os._exit(3)
 
