@@ -67,7 +67,7 @@ class PrecheckInfo:
     curve_counts : {type: count} over :data:`CURVE_TYPES`; curve_ids : {type: ids};
     curve_set_items : ids of entities referenced as items of GEOMETRIC_(CURVE_)SETs;
     invalid_curves : {id: reason} for B-spline curves invalid as written;
-    seconds : time spent.
+    seconds : time spent; refs : referenced ids of each instance (file order).
     """
 
     path: str
@@ -80,6 +80,19 @@ class PrecheckInfo:
     curve_set_items: tuple[int, ...] = ()
     invalid_curves: dict = field(default_factory=dict)
     seconds: float = 0.0
+    refs: tuple = ()
+
+    def reachable(self, seeds) -> set:
+        """Ids reachable from ``seeds`` (included) along references."""
+        pos = {i: k for k, i in enumerate(self.ids)}
+        seen, stack = set(), [i for i in seeds if i in pos]
+        while stack:
+            i = stack.pop()
+            if i in seen:
+                continue
+            seen.add(i)
+            stack.extend(r for r in self.refs[pos[i]] if r not in seen)
+        return seen
 
     def type_of(self, entity_id: int) -> str | None:
         try:
@@ -242,12 +255,14 @@ def _check_graph(path, ids, bodies):
     from scipy.sparse.csgraph import connected_components
 
     index = {i: k for k, i in enumerate(ids)}
-    rows, cols, dangling = [], [], set()
+    rows, cols, dangling, refs = [], [], set(), []
     for k, b in enumerate(bodies):
-        for r in _REF.findall(b):
-            j = index.get(int(r))
+        mine = tuple(int(r) for r in _REF.findall(b))
+        refs.append(mine)
+        for r in mine:
+            j = index.get(r)
             if j is None:
-                dangling.add((ids[k], int(r)))
+                dangling.add((ids[k], r))
             else:
                 rows.append(k)
                 cols.append(j)
@@ -267,6 +282,7 @@ def _check_graph(path, ids, bodies):
         sizes = np.bincount(labels)
         members = np.flatnonzero(sizes[labels] > 1)
         _fail(path, f"reference cycle among entities {_ids_text({ids[k] for k in members})}")
+    return tuple(refs)
 
 
 def _bspline_problem(body: str) -> str | None:
@@ -333,8 +349,8 @@ def precheck(path) -> PrecheckInfo:
     _check_strings(path, strings)
     ids, bodies, starts = _entities(path, data)
     _check_reals(path, data, ids, starts)
-    _check_graph(path, ids, bodies)
+    refs = _check_graph(path, ids, bodies)
     types = [_leading_type(b) for b in bodies]
     counts, by_type, items, invalid = _curve_facts(ids, types, bodies)
     return PrecheckInfo(path, _schema(header), len(ids), tuple(ids), tuple(types), counts,
-                        by_type, items, invalid, time.perf_counter() - t0)
+                        by_type, items, invalid, time.perf_counter() - t0, refs)
