@@ -241,8 +241,11 @@ def _assert_real_png(path: Path):
 
 
 def test_plots_are_valid_nonblank_deterministic_pngs(inputs, tmp_path):
+    from types import SimpleNamespace
+
     curves = inputs[0]
-    chains = [[(0, False), (1, False), (2, False)], [(3, True)]]
+    # a graph.Chain-like value (curves, reversed) and a plain list of pairs
+    chains = [SimpleNamespace(curves=(0, 1, 2), reversed=(False, False, False)), [(3, True)]]
     paths = plot_all(curves, chains, tmp_path / "plots", unit="mm")
     assert [p.name for p in paths] == ["curvature_chains.png", "combs_3d.png"]
     ink, blue = _assert_real_png(paths[0])

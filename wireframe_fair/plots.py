@@ -8,7 +8,8 @@ version or date, so the same run writes the same files.
 ``curves`` is the list of curve dicts given to :func:`wireframe_fair.report.make_report`
 (keys ``name``, ``before``, ``after``; geometry NurbsData or BSplineCurve). A chain is a
 list of ``(curve index, reversed)`` pairs: G1-joined curves in order, ``reversed`` when
-a curve runs against the chain's direction.
+a curve runs against the chain's direction; :class:`wireframe_fair.graph.Chain` values
+(``curves``, ``reversed``) are accepted as they are.
 """
 
 from __future__ import annotations
@@ -85,6 +86,14 @@ def _chain_badness(profiles, chain):
     return total
 
 
+def _as_pairs(chain) -> list[tuple[int, bool]]:
+    """``[(index, reversed), ...]`` from such a list or a :class:`graph.Chain`-like value
+    (attributes ``curves`` and ``reversed``)."""
+    if hasattr(chain, "curves") and hasattr(chain, "reversed"):
+        return [(int(i), bool(r)) for i, r in zip(chain.curves, chain.reversed)]
+    return [(int(i), bool(r)) for i, r in chain]
+
+
 def _chain_title(curves, chain, width=90):
     names = " > ".join(str(curves[i].get("name") or f"#{i}") + ("(r)" if r else "")
                        for i, r in chain)
@@ -105,7 +114,7 @@ def plot_curvature_chains(curves, chains, path, samples: int = 200, unit: str = 
     per chain, joins marked by dotted lines; ``per_page`` chains per PNG, at most
     ``max_pages`` PNGs (then the least fair chains are shown). Returns the PNG paths
     (``path``, ``path_2``, ...)."""
-    chains = [list(c) for c in chains]
+    chains = [_as_pairs(c) for c in chains]
     for c in chains:
         for i, _ in c:
             if not 0 <= i < len(curves):
