@@ -29,7 +29,7 @@ import time
 from ..errors import UsageError
 
 __all__ = ["JOBS", "get_job", "available_jobs", "fair_job", "convert_job",
-           "selftest_fault_job"]
+           "selftest_fault_job", "join_metrics"]
 
 
 def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
@@ -62,13 +62,27 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     t2 = time.perf_counter()
     write_step(fitted, output_path)
     t3 = time.perf_counter()
-    summary = {"curves": len(fitted.curves), "g1_joins": None, "max_g1_angle_deg": None,
+    summary = {"curves": len(fitted.curves), **join_metrics(fitted),
                "max_deviation": deviation, "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
                "write_seconds": t3 - t2}
     report = {"job": "convert", "input": str(input_path), "output": str(output_path),
               "options": dict(options), "summary": summary}
     _ensure_report(report, report_path)
     return report
+
+
+def join_metrics(wire) -> dict:
+    """``joins`` (paired curve ends at shared vertices), ``g1_joins`` (those below the
+    smooth-angle threshold) and ``max_g1_angle_deg`` (largest tangent angle among them)
+    of :func:`wireframe_fair.graph.build_graph`."""
+    from ..graph import build_graph
+
+    if not wire.curves:
+        return {"joins": 0, "g1_joins": 0, "max_g1_angle_deg": None}
+    pairs = [j for j in build_graph(wire).joins if j.is_pair]
+    smooth = [j.angle_deg for j in pairs if j.smooth]
+    return {"joins": len(pairs), "g1_joins": len(smooth),
+            "max_g1_angle_deg": max(smooth) if smooth else None}
 
 
 def _fit_kwargs(options) -> dict:
