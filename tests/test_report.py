@@ -290,3 +290,15 @@ def test_html_shows_summary_escapes_names_and_colours_failures(rep, inputs, tmp_
     assert checks["max_deviation"] == "fail" and checks["max_g1_angle_deg"] == "pass"
     assert 'class="fail"' in render_html(strict)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plots", "report.html"]
+
+
+def test_metrics_report_and_html_stay_light():
+    """matplotlib belongs to plots.py only; OCP to the STEP layer (style rule 7)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, wireframe_fair.metrics, wireframe_fair.report, wireframe_fair.html; "
+            "print(sorted(m for m in ('matplotlib', 'OCP', 'build123d', 'cadquery') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
