@@ -20,6 +20,19 @@ from OCP.TDataStd import TDataStd_Name
 from OCP.TDF import TDF_Label
 from OCP.TopAbs import TopAbs_REVERSED
 
+def _silence_occt():
+    """The library never prints: drop OCCT's console printers (the reader child's
+    stdout is discarded anyway; the writer runs in the caller's process)."""
+    from OCP.Message import Message
+    messenger = Message.DefaultMessenger_s()
+    printers = messenger.Printers()
+    for p in [printers.Value(i) for i in range(1, printers.Length() + 1)] \
+            if hasattr(printers, "Value") else list(printers):
+        messenger.RemovePrinter(p)
+
+
+_silence_occt()
+
 __all__ = ["set_statics", "nurbs_of_edge", "edge_kind", "label_name", "ext_string",
            "UNIT_MM", "unit_of_names", "KIND_OF_TYPE"]
 

@@ -91,6 +91,7 @@ class _Context:
         self.layers = XCAFDoc_DocumentTool.LayerTool_s(doc.Main())
         self.curves, self.lost, self.mapped = [], [], set()
         self.degenerated = 0
+        self.set_names = _single_item_set_names(self.entities)
         self.unbounded = []
         tp = self.tr.TransientProcess()
         self.bound = {}
@@ -117,14 +118,33 @@ class _Context:
         return seq.Value(1).ToExtString()
 
 
-def _entity_name(ent) -> str:
+def _own_name(ent) -> str:
     if ent is None or not hasattr(ent, "Name"):
         return ""
     name = ent.Name()
     text = "" if name is None else name.ToCString()
-    if not text and isinstance(ent, StepShape_EdgeCurve):
-        return _entity_name(ent.EdgeGeometry())
     return "" if text.upper() == "NONE" else text
+
+
+def _entity_name(ent, set_names=None) -> str:
+    """The entity's name; an edge's curve's name; else the name of a curve set holding
+    only this item (OCCT writes per-curve names that way)."""
+    text = _own_name(ent)
+    if not text and isinstance(ent, StepShape_EdgeCurve):
+        text = _own_name(ent.EdgeGeometry())
+    if not text and set_names:
+        text = set_names.get(id(ent), "")
+    return text
+
+
+def _single_item_set_names(entities) -> dict:
+    out = {}
+    for ent in entities:
+        if isinstance(ent, StepShape_GeometricSet) and ent.Elements().Length() == 1:
+            item = ent.Elements().Value(1).Value()
+            if item is not None and _own_name(ent):
+                out[id(item)] = _own_name(ent)
+    return out
 
 
 def _sub_labels(ctx, label, edges):
@@ -198,7 +218,8 @@ def _part_edges(ctx, label, loc: TopLoc_Location, part_attrs: dict):
             ctx.lost.append((idx, "edge has no 3-D curve"))
             continue
         a = attrs.get(j, {})
-        name = a.get("name") or _entity_name(None if idx is None else ctx.entities[idx - 1])
+        name = a.get("name") or _entity_name(None if idx is None else ctx.entities[idx - 1],
+                                             ctx.set_names)
         ctx.curves.append({
             **geo, "kind": edge_kind(edge), "name": name or "", "model_index": idx,
             "local_ends": _edge_ends(edge),
@@ -247,7 +268,8 @@ def _recover_curve(ctx, item_index: int, ent):
     if not sense:
         geo = reversed_arrays(geo)
     kind = "bspline" if "BSpline" in ent.DynamicType().Name() else "other"
-    ctx.curves.append({**geo, "kind": kind, "name": _entity_name(ent), "local_ends": None,
+    ctx.curves.append({**geo, "kind": kind, "name": _entity_name(ent, ctx.set_names),
+                       "local_ends": None,
                        "model_index": item_index, "color": None, "layer": None,
                        "part": None, "source": "recovered"})
 

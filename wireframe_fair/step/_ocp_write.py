@@ -1,0 +1,126 @@
+"""Write curves through ``STEPCAFControl_Writer`` from an XCAF document (in process).
+
+One free shape (a compound of edges, one STEP product) per part; one edge per curve,
+registered as a sub-shape label carrying its name (``TDataStd_Name``), curve colour
+(``XCAFDoc_ColorCurv``) and layer (``XCAFDoc_LayerTool``). The document's length unit
+and ``write.step.unit`` are both the output unit, so coordinates are written as given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from OCP.BRep import BRep_Builder
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
+from OCP.Geom import Geom_BSplineCurve
+from OCP.gp import gp_Pnt
+from OCP.IFSelect import IFSelect_ReturnStatus
+from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+from OCP.STEPCAFControl import STEPCAFControl_Controller, STEPCAFControl_Writer
+from OCP.STEPControl import STEPControl_StepModelType
+from OCP.TColgp import TColgp_Array1OfPnt
+from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+from OCP.TCollection import TCollection_ExtendedString
+from OCP.TDataStd import TDataStd_Name
+from OCP.TDocStd import TDocStd_Document
+from OCP.TopoDS import TopoDS_Compound
+from OCP.UnitsMethods import UnitsMethods_LengthUnit
+from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+from ._ocp import ext_string, set_statics
+
+__all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS"]
+
+#: our unit name -> write.step.unit value
+STEP_UNIT = {"mm": "MM", "cm": "CM", "m": "M", "inch": "INCH", "foot": "FT", "um": "UM",
+             "km": "KM", "mile": "MI"}
+#: schema request -> write.step.schema value
+STEP_SCHEMA = {"AP214": "AP214IS", "AP242": "AP242DIS", "AP203": "AP203"}
+
+WRITE_STATICS = {
+    "write.step.assembly": 0, "write.step.nonmanifold": 0, "write.precision.mode": 0,
+    "write.surfacecurve.mode": 1, "write.step.vertex.mode": 0,
+    "write.stepcaf.subshapes.name": 1, "write.step.product.name": "wireframe",
+    "write.step.codepage": "UTF8", "xstep.cascade.unit": "MM",
+}
+
+
+def _array_real(values) -> TColStd_Array1OfReal:
+    arr = TColStd_Array1OfReal(1, len(values))
+    for i, v in enumerate(values, start=1):
+        arr.SetValue(i, float(v))
+    return arr
+
+
+def _bspline(c: dict) -> Geom_BSplineCurve:
+    """Geom_BSplineCurve from flat knots (distinct knots + multiplicities)."""
+    knots, mults = np.unique(np.asarray(c["knots"], float), return_counts=True)
+    poles = TColgp_Array1OfPnt(1, len(c["poles"]))
+    for i, p in enumerate(np.asarray(c["poles"], float), start=1):
+        poles.SetValue(i, gp_Pnt(*map(float, p)))
+    m = TColStd_Array1OfInteger(1, len(mults))
+    for i, v in enumerate(mults, start=1):
+        m.SetValue(i, int(v))
+    if c["weights"] is None:
+        return Geom_BSplineCurve(poles, _array_real(knots), m, int(c["degree"]), False)
+    return Geom_BSplineCurve(poles, _array_real(c["weights"]), _array_real(knots), m,
+                             int(c["degree"]), False)
+
+
+def _edge(c: dict):
+    curve = _bspline(c)
+    u0, u1 = c["domain"]
+    maker = BRepBuilderAPI_MakeEdge(curve, float(u0), float(u1))
+    if not maker.IsDone():
+        raise ValueError(f"curve {c['name'] or '#?'}: OCCT cannot make an edge "
+                         f"({maker.Error()})")
+    return maker.Edge()
+
+
+def _add_part(doc, name: str, curves: list):
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    layers = XCAFDoc_DocumentTool.LayerTool_s(doc.Main())
+    builder, compound = BRep_Builder(), TopoDS_Compound()
+    builder.MakeCompound(compound)
+    edges = [_edge(c) for c in curves]
+    for e in edges:
+        builder.Add(compound, e)
+    label = shapes.AddShape(compound, False)
+    TDataStd_Name.Set_s(label, ext_string(name))
+    for c, e in zip(curves, edges):
+        sub = shapes.AddSubShape(label, e)
+        if sub.IsNull():
+            raise ValueError(f"curve {c['name']!r}: sub-shape label not created")
+        if c["name"]:
+            TDataStd_Name.Set_s(sub, ext_string(c["name"]))
+        if c["color"] is not None:
+            colors.SetColor(sub, Quantity_Color(*map(float, c["color"]),
+                                                Quantity_TypeOfColor.Quantity_TOC_RGB),
+                            XCAFDoc_ColorType.XCAFDoc_ColorCurv)
+        if c["layer"]:
+            layers.SetLayer(sub, ext_string(c["layer"]), False)
+
+
+def write_plain(parts: list, path: str, unit: str, unit_mm: float, schema: str) -> None:
+    """Write ``parts`` = [(part name, [curve dicts])] to ``path``; raises RuntimeError
+    with OCCT's status when the writer does not report RetDone."""
+    STEPCAFControl_Controller.Init_s()
+    writer = STEPCAFControl_Writer()
+    set_statics({**WRITE_STATICS, "write.step.unit": STEP_UNIT.get(unit, "MM"),
+                 "write.step.schema": schema})
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, unit_mm,
+                                         UnitsMethods_LengthUnit.UnitsMethods_LengthUnit_Millimeter)
+    for name, curves in parts:
+        _add_part(doc, name, curves)
+    for mode in ("SetColorMode", "SetNameMode", "SetLayerMode"):
+        getattr(writer, mode)(True)
+    for mode in ("SetPropsMode", "SetSHUOMode", "SetDimTolMode", "SetMaterialMode"):
+        if hasattr(writer, mode):
+            getattr(writer, mode)(False)
+    if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
+        raise RuntimeError("OCCT transfer to STEP failed")
+    status = writer.Write(path)
+    if status != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise RuntimeError(f"OCCT writer returned {str(status).split('_')[-1]}")
