@@ -218,7 +218,8 @@ def _part_edges(ctx, label, loc: TopLoc_Location, part_attrs: dict):
             ctx.lost.append((idx, "edge has no 3-D curve"))
             continue
         a = attrs.get(j, {})
-        name = a.get("name") or _entity_name(None if idx is None else ctx.entities[idx - 1],
+        own_name = a.get("name") if (a.get("name") or "").upper() != "NONE" else None
+        name = own_name or _entity_name(None if idx is None else ctx.entities[idx - 1],
                                              ctx.set_names)
         ctx.curves.append({
             **geo, "kind": edge_kind(edge), "name": name or "", "model_index": idx,
