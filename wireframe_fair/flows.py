@@ -1,0 +1,254 @@
+"""The nine geometric flows of Xu & Yang (2014) as semi-implicit Galerkin steps.
+
+Each flow builds the linear system of one semi-implicit (Dziuk-type) Euler step of size
+``tau`` on the current curve ``x^m``: every geometric coefficient (``|x'|``, ``t``, ``k``,
+averages ``k0``, ``k1``, ``kbar``, ``eps`` terms) is taken from ``x^m``, the highest-order
+operator is implicit in ``x^{m+1}``, lower-order terms are explicit. Unknowns are the
+control points in blocked order ``p = [P[:, 0], P[:, 1], P[:, 2]]`` (plus extra unknowns
+for mixed forms). Time accuracy and step size control live in :mod:`.evolve`.
+
+Look flows up by paper id or readable name: ``FLOWS["4.4"]``, ``get_flow("curve-diffusion")``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from types import MappingProxyType
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import forms
+from .assembly import QuadData
+
+__all__ = ["StepSystem", "Flow", "FLOWS", "FLOW_NAMES", "get_flow", "plane_normal", "oriented_normal"]
+
+
+def _kron3(A):
+    return sp.block_diag([A, A, A], format="csr")
+
+
+def _flat(P):
+    return np.asarray(P, float).T.ravel()
+
+
+def plane_normal(control: np.ndarray, rtol: float = 1e-9):
+    """Unit normal of the plane holding ``control`` (None if the points are not planar)."""
+    c = control - control.mean(axis=0)
+    _, s, vt = np.linalg.svd(c, full_matrices=False)
+    if s[0] == 0 or s[-1] > rtol * s[0]:
+        return None
+    return vt[-1]
+
+
+def oriented_normal(q: QuadData, plane, eps: float):
+    """Oriented normal ``N`` (Definition 2.1) and signed curvature ``k_s = kvec . N``.
+
+    Plane curves: ``N`` is the tangent turned by +90 degrees about the plane normal.
+    Space curves: ``N = kvec / (k + eps)`` normalised, with its sign carried along the
+    curve so that it flips only where the curvature passes through zero.
+    """
+    if plane is not None:
+        N = np.cross(plane[None, :], q.t)
+        return N, np.einsum("qc,qc->q", q.kvec, N)
+    n = q.kvec / (q.k + eps)[:, None]
+    nn = n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    sign = np.ones(len(nn))
+    for i in range(1, len(nn)):
+        sign[i] = sign[i - 1] * (1.0 if nn[i] @ nn[i - 1] >= 0 else -1.0)
+    N = nn * sign[:, None]
+    return N, np.einsum("qc,qc->q", q.kvec, N)
+
+
+@dataclass(frozen=True)
+class Flow:
+    """One flow of Xu & Yang (2014). ``paper_id`` is the equation number, ``order`` 2 or 4,
+    ``eps`` the regularisation of ``n_eps = kvec / (k + eps)`` and ``1 / (k + eps)`` (in units
+    of curvature, relative to ``1 / L`` when ``eps_relative``)."""
+
+    paper_id: str
+    name: str
+    order: int
+    equation: str
+    eps: float = 0.0
+    eps_relative: bool = False
+
+    def with_eps(self, eps: float, relative: bool = False) -> "Flow":
+        return replace(self, eps=float(eps), eps_relative=relative)
+
+    def eps_value(self, length: float) -> float:
+        return self.eps * (2 * np.pi / length if self.eps_relative else 1.0)
+
+    def prepare(self, curve) -> dict:
+        """Per-run context: the plane of a plane curve (for oriented normals)."""
+        return {"plane": plane_normal(curve.control)}
+
+    def system(self, q: QuadData, P: np.ndarray, tau: float, ctx: dict):
+        """``(lhs, rhs)`` of one semi-implicit Euler step; see the flow's docstring."""
+        return _SYSTEMS[self.paper_id](self, q, P, tau, ctx)
+
+    def __str__(self):
+        return f"{self.paper_id} {self.name}: {self.equation}"
+
+
+# --------------------------------------------------------------------------- steps
+
+
+@dataclass(frozen=True, eq=False)
+class StepSystem:
+    """One linear step. ``lhs`` is ``(n, n)`` with ``rhs (n, 3)`` when the operator is the
+    same for x, y and z, else ``(3n + e, 3n + e)`` on the blocked vector plus ``e`` extra
+    unknowns. With ``multiplier = (r1, g)`` the solution is ``z0 + lam z1`` (``z1`` solving
+    ``rhs = r1`` with homogeneous constraints) with ``lam`` such that ``g . (p - p^m) = 0``:
+    a discrete Lagrange multiplier that keeps an invariant with gradient ``g``."""
+
+    lhs: sp.spmatrix
+    rhs: np.ndarray
+    multiplier: tuple | None = None
+
+    @property
+    def scalar(self) -> bool:
+        return self.rhs.ndim == 2
+
+
+def _simple(q, P, tau, A, force=None):
+    """``(M + tau A) P^{m+1} = M P^m + tau F`` for all three coordinates."""
+    M = forms.mass(q)
+    rhs = M @ P if force is None else M @ P + tau * force
+    return StepSystem(M + tau * A, rhs)
+
+
+def _curvature_flow(self, q, P, tau, ctx):
+    """3.1 ``x_t = kvec``: ``(M + tau K) P^{m+1} = M P^m``."""
+    return _simple(q, P, tau, forms.stiffness(q))
+
+
+def _averaged_curvature(self, q, P, tau, ctx):
+    """3.4 ``x_t = (k - k0) n_eps = kvec - (k0 + eps) n_eps``,
+    ``k0 = int k^2/(k+eps) ds / int k/(k+eps) ds``; ``kvec`` implicit, the rest explicit."""
+    eps = self.eps_value(q.length)
+    g = 1.0 / (q.k + eps)
+    k0 = np.sum(q.ds * q.k**2 * g) / np.sum(q.ds * q.k * g)
+    force = -(k0 + eps) * q.kvec * g[:, None]
+    return _simple(q, P, tau, forms.stiffness(q), forms.normal_load(q, force))
+
+
+def _length_preserving(self, q, P, tau, ctx):
+    """3.6 ``x_t = (k - k1) n_eps = kvec - (k1 + eps) n_eps``,
+    ``k1 = int k^3/(k+eps) ds / int k^2/(k+eps) ds`` is exactly the value that makes
+    ``dL/dt = -int x_t . kvec ds`` vanish; discretely ``k1`` is that multiplier for the
+    discrete length gradient ``K P^m`` (so the step keeps ``L`` to second order in tau)."""
+    eps = self.eps_value(q.length)
+    K = forms.stiffness(q)
+    base = _simple(q, P, tau, K)
+    G = forms.normal_load(q, q.kvec / (q.k + eps)[:, None])
+    return StepSystem(base.lhs, base.rhs, multiplier=(-tau * G, K @ P))
+
+
+def _area_preserving(self, q, P, tau, ctx):
+    """3.5 ``x_t = (k_s - kbar) N = kvec - kbar N``. ``kbar = (1/L) int k_s ds`` is the value
+    making ``int x_t . N ds = 0`` (for plane curves ``dA/dt = 0``); discretely it is that
+    multiplier for ``G = int N phi ds``, the discrete area gradient of a plane curve."""
+    N, _ = oriented_normal(q, ctx.get("plane"), self.eps_value(q.length))
+    base = _simple(q, P, tau, forms.stiffness(q))
+    G = forms.normal_load(q, N)
+    return StepSystem(base.lhs, base.rhs, multiplier=(-tau * G, G))
+
+
+def _curve_diffusion(self, q, P, tau, ctx):
+    """4.3 ``x_t = -(lap_c k_s) N``, mixed with ``kappa = k_s`` as a second unknown:
+
+    ``int (x^{m+1} - x^m) . N chi ds = tau int d_s kappa d_s chi ds`` and
+    ``int kappa N . eta ds + int d_s x^{m+1} . d_s eta ds = 0`` (N from ``x^m``).
+    """
+    N, _ = oriented_normal(q, ctx.get("plane"), self.eps_value(q.length))
+    G = forms.coupled_mass(q, N)
+    K = forms.stiffness(q)
+    top = _kron3(K)
+    rhs_top = np.zeros(3 * q.n)
+    plane = ctx.get("plane")
+    if plane is not None:
+        # N . plane = 0: out-of-plane motion is not seen by the first equation; hold it
+        # with a mass term (it stays zero, as for the continuous flow of a plane curve).
+        Mp = sp.kron(np.outer(plane, plane), forms.mass(q), format="csr") / q.length**2
+        top = top + Mp
+        rhs_top = Mp @ _flat(P)
+    lhs = sp.bmat([[top, G.T], [G, -tau * K]], format="csr")
+    rhs = np.concatenate([rhs_top, G @ _flat(P)])
+    return StepSystem(lhs, rhs)
+
+
+def _quasi_diffusion(self, q, P, tau, ctx):
+    """4.4 ``x_t = -lap_c kvec``, weak form (4.5): ``(M + tau B) P^{m+1} = M P^m``."""
+    return _simple(q, P, tau, forms.bilaplace(q))
+
+
+def _projective(self, q, P, tau, ctx):
+    """4.6 ``x_t = -(I - t t^T) lap_c kvec = -lap_c kvec - (3/2)(k^2)_s t``:
+    ``(M + tau B) P^{m+1} = M P^m + tau (3/2) int k^2 d_s(t phi) ds``."""
+    return _simple(q, P, tau, forms.bilaplace(q), 1.5 * forms.tangential_div_load(q, q.k**2))
+
+
+def _elastic(self, q, P, tau, ctx):
+    """4.12 ``x_t = -2 lap_c kvec - 3 k^2 kvec``, weak form (4.13):
+    ``(M + 2 tau B) P^{m+1} = M P^m + 3 tau K_{k^2} P^m``."""
+    force = 3.0 * (forms.stiffness(q, q.k**2) @ P)
+    return _simple(q, P, tau, 2.0 * forms.bilaplace(q), force)
+
+
+def _minimal_curvature(self, q, P, tau, ctx):
+    """4.18 ``x_t = -(lap_c n + k kvec)``, weak form (4.19):
+    ``(M + tau B_{1/(k+eps)}) P^{m+1} = M P^m + tau K_k P^m``."""
+    eps = self.eps_value(q.length)
+    force = forms.stiffness(q, q.k) @ P
+    return _simple(q, P, tau, forms.bilaplace(q, 1.0 / (q.k + eps)), force)
+
+
+_SYSTEMS = {
+    "3.1": _curvature_flow,
+    "3.4": _averaged_curvature,
+    "3.5": _area_preserving,
+    "3.6": _length_preserving,
+    "4.3": _curve_diffusion,
+    "4.4": _quasi_diffusion,
+    "4.6": _projective,
+    "4.12": _elastic,
+    "4.18": _minimal_curvature,
+}
+
+_DEFS = [
+    Flow("3.1", "curvature", 2, "x_t = kvec"),
+    Flow("3.4", "averaged-curvature", 2, "x_t = (k - k0) n_eps, k0 = int k^2/(k+eps) ds / int k/(k+eps) ds",
+         eps=1e-3, eps_relative=True),
+    Flow("3.5", "area-preserving", 2, "x_t = (k_s - kbar) N, kbar = (1/L) int k_s ds", eps=1e-3,
+         eps_relative=True),
+    Flow("3.6", "length-preserving", 2, "x_t = (k - k1) n_eps, k1 = int k^3/(k+eps) ds / int k^2/(k+eps) ds",
+         eps=1e-3, eps_relative=True),
+    Flow("4.3", "curve-diffusion", 4, "x_t = -(lap_c k_s) N", eps=1e-3, eps_relative=True),
+    Flow("4.4", "quasi-curve-diffusion", 4, "x_t = -lap_c kvec = -lap_c^2 x"),
+    Flow("4.6", "projective-quasi-diffusion", 4, "x_t = -(I - t t^T) lap_c kvec"),
+    Flow("4.12", "minimal-squared-curvature", 4, "x_t = -2 lap_c kvec - 3 k^2 kvec"),
+    Flow("4.18", "minimal-curvature", 4, "x_t = -(lap_c n + k kvec), n ~ kvec/(k+eps)", eps=0.1),
+]
+
+for _f in _DEFS:
+    object.__setattr__(_f, "__doc__", _SYSTEMS[_f.paper_id].__doc__)
+
+#: paper id -> flow (default parameters)
+FLOWS = MappingProxyType({f.paper_id: f for f in _DEFS})
+#: readable name -> flow
+FLOW_NAMES = MappingProxyType({f.name: f for f in _DEFS})
+
+
+def get_flow(key) -> Flow:
+    """A flow by paper id (``"4.4"``), readable name (``"curve-diffusion"``), or a Flow."""
+    if isinstance(key, Flow):
+        return key
+    s = str(key).strip().lower().replace("_", "-").replace(" ", "-")
+    if s in FLOWS:
+        return FLOWS[s]
+    for name, f in FLOW_NAMES.items():
+        if s in (name, name + "-flow"):
+            return f
+    known = ", ".join(f"{f.paper_id} ({f.name})" for f in _DEFS)
+    raise ValueError(f"unknown flow {key!r}; known flows: {known}")
