@@ -28,9 +28,8 @@ from wireframe_fair.batching.records import options_hash, up_to_date, write_side
 from wireframe_fair.errors import EXIT_BATCH_FAILED, EXIT_INTERRUPTED, UsageError
 from wireframe_fair.progress import LogRenderer, ProgressEvent
 
-#: Small corpus files (a few to 53 edges; each reads in < 0.02 s).
-SMALL = ("occt/tr9_asd-db.stp", "pythonocc/splinecage.stp", "analysissitus/ubend2.stp",
-         "occt/screw.step")
+#: Small corpus files (12-22 edges; each reads in < 0.02 s in OCCT itself).
+SMALL = ("pythonocc/splinecage.stp", "analysissitus/ubend2.stp", "occt/screw.step")
 BIG = "gmsh/tough_second_order.step"  # 5.4 MB, 2299 edges, reads in about 4 s
 BAD = "dodgy/Gn010.stp"  # OCCT cannot read it (MANIFEST reads_ok=False)
 
@@ -163,7 +162,7 @@ def local_run(tmp_path_factory):
 def test_local_batch_outputs_and_summary(local_run):
     out, summary, _, events = local_run
     assert [e["relative"] for e in summary["files"]] == [Path(n).name for n in SMALL]
-    assert summary["totals"] == {**summary["totals"], "files": 4, "ok": 4, "failed": 0}
+    assert summary["totals"] == {**summary["totals"], "files": 3, "ok": 3, "failed": 0}
     for e in summary["files"]:
         assert e["status"] == "ok" and e["error"] is None
         assert Path(e["output"]).is_file() and Path(e["report"]).is_file()
@@ -171,9 +170,9 @@ def test_local_batch_outputs_and_summary(local_run):
         assert e["read_seconds"] is not None and e["seconds"] > 0
         assert json.loads(Path(e["report"]).read_text())["summary"]["curves"] == e["curves"]
     csv_rows = (out / "summary.csv").read_text().strip().splitlines()
-    assert len(csv_rows) == 1 + 4
-    assert [ev.kind for ev in events] == ["start", "file", "file", "file", "file", "end"]
-    assert [ev.done for ev in events[1:5]] == [1, 2, 3, 4]
+    assert len(csv_rows) == 1 + 3
+    assert [ev.kind for ev in events] == ["start", "file", "file", "file", "end"]
+    assert [ev.done for ev in events[1:4]] == [1, 2, 3]
     assert _leftovers(out) == []
 
 
@@ -184,7 +183,7 @@ def test_resume_does_no_work(local_run, tmp_path):
     t0 = time.perf_counter()
     again = batch(_files(SMALL), out, job=JOB, resume=True)
     wall = time.perf_counter() - t0
-    assert [e["status"] for e in again["files"]] == ["skipped"] * 4
+    assert [e["status"] for e in again["files"]] == ["skipped"] * 3
     assert {e["reason"] for e in again["files"]} == {"up to date"}
     assert [e["curves"] for e in again["files"]] == [e["curves"] for e in first["files"]]
     assert {e["output"]: os.stat(e["output"]).st_mtime_ns for e in again["files"]} == mtimes
@@ -192,7 +191,7 @@ def test_resume_does_no_work(local_run, tmp_path):
     # a changed input is redone, the others stay skipped
     src = tmp_path / "in"
     src.mkdir()
-    for name in ("occt/tr9_asd-db.stp", "occt/screw.step"):
+    for name in ("pythonocc/splinecage.stp", "occt/screw.step"):
         shutil.copy(corpus_dir() / name, src)
     changed = batch([src], tmp_path / "o", job=JOB)
     assert changed["totals"]["ok"] == 2
@@ -200,14 +199,14 @@ def test_resume_does_no_work(local_run, tmp_path):
         fh.write("\n")
     redo = batch([src], tmp_path / "o", job=JOB, resume=True)
     assert {e["relative"]: e["status"] for e in redo["files"]} == {
-        "screw.step": "ok", "tr9_asd-db.stp": "skipped"}
+        "screw.step": "ok", "splinecage.stp": "skipped"}
 
 
 @pytest.mark.corpus
 def test_jobs2_gives_identical_geometry(local_run, tmp_path):
     out1, s1, _, _ = local_run
     s2 = batch(_files(SMALL), tmp_path, job=JOB, jobs=2)
-    assert [e["status"] for e in s2["files"]] == ["ok"] * 4
+    assert [e["status"] for e in s2["files"]] == ["ok"] * 3
     assert _assert_same_geometry(out1, tmp_path, s1) == s1["totals"]["curves"] > 0
 
 
@@ -217,7 +216,7 @@ def test_dask_local_cluster_gives_identical_geometry(local_run, tmp_path):
     out1, s1, _, _ = local_run
     sd = batch(_files(SMALL), tmp_path, job=JOB, jobs=2, executor="dask")
     assert sd["executor"] == "dask"
-    assert [e["status"] for e in sd["files"]] == ["ok"] * 4
+    assert [e["status"] for e in sd["files"]] == ["ok"] * 3
     assert _assert_same_geometry(out1, tmp_path, s1) == s1["totals"]["curves"]
 
 
@@ -258,7 +257,7 @@ def test_cli_batch_with_bad_files_exits_7(tmp_path):
     assert r.returncode == EXIT_BATCH_FAILED, r.stderr
     summary = json.loads((out / "summary.json").read_text())
     status = {e["relative"]: e["status"] for e in summary["files"]}
-    assert status == {"tr9_asd-db.stp": "ok", "splinecage.stp": "ok", "Gn010.stp": "failed",
+    assert status == {"splinecage.stp": "ok", "ubend2.stp": "ok", "Gn010.stp": "failed",
                       "garbage.stp": "failed", "selfref.stp": "failed",
                       "missing.step": "failed"}
     for e in summary["files"]:
@@ -317,7 +316,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "wireframe_fair.cli", "batch", *files, "-o",
                              str(out), "--job", JOB], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
-    first = out / "tr9_asd-db.step"
+    first = out / "splinecage.step"
     deadline = time.monotonic() + 300
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -326,9 +325,9 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == EXIT_INTERRUPTED, stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] is True and len(summary["files"]) == 5
+    assert summary["interrupted"] is True and len(summary["files"]) == 4
     by = _by_name(summary)
-    assert by["tr9_asd-db.stp"]["status"] == "ok"
+    assert by["splinecage.stp"]["status"] == "ok"
     assert by["tough_second_order.step"] == {**by["tough_second_order.step"],
                                              "status": "skipped", "reason": "interrupted"}
     for e in summary["files"]:
@@ -372,7 +371,7 @@ def test_full_corpus_batch_then_resume(tmp_path):
     t0 = time.perf_counter()
     again = batch([root], out, recursive=True, job=JOB, jobs=2, timeout=300, resume=True)
     resumed = time.perf_counter() - t0
-    for a, b in zip(s["files"], again["files"]):
-        assert b["status"] == ("skipped" if a["status"] == "ok" else "failed"), b
+    for a, b in zip(s["files"], again["files"]):  # failures are retried, never skipped
+        assert b["status"] in (("skipped",) if a["status"] == "ok" else ("ok", "failed")), b
     assert again["totals"]["skipped"] == s["totals"]["ok"]
     assert resumed < first

@@ -93,10 +93,17 @@ def run_isolated(spec: dict, registry: ProcessRegistry | None = None) -> dict:
             _publish(spec, stage)
             write_sidecar(entry)
         else:
-            entry.update(output=None, report=None)
+            entry.update(output=None, report=None, error=_unstage(entry["error"], spec, stage))
         return entry
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _unstage(text, spec: dict, stage: str):
+    """Name the final output in messages instead of its staging copy."""
+    if not text:
+        return text
+    return text.replace(os.path.join(stage, os.path.basename(spec["output"])), spec["output"])
 
 
 def _make_stage(spec: dict) -> str:
