@@ -24,6 +24,12 @@ def _limit_memory(memory_mb):
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
+def _is_memory(exc) -> bool:
+    text = f"{type(exc).__name__} {exc}"
+    return isinstance(exc, MemoryError) or any(
+        w in text for w in ("map segment", "bad_alloc", "OutOfMemory", "Cannot allocate"))
+
+
 def _operation(job: dict):
     op = job["op"]
     if op == "read":
@@ -39,10 +45,11 @@ def main(argv=None) -> int:
     _limit_memory(job.get("memory_mb"))
     try:
         result = {"ok": True, "value": _operation(job)}
-    except MemoryError:
-        result = {"ok": False, "error": f"memory limit of {job.get('memory_mb')} MB exceeded"}
     except Exception as exc:  # reported to the parent as data, which raises its own type
-        result = {"ok": False, "error": f"{type(exc).__name__}: {exc}"}
+        text = f"{type(exc).__name__}: {exc}"
+        if job.get("memory_mb") and _is_memory(exc):
+            text = f"memory limit of {job['memory_mb']} MB exceeded ({text[:120]})"
+        result = {"ok": False, "error": text}
     tmp = job["out"] + ".part"
     with open(tmp, "wb") as fh:
         pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)

@@ -213,7 +213,11 @@ def _part_edges(ctx, label, loc: TopLoc_Location, part_attrs: dict):
         if max(abs(first), abs(last)) >= UNBOUNDED:
             ctx.unbounded.append(idx)
             continue
-        geo = nurbs_of_edge(TopoDS.Edge_s(edge.Moved(loc)))
+        try:
+            geo = nurbs_of_edge(TopoDS.Edge_s(edge.Moved(loc)))
+        except Exception as exc:  # OCCT conversion errors: this edge is lost, not the file
+            ctx.lost.append((idx, f"edge curve not convertible to NURBS: {exc}"))
+            continue
         if geo is None:
             ctx.lost.append((idx, "edge has no 3-D curve"))
             continue
@@ -261,7 +265,11 @@ def _recover_curve(ctx, item_index: int, ent):
     if not isinstance(ent, StepGeom_BoundedCurve):
         ctx.unbounded.append(item_index)
         return
-    curve = StepToGeom.MakeCurve_s(ent, factors)
+    try:
+        curve = StepToGeom.MakeCurve_s(ent, factors)
+    except Exception as exc:  # OCCT construction errors: this curve is lost, not the file
+        ctx.lost.append((item_index, f"curve-set item not rebuildable: {exc}"))
+        return
     if curve is None:
         ctx.lost.append((item_index, "curve-set item not transferred and not rebuildable"))
         return

@@ -62,6 +62,16 @@ def _run_reader(path, timeout, memory_mb) -> dict:
     return plain
 
 
+def _dedupe(losses):
+    """One loss per entity id (the first reason); id-less losses all kept."""
+    seen, out = set(), []
+    for eid, why in losses:
+        if eid is None or eid not in seen:
+            out.append((eid, why))
+            seen.add(eid)
+    return out
+
+
 def _entity_id(info: PrecheckInfo, plain: dict, index):
     """STEP ``#id`` of an OCCT model index (the model numbers entities in file order)."""
     if index is None or plain.get("n_model_entities") != info.n_entities:
@@ -100,7 +110,8 @@ def _check_curves(curves, losses):
     for c in curves:
         why = _invalid_reason(c, zero)
         if why:
-            losses.append((c.entity_id, f"{c.label}: {why}"))
+            who = f"#{c.entity_id}" if c.entity_id is not None else "curve"
+            losses.append((c.entity_id, f"{who}{f' {c.name!r}' if c.name else ''}: {why}"))
         else:
             good.append(c)
     return good
@@ -241,7 +252,9 @@ def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOU
     counts = _accounting(info, plain, curves, losses)
     for eid in counts["entities_not_read"]:
         losses.append((eid, f"#{eid} {info.type_of(eid)}: no curve obtained"))
-    problems.append(_explain(counts))
+    losses = _dedupe(losses)
+    counts["lost"] = len(losses)
+    problems.insert(0, _explain(counts))
     problems.extend(why for _, why in losses)
     lost_text = (f"{len(losses)} curve(s) lost or invalid: "
                  f"{_ids_text({i for i, _ in losses}) or 'no entity ids'}; "

@@ -1,0 +1,232 @@
+"""Bad input: every kind of broken file gives the right exception with one line naming
+the file -- through ``read_step`` and through the CLI in a subprocess -- and never a
+crash of the caller; inputs are never modified. Also an unwritable output for
+``write_step``.
+
+The bad files are built by the tests in ``tmp_path`` from a small hand-written valid
+STEP file (two cubic B-splines in a geometric curve set).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import corpus_dir
+from wireframe_fair import CurveRecord, NurbsData, Wireframe
+from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
+from wireframe_fair.step import read_step, write_step
+from wireframe_fair.step.read import _run_reader
+
+TEMPLATE = """ISO-10303-21;
+HEADER;
+FILE_DESCRIPTION(('wireframe_fair bad-input template'),'2;1');
+FILE_NAME('template.stp','2026-01-01T00:00:00',('wireframe_fair'),(''),'','','');
+FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 3 1 1 }'));
+ENDSEC;
+DATA;
+#10=CARTESIAN_POINT('',(0.0,0.0,0.0));
+#11=CARTESIAN_POINT('',(1.0,2.0,0.0));
+#12=CARTESIAN_POINT('',(3.0,2.0,1.0));
+#13=CARTESIAN_POINT('',(4.0,0.0,1.0));
+#20=CARTESIAN_POINT('',(4.0,0.0,1.0));
+#21=CARTESIAN_POINT('',(5.0,-2.0,1.0));
+#22=CARTESIAN_POINT('',(7.0,-2.0,0.0));
+#23=CARTESIAN_POINT('',(8.0,0.0,0.0));
+#100=B_SPLINE_CURVE_WITH_KNOTS('first',3,(#10,#11,#12,#13),.UNSPECIFIED.,.F.,.F.,
+  (4,4),(0.0,1.0),.UNSPECIFIED.);
+#101=B_SPLINE_CURVE_WITH_KNOTS('second',3,(#20,#21,#22,#23),.UNSPECIFIED.,.F.,.F.,
+  (4,4),(0.0,1.0),.UNSPECIFIED.);
+#9990=APPLICATION_CONTEXT('automotive_design');
+#9000=PRODUCT_CONTEXT('',#9990,'mechanical');
+#9001=PRODUCT('part','part','',(#9000));
+#9002=PRODUCT_DEFINITION_FORMATION('','',#9001);
+#9003=PRODUCT_DEFINITION_CONTEXT('part definition',#9990,'design');
+#9004=PRODUCT_DEFINITION('','',#9002,#9003);
+#9005=PRODUCT_DEFINITION_SHAPE('','',#9004);
+#9006=(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.MILLI.,.METRE.));
+#9007=(NAMED_UNIT(*)PLANE_ANGLE_UNIT()SI_UNIT($,.RADIAN.));
+#9008=(NAMED_UNIT(*)SI_UNIT($,.STERADIAN.)SOLID_ANGLE_UNIT());
+#9009=UNCERTAINTY_MEASURE_WITH_UNIT(LENGTH_MEASURE(1.0E-7),#9006,'distance_accuracy_value','');
+#9010=(GEOMETRIC_REPRESENTATION_CONTEXT(3)GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#9009))GLOBAL_UNIT_ASSIGNED_CONTEXT((#9006,#9007,#9008))REPRESENTATION_CONTEXT('','3D'));
+#9020=GEOMETRIC_CURVE_SET('wire_set',(#100,#101));
+#9021=GEOMETRICALLY_BOUNDED_WIREFRAME_SHAPE_REPRESENTATION('',(#9020),#9010);
+#9022=SHAPE_DEFINITION_REPRESENTATION(#9005,#9021);
+ENDSEC;
+END-ISO-10303-21;
+"""
+
+IGES = ("                                                                        S      1\n"
+        "1H,,1H;,4HPART,8Hpart.igs,                                              G      1\n"
+        "     110       1       0       0       0       0       0       000000000D      1\n"
+        "110,0.0,0.0,0.0,1.0,1.0,1.0;                                           1P      1\n"
+        "S      1G      1D      2P      1                                        T      1\n")
+
+
+def _variants() -> dict:
+    """name -> (file text or bytes, expected exception, text in the message)."""
+    t = TEMPLATE
+    rng = np.random.default_rng(20261213)
+    zero = t
+    for xyz in ("(1.0,2.0,0.0)", "(3.0,2.0,1.0)"):
+        zero = zero.replace(xyz, "(0.0,0.0,0.0)")
+    zero = zero.replace("#13=CARTESIAN_POINT('',(4.0,0.0,1.0))", "#13=CARTESIAN_POINT('',(0.0,0.0,0.0))")
+    return {
+        "empty": (b"", UnreadableInput, "empty file"),
+        "random": (rng.integers(0, 256, 4096, dtype=np.uint8).tobytes(), UnreadableInput,
+                   "not"),
+        "truncated": (t[: len(t) // 2], UnreadableInput, "truncated"),
+        "iges": (IGES, UnreadableInput, "not a STEP file"),
+        "dangling": (t.replace("(#100,#101))", "(#100,#101,#102))"), UnreadableInput,
+                     "dangling reference to undefined entity #102"),
+        "selfref": (t.replace("(#100,#101))", "(#100,#101,#9020))"), UnreadableInput,
+                    "self-referencing entity #9020"),
+        "cycle": (t.replace("#9021=GEOMETRICALLY_BOUNDED_WIREFRAME_SHAPE_REPRESENTATION('',(#9020)",
+                            "#9021=GEOMETRICALLY_BOUNDED_WIREFRAME_SHAPE_REPRESENTATION('',(#9020,#9022)"),
+                  UnreadableInput, "reference cycle"),
+        "overflow": (t.replace("(3.0,2.0,1.0)", "(3.0,1.E400,1.0)"), UnreadableInput,
+                     "non-finite real '1.E400' in #12"),
+        "bad_utf8": (t.encode().replace(b"'first'", b"'f\xe9rst'"), UnreadableInput,
+                     "not valid UTF-8"),
+        "bad_escape": (t.replace("'first'", "'\\X2\\00E\\X0\\'"), UnreadableInput,
+                       "bad STEP string encoding"),
+        "zero_length": (zero, InvalidInput, "#100 'first': degenerate length"),
+        "decreasing_knots": (t.replace("(4,4),(0.0,1.0),.UNSPECIFIED.);\n#101",
+                                       "(4,4),(1.0,0.0),.UNSPECIFIED.);\n#101"),
+                             InvalidInput, "#100: invalid B-spline as written: knots not increasing"),
+        "bad_multiplicities": (t.replace("(4,4),(0.0,1.0),.UNSPECIFIED.);\n#101",
+                                         "(4,3),(0.0,1.0),.UNSPECIFIED.);\n#101"),
+                               InvalidInput, "multiplicities sum to 7"),
+        "unknown_entity": (t.replace("#101=B_SPLINE_CURVE_WITH_KNOTS(",
+                                     "#101=B_SPLINE_CURVE_WITH_KNOTZ("),
+                           InvalidInput, "#101 B_SPLINE_CURVE_WITH_KNOTZ: no curve obtained"),
+    }
+
+
+VARIANTS = _variants()
+
+
+def _write(tmp_path, name, content) -> str:
+    path = tmp_path / f"{name}.step"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode("utf-8"))
+    return str(path)
+
+
+def _sha(path) -> str:
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def _cli(*args):
+    env = {**os.environ, "PYTHONIOENCODING": "utf-8"}
+    return subprocess.run([sys.executable, "-m", "wireframe_fair.cli", *args],
+                          capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_template_itself_reads(tmp_path):
+    wf = read_step(_write(tmp_path, "ok", TEMPLATE))
+    assert [c.name for c in wf.curves] == ["first", "second"]
+    assert [c.entity_id for c in wf.curves] == [100, 101]
+    assert np.allclose(wf.curves[1].geometry.end_points(), [[4, 0, 1], [8, 0, 0]])
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_bad_file_through_read_step(tmp_path, name):
+    content, exc_type, text = VARIANTS[name]
+    path = _write(tmp_path, name, content)
+    before = _sha(path)
+    with pytest.raises(exc_type) as info:
+        read_step(path)
+    line = info.value.one_line()
+    assert "\n" not in line and line.startswith(path)
+    assert text in line, line
+    assert _sha(path) == before
+
+
+@pytest.mark.parametrize("name", ["empty", "iges", "selfref", "overflow", "zero_length",
+                                  "decreasing_knots", "unknown_entity"])
+def test_bad_file_through_cli(tmp_path, name):
+    content, exc_type, text = VARIANTS[name]
+    path = _write(tmp_path, name, content)
+    before = _sha(path)
+    res = _cli("inspect", path)
+    assert res.returncode == exc_type.exit_code, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert path in lines[0] and text in lines[0]
+    assert _sha(path) == before
+
+
+def test_keep_going_returns_the_rest_with_the_losses(tmp_path):
+    content, _, _ = VARIANTS["unknown_entity"]
+    path = _write(tmp_path, "unknown", content)
+    wf = read_step(path, keep_going=True)
+    assert [c.name for c in wf.curves] == ["first"]
+    assert any("#101" in p for p in wf.problems)
+    assert wf.entity_counts["lost"] == 1
+    res = _cli("inspect", "--keep-going", "--json", path)
+    assert res.returncode == 0, res.stderr
+
+
+def test_directory_and_missing_file(tmp_path):
+    for path, text in ((str(tmp_path), "is a directory"),
+                       (str(tmp_path / "missing.step"), "file not found")):
+        with pytest.raises(UnreadableInput, match=text):
+            read_step(path)
+        res = _cli("inspect", path)
+        assert res.returncode == 3 and len(res.stderr.strip().splitlines()) == 1
+        assert text in res.stderr
+
+
+def test_segfault_in_the_reader_child_is_an_error_of_the_file(tmp_path):
+    """Skipping the precheck, OCCT really segfaults on a self-referencing curve set; the
+    caller survives and gets UnreadableInput naming the signal."""
+    path = _write(tmp_path, "selfref", VARIANTS["selfref"][0])
+    with pytest.raises(UnreadableInput, match="crashed \\(SIGSEGV\\)"):
+        _run_reader(path, 120, 4096)
+    assert read_step(_write(tmp_path, "ok", TEMPLATE)).curves  # this process is fine
+
+
+def test_time_and_memory_limits_of_the_child(tmp_path):
+    path = _write(tmp_path, "ok", TEMPLATE)
+    with pytest.raises(UnreadableInput, match="timed out after 0.05 s"):
+        read_step(path, timeout=0.05)
+    with pytest.raises(UnreadableInput, match="memory limit of 64 MB exceeded"):
+        read_step(path, memory_mb=64)
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["occt/nist_ftc_08_asme1_ap242-2.stp",
+                                  "occt/tessellated_tetrahedron_ap242.step",
+                                  "occt/bug33100_window.step", "dodgy/Gn010.stp"])
+def test_corpus_files_without_curves(name):
+    path = str(corpus_dir() / name)
+    before = _sha(path)
+    with pytest.raises(InvalidInput, match="no curves"):
+        read_step(path)
+    res = _cli("inspect", path)
+    assert res.returncode == 4 and len(res.stderr.strip().splitlines()) == 1
+    assert "no curves" in res.stderr and "Traceback" not in res.stderr
+    assert _sha(path) == before
+
+
+def _wireframe():
+    k = np.array([0, 0, 0, 0, 1, 1, 1, 1.0])
+    poles = np.array([[0, 0, 0], [1, 2, 0], [3, 2, 1], [4, 0, 1.0]])
+    return Wireframe((CurveRecord("c", None, "bspline", NurbsData(3, k, poles)),))
+
+
+def test_unwritable_output_path(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    for target in (blocker / "out.step", tmp_path / "no_such_dir" / "out.step",
+                   "/proc/wireframe_fair_out.step"):
+        with pytest.raises(WriteFailed) as info:
+            write_step(_wireframe(), target)
+        assert "\n" not in info.value.one_line()
+    assert sorted(os.listdir(tmp_path)) == ["a_file"]
+    assert blocker.read_text() == "not a directory"
