@@ -339,3 +339,21 @@ def test_singular_end_parametrisation_is_tolerated():
     regular = BSplineCurve.clamped(P[1:])
     assert 0 < m.curvature_extrema < 20 and M.curvature_extrema(regular) < 20
     assert np.isnan(k[0]) and np.all(np.isfinite(k[1:]))
+
+
+@pytest.mark.corpus
+def test_micro_spans_of_real_cad_curves_cost_milliseconds():
+    """CAx-IF rotor assembly: degree-11 rational B-splines with a first span 1.6e-7 long
+    where derivatives are round-off noise. Adaptive refinement can never converge there;
+    the work budget must stop it (before the budget, one curve took 73 s)."""
+    from conftest import corpus_dir
+
+    edges = _occt_bspline_edges(corpus_dir() / "occt" / "trj4_pm2-ec-214.stp", limit=5000)
+    micro = [nd for _, nd in edges if np.min(np.diff(M._breaks(nd))) < 1e-6 * np.ptp(nd.domain)]
+    assert len(micro) >= 4
+    for nd in micro[:6]:
+        t0 = time.process_time()
+        m = M.curve_metrics(nd)
+        assert time.process_time() - t0 < 1.0  # measured <= 0.08 s
+        assert np.isfinite([m.length, m.bending_energy, m.curvature_variation]).all()
+        assert m.length == pytest.approx(nd.length(), rel=1e-9)

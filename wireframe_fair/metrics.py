@@ -18,14 +18,21 @@ Quadrature. Every integral ``int f ds = int f |x'| du`` is split at the knots in
 domain (the integrand is smooth inside a span). With ``subdivide=n`` every span is cut
 into ``n`` equal pieces with ``n_gauss`` Gauss-Legendre points each (a fixed rule, used
 to measure convergence). By default the rule is *adaptive*: 8 points on every span (4
-pieces per rational span), and a piece is halved while the 8-point rule on its halves
-differs from the rule on the whole by more than ``RTOL = 1e-9`` of the running total
-(at most 16 halvings). The integrands are not polynomial, and near an inflection of a
-space curve (``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the
-adaptive rule resolves it. On the test curves the result is exact to ~1e-12 relative. A curve that is only
-C1 at a knot (degree 2, or a multiple knot) has a curvature *jump* there; the jump is a
-Dirac term in ``dk/ds`` that no finite integral carries, so ``curvature_variation`` counts
-the smooth part inside the spans only (the jumps still show in ``curvature_extrema``).
+pieces per rational span); a piece ``h`` wide (of a domain ``H`` wide) is accepted when
+the 8-point rule on its halves differs from the rule on the whole by at most
+``RTOL (h / H) x total`` (``RTOL = 1e-9``; floors ``RTOL x (L, 1/L, 1/L^3)`` per
+integral), else halved; all pieces are accepted once the summed differences are below
+``RTOL x total``, after 16 halvings, or when the work budget (64 pieces per span + 1000)
+is spent -- a pathological micro-span (real CAD files have spans 1e-7 long with
+``k ~ 1e4``) then costs milliseconds, not minutes, and the value is the best estimate.
+The integrands are not polynomial, and near an inflection of a space curve
+(``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the adaptive rule
+resolves it. On the test curves the result is exact to ~1e-12 relative.
+
+Jumps. A curve that is only C1 at a knot (degree 2, or a multiple knot) has a curvature
+*jump* there; the jump is a Dirac term in ``dk/ds`` that no finite integral carries, so
+``curvature_variation`` counts the smooth part inside the spans only (the jumps still
+show in ``curvature_extrema``).
 """
 
 from __future__ import annotations
@@ -48,9 +55,11 @@ __all__ = [
 N_GAUSS = 8
 #: Initial pieces per knot span (adaptive quadrature): polynomial, rational.
 SUBDIVIDE = (1, 4)
-#: Adaptive quadrature: relative accuracy and maximum number of halvings of a piece.
+#: Adaptive quadrature: relative accuracy, maximum halvings of a piece, and the work
+#: budget in pieces (per knot span, plus 1000).
 RTOL = 1e-9
 MAX_LEVEL = 16
+MAX_PIECES_PER_SPAN = 64
 #: Curvature samples per knot span for extrema counting (x 4 for rational spans).
 EXTREMA_SAMPLES = 24
 
@@ -197,22 +206,27 @@ def _piece_integrals(curve, a, b, xg, wg):
 
 
 def _adaptive(curve, g, s, rtol, max_level):
-    """Adaptive Gauss-Legendre: a piece is halved while its two halves disagree with it
-    by more than ``rtol`` x the running totals (floors ``rtol x (L, 1/L, 1/L^3)``)."""
+    """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget)."""
     xg, wg = gauss_legendre(g)
     br = _pieces(curve, s)
     a, b = br[:-1], br[1:]
+    width = br[-1] - br[0]
+    budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
     whole = _piece_integrals(curve, a, b, xg, wg)
-    done = np.zeros(3)
+    done, used = np.zeros(3), a.size
     for _ in range(max_level):
         mid = 0.5 * (a + b)
         both = _piece_integrals(curve, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
         left, right = both[:a.size], both[a.size:]
         halves = left + right
+        used += 2 * a.size
         est = done + halves.sum(axis=0)
         L = max(est[0], 1e-300)
         tol = rtol * np.maximum(np.abs(est), [L, 1.0 / L, L**-3])
-        ok = np.all(np.abs(halves - whole) <= tol, axis=1)
+        err = np.abs(halves - whole)
+        ok = np.all(err <= tol * ((b - a) / width)[:, None], axis=1) | ~np.all(np.isfinite(err), axis=1)
+        if np.all(err[~ok].sum(axis=0) <= tol) or used + 4 * np.count_nonzero(~ok) > budget:
+            ok[:] = True  # globally converged, or out of budget: accept the halves
         done += halves[ok].sum(axis=0)
         bad = ~ok
         a, b = np.concatenate([a[bad], mid[bad]]), np.concatenate([mid[bad], b[bad]])
