@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     job = args.job or ("fair" if "fair" in available_jobs() else "convert")
     files = pick_files(args.files)
     configs = [(1, "local"), (2, "local")] + ([] if args.no_dask else [(2, "dask")])
-    results = []
+    results, load = [], os.getloadavg()[0]
     for jobs, executor in configs:
         results.append(run(files, job, jobs, executor))
         print(f"{results[-1]['config']}: {results[-1]['wall']:.1f} s", file=sys.stderr)
@@ -92,7 +92,8 @@ def main(argv=None) -> int:
                 f"Python {platform.python_version()}), job `{job}`, {len(files)} corpus files "
                 f"(MANIFEST order, read time 0.05-0.7 s each):\n\n"
                 + "\n".join(f"- `{Path(f).relative_to(CORPUS)}`" for f in files)
-                + "\n\n" + out + "\n\nEach file runs in its own worker process (interpreter "
+                + f"\n\n1-minute load average at the start: {load:.1f} (other work on the "
+                f"machine competes for the cores).\n\n" + out + "\n\nEach file runs in its own worker process (interpreter "
                 "start, imports, read in the STEP layer's child, job, write); the speed-up "
                 "of jobs=2 over jobs=1 is bounded by the 2 cores and by anything else "
                 "running on the machine at the time.\n")
