@@ -7,8 +7,8 @@ Properties, sec. 4.3):
     L = sum_i L_i,  L_i = int |C_i'(u)| du
     c = (1/L) sum_i int C_i(u) |C_i'(u)| du
 
-both by Gauss quadrature over every knot span (rational spans subdivided, see
-:meth:`NurbsData.quadrature`). Used for input vs result vs re-read output.
+both by Gauss quadrature over every knot span, each span cut into :data:`PIECES` pieces
+(see :meth:`NurbsData.quadrature`). Used for input vs result vs re-read output.
 """
 
 from __future__ import annotations
@@ -20,9 +20,15 @@ from .wireframe import Wireframe
 __all__ = ["properties", "compare"]
 
 
+#: Gauss points per piece and pieces per knot span. |C'| is not polynomial: with few
+#: pieces a span whose speed varies strongly is integrated with errors up to 1e-3
+#: relative (8 points, one piece); 16 pieces bring that below 1e-10.
+N_GAUSS, PIECES = 8, 16
+
+
 def _curve_moments(geometry) -> tuple[float, np.ndarray]:
     """(length, first moment int C |C'| du) of one curve."""
-    u, w = geometry.quadrature()
+    u, w = geometry.quadrature(N_GAUSS, PIECES * (2 if geometry.is_rational else 1))
     d = geometry.derivatives(u, 1)
     speed = np.linalg.norm(d[1], axis=1)
     return float(np.sum(w * speed)), (w * speed) @ d[0]

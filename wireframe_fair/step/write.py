@@ -111,7 +111,8 @@ def _compare(expected: list, got: Wireframe, scale: float) -> tuple[float, bool,
         names &= a.name == b.name
         same_color = (a.color is None) == (b.color is None) and (
             a.color is None or np.allclose(a.color, b.color, atol=1e-6))
-        attrs &= bool(same_color and a.layer == b.layer)
+        # the OCCT writer strips blanks around layer names ('  0' -> '0')
+        attrs &= bool(same_color and (a.layer or "").strip() == (b.layer or "").strip())
     return worst, names, attrs
 
 

@@ -1,0 +1,156 @@
+"""Writing STEP: verified round trips of names, colours, layers, unit, schema and exact
+geometry; failed verification leaves nothing behind; corpus files round-trip."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from conftest import corpus_dir
+from wireframe_fair import BSplineCurve, CurveRecord, NurbsData, Wireframe
+from wireframe_fair.errors import WriteFailed
+from wireframe_fair.step import read_step, write_step
+from wireframe_fair.step.precheck import precheck
+from wireframe_fair.tolerances import TOL
+from wireframe_fair.validation import compare, properties
+
+
+def _curves(seed=7, n=4):
+    rng = np.random.default_rng(seed)
+    out = []
+    names = ["Kurve ä €", "crème brûlée", "кривая", "plain"]
+    for i in range(n):
+        c = BSplineCurve.clamped(rng.normal(size=(6 + i, 3)) * 10, 3)
+        out.append(CurveRecord(names[i % 4], None, "bspline", NurbsData.from_bspline(c),
+                               color=(1.0, 0.5, 0.25) if i % 2 == 0 else None,
+                               layer=["Ebene 1", None, "Ebene 2", "Ebene 1"][i % 4],
+                               part="Teil ö"))
+    # an exact rational quarter circle (weights 1, 1/sqrt2, 1)
+    w = np.array([1, np.sqrt(0.5), 1])
+    arc = NurbsData(2, [0, 0, 0, 1, 1, 1], [[5, 0, 0], [5, 5, 0], [0, 5, 0]], w)
+    out.append(CurveRecord("arc", None, "circle", arc, (0.0, 0.0, 1.0), "Ebene 2", "Teil ö"))
+    return tuple(out)
+
+
+def _wf(unit="mm", unit_mm=1.0, schema="AUTOMOTIVE_DESIGN"):
+    return Wireframe(_curves(), unit=unit, unit_mm=unit_mm, schema=schema)
+
+
+def _max_sample_distance(a: Wireframe, b: Wireframe, scale=1.0) -> float:
+    worst = 0.0
+    for x, y in zip(a.curves, b.curves):
+        u = np.linspace(*x.geometry.domain, 101)
+        v = np.linspace(*y.geometry.domain, 101)
+        worst = max(worst, np.linalg.norm(x.geometry(u) * scale - y.geometry(v), axis=1).max())
+    return worst / a.diagonal()
+
+
+def test_round_trip_names_colours_layers_geometry(tmp_path):
+    wf = _wf()
+    out = tmp_path / "out.step"
+    rep = write_step(wf, out)
+    assert rep.verified and rep.names_ok and rep.attributes_ok and rep.curves == 5
+    assert rep.max_difference <= TOL.verify
+    got = read_step(out)
+    assert [c.name for c in got.curves] == [c.name for c in wf.curves]
+    assert [c.layer for c in got.curves] == [c.layer for c in wf.curves]
+    for a, b in zip(wf.curves, got.curves):
+        assert (a.color is None and b.color is None) or np.allclose(a.color, b.color, atol=1e-6)
+        assert b.part == "Teil ö"
+        assert b.geometry.degree == a.geometry.degree
+        # written with 12-13 significant digits (1/3 is not exact in the file)
+        assert np.allclose(b.geometry.knots, a.geometry.knots, rtol=0, atol=1e-12)
+        assert np.allclose(b.geometry.poles, a.geometry.poles, rtol=1e-12, atol=1e-12)
+    assert got.curves[-1].geometry.is_rational
+    assert _max_sample_distance(wf, got) < 1e-9
+    assert compare(properties(wf), properties(got), 1e-12)["ok"]
+    assert sorted(os.listdir(tmp_path)) == ["out.step"]  # no temporary file left
+
+
+@pytest.mark.parametrize("unit,unit_mm,needle", [
+    ("inch", 25.4, "CONVERSION_BASED_UNIT('INCH'"), ("m", 1000.0, "SI_UNIT($,.METRE.)"),
+    ("mm", 1.0, "SI_UNIT(.MILLI.,.METRE.)")])
+def test_unit_is_kept(tmp_path, unit, unit_mm, needle):
+    wf = _wf(unit, unit_mm)
+    out = tmp_path / f"{unit}.step"
+    assert write_step(wf, out).unit == unit
+    assert needle in out.read_text(encoding="utf-8").replace(" ", "")
+    got = read_step(out)
+    assert (got.unit, got.unit_mm) == (unit, unit_mm)
+    assert _max_sample_distance(wf, got) < 1e-9  # same numbers: coordinates in file unit
+
+
+def test_unit_conversion_on_request(tmp_path):
+    wf = _wf("inch", 25.4)
+    out = tmp_path / "mm.step"
+    assert write_step(wf, out, unit="mm").unit == "mm"
+    got = read_step(out)
+    assert got.unit == "mm"
+    assert _max_sample_distance(wf, got, scale=25.4) < 1e-9 * 25.4
+
+
+@pytest.mark.parametrize("schema,file_schema", [
+    (None, "AUTOMOTIVE_DESIGN"), ("AP214", "AUTOMOTIVE_DESIGN"),
+    ("AP242", "AP242_MANAGED_MODEL_BASED_3D_ENGINEERING"), ("AP203", "CONFIG_CONTROL_DESIGN")])
+def test_schema(tmp_path, schema, file_schema):
+    out = tmp_path / "s.step"
+    write_step(_wf(), out, schema=schema)
+    assert precheck(out).schema.upper().startswith(file_schema)
+    assert read_step(out).schema.upper().startswith(file_schema)
+
+
+def test_schema_as_read_by_default(tmp_path):
+    out = tmp_path / "s.step"
+    write_step(_wf(schema="AP242_MANAGED_MODEL_BASED_3D_ENGINEERING_MIM_LF"), out)
+    assert precheck(out).schema.startswith("AP242")
+
+
+def test_failed_verification_leaves_nothing_and_keeps_existing_output(tmp_path):
+    good = tmp_path / "out.step"
+    write_step(_wf(), good)
+    before = good.read_bytes()
+    curves = list(_curves())
+    g = curves[0].geometry
+    bad_poles = g.poles.copy()
+    bad_poles[2, 1] = np.nan  # the OCCT writer writes 'NAN' and reports success
+    curves[0] = curves[0].with_geometry(NurbsData(g.degree, g.knots, bad_poles))
+    with pytest.raises(WriteFailed, match="verification of the written file failed"):
+        write_step(Wireframe(tuple(curves)), good)
+    assert good.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["out.step"]
+    # a degenerate (zero-length) curve fails the re-read check the same way
+    pt = np.zeros((4, 3))
+    zero = CurveRecord("dot", None, "bspline", NurbsData(3, [0, 0, 0, 0, 1, 1, 1, 1], pt))
+    with pytest.raises(WriteFailed, match="degenerate length"):
+        write_step(Wireframe((_curves()[0], zero)), tmp_path / "new.step")
+    assert sorted(os.listdir(tmp_path)) == ["out.step"]
+
+
+def test_input_file_is_never_touched(tmp_path):
+    src = tmp_path / "in.step"
+    write_step(_wf(), src)
+    before = src.read_bytes()
+    wf = read_step(src)
+    write_step(wf, tmp_path / "copy.step")
+    assert src.read_bytes() == before
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", ["pythonocc/splinecage.stp", "gmsh/U_Joint_2.stp",
+                                  "occt/t4mec.stp", "analysissitus/as1-oc-214.stp",
+                                  "occt/trj6_k1-ec-214.stp", "occt/tr9_asd-db.stp"])
+def test_corpus_round_trip(tmp_path, name):
+    src = corpus_dir() / name
+    wf = read_step(src)
+    out = tmp_path / "rt.step"
+    rep = write_step(wf, out)
+    assert rep.curves == len(wf.curves) and rep.max_difference <= TOL.verify
+    got = read_step(out)
+    assert (got.unit, got.unit_mm) == (wf.unit, wf.unit_mm)
+    assert len(got.curves) == len(wf.curves)
+    d = compare(properties(wf), properties(got), 1e-9)
+    assert d["ok"], d
+    names_in = sorted(c.name for c in wf.curves)
+    assert sorted(c.name for c in got.curves) == names_in
