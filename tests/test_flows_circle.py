@@ -96,20 +96,20 @@ def _fixed_step_error(curve, fid, t_end, dt, scheme, reference):
 
 
 @pytest.mark.parametrize("scheme,order", [("euler", 1), ("extrapolated", 2)])
-@pytest.mark.parametrize("fid", ["3.1", "3.6", "4.3", "4.12"])
+@pytest.mark.parametrize("fid", ["3.1", "3.4", "3.5", "3.6", "4.3", "4.4", "4.6", "4.12", "4.18"])
 def test_time_convergence_order(fid, scheme, order):
     """Fixed steps on a non-circular plane curve against a fine-step reference (same
     space discretisation, so only the time error is measured). The error is geometric
     (distance between the curves): tangential motion of control points is not part of
     a flow's solution."""
-    th = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    th = np.linspace(0, 2 * np.pi, 12, endpoint=False)
     r = 1 + 0.1 * np.cos(3 * th)
     c = wf.BSplineCurve.interpolate(np.c_[r * np.cos(th), r * np.sin(th), 0 * th], closed=True)
-    t_end = 0.02 if fid.startswith("3") else 0.002
+    t_end = 0.01 if fid.startswith("3") else 0.001
     ref = None
-    for st in steps(c, fid, dt=t_end / 512, t_end=t_end, scheme="extrapolated", redistribute_ratio=0):
+    for st in steps(c, fid, dt=t_end / 1024, t_end=t_end, scheme="extrapolated", redistribute_ratio=0):
         ref = st.curve
-    dts = t_end / np.array([8, 16, 32, 64])
+    dts = t_end / np.array([16, 32, 64, 128])
     errs = [_fixed_step_error(c, fid, t_end, dt, scheme, ref) for dt in dts]
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert slope >= order - 0.05, f"observed order {slope:.3f}, errors {errs}"

@@ -195,3 +195,25 @@ def test_precheck_accepts_odd_headers():
     assert precheck(root / "occt/bug31000_InSensitive.stp").n_entities > 0  # 'Header;'
     assert precheck(root / "gmsh/step_header_data.stp").schema == ""        # empty schema
     assert precheck(root / "dodgy/Gn012.stp").n_entities == 23               # comment first
+
+
+@pytest.mark.corpus
+def test_inspect_command_lists_curves_units_and_joins():
+    import json
+    import subprocess
+    import sys
+    path = corpus_dir() / "gmsh/U_Joint_2.stp"
+    res = subprocess.run([sys.executable, "-m", "wireframe_fair.cli", "inspect", "--json",
+                          str(path)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    wf = read_step(path)
+    assert doc["unit"] == "inch" and len(doc["curves"]) == len(wf.curves)
+    lengths = [c.geometry.length() for c in wf.curves]
+    assert np.allclose([c["length"] for c in doc["curves"]], lengths, rtol=1e-12)
+    assert doc["entity_counts"]["curves_read"] == len(wf.curves)
+    assert doc["graph"]["joins"] == len(doc["joins"]) > 0
+    assert {j["type"] for j in doc["joins"]} <= {"smooth", "corner", "corner-set"}
+    text = subprocess.run([sys.executable, "-m", "wireframe_fair.cli", "inspect", str(path),
+                           "--angle", "5"], capture_output=True, text=True, timeout=300)
+    assert text.returncode == 0 and "length [inch]" in text.stdout and "joins:" in text.stdout

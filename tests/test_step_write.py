@@ -154,3 +154,36 @@ def test_corpus_round_trip(tmp_path, name):
     assert d["ok"], d
     names_in = sorted(c.name for c in wf.curves)
     assert sorted(c.name for c in got.curves) == names_in
+
+
+def test_without_verification_the_text_is_still_checked(tmp_path):
+    curves = list(_curves())
+    g = curves[1].geometry
+    poles = g.poles.copy()
+    poles[0, 0] = np.inf
+    curves[1] = curves[1].with_geometry(NurbsData(g.degree, g.knots, poles))
+    with pytest.raises(WriteFailed, match="non-finite real"):
+        write_step(Wireframe(tuple(curves)), tmp_path / "x.step", verify=False)
+    assert os.listdir(tmp_path) == []
+    rep = write_step(_wf(), tmp_path / "y.step", verify=False)
+    assert not rep.verified and np.isnan(rep.max_difference)
+
+
+def test_from_shapes_build123d_and_cadquery(tmp_path):
+    import build123d as bd
+    import cadquery as cq
+    from wireframe_fair.step import from_shapes
+    box = from_shapes(bd.Box(10, 20, 30))
+    assert len(box) == 12  # each edge shared by two faces is one curve
+    assert properties(box)["length"] == pytest.approx(4 * 60, rel=1e-12)
+    cyl = from_shapes(cq.Workplane().circle(5).extrude(3))
+    kinds = sorted(c.kind for c in cyl.curves)
+    assert kinds == ["circle", "circle", "line"]
+    circles = [c for c in cyl.curves if c.kind == "circle"]
+    assert all(c.geometry.is_rational for c in circles)
+    for c in circles:  # exact rational circle: every sample at radius 5
+        r = np.linalg.norm(c.geometry.sample(257)[:, :2], axis=1)
+        assert np.allclose(r, 5.0, rtol=0, atol=1e-12)
+    named = from_shapes([bd.Edge.make_line((0, 0, 0), (1, 0, 0))], names=["Achse ä"])
+    write_step(named, tmp_path / "n.step")
+    assert [c.name for c in read_step(tmp_path / "n.step").curves] == ["Achse ä"]

@@ -137,6 +137,16 @@ def _verify(tmp: str, wf: Wireframe, unit: str, scale: float):
     return worst
 
 
+def _text_only(tmp: str) -> float:
+    """Without verification the written text is still checked (finite reals)."""
+    from .precheck import precheck
+    try:
+        precheck(tmp)
+    except WireframeFairError as exc:
+        raise WriteFailed(f"the written file is not valid STEP: {exc.message}") from exc
+    return float("nan")
+
+
 def _temp_in(directory: str, path: str) -> str:
     if not os.path.isdir(directory):
         raise WriteFailed("output directory does not exist", path=path)
@@ -171,7 +181,7 @@ def write_step(wireframe: Wireframe, path, *, schema: str | None = None,
                         STEP_SCHEMA[key])
         except (RuntimeError, ValueError) as exc:
             raise WriteFailed(f"STEP writer failed: {exc}", path=path) from exc
-        worst = _verify(tmp, wireframe, unit_name, scale) if verify else float("nan")
+        worst = _verify(tmp, wireframe, unit_name, scale) if verify else _text_only(tmp)
         os.replace(tmp, path)
     except WriteFailed as exc:
         exc.path = exc.path or path
