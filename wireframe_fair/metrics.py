@@ -401,8 +401,12 @@ def _length_to(curve, grid, S, u):
     return S[j] + h * (sp @ wg)
 
 
-def curvature_profile(curve, m: int = 200, signed: bool = False):
+def curvature_profile(curve, m: int = 200, signed: bool = False, newton: int = 3):
     """``(s, k)``: ``m`` arc-length positions (uniform in s) and the curvature there.
+
+    ``s`` is always the exact arc length of the sample; ``newton`` steps make the
+    spacing uniform (:func:`arc_length_params`; ``newton=0``: only as uniform as the
+    linear inversion of the tabulated ``s(u)``, a third of the cost, for plots).
 
     ``signed=True`` (plane curves only) gives ``k`` the sign of ``(x' x x'') . n`` with
     ``n`` the plane normal (from the SVD of samples, oriented so its largest component
@@ -411,7 +415,7 @@ def curvature_profile(curve, m: int = 200, signed: bool = False):
     _check_curve(curve)
     if m < 2:
         raise ValueError(f"a curvature profile needs m >= 2 samples, got {m}")
-    u, s = arc_length_params(curve, int(m))
+    u, s = arc_length_params(curve, int(m), newton=int(newton))
     k = curvature(curve, u)
     if signed:
         k = k * _plane_sign(curve, u)

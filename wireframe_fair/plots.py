@@ -56,7 +56,7 @@ def page_paths(path, pages: int) -> list[Path]:
 def _profiles(curves, chains, state, samples):
     """``{curve index: (s, k)}`` for every curve in ``chains``, in state 'before'/'after'."""
     used = sorted({i for c in chains for i, _ in c})
-    return {i: metrics.curvature_profile(curves[i][state], samples) for i in used}
+    return {i: metrics.curvature_profile(curves[i][state], samples, newton=0) for i in used}
 
 
 def _chain_profile(profiles, chain):
@@ -176,8 +176,13 @@ def _polyline(curve, m=96):
 
 
 def _comb(curve, teeth):
-    u, _ = metrics.arc_length_params(curve, teeth)
-    return metrics.derivatives3(curve, u)[0], metrics.curvature_vectors(curve, u)
+    """Comb roots and curvature vectors at >= ``teeth`` parameters spread over the spans."""
+    u = metrics._params(curve, teeth)
+    d = metrics.derivatives3(curve, u)
+    s2 = np.einsum("qc,qc->q", d[1], d[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kvec = (d[2] * s2[:, None] - d[1] * np.einsum("qc,qc->q", d[1], d[2])[:, None]) / (s2**2)[:, None]
+    return d[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 def _scale(combs, size, fraction):
@@ -204,7 +209,7 @@ def _draw_network(ax, polylines, combs, scale, cap, lo, hi, title):
         ax.add_collection3d(Line3DCollection(teeth, colors="tab:orange", linewidths=0.4))
         ax.add_collection3d(Line3DCollection(tips, colors="tab:red", linewidths=0.6))
     span = np.maximum(hi - lo, 0.05 * np.max(hi - lo))
-    c, r = 0.5 * (lo + hi), 0.5 * span * 1.1 + cap
+    c, r = 0.5 * (lo + hi), 0.5 * span * 1.05 + 0.5 * cap
     ax.set_xlim(c[0] - r[0], c[0] + r[0])
     ax.set_ylim(c[1] - r[1], c[1] + r[1])
     ax.set_zlim(c[2] - r[2], c[2] + r[2])
@@ -214,13 +219,17 @@ def _draw_network(ax, polylines, combs, scale, cap, lo, hi, title):
 
 
 def plot_combs_3d(curves_before, curves_after, path, teeth: int = 40,
-                  fraction: float = 0.08) -> Path:
+                  fraction: float | None = None) -> Path:
     """3-D view of the network before (left) and after (right) with curvature combs:
-    teeth ``-k N * scale`` at ``teeth`` arc-length-uniform points per curve, one scale
-    for both views, set so that the 95th percentile of ``k`` *after* draws ``fraction``
-    of the model size; longer teeth (spikes, noisy input) are clipped at twice that."""
+    teeth ``-k N * scale`` at >= ``teeth`` points per curve spread over its knot spans
+    (at least 2 a span: combs show every span), one scale for both views, set so that
+    the 95th percentile of ``k`` *after* draws ``fraction`` of the model size (default
+    ``0.08 min(1, sqrt(20 / curves))``: big networks get shorter combs); longer teeth
+    (spikes, noisy input) are clipped at twice that."""
     if len(curves_before) != len(curves_after):
         raise ValueError(f"{len(curves_before)} curves before but {len(curves_after)} after")
+    if fraction is None:
+        fraction = 0.08 * min(1.0, float(np.sqrt(20.0 / max(len(curves_after), 1))))
     lines = {s: [_polyline(c) for c in cs] for s, cs in (("b", curves_before), ("a", curves_after))}
     pts = np.vstack(lines["b"] + lines["a"]) if curves_before else np.zeros((1, 3))
     lo, hi = pts.min(axis=0), pts.max(axis=0)

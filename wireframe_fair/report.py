@@ -106,7 +106,8 @@ def curve_entry(c: dict, index: int = 0) -> dict:
     """One ``report["curves"]`` entry from a caller's curve dict (see module doc)."""
     _require(c, _IN_CURVE, f"curve {index} ({c.get('name', '?')!r})" if isinstance(c, dict)
              else f"curve {index}")
-    mi, mo = metrics.curve_metrics(c["before"]), metrics.curve_metrics(c["after"])
+    mi = metrics.curve_metrics(c["before"])
+    mo = mi if c["after"] is c["before"] else metrics.curve_metrics(c["after"])
     rel = (mo.length - mi.length) / mi.length if mi.length > 0 else None
     grew = (mo.curvature_variation > mi.curvature_variation * (1 + LESS_FAIR_RTOL) + 1e-300
             or mo.curvature_extrema > mi.curvature_extrema)
