@@ -302,3 +302,12 @@ def test_metrics_report_and_html_stay_light():
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_documented_bounds_example_runs(rep):
+    """The expected.json example of docs/report.md is valid input to check_bounds."""
+    doc = DOCS.read_text(encoding="utf-8")
+    expected = json.loads(re.search(r"```json\n(.*?)```", doc, flags=re.S).group(1))
+    v = R.check_bounds(rep, expected)
+    assert "summary.curves = 4 differs from eq 12" in v
+    assert all(isinstance(x, str) and " = " in x or "cannot meet" in x for x in v)
