@@ -150,6 +150,9 @@ def test_same_sense_and_nulls_instead_of_nan(inputs):
     assert s["fair_to_io_ratio"] is None and s["max_deviation"] is None
     assert s["max_g1_angle_deg"] == 179.0  # the null angle is left out of the maximum
     json.dumps(rep, allow_nan=False)
+    untimed = R.make_report([], [], run, dict(read_seconds=0.5, fair_seconds=None, write_seconds=0.1))
+    assert untimed["summary"]["fair_seconds"] is None and untimed["summary"]["total_seconds"] is None
+    assert untimed["summary"]["fair_to_io_ratio"] is None and untimed["summary"]["curves"] == 0
 
 
 def test_bad_inputs_name_what_is_missing(inputs):

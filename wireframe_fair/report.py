@@ -156,8 +156,9 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
     """``report["summary"]`` from the entries (maxima over curves and joins)."""
     g1 = [j for j in joins if j["kind"] == "g1"]
     corner = [j for j in joins if j["kind"] == "corner"]
-    t = {k: float(timings[k]) for k in _TIMINGS}
-    io = t["read_seconds"] + t["write_seconds"]
+    t = {k: _num(timings[k]) for k in _TIMINGS}
+    known = None not in t.values()
+    io = t["read_seconds"] + t["write_seconds"] if known else 0.0
     turn = [None if j["angle_in_deg"] is None or j["angle_out_deg"] is None
             else abs(j["angle_out_deg"] - j["angle_in_deg"]) for j in corner]
     return to_json_value({
@@ -172,7 +173,7 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
                                       else abs(c["length_change_rel"]) for c in curves),
         "max_deviation": _max(c["max_deviation"] for c in curves),
         "curves_less_fair": sum(1 for c in curves if c["less_fair"]),
-        **t, "total_seconds": sum(t.values()),
+        **t, "total_seconds": sum(t.values()) if known else None,
         "fair_to_io_ratio": t["fair_seconds"] / io if io > 0 else None,
         "unit": unit,
     })
