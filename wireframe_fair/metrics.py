@@ -172,11 +172,13 @@ def curvature(curve, u) -> np.ndarray:
 
 
 def curvature_vectors(curve, u) -> np.ndarray:
-    """``(m, 3)`` curvature vectors ``k N = (x'' |x'|^2 - x' (x'.x'')) / |x'|^4``."""
+    """``(m, 3)`` curvature vectors ``k N = (x'' |x'|^2 - x' (x'.x'')) / |x'|^4``
+    (NaN where ``x' = 0``)."""
     _, d1, d2, _ = derivatives3(curve, u)
     s2 = np.einsum("qc,qc->q", d1, d1)
     dot = np.einsum("qc,qc->q", d1, d2)
-    return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
 
 
 # --------------------------------------------------------------------------- integrals
@@ -221,6 +223,8 @@ def _adaptive(curve, g, s, rtol, max_level):
         halves = left + right
         used += 2 * a.size
         est = done + halves.sum(axis=0)
+        if not np.all(np.isfinite(est)):
+            return est  # undefined somewhere (x' = 0 at a Gauss point): NaN, no refining
         L = max(est[0], 1e-300)
         tol = rtol * np.maximum(np.abs(est), [L, 1.0 / L, L**-3])
         err = np.abs(halves - whole)

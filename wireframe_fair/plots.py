@@ -176,13 +176,11 @@ def _polyline(curve, m=96):
 
 
 def _comb(curve, teeth):
-    """Comb roots and curvature vectors at >= ``teeth`` parameters spread over the spans."""
+    """Comb roots and curvature vectors at >= ``teeth`` parameters spread over the spans
+    (zero teeth where the curvature is undefined)."""
     u = metrics._params(curve, teeth)
-    d = metrics.derivatives3(curve, u)
-    s2 = np.einsum("qc,qc->q", d[1], d[1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        kvec = (d[2] * s2[:, None] - d[1] * np.einsum("qc,qc->q", d[1], d[2])[:, None]) / (s2**2)[:, None]
-    return d[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
+    kvec = metrics.curvature_vectors(curve, u)
+    return metrics.derivatives3(curve, u)[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 def _scale(combs, size, fraction):
