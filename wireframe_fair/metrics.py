@@ -48,7 +48,8 @@ from .nurbs import NurbsData
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed",
+    "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
+    "arc_length_params", "project", "quadrature",
 ]
 
 #: Gauss points per quadrature piece.
@@ -443,7 +444,9 @@ def _plane_sign(curve, u):
 # --------------------------------------------------------------------------- deviation
 
 
-def _params(curve, count: int) -> np.ndarray:
+def span_params(curve, count: int) -> np.ndarray:
+    """At least ``count`` parameters (and >= 2 intervals a knot span) spread evenly over
+    every knot span, knots and domain ends included, sorted."""
     nspan = _breaks(curve).size - 1
     return _pieces(curve, max(2, -(-int(count) // nspan)))
 
@@ -467,7 +470,7 @@ def project(points, reference, iterations: int = 12) -> np.ndarray:
     """
     _check_curve(reference)
     p = np.asarray(points, float).reshape(-1, 3)
-    ug = _params(reference, 400)
+    ug = span_params(reference, 400)
     ug = np.unique(np.concatenate([ug, _pieces(reference, 8)]))
     u = ug[_seed(p, derivatives3(reference, ug)[0])]
     cell = float(np.max(np.diff(ug)))
@@ -501,7 +504,7 @@ def max_deviation(curve, reference, samples: int = 400) -> float:
     the samples, so a deviation peak narrower than the sample spacing may be missed.
     """
     _check_curve(curve)
-    pts = derivatives3(curve, _params(curve, samples))[0]
+    pts = derivatives3(curve, span_params(curve, samples))[0]
     return float(np.max(project(pts, reference)))
 
 

@@ -172,13 +172,13 @@ def _chain_page(curves, profiles, chains, numbers, path, unit, title):
 
 
 def _polyline(curve, m=96):
-    return metrics.derivatives3(curve, metrics._params(curve, m))[0]
+    return metrics.derivatives3(curve, metrics.span_params(curve, m))[0]
 
 
 def _comb(curve, teeth):
     """Comb roots and curvature vectors at >= ``teeth`` parameters spread over the spans
     (zero teeth where the curvature is undefined)."""
-    u = metrics._params(curve, teeth)
+    u = metrics.span_params(curve, teeth)
     kvec = metrics.curvature_vectors(curve, u)
     return metrics.derivatives3(curve, u)[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
 
