@@ -1,10 +1,11 @@
-"""Child-process side of the STEP layer: ``python -m wireframe_fair.step._child JOB``.
+"""Child-process side of the STEP layer.
 
-``JOB`` is a pickle file ``{"op": "read", "path": ..., "out": ..., "memory_mb": ...}``.
+Jobs run in forks of a multiprocessing forkserver that has OCP preloaded (or, by hand,
+``python -m wireframe_fair.step._child JOB``). ``JOB`` is a pickle file ``{"op": "read", "path": ..., "out": ..., "memory_mb": ...}``.
 The child limits its address space (``RLIMIT_AS``), runs the OCCT operation and pickles
 the plain-data result to ``out``. A segfault or kill is seen by the parent as a
-negative return code; Python errors as return code 1 with the last stderr line.
-OCCT's own console chatter goes to this process's stdout, which the parent discards.
+negative exit code; Python errors come back as data. OCCT's own console output goes to
+/dev/null.
 """
 
 from __future__ import annotations
@@ -57,13 +58,54 @@ def main(argv=None) -> int:
     return 0
 
 
+_CONTEXT = None
+#: exit code of a child that ran out of its address-space limit
+MEMORY_EXIT = 99
+
+
+def _forkserver():
+    """A multiprocessing 'forkserver' context whose server has OCP imported once: each
+    job is a fresh fork of that clean, single-threaded server (a crash kills only the
+    fork), without paying the ~1.5 s OCP import per file."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        import multiprocessing as mp
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["wireframe_fair.step._ocp_read"])
+        _CONTEXT = ctx
+    return _CONTEXT
+
+
+def _entry(job_path: str):
+    """Forked child: OCCT's console output goes nowhere, the result to the job's file."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    try:
+        code = main([job_path])
+    except MemoryError:
+        os._exit(MEMORY_EXIT)
+    except BaseException:  # never a traceback from the library; the parent reports
+        os._exit(1)
+    os._exit(code)
+
+
+def _died(exitcode: int, job: dict, timeout: float) -> dict:
+    import signal
+    if exitcode < 0:
+        name = signal.Signals(-exitcode).name
+        hint = (f" (memory limit {job['memory_mb']} MB)" if job.get("memory_mb")
+                and name in ("SIGABRT", "SIGKILL", "SIGBUS") else "")
+        return {"ok": False, "error": f"OCCT reader crashed ({name}){hint}"}
+    if exitcode == MEMORY_EXIT:
+        return {"ok": False, "error": f"memory limit of {job.get('memory_mb')} MB exceeded"}
+    return {"ok": False, "error": f"reader process failed (exit {exitcode})"}
+
+
 def run_in_child(job: dict, timeout: float) -> dict:
-    """Run ``job`` in a fresh interpreter with a time limit.
+    """Run ``job`` in a child process with a time limit (memory limit: in the child).
 
     Returns the child's result dict, or ``{"ok": False, "error": ...}`` naming the signal,
     the time limit or the exit code when the child died."""
-    import signal
-    import subprocess
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="wff-child-") as tmp:
@@ -71,22 +113,15 @@ def run_in_child(job: dict, timeout: float) -> dict:
         job_path = os.path.join(tmp, "job.pkl")
         with open(job_path, "wb") as fh:
             pickle.dump(job, fh)
-        cmd = [sys.executable, "-m", "wireframe_fair.step._child", job_path]
-        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                start_new_session=True)
-        try:
-            _, err = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
+        proc = _forkserver().Process(target=_entry, args=(job_path,), daemon=True)
+        proc.start()
+        proc.join(timeout)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
             return {"ok": False, "error": f"reader timed out after {timeout:g} s (killed)"}
-        if proc.returncode < 0:
-            name = signal.Signals(-proc.returncode).name
-            return {"ok": False, "error": f"OCCT reader crashed ({name})"}
         if not os.path.exists(job["out"]):
-            last = err.decode("utf-8", "replace").strip().splitlines()[-1:] or [""]
-            return {"ok": False, "error": f"reader process failed (exit {proc.returncode}): "
-                                          f"{last[0][:200]}"}
+            return _died(proc.exitcode, job, timeout)
         with open(job["out"], "rb") as fh:
             return pickle.load(fh)
 
