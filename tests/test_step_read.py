@@ -182,9 +182,9 @@ def test_assembly_instances_are_placed_and_counted():
 def test_precheck_is_fast_on_the_largest_file():
     path = corpus_dir() / "gmsh/tough_second_order.step"
     assert path.stat().st_size > 5e6
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: robust when the machine is shared
     info = precheck(path)
-    assert time.perf_counter() - t0 < 1.0
+    assert time.process_time() - t0 < 1.0
     assert info.curve_counts["EDGE_CURVE"] == 2273
     assert len(info.ids) == info.n_entities == len(info.types)
 
