@@ -47,9 +47,9 @@ def basis_at_gauss(curve: BSplineCurve, n_gauss: int | None = None) -> Basis:
     """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span)."""
     k = curve.degree
     u, w = curve.quadrature(n_gauss or k + 2)
-    _, ders, index = curve.local_basis(u, 2)
-    if ders.shape[1] < 3:
-        ders = np.concatenate([ders, np.zeros((ders.shape[0], 3 - ders.shape[1], ders.shape[2]))], 1)
+    _, ders, index = curve.local_basis(u, min(3, k))
+    if ders.shape[1] < 4:
+        ders = np.concatenate([ders, np.zeros((ders.shape[0], 4 - ders.shape[1], ders.shape[2]))], 1)
     n = curve.n_control
     rows = np.repeat(index, k + 1, axis=1).ravel()
     cols = np.tile(index, (1, k + 1)).ravel()
@@ -67,7 +67,7 @@ class QuadData:
 
     Shapes: ``index (Q, k+1)`` control-point indices of the non-zero basis functions;
     ``N, dsN, lapN (Q, k+1)``: basis values, arc-length derivatives and curve Laplacians;
-    ``x, d1, d2, t, kvec (Q, 3)``; ``speed, ds, k (Q,)``; ``n`` control points.
+    ``x, d1, d2, d3, t, kvec (Q, 3)``; ``speed, ds, k (Q,)``; ``n`` control points.
     """
 
     n: int
@@ -78,6 +78,7 @@ class QuadData:
     x: np.ndarray
     d1: np.ndarray
     d2: np.ndarray
+    d3: np.ndarray
     speed: np.ndarray
     ds: np.ndarray
     t: np.ndarray
@@ -97,7 +98,7 @@ def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
         basis = basis_at_gauss(curve)
     ders, index, w = basis.ders, basis.index, basis.w
     cp = curve.control[index]
-    x, d1, d2 = (np.einsum("qj,qjc->qc", ders[:, i], cp) for i in range(3))
+    x, d1, d2, d3 = (np.einsum("qj,qjc->qc", ders[:, i], cp) for i in range(4))
     s2 = np.einsum("qc,qc->q", d1, d1)
     speed = np.sqrt(s2)
     dot = np.einsum("qc,qc->q", d1, d2)
@@ -105,7 +106,7 @@ def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
     dsN = dN / speed[:, None]
     lapN = d2N / s2[:, None] - dN * (dot / s2**2)[:, None]
     kvec = (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
-    return QuadData(n=curve.n_control, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2,
+    return QuadData(n=curve.n_control, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2, d3=d3,
                     speed=speed, ds=w * speed, t=d1 / speed[:, None], kvec=kvec,
                     k=np.linalg.norm(kvec, axis=1), basis=basis)
 
@@ -126,3 +127,11 @@ def linear(q: QuadData, f: np.ndarray, b: np.ndarray) -> np.ndarray:
     idx = q.index.ravel()
     out = np.stack([np.bincount(idx, contrib[:, c], minlength=q.n) for c in range(f2.shape[1])], 1)
     return out[:, 0] if f.ndim == 1 else out
+
+
+def torsion(q: QuadData) -> np.ndarray:
+    """Torsion ``(d1 x d2) . d3 / |d1 x d2|^2`` at the quadrature points (0 where k = 0)."""
+    cr = np.cross(q.d1, q.d2)
+    den = np.einsum("qc,qc->q", cr, cr)
+    num = np.einsum("qc,qc->q", cr, q.d3)
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-300)

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import forms
-from .assembly import QuadData
+from .assembly import QuadData, torsion
 
 __all__ = ["StepSystem", "Flow", "FLOWS", "FLOW_NAMES", "get_flow", "plane_normal", "oriented_normal"]
 
@@ -123,13 +123,24 @@ def _curvature_flow(self, q, P, tau, ctx):
     return _simple(q, P, tau, forms.stiffness(q))
 
 
+def regularised_normal(q: QuadData, plane, eps: float):
+    """``n_eps = kvec / (k + eps)``. For plane curves it is evaluated as
+    ``(k_s / (|k_s| + eps)) N`` with ``N`` the turned tangent: the same field, but its
+    direction comes from first derivatives, which keeps the explicit term of 3.4 / 3.6
+    from acting as a stiff anti-diffusion in a semi-implicit step."""
+    if plane is None:
+        return q.kvec / (q.k + eps)[:, None]
+    N, ks = oriented_normal(q, plane, eps)
+    return N * (ks / (np.abs(ks) + eps))[:, None]
+
+
 def _averaged_curvature(self, q, P, tau, ctx):
     """3.4 ``x_t = (k - k0) n_eps = kvec - (k0 + eps) n_eps``,
     ``k0 = int k^2/(k+eps) ds / int k/(k+eps) ds``; ``kvec`` implicit, the rest explicit."""
     eps = self.eps_value(q.length)
     g = 1.0 / (q.k + eps)
     k0 = np.sum(q.ds * q.k**2 * g) / np.sum(q.ds * q.k * g)
-    force = -(k0 + eps) * q.kvec * g[:, None]
+    force = -(k0 + eps) * regularised_normal(q, ctx.get("plane"), eps)
     return _simple(q, P, tau, forms.stiffness(q), forms.normal_load(q, force))
 
 
@@ -141,7 +152,7 @@ def _length_preserving(self, q, P, tau, ctx):
     eps = self.eps_value(q.length)
     K = forms.stiffness(q)
     base = _simple(q, P, tau, K)
-    G = forms.normal_load(q, q.kvec / (q.k + eps)[:, None])
+    G = forms.normal_load(q, regularised_normal(q, ctx.get("plane"), eps))
     return StepSystem(base.lhs, base.rhs, multiplier=(-tau * G, K @ P))
 
 
@@ -158,23 +169,22 @@ def _area_preserving(self, q, P, tau, ctx):
 def _curve_diffusion(self, q, P, tau, ctx):
     """4.3 ``x_t = -(lap_c k_s) N``, mixed with ``kappa = k_s`` as a second unknown:
 
-    ``int (x^{m+1} - x^m) . N chi ds = tau int d_s kappa d_s chi ds`` and
-    ``int kappa N . eta ds + int d_s x^{m+1} . d_s eta ds = 0`` (N from ``x^m``).
+    ``int x_t . phi ds = int d_s kappa d_s(N . phi) ds`` and
+    ``int kappa psi ds = int kvec . N psi ds = -int d_s x . d_s(N psi) ds``,
+    with ``N`` and ``d_s N = -k_s t + torsion (t x N)`` (Frenet) from ``x^m``. With
+    ``D = int d_s(N phi) d_s psi ds`` one step is
+    ``[[M, -tau D], [D^T, M]] [P^{m+1}; kappa] = [M P^m; 0]``, whose Schur complement
+    ``M + tau D M^{-1} D^T`` is symmetric positive definite (dissipative).
     """
-    N, _ = oriented_normal(q, ctx.get("plane"), self.eps_value(q.length))
-    G = forms.coupled_mass(q, N)
-    K = forms.stiffness(q)
-    top = _kron3(K)
-    rhs_top = np.zeros(3 * q.n)
     plane = ctx.get("plane")
-    if plane is not None:
-        # N . plane = 0: out-of-plane motion is not seen by the first equation; hold it
-        # with a mass term (it stays zero, as for the continuous flow of a plane curve).
-        Mp = sp.kron(np.outer(plane, plane), forms.mass(q), format="csr") / q.length**2
-        top = top + Mp
-        rhs_top = Mp @ _flat(P)
-    lhs = sp.bmat([[top, G.T], [G, -tau * K]], format="csr")
-    rhs = np.concatenate([rhs_top, G @ _flat(P)])
+    N, ks = oriented_normal(q, plane, self.eps_value(q.length))
+    dsN = -ks[:, None] * q.t
+    if plane is None:
+        dsN = dsN + torsion(q)[:, None] * np.cross(q.t, N)
+    D = forms.diffusion_coupling(q, N, dsN)
+    M = forms.mass(q)
+    lhs = sp.bmat([[_kron3(M), -tau * D], [D.T, M]], format="csr")
+    rhs = np.concatenate([_flat(M @ P), np.zeros(q.n)])
     return StepSystem(lhs, rhs)
 
 

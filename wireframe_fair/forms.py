@@ -41,9 +41,11 @@ def tangential_div_load(q: QuadData, coeff: np.ndarray):
     return linear(q, coeff[:, None] * q.kvec, q.N) + linear(q, coeff[:, None] * q.t, q.dsN)
 
 
-def coupled_mass(q: QuadData, normal: np.ndarray):
-    """``G[i, c*n + j] = int N_i normal_c N_j ds``: the scalar-vector coupling ``(chi, N . phi)``."""
+def diffusion_coupling(q: QuadData, normal: np.ndarray, ds_normal: np.ndarray):
+    """``D[c*n + i, j] = int d_s(N_c N_i) d_s N_j ds``: the mixed weak form of
+    ``-(lap_c k_s) N`` (Green's formula moves one ``d_s`` onto ``N phi``)."""
     import scipy.sparse as sp
 
-    blocks = [bilinear(q, q.N, q.N, normal[:, c]) for c in range(3)]
-    return sp.hstack(blocks).tocsr()
+    blocks = [bilinear(q, q.N, q.dsN, ds_normal[:, c]) + bilinear(q, q.dsN, q.dsN, normal[:, c])
+              for c in range(3)]
+    return sp.vstack(blocks).tocsr()

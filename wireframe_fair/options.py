@@ -1,0 +1,138 @@
+"""Fairing options: one validated value shared by the API, ``fair``, ``batch`` and ``check``.
+
+Every option can be given on the command line or in a TOML file (``--config case.toml``)
+with the same names (dashes or underscores), e.g.::
+
+    flow = "4.12"
+    steady = true
+    g1 = "auto"            # auto | none
+    tangent = "free"       # free | fixed
+    length = "keep"        # keep | free | "5%"
+    tolerance = 0.5        # model units; default: 1e-3 x model diagonal
+    fix_every = 0          # 0: no interior fixed points
+    fix_points = [[0, 0, 0], [10, 0, 5]]
+    only = "freeform"      # freeform | all
+    angle = 3.0            # degrees: joins below are smooth (G1)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import UsageError
+
+__all__ = ["FairOptions", "DEFAULT_FLOW"]
+
+#: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
+#: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
+DEFAULT_FLOW = "4.12"
+
+
+@dataclass(frozen=True)
+class FairOptions:
+    """Options of one fairing run (see the module docstring and docs/fairing.md)."""
+
+    flow: str = DEFAULT_FLOW
+    time: float | None = None
+    steady: bool = True
+    g1: str = "auto"
+    tangent: str = "free"
+    length: str = "keep"
+    tolerance: float | None = None
+    tolerance_rel: float = 1e-3
+    fix_every: int = 0
+    fix_points: tuple = ()
+    only: str = "freeform"
+    angle: float = 3.0
+    rtol: float = 1e-4
+    max_steps: int = 2000
+    fit_tolerance: float | None = None
+    keep_going: bool = False
+
+    def __post_init__(self):
+        from .flows import get_flow
+
+        try:
+            flow = get_flow(self.flow)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        object.__setattr__(self, "flow", flow.paper_id)
+        _choice("g1", self.g1, ("auto", "none"))
+        _choice("tangent", self.tangent, ("free", "fixed"))
+        _choice("only", self.only, ("freeform", "all"))
+        self.length_mode()  # validates
+        if self.time is not None:
+            if not (float(self.time) > 0):
+                raise UsageError(f"--time must be positive, got {self.time}")
+            object.__setattr__(self, "steady", False)
+        elif not self.steady:
+            raise UsageError("give --time T or --steady")
+        for name in ("tolerance", "fit_tolerance"):
+            v = getattr(self, name)
+            if v is not None and not (float(v) > 0):
+                raise UsageError(f"--{name.replace('_', '-')} must be positive, got {v}")
+        if not (0 < self.angle < 90):
+            raise UsageError(f"--angle must be in (0, 90) degrees, got {self.angle}")
+        if int(self.fix_every) < 0:
+            raise UsageError(f"--fix-every must be >= 0, got {self.fix_every}")
+        pts = tuple(tuple(float(c) for c in p) for p in self.fix_points)
+        if any(len(p) != 3 for p in pts):
+            raise UsageError("--fix-point needs three coordinates x,y,z")
+        object.__setattr__(self, "fix_points", pts)
+
+    def length_mode(self) -> tuple[str, float | None]:
+        """``("keep", None)``, ``("free", None)`` or ``("band", fraction)``."""
+        s = str(self.length).strip().lower()
+        if s in ("keep", "free"):
+            return s, None
+        if s.endswith("%"):
+            try:
+                p = float(s[:-1])
+            except ValueError:
+                p = -1
+            if p > 0:
+                return "band", p / 100.0
+        raise UsageError(f"--length must be keep, free or a percentage like 5%, got {self.length!r}")
+
+    # ------------------------------------------------------------------ conversion
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["fix_points"] = [list(p) for p in self.fix_points]
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict, base: "FairOptions | None" = None) -> "FairOptions":
+        """Options from a mapping (TOML/JSON); unknown keys are a usage error."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        clean = {}
+        for key, value in dict(data).items():
+            k = str(key).replace("-", "_")
+            if k not in names:
+                raise UsageError(f"unknown option {key!r}; known: {', '.join(sorted(names))}")
+            clean[k] = value
+        start = dataclasses.asdict(base) if base is not None else {}
+        start.update(clean)
+        if "time" in clean and clean["time"] is not None:
+            start["steady"] = False
+        return cls(**start)
+
+    @classmethod
+    def from_toml(cls, path, base: "FairOptions | None" = None) -> "FairOptions":
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise UsageError(f"config file not found", path=p) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise UsageError(f"not valid TOML: {exc}", path=p) from None
+        data = data.get("fair", data)  # a [fair] table or top-level keys
+        data = {k: v for k, v in data.items() if not isinstance(v, dict)}
+        return cls.from_dict(data, base)
+
+
+def _choice(name, value, allowed):
+    if value not in allowed:
+        raise UsageError(f"--{name} must be one of {', '.join(allowed)}, got {value!r}")
