@@ -230,3 +230,30 @@ def test_unwritable_output_path(tmp_path):
         assert "\n" not in info.value.one_line()
     assert sorted(os.listdir(tmp_path)) == ["a_file"]
     assert blocker.read_text() == "not a directory"
+
+
+def test_x2_escaped_non_ascii_names_decode(tmp_path):
+    text = TEMPLATE.replace("'first'", "'Kurve \\X2\\00E420AC\\X0\\'")
+    wf = read_step(_write(tmp_path, "x2", text))
+    assert wf.curves[0].name == "Kurve ä€"
+
+
+def test_reader_from_a_daemonic_process_uses_a_subprocess(tmp_path):
+    """Pool workers are daemonic and may not fork children: the reader falls back to
+    ``python -m wireframe_fair.step._child`` and still isolates a segfault."""
+    import multiprocessing as mp
+    ok = _write(tmp_path, "ok", TEMPLATE)
+    bad = _write(tmp_path, "selfref", VARIANTS["selfref"][0])
+    with mp.get_context("spawn").Pool(1) as pool:
+        names, crash = pool.apply(_read_in_daemon, (ok, bad))
+    assert names == ["first", "second"]
+    assert "crashed (SIGSEGV)" in crash
+
+
+def _read_in_daemon(ok, bad):
+    names = [c.name for c in read_step(ok).curves]
+    try:
+        _run_reader(bad, 120, 4096)
+    except UnreadableInput as exc:
+        return names, str(exc)
+    return names, "no error"

@@ -101,6 +101,39 @@ def _died(exitcode: int, job: dict, timeout: float) -> dict:
     return {"ok": False, "error": f"reader process failed (exit {exitcode})"}
 
 
+def _daemonic() -> bool:
+    """Daemonic processes (e.g. pool workers) may not start multiprocessing children."""
+    import multiprocessing as mp
+    return bool(mp.current_process().daemon)
+
+
+def _run_fork(job_path: str, timeout: float):
+    """Exit code of a forkserver child, None after killing it on timeout."""
+    proc = _forkserver().Process(target=_entry, args=(job_path,), daemon=True)
+    proc.start()
+    proc.join(timeout)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+        return None
+    return proc.exitcode
+
+
+def _run_subprocess(job_path: str, timeout: float):
+    """Exit code of ``python -m wireframe_fair.step._child JOB``, None on timeout."""
+    import signal
+    import subprocess
+    cmd = [sys.executable, "-m", "wireframe_fair.step._child", job_path]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return None
+
+
 def run_in_child(job: dict, timeout: float) -> dict:
     """Run ``job`` in a child process with a time limit (memory limit: in the child).
 
@@ -113,18 +146,17 @@ def run_in_child(job: dict, timeout: float) -> dict:
         job_path = os.path.join(tmp, "job.pkl")
         with open(job_path, "wb") as fh:
             pickle.dump(job, fh)
-        proc = _forkserver().Process(target=_entry, args=(job_path,), daemon=True)
-        proc.start()
-        proc.join(timeout)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
+        exitcode = (_run_subprocess if _daemonic() else _run_fork)(job_path, timeout)
+        if exitcode is None:
             return {"ok": False, "error": f"reader timed out after {timeout:g} s (killed)"}
         if not os.path.exists(job["out"]):
-            return _died(proc.exitcode, job, timeout)
+            return _died(exitcode, job, timeout)
         with open(job["out"], "rb") as fh:
             return pickle.load(fh)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except MemoryError:
+        os._exit(MEMORY_EXIT)
