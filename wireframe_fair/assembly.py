@@ -85,6 +85,7 @@ class QuadData:
     kvec: np.ndarray
     k: np.ndarray
     basis: Basis
+    basis_control: np.ndarray = None
 
     @property
     def length(self) -> float:
@@ -108,7 +109,8 @@ def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
     kvec = (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
     return QuadData(n=curve.n_control, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2, d3=d3,
                     speed=speed, ds=w * speed, t=d1 / speed[:, None], kvec=kvec,
-                    k=np.linalg.norm(kvec, axis=1), basis=basis)
+                    k=np.linalg.norm(kvec, axis=1), basis=basis,
+                    basis_control=curve.control)
 
 
 def bilinear(q: QuadData, a: np.ndarray, b: np.ndarray, weight=None) -> sp.csr_matrix:

@@ -83,6 +83,19 @@ class Flow:
         """Per-run context: the plane of a plane curve (for oriented normals)."""
         return {"plane": plane_normal(curve.control)}
 
+    def invariant(self, q: QuadData, ctx: dict):
+        """``(value, gradient (n, 3))`` of the quantity this flow preserves exactly in the
+        continuum (3.6: length; 3.5 on plane curves: enclosed area), else ``None``. The
+        stepper projects every step back onto its initial value (a standard projection
+        method for ODE invariants), so the discrete flow keeps it to round-off."""
+        if self.paper_id == "3.6":
+            return q.length, forms.stiffness(q) @ q.basis_control
+        if self.paper_id == "3.5" and ctx.get("plane") is not None:
+            e = ctx["plane"]
+            area = 0.5 * float(np.sum(q.ds * np.einsum("c,qc->q", e, np.cross(q.x, q.t))))
+            return area, forms.normal_load(q, np.cross(q.t, e))
+        return None
+
     def system(self, q: QuadData, P: np.ndarray, tau: float, ctx: dict):
         """``(lhs, rhs)`` of one semi-implicit Euler step; see the flow's docstring."""
         return _SYSTEMS[self.paper_id](self, q, P, tau, ctx)

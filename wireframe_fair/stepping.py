@@ -153,43 +153,29 @@ def euler_step(flow: Flow, curve: BSplineCurve, tau: float, cons: Constraints, c
 # --------------------------------------------------------------------------- redistribution
 
 
-def redistribute(curve: BSplineCurve, cons: Constraints, strength: float = 1.0):
-    """Tangential redistribution: move control points along the curve towards uniform
-    speed ``|x'|`` without changing the shape to first order.
+def redistribute(curve: BSplineCurve, cons: Constraints, samples_per_control: int = 8):
+    """Re-parametrise ``curve`` towards uniform speed ``|x'|`` without changing its shape
+    beyond the spline approximation error.
 
-    Minimises ``int |x_u|^2 du`` (whose minimisers have constant speed) over tangential
-    displacements ``x + v t`` in one implicit step: the displacement field solves
-    ``(M_u + strength K_u) P' = M_u P + strength (K_u P)_normal`` where the normal part of
-    the parametric Laplacian is kept explicit (DeTurck-style), so only tangential motion
-    results; then the constraints are re-imposed by the same multiplier solve.
+    The curve is sampled at parameters equally spaced in *arc length* and refitted by
+    least squares at equally spaced *parameters* (same knots), with the run's constraints
+    imposed exactly; the new curve has near-constant speed. The shape changes only by the
+    fitting error, ``O(h^(p+1))`` for degree ``p``.
     """
-    u, w = curve.quadrature()
-    _, ders, index = curve.local_basis(u, 2)
-    cp = curve.control[index]
-    d1 = np.einsum("qj,qjc->qc", ders[:, 1], cp)
-    d2 = np.einsum("qj,qjc->qc", ders[:, 2], cp)
-    t = d1 / np.linalg.norm(d1, axis=1)[:, None]
+    a, b = curve.domain
     n = curve.n_control
-    kk = curve.degree + 1
-    rows = np.repeat(index, kk, axis=1).ravel()
-    cols = np.tile(index, (1, kk)).ravel()
-
-    def mat(a, b):
-        data = (w[:, None, None] * a[:, :, None] * b[:, None, :]).ravel()
-        return sp.csr_matrix((data, (rows, cols)), shape=(n, n))
-
-    Mu = mat(ders[:, 0], ders[:, 0])
-    Ku = mat(ders[:, 1], ders[:, 1])
-    # explicit normal part of x_uu: -(I - t t^T) x_uu tested against N_i
-    xuu_n = d2 - t * np.einsum("qc,qc->q", d2, t)[:, None]
-    load = np.zeros((n, 3))
-    contrib = (w[:, None, None] * ders[:, 0][:, :, None] * xuu_n[:, None, :]).reshape(-1, 3)
-    for c in range(3):
-        load[:, c] = np.bincount(index.ravel(), contrib[:, c], minlength=n)
-    h = float(np.mean(np.diff(curve.breakpoints)))
-    s = strength * h * h
-    solve = _solver(Mu + s * Ku, cons, n)
-    return curve.with_control(solve(Mu @ curve.control - s * load))
+    m = samples_per_control * n
+    fine = np.linspace(a, b, 16 * m + 1)
+    u, w = curve.quadrature()
+    # cumulative arc length on the fine grid (trapezoid on the speed, refined grid)
+    sp_ = curve.speed(fine)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (sp_[1:] + sp_[:-1]) * np.diff(fine))])
+    u_new = np.linspace(a, b, m, endpoint=not curve.closed)
+    u_old = np.interp((u_new - a) / (b - a) * s[-1], s, fine)
+    X = curve(u_old)
+    A = curve.basis_matrix(u_new)
+    solve = _solver((A.T @ A).tocsr(), cons, n)
+    return curve.with_control(solve(A.T @ X))
 
 
 # --------------------------------------------------------------------------- stepping
@@ -241,7 +227,7 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     steps. ``t_end`` ends the run exactly there (the last step is shortened). Open curves
     keep their ends (:func:`end_constraints`) unless ``constraints`` are given.
     ``scheme``: ``"extrapolated"`` (order 2, default) or ``"euler"`` (order 1).
-    ``redistribute_ratio``: redistribute the parametrisation when ``max|x'|/min|x'|``
+    ``redistribute_ratio``: re-parametrise (:func:`redistribute`) when ``max|x'|/min|x'|``
     exceeds it (default ``TOL.speed_ratio``; ``0`` disables).
     """
     flow = get_flow(flow)
@@ -252,6 +238,8 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     cons = end_constraints(curve, flow.order) if constraints is None else constraints
     ratio = TOL.speed_ratio if redistribute_ratio is None else redistribute_ratio
     ctx = flow.prepare(curve)
+    inv = flow.invariant(quad_data(curve), ctx)
+    invariant0 = None if inv is None else inv[0]
     size0 = _scale(curve)
     T = time_scale(curve, flow.order)
     tau = dt if dt is not None else (dt0 or 1e-3 * T * (rtol ** 0.5 if rtol else 1))
@@ -277,6 +265,8 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
             sp_ = new.speed(new.quadrature()[0])
             if sp_.max() > ratio * sp_.min():
                 new = redistribute(new, cons)
+        if invariant0 is not None:
+            new = project_invariant(flow, new, invariant0, cons, ctx)
         t += tau
         k += 1
         yield State(t, new, tau, k, rejected, err, vel)
@@ -285,6 +275,42 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
             grow = 5.0 if err == 0 else min(5.0, max(0.2, 0.9 * math.sqrt(rtol / err)))
             tau *= grow
     raise FlowBlowUp(f"no end after {max_steps} steps (t={t:.6g})")
+
+
+def project_invariant(flow, curve, target, cons: Constraints, ctx, iterations: int = 3):
+    """Newton projection of the control points onto ``invariant == target`` along the
+    invariant's gradient, restricted to displacements allowed by the constraints."""
+    P = curve.control
+    null = _constraint_filter(cons, curve.n_control)
+    for _ in range(iterations):
+        value, grad = flow.invariant(quad_data(curve.with_control(P), ctx.get("basis")), ctx)
+        g = null(grad)
+        gg = float(np.sum(g * g))
+        if gg == 0 or abs(value - target) <= 1e-15 * abs(target):
+            break
+        P = P - (value - target) / gg * g
+    return curve.with_control(P)
+
+
+def _constraint_filter(cons: Constraints, n: int):
+    """Projector of an ``(n, 3)`` field onto the null space of the constraint matrix."""
+    if cons.count == 0:
+        return lambda g: g
+    if cons.fixed is not None:
+        idx = cons.fixed[0]
+
+        def held(g):
+            g = g.copy()
+            g[idx] = 0.0
+            return g
+        return held
+    C = cons.C.toarray()
+    Q, _ = np.linalg.qr(C.T)
+
+    def proj(g):
+        v = g.T.ravel()
+        return (v - Q @ (Q.T @ v)).reshape(3, n).T
+    return proj
 
 
 def _advance(flow, curve, tau, cons, ctx, scheme, need_error):

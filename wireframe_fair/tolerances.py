@@ -28,8 +28,8 @@ class Tolerances:
     rtol: float = 1e-6
     #: Flows: a run blows up when the curve grows beyond this many times its size.
     blowup_growth: float = 1e3
-    #: Flows: the parametrisation is redistributed when max|x'|/min|x'| exceeds this.
-    speed_ratio: float = 3.0
+    #: Flows: the curve is re-parametrised when max|x'|/min|x'| exceeds this.
+    speed_ratio: float = 4.0
     #: Strict mode: extra invariant checks (tests turn this on).
     strict: bool = False
 

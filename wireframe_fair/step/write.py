@@ -53,6 +53,8 @@ class VerifyReport:
     unit: str
     schema: str
     seconds: float
+    #: the wireframe as re-read from the written file (``None`` without verification)
+    reread: Wireframe | None = None
 
 
 def schema_key(schema: str | None) -> str:
@@ -134,7 +136,7 @@ def _verify(tmp: str, wf: Wireframe, unit: str, scale: float):
     if not worst <= TOL.verify:
         raise WriteFailed(f"verification: geometry differs by {worst:.3g} x diagonal "
                           f"(limit {TOL.verify:g})")
-    return worst
+    return worst, got
 
 
 def _text_only(tmp: str) -> float:
@@ -181,7 +183,7 @@ def write_step(wireframe: Wireframe, path, *, schema: str | None = None,
                         STEP_SCHEMA[key])
         except (RuntimeError, ValueError) as exc:
             raise WriteFailed(f"STEP writer failed: {exc}", path=path) from exc
-        worst = _verify(tmp, wireframe, unit_name, scale) if verify else _text_only(tmp)
+        worst, reread = _verify(tmp, wireframe, unit_name, scale) if verify else (_text_only(tmp), None)
         os.replace(tmp, path)
     except WriteFailed as exc:
         exc.path = exc.path or path
@@ -190,4 +192,4 @@ def write_step(wireframe: Wireframe, path, *, schema: str | None = None,
         if os.path.exists(tmp):
             os.unlink(tmp)
     return VerifyReport(path, len(wireframe.curves), verify, verify, verify, worst, unit_name,
-                        key, time.perf_counter() - t0)
+                        key, time.perf_counter() - t0, reread)
