@@ -1,0 +1,150 @@
+"""Peers of the benchmarks, and the small harness they share.
+
+Peers (each returns a :class:`~wireframe_fair.nurbs.NurbsData` of the smoothed curve):
+
+* :func:`occt_variational` -- OCCT ``GeomAPI_PointsToBSpline(points, W1, W2, W3, DegMax,
+  C2, Tol3D)`` (``AppDef_Variational``) through OCP, with OCCT's own default criterion
+  weights ``(0.4, 0.2, 0.4)`` (``AppDef_Variational``'s ``myPercent``), ``DegMax = 5``
+  (``../shared/docs/peers.md``: degree >= 5 is needed with C2);
+* :func:`splprep_smooth` -- scipy ``splprep`` (FITPACK) with a residual bound ``s``;
+  :func:`splprep_s` is the bound used throughout, ``s = 3 N sigma^2`` (the expected residual
+  of 3-D Gaussian noise; the textbook ``N sigma^2`` interpolates the noise).
+
+Harness: :func:`loadavg`, :func:`median_time`, :func:`md_table` and
+:func:`update_section` (replace one ``## heading`` section of a docs file, stating the
+command that produced it). OCP is imported lazily, inside the OCCT peer only.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from wireframe_fair.nurbs import NurbsData  # noqa: E402
+
+__all__ = ["OCCT_WEIGHTS", "occt_variational", "splprep_smooth", "splprep_s", "loadavg",
+           "median_time", "md_table", "update_section", "machine_line", "CORPUS"]
+
+#: OCCT AppDef_Variational's default criterion weights (length, curvature, torsion).
+OCCT_WEIGHTS = (0.4, 0.2, 0.4)
+CORPUS = Path(os.environ.get("WIREFRAME_FAIR_SHARED", ROOT.parent / "shared")) / "real-step"
+
+
+# --------------------------------------------------------------------------- peers
+
+
+def _occt_arrays(bs) -> NurbsData:
+    """A polynomial ``Geom_BSplineCurve`` as flat :class:`NurbsData` (1-based OCP arrays
+    handled here)."""
+    n = bs.NbPoles()
+    poles = np.array([[bs.Pole(i).X(), bs.Pole(i).Y(), bs.Pole(i).Z()] for i in range(1, n + 1)])
+    knots = np.repeat([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)],
+                      [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)])
+    weights = np.array([bs.Weight(i) for i in range(1, n + 1)]) if bs.IsRational() else None
+    return NurbsData(bs.Degree(), knots, poles, weights,
+                     (bs.FirstParameter(), bs.LastParameter()))
+
+
+def occt_variational(points, tol3d: float, degmax: int = 5, weights=OCCT_WEIGHTS) -> NurbsData:
+    """OCCT variational smoothing of ``points`` ``(m, 3)`` (open curve, C2)."""
+    from OCP.GeomAbs import GeomAbs_C2
+    from OCP.GeomAPI import GeomAPI_PointsToBSpline
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array1OfPnt
+
+    p = np.asarray(points, float)
+    arr = TColgp_Array1OfPnt(1, p.shape[0])
+    for i, (x, y, z) in enumerate(p, start=1):
+        arr.SetValue(i, gp_Pnt(float(x), float(y), float(z)))
+    api = GeomAPI_PointsToBSpline(arr, float(weights[0]), float(weights[1]), float(weights[2]),
+                                  int(degmax), GeomAbs_C2, float(tol3d))
+    if not api.IsDone():
+        raise RuntimeError(f"GeomAPI_PointsToBSpline failed on {p.shape[0]} points")
+    return _occt_arrays(api.Curve())
+
+
+def splprep_s(n_points: int, sigma: float) -> float:
+    """FITPACK residual bound ``3 N sigma^2`` (3-D noise of ``sigma`` per coordinate)."""
+    return 3.0 * n_points * sigma ** 2
+
+
+def splprep_smooth(points, s: float, closed: bool = False, k: int = 3) -> NurbsData:
+    """scipy ``splprep`` smoothing spline through ``points`` ``(m, 3)`` (chord-length
+    parameters, FITPACK's default), as flat NurbsData over its parameter domain."""
+    from scipy.interpolate import splprep
+
+    p = np.asarray(points, float)
+    if closed:
+        p = np.vstack([p, p[:1]])
+    (t, c, k), _ = splprep(p.T, s=s, k=k, per=int(closed), quiet=2)
+    t = np.asarray(t, float)
+    n = t.size - k - 1
+    poles = np.stack([np.asarray(ci, float)[:n] for ci in c], axis=1)
+    return NurbsData(k, t, poles, None, (float(t[k]), float(t[n])))
+
+
+# --------------------------------------------------------------------------- harness
+
+
+def loadavg() -> tuple[float, float, float]:
+    try:
+        return tuple(round(x, 2) for x in os.getloadavg())
+    except OSError:
+        return (float("nan"),) * 3
+
+
+def median_time(fn, repeat: int = 5, min_time: float = 0.0) -> float:
+    """Median wall time of ``fn()`` over ``repeat`` calls (at least, and until
+    ``min_time`` seconds are spent)."""
+    times, spent = [], 0.0
+    while len(times) < repeat or spent < min_time:
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+        spent += times[-1]
+        if len(times) >= 1000:
+            break
+    return float(np.median(times))
+
+
+def md_table(headers, rows) -> list[str]:
+    """Markdown table lines; numbers are formatted by the caller."""
+    out = ["| " + " | ".join(headers) + " |",
+           "|" + "|".join("---" if i == 0 else "---:" for i in range(len(headers))) + "|"]
+    out += ["| " + " | ".join(str(v) for v in r) + " |" for r in rows]
+    return out
+
+
+def machine_line() -> str:
+    return (f"{platform.node()} ({os.cpu_count()} cores, {platform.machine()}, Python "
+            f"{platform.python_version()}), {time.strftime('%Y-%m-%d')}")
+
+
+def update_section(doc: Path, heading: str, lines, command: str) -> None:
+    """Replace the ``heading`` section of ``doc`` (up to the next ``## ``) by ``lines``,
+    preceded by the command that produced them; append it when missing."""
+    text = doc.read_text(encoding="utf-8") if doc.exists() else f"# {doc.stem.title()}\n"
+    section = "\n".join([heading, "", f"Produced by `{command}` on {machine_line()}.", "",
+                         *lines, ""])
+    if heading + "\n" in text:
+        head, rest = text.split(heading + "\n", 1)
+        nxt = rest.find("\n## ")
+        tail = rest[nxt + 1:] if nxt >= 0 else ""
+        text = head + section + ("\n" + tail if tail else "")
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
+    doc.write_text(text, encoding="utf-8")
+
+
+def command_line(script: str, argv) -> str:
+    args = sys.argv[1:] if argv is None else list(argv)
+    return " ".join(["python", f"benchmarks/{script}", *args])
