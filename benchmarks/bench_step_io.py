@@ -94,7 +94,9 @@ def _update_doc(lines, command):
     text = doc.read_text(encoding="utf-8") if doc.exists() else "# Performance\n"
     section = "\n".join([HEADING, "", f"Produced by `{command}` on {platform.node()} "
                          f"({os.cpu_count()} cores, Python {platform.python_version()}), "
-                         f"{time.strftime('%Y-%m-%d')}.", "", *lines, ""])
+                         f"{time.strftime('%Y-%m-%d')}; load average at the end "
+                         f"{os.getloadavg()[0]:.1f} (the machine is shared: wall times "
+                         f"include waiting).", "", *lines, ""])
     if HEADING in text:
         head, rest = text.split(HEADING, 1)
         nxt = rest.find("\n## ")

@@ -125,8 +125,7 @@ def _to_bspline(curve, first: float, last: float) -> Geom_BSplineCurve:
     while isinstance(curve, Geom_TrimmedCurve):
         curve = curve.BasisCurve()
     if isinstance(curve, Geom_BSplineCurve):
-        bs = Geom_BSplineCurve.DownCast(curve.Copy()) if hasattr(Geom_BSplineCurve, "DownCast") \
-            else curve.Copy()
+        bs = curve.Copy()  # the bindings return the most derived type
         tol = 1e-12 * max(1.0, abs(first), abs(last))
         if bs.IsPeriodic() or first > bs.FirstParameter() + tol or last < bs.LastParameter() - tol:
             bs.Segment(first, last)
