@@ -96,6 +96,8 @@ def _variants() -> dict:
         "bad_escape": (t.replace("'first'", "'\\X2\\00E\\X0\\'"), UnreadableInput,
                        "bad STEP string encoding"),
         "zero_length": (zero, InvalidInput, "#100 'first': degenerate length"),
+        "huge": (t.replace("(8.0,0.0,0.0)", "(8.0,1.E200,0.0)"), InvalidInput,
+                 "#101 'second': coordinates up to 1e+200"),
         "decreasing_knots": (t.replace("(4,4),(0.0,1.0),.UNSPECIFIED.);\n#101",
                                        "(4,4),(1.0,0.0),.UNSPECIFIED.);\n#101"),
                              InvalidInput, "#100: invalid B-spline as written: knots not increasing"),
