@@ -148,3 +148,79 @@ def update_section(doc: Path, heading: str, lines, command: str) -> None:
 def command_line(script: str, argv) -> str:
     args = sys.argv[1:] if argv is None else list(argv)
     return " ".join(["python", f"benchmarks/{script}", *args])
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def curve_errors(result, clean, sigma: float, samples: int = 2000) -> dict:
+    """Errors of a smoothed curve ``result`` against the ``clean`` one (both open):
+
+    ``rms`` / ``max``: distances of ``samples`` points of ``result`` (uniform in arc
+    length) projected onto ``clean``, in units of ``sigma``; ``max`` is two-sided (also the
+    clean curve's points onto the result, so a shortened result shows); ``length``:
+    relative length error; ``extrema``: curvature extrema of result minus clean;
+    ``end``: worst end-point distance / sigma; ``tangent``: worst end-tangent angle (deg).
+    """
+    from wireframe_fair import metrics as M
+
+    pr = result(M.arc_length_params(result, samples)[0])
+    pc = clean(M.arc_length_params(clean, samples)[0])
+    d = M.project(pr, clean)
+    back = M.project(pc, result)
+    ends = [_ends(result), _ends(clean)]
+    return {"rms": float(np.sqrt(np.mean(d ** 2))) / sigma,
+            "max": max(float(d.max()), float(back.max())) / sigma,
+            "length": M.length(result) / M.length(clean) - 1.0,
+            "extrema": M.curvature_extrema(result) - M.curvature_extrema(clean),
+            "end": float(np.max(np.linalg.norm(ends[0][0] - ends[1][0], axis=1))) / sigma,
+            "tangent": max(M.tangent_angle_deg(a, b) for a, b in zip(ends[0][1], ends[1][1]))}
+
+
+def _ends(curve):
+    a, b = curve.domain
+    u = np.array([a, b])
+    d1 = curve(u, 1)
+    return curve(u), d1 / np.linalg.norm(d1, axis=1)[:, None]
+
+
+# --------------------------------------------------------------------------- ours
+
+
+class FairingMissing(RuntimeError):
+    """``wireframe_fair.fairing.fair_file`` is not in this checkout yet."""
+
+
+def fair_file_function():
+    """The tool's ``fair_file`` (raises :class:`FairingMissing` with a clear message)."""
+    try:
+        from wireframe_fair.fairing import fair_file
+    except ImportError as exc:
+        raise FairingMissing(
+            f"wireframe_fair.fairing.fair_file is not available ({exc}); the benchmark needs "
+            "the fairing module (fair_file(input, output, options, report_path=...) -> report "
+            "dict). Run with --peers-only to measure the peers alone.") from None
+    return fair_file
+
+
+def fair_through_step(curves, tmpdir, options, names=None):
+    """Write ``curves`` (NurbsData) to a STEP file, fair it with ``fair_file`` and read the
+    result back: ``(faired curves in input order, report dict, wall seconds of fair_file)``."""
+    from wireframe_fair.step import read_step, write_step
+    from wireframe_fair.wireframe import CurveRecord, Wireframe
+
+    fair_file = fair_file_function()
+    names = names or [f"c{i}" for i in range(len(curves))]
+    wf = Wireframe(tuple(CurveRecord(nm, None, "bspline", g) for nm, g in zip(names, curves)))
+    src, dst = Path(tmpdir) / "noisy.step", Path(tmpdir) / "faired.step"
+    write_step(wf, src, verify=False)
+    t0 = time.perf_counter()
+    report = fair_file(str(src), str(dst), options, report_path=str(Path(tmpdir) / "report.json"))
+    wall = time.perf_counter() - t0
+    out = read_step(dst)
+    by_name = {c.name: c.geometry for c in out.curves}
+    if all(nm in by_name for nm in names):
+        faired = [by_name[nm] for nm in names]
+    else:
+        faired = [c.geometry for c in out.curves]
+    return faired, report, wall
