@@ -107,6 +107,10 @@ class Spec:
     options: dict
     about: str
     bounds: dict = dataclasses.field(default_factory=dict)
+    #: write the edges' own geometry (lines/circles stay LINE/CIRCLE in the file)
+    exact: bool = False
+    #: the curve kinds the file must read back with (None: not checked)
+    kinds: list | None = None
 
 
 RED, BLUE, GREEN, GREY = (0.8, 0.1, 0.1), (0.1, 0.2, 0.8), (0.1, 0.6, 0.2), (0.4, 0.4, 0.4)
@@ -296,7 +300,8 @@ def filleted_part() -> Spec:
                 {"tolerance": 0.05, "length": "keep", "g1": "auto", "only": "freeform"},
                 "edges of a filleted plate: lines and arcs kept, B-splines faired",
                 {"curves": {"max_deviation": {"max": 0.0, "kind": "line"},
-                            "length_change_rel": {"min": 0.0, "max": 0.0, "kind": "circle"}}})
+                            "length_change_rel": {"min": 0.0, "max": 0.0, "kind": "circle"}}},
+                exact=True, kinds=[c.kind for c in wf.curves])
 
 
 def fixed_points() -> Spec:
@@ -315,8 +320,10 @@ def fixed_points() -> Spec:
              segment(guide(-60), 0, 300, 12, noise=(rng, 0.3)),
              segment(guide(60), 0, 300, 12, noise=(rng, 0.3))]
     names = ["handrail_lower", "handrail_upper", "guide_left", "guide_right"]
-    # points on the input curves themselves (the noisy rail, halfway along each segment)
-    pins = [[float(v) for v in e @ 0.5] for e in edges[:2]]
+    # points on the input curves themselves (the noisy rail, mid-domain of each segment)
+    from wireframe_fair.step import from_shapes
+    pins = [[float(v) for v in c.geometry(np.array([np.mean(c.geometry.domain)]))[0]]
+            for c in from_shapes(edges[:2]).curves]
     return Spec("fixed_points", edges, names, [RED, RED, GREEN, GREEN], ["Fixpunkte"] * 4,
                 "Geländer", {"tolerance": 2.0, "length": "keep", "g1": "auto",
                              "fix_every": 3, "fix_points": pins},
@@ -369,14 +376,75 @@ def toml_text(spec: Spec) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_exact(spec: Spec, path: Path) -> None:
+    """Write the edges of ``spec`` with their own OCCT geometry (LINE, CIRCLE,
+    B_SPLINE_CURVE_WITH_KNOTS entities), names, colours and layers, through the same
+    XCAF writer settings as ``write_step`` (which writes every curve as a B-spline)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.STEPCAFControl import STEPCAFControl_Controller, STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_StepModelType
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopoDS import TopoDS_Compound
+    from OCP.UnitsMethods import UnitsMethods_LengthUnit
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+    from wireframe_fair.step._ocp import ext_string, set_statics
+    from wireframe_fair.step._ocp_write import STEP_SCHEMA, WRITE_STATICS
+    from wireframe_fair.step.shapes import _edges, _topods
+    STEPCAFControl_Controller.Init_s()
+    set_statics({**WRITE_STATICS, "write.step.unit": "MM", "write.step.schema":
+                 STEP_SCHEMA["AP214"]})
+    doc = TDocStd_Document(ext_string("XmlXCAF"))
+    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, 1.0,
+                                         UnitsMethods_LengthUnit.UnitsMethods_LengthUnit_Millimeter)
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    layers = XCAFDoc_DocumentTool.LayerTool_s(doc.Main())
+    edges = _edges(_topods(spec.edges))
+    builder, compound = BRep_Builder(), TopoDS_Compound()
+    builder.MakeCompound(compound)
+    for e in edges:
+        builder.Add(compound, e)
+    label = shapes.AddShape(compound, False)
+    TDataStd_Name.Set_s(label, ext_string(spec.part))
+    for e, name, col, lay in zip(edges, spec.names, spec.colors, spec.layers):
+        sub = shapes.AddSubShape(label, e)
+        TDataStd_Name.Set_s(sub, ext_string(name))
+        colors.SetColor(sub, Quantity_Color(*col, Quantity_TypeOfColor.Quantity_TOC_RGB),
+                        XCAFDoc_ColorType.XCAFDoc_ColorCurv)
+        layers.SetLayer(sub, ext_string(lay), False)
+    writer = STEPCAFControl_Writer()
+    for mode in ("SetColorMode", "SetNameMode", "SetLayerMode"):
+        getattr(writer, mode)(True)
+    if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
+        raise RuntimeError("OCCT transfer to STEP failed")
+    if writer.Write(str(path)) != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise RuntimeError(f"OCCT writer failed on {path}")
+
+
+def _check_written(spec: Spec, wf) -> None:
+    """The written file reads back with the names and kinds given."""
+    got = [c.name for c in wf.curves]
+    if got != list(spec.names):
+        raise RuntimeError(f"{spec.name}: names read back {got[:4]}..., wrote {spec.names[:4]}...")
+    if spec.kinds is not None and [c.kind for c in wf.curves] != list(spec.kinds):
+        raise RuntimeError(f"{spec.name}: curve kinds changed in the file")
+
+
 def write_case(spec: Spec, out: Path) -> Path:
     from wireframe_fair.step import read_step, write_step
     from wireframe_fair.options import FairOptions
     FairOptions.from_dict(spec.options)  # the options must be valid
     folder = out / spec.name
     folder.mkdir(parents=True, exist_ok=True)
-    write_step(wireframe_of(spec), folder / "input.step")
+    if spec.exact:
+        write_exact(spec, folder / "input.step")
+    else:
+        write_step(wireframe_of(spec), folder / "input.step")
     wf = read_step(folder / "input.step")
+    _check_written(spec, wf)
     expected = _merge(_merge(acceptance_bounds(spec, wf), spec.bounds),
                       MEASURED.get(spec.name, {}))
     (folder / "case.toml").write_text(toml_text(spec), encoding="utf-8")
