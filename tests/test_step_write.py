@@ -187,3 +187,28 @@ def test_from_shapes_build123d_and_cadquery(tmp_path):
     named = from_shapes([bd.Edge.make_line((0, 0, 0), (1, 0, 0))], names=["Achse ä"])
     write_step(named, tmp_path / "n.step")
     assert [c.name for c in read_step(tmp_path / "n.step").curves] == ["Achse ä"]
+
+
+def test_the_library_prints_nothing(tmp_path, capfd):
+    """OCCT's console printers are removed: nothing on stdout/stderr (file descriptors)."""
+    out = tmp_path / "quiet.step"
+    write_step(_wf(), out)
+    read_step(out)
+    captured = capfd.readouterr()
+    assert captured.out == "" and captured.err == ""
+
+
+def test_edge_orientation_is_respected():
+    import build123d as bd
+    from OCP.TopoDS import TopoDS
+    from wireframe_fair.step import from_shapes
+    arc = bd.Edge.make_three_point_arc((0, 0, 0), (1, 1, 0), (2, 0, 0))
+    rev = TopoDS.Edge_s(arc.wrapped.Reversed())
+    fwd_curve = from_shapes(arc).curves[0].geometry
+    rev_curve = from_shapes(rev).curves[0].geometry
+    assert np.allclose(fwd_curve.end_points(), [[0, 0, 0], [2, 0, 0]], atol=1e-12)
+    assert np.allclose(rev_curve.end_points(), [[2, 0, 0], [0, 0, 0]], atol=1e-12)
+    u = np.linspace(0, 1, 11)
+    a0, a1 = fwd_curve.domain
+    b0, b1 = rev_curve.domain
+    assert np.allclose(fwd_curve(a0 + u * (a1 - a0)), rev_curve(b1 - u * (b1 - b0)), atol=1e-12)
