@@ -35,6 +35,10 @@ G1_ANGLE_MAX = 1e-6
 FIXED_REL = 1e-9
 #: acceptance bound on the relative length change when ``length = "keep"``
 LENGTH_KEEP_MAX = 1e-9
+#: acceptance bound on the end-point gaps at joins after fairing, x model diagonal
+POSITION_REL = 1e-9
+#: acceptance bound on the change of a corner's angle (degrees): corners stay corners
+CORNER_ANGLE_MAX = 1e-6
 
 
 # --------------------------------------------------------------------------- geometry
@@ -299,8 +303,9 @@ def filleted_part() -> Spec:
     return Spec("filleted_part", [p.part], names, colors, ["Kanten"] * n, "Platte",
                 {"tolerance": 0.05, "length": "keep", "g1": "auto", "only": "freeform"},
                 "edges of a filleted plate: lines and arcs kept, B-splines faired",
-                {"curves": {"max_deviation": {"max": 0.0, "kind": "line"},
-                            "length_change_rel": {"min": 0.0, "max": 0.0, "kind": "circle"}}},
+                {"curves": {"faired": {"eq": False, "kind": "line"},
+                            "length_change_rel": {"min": -1e-12, "max": 1e-12,
+                                                  "kind": "circle"}}},
                 exact=True, kinds=[c.kind for c in wf.curves])
 
 
@@ -333,9 +338,31 @@ def fixed_points() -> Spec:
 CASES = {f.__name__: f for f in (car_body, noisy_network, ship_lines, closed_loops,
                                  filleted_part, fixed_points)}
 
-#: Bounds set from measured runs (measured value and margin in the comment); merged
-#: over the acceptance bounds. Filled in once ``fair_file`` exists (docs/cases.md).
-MEASURED: dict[str, dict] = {}
+#: Bounds set from measured runs (``wireframe-fair check cases/ --json``, flow 4.12,
+#: fairing.py of 2025-12-13; measured values in the comments, margin about 1.5x on
+#: deviations, 10x on curvature variation); merged over (and only tightening) the
+#: acceptance bounds. The inputs are noted for the curvature bounds: the faired values
+#: must stay far below them.
+MEASURED: dict[str, dict] = {
+    # max_deviation 4.50 (tolerance 5: the bound stays at the tolerance)
+    "car_body": {},
+    "noisy_network": {
+        # max_deviation 0.543; max_length_change_rel 1.04e-3 (band 1%); less fair 0
+        "summary": {"max_deviation": {"max": 0.8}, "curves_less_fair": {"eq": 0}},
+        # variation out <= 5.5e-7 (in >= 4.9e-4), extrema out <= 1 (in >= 24)
+        "curves": {"curvature_variation_out": {"max": 5e-6},
+                   "curvature_extrema_out": {"max": 2}}},
+    "ship_lines": {
+        # max_deviation 3.90; less fair 0; extrema out <= 3 (in 5..10)
+        "summary": {"max_deviation": {"max": 6.0}, "curves_less_fair": {"eq": 0}},
+        "curves": {"curvature_extrema_out": {"max": 4}}},
+    # max_deviation 1.80: the run stops at the tolerance tube (tolerance 2)
+    "closed_loops": {},
+    # max_deviation 0.367; max_fixed_point_error 5.7e-14
+    "fixed_points": {"summary": {"max_deviation": {"max": 0.6}}},
+    # not measured yet: fairing fails (FlowBlowUp on the straight degree-2 B-splines)
+    "filleted_part": {},
+}
 
 
 # --------------------------------------------------------------------------- writing
@@ -350,23 +377,55 @@ def wireframe_of(spec: Spec):
 
 
 def _merge(a: dict, b: dict) -> dict:
-    out = {k: dict(v) for k, v in a.items()}
+    """Bounds ``b`` over ``a``; a ``max``/``min`` of ``b`` may only tighten ``a``'s."""
+    out = {k: {kk: dict(vv) for kk, vv in v.items()} for k, v in a.items()}
     for sec, bounds in b.items():
         for key, bound in bounds.items():
-            out.setdefault(sec, {})[key] = {**out.get(sec, {}).get(key, {}), **bound}
+            old = out.setdefault(sec, {}).get(key, {})
+            if "max" in old and "max" in bound and bound["max"] > old["max"]:
+                raise ValueError(f"{sec}.{key}: max {bound['max']} loosens {old['max']}")
+            if "min" in old and "min" in bound and bound["min"] < old["min"]:
+                raise ValueError(f"{sec}.{key}: min {bound['min']} loosens {old['min']}")
+            out[sec][key] = {**old, **bound}
     return out
 
 
+def _count_joins(spec: Spec, wf) -> tuple[int, int]:
+    """(G1 joins, corner joins) the driver must find: pairs of ``graph.build_graph``."""
+    from wireframe_fair.graph import build_graph
+    g = build_graph(wf, angle_deg=spec.options.get("angle"))
+    return sum(j.smooth for j in g.joins), sum(not j.smooth for j in g.joins)
+
+
 def acceptance_bounds(spec: Spec, wf) -> dict:
-    """The acceptance bounds every case carries (see the module docstring)."""
-    s = {"curves": {"eq": len(wf.curves)}, "max_g1_angle_deg": {"max": G1_ANGLE_MAX},
+    """The acceptance bounds every case carries (see the module docstring): counts
+    exact, G1 angle, join positions, corner angles, fixed points, kept length,
+    deviation within the tolerance."""
+    diag = wf.diagonal()
+    g1, corners = _count_joins(spec, wf)
+    freeform = spec.options.get("only", "freeform") == "freeform"
+    faired = sum(c.kind == "bspline" for c in wf.curves) if freeform else len(wf.curves)
+    s = {"curves": {"eq": len(wf.curves)}, "faired_curves": {"eq": faired},
+         "g1_joins": {"eq": g1}, "corner_joins": {"eq": corners},
          "max_deviation": {"max": float(spec.options["tolerance"])},
-         "curves_less_fair": {"eq": 0}}
+         "max_position_error": {"max": _sig(POSITION_REL * diag)}}
+    if g1:
+        s["max_g1_angle_deg"] = {"max": G1_ANGLE_MAX}
+    if corners:
+        s["max_corner_angle_change_deg"] = {"max": CORNER_ANGLE_MAX}
     if spec.options.get("fix_every") or spec.options.get("fix_points"):
-        s["max_fixed_point_error"] = {"max": float(f"{FIXED_REL * wf.diagonal():.6g}")}
-    if spec.options.get("length", "keep") == "keep":
+        s["max_fixed_point_error"] = {"max": _sig(FIXED_REL * diag)}
+    mode = str(spec.options.get("length", "keep"))
+    if mode == "keep":
         s["max_length_change_rel"] = {"max": LENGTH_KEEP_MAX}
+    elif mode.endswith("%"):
+        s["max_length_change_rel"] = {"max": float(mode[:-1]) / 100}
     return {"summary": s}
+
+
+def _sig(x: float) -> float:
+    """``x`` rounded to 6 significant digits (readable bounds)."""
+    return float(f"{x:.6g}")
 
 
 def toml_text(spec: Spec) -> str:

@@ -63,7 +63,9 @@ def test_cases_carry_the_acceptance_bounds(cases, inputs):
     for c in cases:
         s, wf = c.expected["summary"], inputs[c.name]
         assert s["curves"] == {"eq": len(wf.curves)}, c.name
-        assert s["max_g1_angle_deg"]["max"] <= 1e-6, c.name
+        if s["g1_joins"]["eq"]:
+            assert s["max_g1_angle_deg"]["max"] <= 1e-6, c.name
+        assert s["max_position_error"]["max"] <= 1e-9 * wf.diagonal() * (1 + 1e-5), c.name
         assert c.options.tolerance is not None, c.name
         assert s["max_deviation"]["max"] <= c.options.tolerance, c.name
         if c.options.length_mode()[0] == "keep":
