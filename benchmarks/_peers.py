@@ -31,7 +31,7 @@ if str(ROOT) not in sys.path:
 
 from wireframe_fair.nurbs import NurbsData  # noqa: E402
 
-__all__ = ["OCCT_WEIGHTS", "occt_variational", "splprep_smooth", "splprep_s", "loadavg",
+__all__ = ["PeerFailed", "OCCT_WEIGHTS", "occt_variational", "splprep_smooth", "splprep_s", "loadavg",
            "median_time", "md_table", "update_section", "machine_line", "CORPUS"]
 
 #: OCCT AppDef_Variational's default criterion weights (length, curvature, torsion).
@@ -40,6 +40,10 @@ CORPUS = Path(os.environ.get("WIREFRAME_FAIR_SHARED", ROOT.parent / "shared")) /
 
 
 # --------------------------------------------------------------------------- peers
+
+
+class PeerFailed(RuntimeError):
+    """A peer returned no curve (recorded as a failure of that peer, not a crash)."""
 
 
 def _occt_arrays(bs) -> NurbsData:
@@ -68,7 +72,8 @@ def occt_variational(points, tol3d: float, degmax: int = 5, weights=OCCT_WEIGHTS
     api = GeomAPI_PointsToBSpline(arr, float(weights[0]), float(weights[1]), float(weights[2]),
                                   int(degmax), GeomAbs_C2, float(tol3d))
     if not api.IsDone():
-        raise RuntimeError(f"GeomAPI_PointsToBSpline failed on {p.shape[0]} points")
+        raise PeerFailed(f"GeomAPI_PointsToBSpline (W = {tuple(weights)}, DegMax {degmax}, "
+                         f"Tol3D {tol3d:.3g}) failed on {p.shape[0]} points: IsDone() false")
     return _occt_arrays(api.Curve())
 
 
@@ -124,9 +129,25 @@ def md_table(headers, rows) -> list[str]:
     return out
 
 
+def code_state() -> str:
+    """Commit of the checkout, and the package modules that differ from it (benchmarks
+    may run while other engineers edit the tree)."""
+    import subprocess
+
+    def git(*a):
+        try:
+            return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True,
+                                  timeout=20).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+    head = git("rev-parse", "--short", "HEAD") or "unknown"
+    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "wireframe_fair").splitlines()]
+    return f"commit {head}" + (f" with uncommitted {', '.join(dirty)}" if dirty else "")
+
+
 def machine_line() -> str:
     return (f"{platform.node()} ({os.cpu_count()} cores, {platform.machine()}, Python "
-            f"{platform.python_version()}), {time.strftime('%Y-%m-%d')}")
+            f"{platform.python_version()}), {time.strftime('%Y-%m-%d')}, {code_state()}")
 
 
 def update_section(doc: Path, heading: str, lines, command: str) -> None:

@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from _peers import (CORPUS, ROOT, FairingMissing, command_line, curve_errors, fair_through_step,
+from _peers import (CORPUS, ROOT, FairingMissing, PeerFailed, command_line, curve_errors, fair_through_step,
                     loadavg, md_table, occt_variational, splprep_s, splprep_smooth,
                     update_section)
 
@@ -131,24 +131,35 @@ def _timed(fn):
     return out, time.perf_counter() - t0
 
 
-def run_case(clean, pts, sigma, tmp, peers_only):
+def run_ours(interp, clean, sigma, tmp) -> dict:
+    """Fair the noisy interpolant through STEP; a failure is a result (its message kept)."""
+    from wireframe_fair.errors import WireframeFairError
     from wireframe_fair.options import FairOptions
 
+    opts = FairOptions(length="free", tolerance=3 * sigma)
+    t0 = time.perf_counter()
+    try:
+        (ours,), report, wall = fair_through_step([interp], tmp, opts)
+    except WireframeFairError as exc:
+        return {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
+    fair_s = report.get("summary", {}).get("fair_seconds")
+    return {**curve_errors(ours, clean, sigma), "wall": wall, "poles": ours.n_poles,
+            "seconds": fair_s if fair_s is not None else float("nan")}
+
+
+def run_case(clean, pts, sigma, tmp, peers_only):
     res = {}
     interp, t_in = _timed(lambda: _smooth(pts))
     res["input"] = {**curve_errors(interp, clean, sigma), "seconds": t_in}
-    occ, t_occ = _timed(lambda: occt_variational(pts, sigma, degmax=5))
-    res["occt"] = {**curve_errors(occ, clean, sigma), "seconds": t_occ, "poles": occ.n_poles}
+    try:
+        occ, t_occ = _timed(lambda: occt_variational(pts, sigma, degmax=5))
+        res["occt"] = {**curve_errors(occ, clean, sigma), "seconds": t_occ, "poles": occ.n_poles}
+    except PeerFailed as exc:
+        res["occt"] = {"error": f"PeerFailed: {exc}", "seconds": float("nan")}
     spl, t_spl = _timed(lambda: splprep_smooth(pts, splprep_s(len(pts), sigma)))
     res["splprep"] = {**curve_errors(spl, clean, sigma), "seconds": t_spl, "poles": spl.n_poles}
     if not peers_only:
-        opts = FairOptions(length="free", tolerance=3 * sigma)
-        (ours,), report, wall = fair_through_step([interp], tmp, opts)
-        summ = report.get("summary", {})
-        fair_s = summ.get("fair_seconds")
-        res["wireframe_fair"] = {**curve_errors(ours, clean, sigma), "wall": wall,
-                                 "seconds": fair_s if fair_s is not None else float("nan"),
-                                 "poles": ours.n_poles}
+        res["wireframe_fair"] = run_ours(interp, clean, sigma, tmp)
     return res
 
 
@@ -171,17 +182,26 @@ def run(curves, sizes, noise, peers_only):
                     cases.append({"curve": label, "n": n, "noise": frac, "sigma": sigma,
                                   "results": res})
                     print(f"{label:40} N={n:5d} {100 * frac:.1f}% " + "  ".join(
-                        f"{m} rms {r['rms']:.2f} ext {r['extrema']:+d} {r['seconds'] * 1e3:.0f}ms"
-                        for m, r in res.items()), flush=True)
+                        _brief(m, r) for m, r in res.items()), flush=True)
     return cases
 
 
 # --------------------------------------------------------------------------- tables
 
 
+def _brief(m, r):
+    if "error" in r:
+        return f"{m} FAILED ({r['error'][:80]})"
+    return f"{m} rms {r['rms']:.2f} ext {r['extrema']:+d} {r['seconds'] * 1e3:.0f}ms"
+
+
+def _ok(cases, method, n=None):
+    return [c["results"][method] for c in cases if method in c["results"]
+            and "error" not in c["results"][method] and (n is None or c["n"] == n)]
+
+
 def _med(cases, method, key, n=None, fn=lambda v: v):
-    vals = [fn(c["results"][method][key]) for c in cases
-            if method in c["results"] and (n is None or c["n"] == n)]
+    vals = [fn(r[key]) for r in _ok(cases, method, n)]
     return float(np.median(vals)) if vals else float("nan")
 
 
@@ -190,12 +210,15 @@ def summary_lines(cases, sizes):
     rows = []
     for m in methods:
         times = " / ".join(f"{_med(cases, m, 'seconds', n) * 1e3:.1f}" for n in sizes)
-        rows.append([m, f"{_med(cases, m, 'rms'):.2f}", f"{_med(cases, m, 'max'):.2f}",
+        ok = _ok(cases, m)
+        total = sum(m in c["results"] for c in cases)
+        worst_end = max((r["end"] for r in ok), default=float("nan"))
+        rows.append([m, f"{len(ok)}/{total}", f"{_med(cases, m, 'rms'):.2f}", f"{_med(cases, m, 'max'):.2f}",
                      f"{100 * _med(cases, m, 'length', fn=abs):.2f}",
                      f"{_med(cases, m, 'extrema'):+.1f}",
-                     f"{max(c['results'][m]['end'] for c in cases if m in c['results']):.1e}",
+                     f"{worst_end:.1e}",
                      f"{_med(cases, m, 'tangent'):.2f}", times])
-    head = ["method", "rms / sigma", "max / sigma", "abs length error %", "extra extrema",
+    head = ["method", "ok", "rms / sigma", "max / sigma", "abs length error %", "extra extrema",
             "worst end error / sigma", "end tangent error deg",
             "ms per curve at N = " + " / ".join(str(n) for n in sizes)]
     return md_table(head, rows)
@@ -205,9 +228,22 @@ def case_lines(cases):
     methods = [m for m in METHODS if any(m in c["results"] for c in cases)]
     head = ["curve", "N", "noise"] + [f"{m} rms / max / extra ext" for m in methods]
     rows = [[c["curve"], c["n"], f"{100 * c['noise']:.1f}%"]
-            + [(lambda r: f"{r['rms']:.2f} / {r['max']:.2f} / {r['extrema']:+d}")(c["results"][m])
-               for m in methods] for c in cases]
+            + [_cell(c["results"].get(m)) for m in methods] for c in cases]
     return md_table(head, rows)
+
+
+def _cell(r):
+    if r is None:
+        return "--"
+    if "error" in r:
+        return "failed: " + r["error"].split(":")[0]
+    return f"{r['rms']:.2f} / {r['max']:.2f} / {r['extrema']:+d}"
+
+
+def failure_lines(cases):
+    out = [f"- {c['curve']}, N = {c['n']}, noise {100 * c['noise']:.1f}%: {r['error']}"
+           for c in cases for m, r in c["results"].items() if "error" in r]
+    return ["Failures:", "", *out] if out else []
 
 
 def main(argv=None) -> int:
@@ -231,6 +267,8 @@ def main(argv=None) -> int:
              "", f"{len(cases)} cases; curves: " + "; ".join(f"{lab}" for lab, _ in curves)
              + f". 1-minute load average at start / end: {load0[0]} / {loadavg()[0]}.", "",
              "Per case (rms / sigma, max / sigma, extra curvature extrema):", "", *case_lines(cases)]
+    fails = failure_lines(cases)
+    lines += ["", *fails] if fails else []
     print("\n".join(lines))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
