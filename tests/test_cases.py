@@ -15,7 +15,7 @@ import pytest
 from conftest import ROOT
 from wireframe_fair.cases import discover, load_case, select
 from wireframe_fair.cli import main
-from wireframe_fair.errors import CheckFailed, InvalidInput, UsageError
+from wireframe_fair.errors import CheckFailed, InvalidInput, UnreadableInput, UsageError
 from wireframe_fair.step import read_step
 
 CASES = ROOT / "cases"
@@ -148,16 +148,25 @@ def test_check_refuses_outputs_inside_the_cases(tmp_path, capsys):
 
 
 @needs_fairing
-def test_tightened_bound_fails_with_exit_8(tmp_path, capsys):
+def test_unreadable_case_input_is_an_error_line_with_its_code(tmp_path, capsys):
     root, folder = _copy_case(tmp_path)
+    (folder / "input.step").write_text("not a STEP file\n", "utf-8")
+    assert main(["check", str(root)]) == UnreadableInput.exit_code
+    assert "ERROR fixed_points" in capsys.readouterr().out
+
+
+@needs_fairing
+def test_tightened_bound_fails_with_exit_8(tmp_path, capsys):
+    root, folder = _copy_case(tmp_path, "noisy_network")
     expected = json.loads((folder / "expected.json").read_text("utf-8"))
     expected["summary"]["max_deviation"] = {"max": 1e-300}
     (folder / "expected.json").write_text(json.dumps(expected), "utf-8")
     out = tmp_path / "out"
     assert main(["check", str(root), "--out", str(out)]) == CheckFailed.exit_code
     text = capsys.readouterr().out
-    assert "FAIL  fixed_points" in text and "summary.max_deviation" in text
-    assert (out / "fixed_points" / "report.json").is_file()
+    assert "FAIL  noisy_network" in text and "summary.max_deviation = " in text
+    assert "exceeds max 1e-300" in text
+    assert (out / "noisy_network" / "report.json").is_file()
     assert sorted(p.name for p in folder.iterdir()) == ["case.toml", "expected.json",
                                                          "input.step"]
 
