@@ -1,0 +1,547 @@
+"""Fair a whole wireframe: one coupled flow for every free-form curve of the network.
+
+Each free-form curve becomes a clamped B-spline (:mod:`.fit`) that interpolates its end
+points and any interior fixed points; its other control points move under a flow (default
+4.12, the bending-energy flow) while, in one linear system per step (:mod:`.network`):
+
+* join positions and fixed points hold exactly (rows on the control points);
+* every smooth (G1) join keeps the two curves' tangents on one line, same sense; the line
+  may turn (``tangent="free"``, linearised about the lagged direction) or is held;
+* corners and free ends keep their tangent directions (fourth-order flows);
+* lengths are held (``length="keep"``), kept in a band, or free;
+* curves that are not faired (lines, circles, conics by default) are boundary data.
+
+No faired point leaves the ``tolerance`` tube around its input curve: a curve whose next
+state would leave it is stopped on the boundary (its state blended back along the last
+step) and frozen. A final projection makes G1 directions, positions and lengths exact to
+round-off. Time is pseudo-time per curve in steady mode (each curve's step is scaled by
+its own time scale ``(L / 2 pi)^order``), physical time with ``time=T``.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import network as net
+from .assembly import quad_data
+from .bspline import BSplineCurve
+from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
+from .fit import fit_curve
+from .flows import get_flow
+from .graph import build_graph
+from .nurbs import NurbsData
+from .options import FairOptions
+from .wireframe import Wireframe
+
+__all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
+
+#: kinds faired under ``only="freeform"``; the others are kept exactly as they are
+FREEFORM_KINDS = ("bspline", "other")
+MIN_CONTROL = 8
+
+
+@dataclass(eq=False)
+class _Plan:
+    """State of one faired curve during a run."""
+
+    index: int
+    curve: BSplineCurve
+    input: NurbsData
+    fixed: list                      # [(u on the fitted curve, target point)]
+    length_in: float
+    ref: tuple                       # (kdtree, dense input points)
+    T: float = 1.0
+    frozen: bool = False
+    ctx: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class FairResult:
+    """The faired wireframe and what happened to each curve and join.
+
+    ``curves[i]``: dict per INPUT curve (faired, before, after, fixed_point_error, frozen,
+    control_points); ``joins``: dict per join (ends, kind, angle_in_deg, angle_out_deg,
+    position_error, same_sense); ``run``: flow, time, steps, steady, message.
+    """
+
+    wireframe: Wireframe
+    graph: object
+    curves: tuple
+    joins: tuple
+    run: dict
+    seconds: float
+
+
+# --------------------------------------------------------------------------- setup
+
+
+def _reference(geometry: NurbsData, m: int = 4000):
+    pts = geometry.sample(m)
+    return cKDTree(pts), pts
+
+
+def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
+    """Max distance of ``curve`` samples to the input polyline (dense, refined to the
+    two neighbouring segments): the in-loop measure of the tolerance tube."""
+    tree, pts = ref
+    m = m or max(200, 6 * curve.n_control)
+    p = curve(np.linspace(*curve.domain, m))
+    d, i = tree.query(p)
+    best = d
+    for j in (np.maximum(i - 1, 0), np.minimum(i + 1, len(pts) - 1)):
+        seg = pts[j] - pts[i]
+        ss = np.einsum("qc,qc->q", seg, seg)
+        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
+                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
+        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+    return float(best.max())
+
+
+def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
+    g = rec.geometry
+    try:
+        r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
+                      fixed_points=fix_points if len(fix_points) else None)
+    except FairingFailed as exc:
+        raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
+    curve = r.curve
+    if curve.n_control < MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0):
+        need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
+        r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=need,
+                      fixed_every=options.fix_every or None,
+                      fixed_points=fix_points if len(fix_points) else None)
+        curve = r.curve
+    fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
+    return curve, fixed
+
+
+def _assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
+    """Each user fixed point goes to the nearest faired curve (within ``tol``)."""
+    out = {i: [] for i in faired}
+    for p in points:
+        p = np.asarray(p, float)
+        best, where = np.inf, None
+        for i in faired:
+            d = np.min(np.linalg.norm(wf.curves[i].geometry.sample(2000) - p, axis=1))
+            if d < best:
+                best, where = d, i
+        if where is None or best > tol:
+            raise UsageError(f"fixed point {tuple(p)} is {best:.3g} from the nearest free-form "
+                             f"curve (more than the tolerance {tol:.3g})")
+        out[where].append(p)
+    return {i: np.array(v) for i, v in out.items() if v}
+
+
+def _ends(plan: _Plan):
+    n = plan.curve.n_control
+    return ((0, 1), (n - 1, n - 2))
+
+
+def _outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
+    (i, nb) = ((0, 1), (curve.n_control - 1, curve.n_control - 2))[end]
+    v = curve.control[nb] - curve.control[i]
+    return v / np.linalg.norm(v)
+
+
+# --------------------------------------------------------------------------- the run
+
+
+class _Run:
+    def __init__(self, wf: Wireframe, options: FairOptions):
+        self.wf, self.opt = wf, options
+        self.flow = get_flow(options.flow)
+        self.graph = build_graph(wf, angle_deg=options.angle)
+        self.diag = wf.diagonal()
+        self.tol = options.tolerance if options.tolerance is not None else options.tolerance_rel * self.diag
+        self.fit_tol = options.fit_tolerance or min(1e-6 * self.diag, 0.01 * self.tol)
+        kinds = FREEFORM_KINDS if options.only == "freeform" else None
+        self.faired = [i for i, c in enumerate(wf.curves) if kinds is None or c.kind in kinds]
+        if self.flow.order == 2 and options.g1 == "auto" and self._has_g1():
+            raise UsageError(f"flow {self.flow.paper_id} ({self.flow.name}) is second order: it can "
+                             "hold only positions at joins (G0); G1 joins need a fourth-order flow "
+                             "(4.3, 4.4, 4.6, 4.12, 4.18) or --g1 none")
+        self.partner = self.graph.smooth_partner() if options.g1 == "auto" else {}
+        self.mode, self.band = options.length_mode()
+        fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
+        self.plans = {}
+        for i in self.faired:
+            rec = wf.curves[i]
+            curve, fixed = _fit(rec, options, self.fit_tol, fixes.get(i, np.zeros((0, 3))))
+            L = rec.geometry.length()
+            T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
+            p = _Plan(i, curve, rec.geometry, fixed, L, _reference(rec.geometry), T)
+            p.ctx = self.flow.prepare(curve)
+            self.plans[i] = p
+        self._targets = self._vertex_targets()
+        self._o0 = {(i, e): _outgoing(p.curve, e) for i, p in self.plans.items() for e in (0, 1)}
+        self._snap_ends()
+
+    def _has_g1(self):
+        return any(j.smooth for j in self.graph.joins)
+
+    def _vertex_targets(self):
+        """Join position targets: an unfaired curve's exact end if one meets the vertex,
+        else the merged vertex."""
+        targets = {v: self.graph.vertices[v] for v in range(self.graph.n_vertices)}
+        for c, rec in enumerate(self.wf.curves):
+            if c in self.plans:
+                continue
+            ends = rec.geometry.end_points()
+            for e in (0, 1):
+                targets[int(self.graph.curve_ends[c, e])] = ends[e]
+        return targets
+
+    def _snap_ends(self):
+        """Move each fitted curve's end control points onto the join targets (the fit
+        interpolates the input's own end, within the merge distance of the vertex)."""
+        for i, p in self.plans.items():
+            P = p.curve.control.copy()
+            for e, (end, nb) in enumerate(_ends(p)):
+                shift = self._targets[int(self.graph.curve_ends[i, e])] - P[end]
+                P[end] += shift
+                P[nb] += shift
+            p.curve = p.curve.with_control(P)
+
+    # ----------------------------------------------------------------- constraints
+    def _rows(self, active, layout, exact: bool):
+        rows = net.Rows(layout)
+        pos = {i: k for k, i in enumerate(active)}
+        done = set()
+        for i in active:
+            p, c = self.plans[i], pos[i]
+            for e, (end, nb) in enumerate(_ends(p)):
+                v = int(self.graph.curve_ends[i, e])
+                rows.hold(c, end, self._targets[v], f"position:{i}:{e}")
+                if self.flow.order == 2:
+                    continue
+                self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
+            for u, target in p.fixed:
+                rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
+            self._length_row(rows, c, p)
+        return rows
+
+    def _tangent_rows(self, rows, pos, i, e, end, nb, exact, done):
+        p = self.plans[i]
+        c = pos[i]
+        mate = self.partner.get((i, e))
+        if mate is None:
+            rows.tangent_line(c, end, nb, self._o0[(i, e)], f"tangent:{i}:{e}")
+            return
+        j, f = mate
+        if j not in pos:  # fixed or frozen partner: continue its tangent exactly
+            other = self.plans[j].curve if j in self.plans else None
+            o = _outgoing(other, f) if other is not None else self._fixed_outgoing(j, f)
+            rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
+            return
+        if self.opt.tangent == "fixed" or exact:
+            d = self._o0[(i, e)] - self._o0[(j, f)] if self.opt.tangent == "fixed" else \
+                _outgoing(p.curve, e) - _outgoing(self.plans[j].curve, f)
+            rows.tangent_line(c, end, nb, d, f"g1:{i}:{e}")
+            return
+        key = tuple(sorted([(i, e), (j, f)]))
+        if key in done:
+            return
+        done.add(key)
+        q = self.plans[j]
+        (qe, qn) = _ends(q)[f]
+        d = _outgoing(p.curve, e) - _outgoing(q.curve, f)
+        sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
+        sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])
+        rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
+
+    def _fixed_outgoing(self, j, f):
+        from .graph import end_directions
+
+        return end_directions(self.wf.curves[j].geometry)[f] * (1.0 if f == 0 else -1.0)
+
+    def _length_row(self, rows, c, p):
+        if self.mode == "free":
+            return
+        target = p.length_in
+        if self.mode == "band":
+            L = p.curve.length()
+            lo, hi = p.length_in * (1 - self.band), p.length_in * (1 + self.band)
+            if lo <= L <= hi:
+                return
+            target = min(max(L, lo), hi)
+        rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"))
+
+    # ----------------------------------------------------------------- stepping
+    def _step(self, active, tau):
+        curves = [self.plans[i].curve for i in active]
+        systems = []
+        for i in active:
+            p = self.plans[i]
+            q = quad_data(p.curve, p.ctx.get("basis"))
+            p.ctx["basis"] = q.basis
+            systems.append(self.flow.system(q, p.curve.control, tau * p.T, p.ctx))
+        layout = net.Layout(tuple(c.n_control for c in curves), net.extras_of(systems, curves))
+        S, rhs = net.block_system(systems, curves, layout)
+        rows = self._rows(active, layout, exact=False)
+        C, d = rows.matrix()
+        return net.solve_network(S, rhs, C, d, layout, rows.labels)
+
+    def _advance(self, active, tau):
+        """Extrapolated step (as in :mod:`.stepping`): new controls and error estimate."""
+        old = {i: self.plans[i].curve for i in active}
+        coarse = self._step(active, tau)
+        half = self._step(active, tau / 2)
+        for k, i in enumerate(active):
+            self.plans[i].curve = old[i].with_control(half[k])
+        fine = self._step(active, tau / 2)
+        for i in active:
+            self.plans[i].curve = old[i]
+        err = max(float(np.abs(f - c).max()) / _size(old[i]) for i, f, c in zip(active, fine, coarse))
+        new = [2 * f - c for f, c in zip(fine, coarse)]
+        return new, err
+
+    def run(self, progress=None):
+        opt = self.opt
+        active = [i for i in self.faired]
+        if not active:
+            return self._finish(0, 0.0, True, "no free-form curves to fair")
+        t, tau, steps = 0.0, 1e-4 if opt.steady else opt.time / 100, 0
+        t_end = None if opt.steady else float(opt.time)
+        steady, message = False, ""
+        rtol = opt.rtol
+        while steps < opt.max_steps:
+            active = [i for i in active if not self.plans[i].frozen]
+            if not active:
+                steady, message = True, "every curve reached the tolerance tube and was stopped"
+                break
+            if t_end is not None:
+                if t >= t_end * (1 - 1e-12):
+                    break
+                tau = min(tau, t_end - t)
+            try:
+                new, err = self._advance(active, tau)
+            except ConstraintError:
+                raise
+            if not (err <= rtol) or not all(np.all(np.isfinite(P)) for P in new):
+                tau *= 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(rtol / err))
+                if tau < 1e-14:
+                    raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this "
+                                     "network (check for degenerate curves)")
+                continue
+            vel = self._accept(active, new, tau)
+            steps += 1
+            t += tau
+            if progress is not None:
+                progress(steps, t, vel)
+            if opt.steady and vel < 1e-5 and steps > 3:
+                steady, message = True, "steady state reached"
+                break
+            tau *= min(4.0, max(0.3, 0.9 * math.sqrt(rtol / max(err, 1e-300))))
+            if opt.steady:
+                tau = min(tau, 1e3)
+        else:
+            message = f"stopped after max_steps={opt.max_steps} steps"
+        return self._finish(steps, t, steady or (t_end is not None and t >= t_end * (1 - 1e-12)),
+                            message or "time reached")
+
+    def _accept(self, active, new, tau):
+        vel = 0.0
+        for i, P in zip(active, new):
+            p = self.plans[i]
+            old = p.curve
+            cand = old.with_control(P)
+            self._check_sense(i, cand)
+            if _deviation(cand, p.ref) > 0.9 * self.tol:
+                cand = self._blend_to_tube(p, old, cand)
+                p.frozen = True
+            vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * _size(old)))
+            p.curve = cand
+        return vel
+
+    def _blend_to_tube(self, p, old, new):
+        lo, hi = 0.0, 1.0
+        for _ in range(8):
+            mid = 0.5 * (lo + hi)
+            c = old.with_control(old.control + mid * (new.control - old.control))
+            if _deviation(c, p.ref) <= 0.9 * self.tol:
+                lo = mid
+            else:
+                hi = mid
+        return old.with_control(old.control + lo * (new.control - old.control))
+
+    def _check_sense(self, i, curve):
+        for e in (0, 1):
+            if _outgoing(curve, e) @ self._o0[(i, e)] <= 0:
+                rec = self.wf.curves[i]
+                raise ConstraintError(f"curve {rec.label}: its tangent at the "
+                                      f"{'start' if e == 0 else 'end'} turned over (a cusp would "
+                                      "form); the join constraints cannot be met with this flow")
+
+    # ----------------------------------------------------------------- final
+    def _project(self, iterations: int = 6):
+        """Make G1 directions, positions, fixed points and lengths exact (minimal change)."""
+        active = list(self.plans)
+        if not active:
+            return
+        for _ in range(iterations):
+            layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
+            rows = self._rows(active, layout, exact=True)
+            C, d = rows.matrix()
+            z = np.concatenate([self.plans[i].curve.control.T.ravel() for i in active])
+            r = d - C @ z
+            if np.max(np.abs(r)) <= 1e-15 * max(self.diag, 1.0):
+                break
+            import scipy.sparse.linalg as spla
+
+            CC = (C @ C.T).tocsc()
+            try:
+                y = spla.splu(CC).solve(r)
+            except RuntimeError as exc:
+                raise ConstraintError(net._singular_message(C, rows.labels)) from exc
+            z = z + C.T @ y
+            for k, i in enumerate(active):
+                o, n = layout.offsets[k], layout.ns[k]
+                self.plans[i].curve = self.plans[i].curve.with_control(z[o: o + 3 * n].reshape(3, n).T)
+
+    def _finish(self, steps, t, steady, message):
+        self._project()
+        curves = list(self.wf.curves)
+        outcome = []
+        for i, rec in enumerate(self.wf.curves):
+            p = self.plans.get(i)
+            if p is None:
+                outcome.append(dict(faired=False, before=rec.geometry, after=rec.geometry,
+                                    fixed_point_error=0.0, frozen=False,
+                                    control_points=rec.geometry.n_poles))
+                continue
+            curves[i] = rec.with_geometry(NurbsData.from_bspline(p.curve))
+            err = max([float(np.linalg.norm(p.curve(np.array([u]))[0] - x)) for u, x in p.fixed] + [0.0])
+            outcome.append(dict(faired=True, before=rec.geometry, after=curves[i].geometry,
+                                fixed_point_error=err, frozen=p.frozen, control_points=p.curve.n_control,
+                                deviation_solver=_deviation(p.curve, p.ref)))
+        out = self.wf.with_curves(curves)
+        run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
+                   steady=bool(steady), message=message, tolerance=self.tol,
+                   fit_tolerance=self.fit_tol, unit=self.wf.unit,
+                   frozen=sum(1 for p in self.plans.values() if p.frozen))
+        return out, tuple(outcome), run
+
+
+def _size(curve):
+    c = curve.control
+    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+
+
+# --------------------------------------------------------------------------- joins report
+
+
+def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None):
+    """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
+    same sense, position error of the curve ends to the vertex."""
+    from .graph import end_directions
+    from .metrics import tangent_angle_deg
+
+    def outdir(wf, c, e):
+        return end_directions(wf.curves[c].geometry)[e] * (1.0 if e == 0 else -1.0)
+
+    out = []
+    for j in graph.joins:
+        v = graph.vertices[j.vertex]
+        ends = j.ends
+        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
+                                           - (targets[j.vertex] if targets else v))) for c, e in ends)
+        if j.is_pair:
+            (a, ea), (b, eb) = ends
+            ang_in = tangent_angle_deg(outdir(before, a, ea), -outdir(before, b, eb))
+            ang_out = tangent_angle_deg(outdir(after, a, ea), -outdir(after, b, eb))
+            g1 = (a, ea) in partner
+            kind = "g1" if g1 else "corner"
+        else:
+            ang_in, ang_out, kind = j.angle_deg, float("nan"), "corner"
+        out.append(dict(vertex=[float(x) for x in v], ends=[list(x) for x in ends], kind=kind,
+                        angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
+                        position_error=pos_err, same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
+    return out
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None) -> FairResult:
+    """Fair ``wireframe`` (a :class:`Wireframe`, or build123d / cadquery shapes).
+
+    Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
+    (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
+    if not isinstance(wireframe, Wireframe):
+        from .step import from_shapes
+
+        wireframe = from_shapes(wireframe)
+    opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
+    t0 = _time.perf_counter()
+    run = _Run(wireframe, opt)
+    out, curves, info = run.run(progress)
+    joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets)
+    info["options"] = opt.to_dict()
+    return FairResult(out, run.graph, curves, tuple(joins), info, _time.perf_counter() - t0)
+
+
+def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
+              report_path=None, plots_dir=None, html_path=None, progress=None) -> dict:
+    """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
+
+    The reported deviation of every curve is measured by dense sampling of the curve as
+    re-read from the WRITTEN file against the input curve; a curve outside the tolerance
+    is an error and no output is kept."""
+    from .metrics import max_deviation
+    from .report import make_report, write_report
+    from .step import read_step, write_step
+
+    opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
+    t0 = _time.perf_counter()
+    wf = read_step(input_path, keep_going=opt.keep_going)
+    t1 = _time.perf_counter()
+    res = fair(wf, opt, progress=progress)
+    t2 = _time.perf_counter()
+    vr = write_step(res.wireframe, output_path)
+    t3 = _time.perf_counter()
+    written = vr.reread if vr.reread is not None else res.wireframe
+    curves = []
+    for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
+        after = written.curves[i].geometry
+        dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
+        curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
+                           after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
+                           control_points=oc["control_points"], faired=oc["faired"]))
+    tol = res.run["tolerance"]
+    worst = max([c["deviation"] for c in curves] + [0.0])
+    if worst > tol * (1 + 1e-6):
+        import os
+
+        os.unlink(output_path)
+        raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
+                            f"tolerance {tol:.6g}; no output written", path=input_path)
+    joins = [dict(vertex=j["vertex"], curves=[wf.curves[c].label for c, _ in j["ends"]], kind=j["kind"],
+                  angle_in_deg=j["angle_in_deg"], angle_out_deg=j["angle_out_deg"],
+                  position_error=j["position_error"], same_sense=j["same_sense"]) for j in res.joins]
+    run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)
+    report = make_report(curves, joins, run, dict(read_seconds=t1 - t0, fair_seconds=t2 - t1,
+                                                  write_seconds=t3 - t2))
+    if report_path is not None:
+        write_report(report, report_path)
+    paths = []
+    if plots_dir is not None or html_path is not None:
+        from pathlib import Path
+        import tempfile
+
+        from .graph import chains
+        from .plots import plot_all
+
+        pdir = Path(plots_dir) if plots_dir is not None else Path(tempfile.mkdtemp(prefix="wf-plots-"))
+        pdir.mkdir(parents=True, exist_ok=True)
+        data = [dict(name=c["name"], before=c["before"], after=c["after"]) for c in curves]
+        paths = plot_all(data, chains(res.graph), pdir, unit=wf.unit)
+    if html_path is not None:
+        from .html import write_html
+
+        write_html(report, paths, html_path)
+    return report

@@ -1,0 +1,208 @@
+"""One coupled linear system for a whole curve network (the faired curves of a wireframe).
+
+Unknowns are the control points of every faired curve, stacked curve after curve, each
+in blocked order ``[P[:, 0], P[:, 1], P[:, 2]]`` followed by the flow's extra unknowns
+(mixed forms, averaged-flow multipliers). Constraints are linear rows on that vector
+(scikit-fem style: linear algebra on degrees of freedom, kept out of the weak forms):
+
+* ``hold``: a control point held (join positions: clamped end control points);
+* ``interpolate``: ``x_c(u_j) = p_j`` (interior fixed points);
+* ``tangent_line``: an end's tangent ``P_nb - P_end`` parallel to a fixed direction ``d``
+  (two rows on the plane normal to ``d``): G1 to a fixed curve, or a held tangent;
+* ``g1_coupled``: two ends whose unit tangents have opposite components normal to the
+  lagged common direction ``d``: a G1 join that may turn (linearised about ``d``);
+* ``length``: the linearised length of a curve equal to its target (Gauss-Newton).
+
+Every step solves ``[[S, C^T], [C, 0]]`` (Lagrange multipliers), so linear constraints
+hold to round-off in every state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .assembly import quad_data
+from .bspline import BSplineCurve
+from .errors import ConstraintError
+from . import forms
+
+__all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient"]
+
+
+def perp_basis(d: np.ndarray):
+    """Two unit vectors orthogonal to ``d`` and to each other."""
+    d = d / np.linalg.norm(d)
+    a = np.array([1.0, 0, 0]) if abs(d[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = a - d * (a @ d)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
+class Layout:
+    """Where each curve's unknowns sit in the global vector."""
+
+    def __init__(self, ns, extras):
+        self.ns, self.extras = tuple(ns), tuple(extras)
+        sizes = np.array([3 * n + e for n, e in zip(self.ns, self.extras)], dtype=np.int64)
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.size = int(self.offsets[-1])
+
+    def index(self, c: int, i, k):
+        """Global index of control point ``i`` coordinate ``k`` of curve ``c``."""
+        return self.offsets[c] + np.asarray(k) * self.ns[c] + np.asarray(i)
+
+
+class Rows:
+    """Accumulates constraint rows ``sum_j C[r, j] z_j = d_r`` (with a label each)."""
+
+    def __init__(self, layout: Layout):
+        self.layout = layout
+        self.rows, self.cols, self.vals, self.rhs, self.labels = [], [], [], [], []
+
+    def add(self, entries, rhs: float, label: str):
+        """``entries``: iterable of ``(curve, control index, coord, value)``."""
+        r = len(self.rhs)
+        off, ns = self.layout.offsets, self.layout.ns
+        for c, i, k, v in entries:
+            if v != 0.0:
+                self.rows.append(r)
+                self.cols.append(int(off[c] + k * ns[c] + i))
+                self.vals.append(float(v))
+        self.rhs.append(float(rhs))
+        self.labels.append(label)
+
+    def add_block(self, c: int, values: np.ndarray, rhs: float, label: str):
+        """One row with ``values (n, 3)`` on all control points of curve ``c``."""
+        r = len(self.rhs)
+        n = self.layout.ns[c]
+        cols = self.layout.offsets[c] + np.arange(3 * n)
+        self.rows.extend([r] * (3 * n))
+        self.cols.extend(cols.tolist())
+        self.vals.extend(np.asarray(values, float).T.ravel().tolist())
+        self.rhs.append(float(rhs))
+        self.labels.append(label)
+
+    def hold(self, c: int, i: int, value, label: str):
+        for k in range(3):
+            self.add([(c, i, k, 1.0)], value[k], label)
+
+    def interpolate(self, curve: BSplineCurve, c: int, u: float, point, label: str):
+        _, ders, index = curve.local_basis(np.array([u]), 0)
+        for k in range(3):
+            self.add([(c, int(i), k, float(v)) for i, v in zip(index[0], ders[0, 0])], point[k], label)
+
+    def tangent_line(self, c: int, end: int, nb: int, d, label: str):
+        for e in perp_basis(np.asarray(d, float)):
+            self.add([(c, nb, k, e[k]) for k in range(3)] + [(c, end, k, -e[k]) for k in range(3)],
+                     0.0, label)
+
+    def g1_coupled(self, a: tuple, b: tuple, d, scale_a: float, scale_b: float, label: str):
+        """``a``, ``b``: ``(curve, end index, neighbour index)``; unit tangents
+        ``(P_nb - P_end) / scale`` get opposite components normal to ``d``."""
+        (ca, ea, na), (cb, eb, nb) = a, b
+        for e in perp_basis(np.asarray(d, float)):
+            ent = [(ca, na, k, e[k] / scale_a) for k in range(3)]
+            ent += [(ca, ea, k, -e[k] / scale_a) for k in range(3)]
+            ent += [(cb, nb, k, e[k] / scale_b) for k in range(3)]
+            ent += [(cb, eb, k, -e[k] / scale_b) for k in range(3)]
+            self.add(ent, 0.0, label)
+
+    def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None):
+        """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``."""
+        q = quad_data(curve, basis)
+        g = forms.stiffness(q) @ curve.control
+        self.add_block(c, g, float(np.sum(g * curve.control)) + (target - q.length), label)
+
+    def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
+        C = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), self.layout.size))
+        return C, np.asarray(self.rhs)
+
+
+def length_gradient(curve: BSplineCurve) -> np.ndarray:
+    """``dL/dP_i = int N_i' t du`` (= ``K P``): ``(n, 3)``."""
+    q = quad_data(curve)
+    return forms.stiffness(q) @ curve.control
+
+
+def block_system(systems, curves, layout: Layout):
+    """Global block-diagonal ``S`` and right-hand side from per-curve step systems."""
+    blocks, rhs = [], []
+    for sysm, curve in zip(systems, curves):
+        n = curve.n_control
+        lhs = sysm.lhs if not sysm.scalar else sp.block_diag([sysm.lhs] * 3, format="csr")
+        r = sysm.rhs.T.ravel() if sysm.scalar else sysm.rhs
+        if sysm.multiplier is not None:
+            r1, g = sysm.multiplier
+            col = -(r1.T.ravel() if r1.ndim == 2 else r1)
+            gr = g.T.ravel() if g.ndim == 2 else g
+            col = np.concatenate([col, np.zeros(lhs.shape[0] - col.size)])
+            gr = np.concatenate([gr, np.zeros(lhs.shape[0] - gr.size)])
+            lhs = sp.bmat([[lhs, sp.csr_matrix(col[:, None])], [sp.csr_matrix(gr[None, :]), None]],
+                          format="csr")
+            r = np.concatenate([r, [gr[: 3 * n] @ curve.control.T.ravel()]])
+        blocks.append(lhs)
+        rhs.append(r)
+    return sp.block_diag(blocks, format="csr"), np.concatenate(rhs)
+
+
+def extras_of(systems, curves) -> tuple[int, ...]:
+    out = []
+    for s, c in zip(systems, curves):
+        size = 3 * c.n_control if s.scalar else s.lhs.shape[0]
+        out.append(size - 3 * c.n_control + (1 if s.multiplier is not None else 0))
+    return tuple(out)
+
+
+def solve_network(S, rhs, C, d, layout: Layout, labels=None):
+    """Solve ``S z = rhs - C^T y``, ``C z = d`` by the Schur complement on the
+    constraints: ``S`` is block diagonal (one banded block per curve), so each block is
+    factored alone and only the small constraint system ``C S^{-1} C^T`` couples curves.
+    Returns the list of ``(n, 3)`` control arrays."""
+    m = C.shape[0]
+    off = layout.offsets
+    S = sp.csr_matrix(S)
+    C = sp.csc_matrix(C)
+    w = np.empty(layout.size)
+    parts = []
+    schur = sp.lil_matrix((m, m)) if m else None
+    try:
+        for c in range(len(layout.ns)):
+            a, b = off[c], off[c + 1]
+            lu = spla.splu(sp.csc_matrix(S[a:b, a:b]))
+            w[a:b] = lu.solve(rhs[a:b])
+            Cc = C[:, a:b].tocsr()
+            rows = np.unique(Cc.nonzero()[0])
+            if rows.size:
+                Y = lu.solve(Cc[rows].T.toarray())
+                parts.append((a, b, rows, Y))
+                schur[np.ix_(rows, rows)] = schur[np.ix_(rows, rows)].toarray() + Cc[rows] @ Y
+    except RuntimeError as exc:
+        raise ConstraintError("a curve's step matrix is singular (degenerate curve?)") from exc
+    if m:
+        r = C @ w - d
+        try:
+            y = spla.splu(sp.csc_matrix(schur)).solve(r)
+        except RuntimeError as exc:
+            raise ConstraintError(_singular_message(C, labels)) from exc
+        for a, b, rows, Y in parts:
+            w[a:b] -= Y @ y[rows]
+    if not np.all(np.isfinite(w)):
+        raise ConstraintError(_singular_message(C, labels))
+    return [w[off[c]: off[c] + 3 * n].reshape(3, n).T.copy() for c, n in enumerate(layout.ns)]
+
+
+def _singular_message(C, labels):
+    if labels:
+        counts = {}
+        for lab in labels:
+            key = lab.split(":")[0]
+            counts[key] = counts.get(key, 0) + 1
+        what = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+        return ("the constraints cannot all be met: the system is singular "
+                f"({what} rows); a curve has more fixed points and joins than control points "
+                "can satisfy, or two constraints contradict each other")
+    return "the constraints cannot all be met (singular system)"
