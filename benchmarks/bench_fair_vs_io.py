@@ -1,0 +1,152 @@
+"""Fairing time against STEP read + write time, file by file over the real-STEP corpus.
+
+Every readable corpus file (``MANIFEST.csv`` ``reads_ok``; ``--category`` to restrict,
+``--limit N`` smallest files first, ``--max-kb``) is faired with ``fair_file`` and the
+default ``FairOptions()`` (the CLI's ``wireframe-fair fair IN.step -o OUT.step``) in its
+own child process (``--timeout`` seconds each, default 600); the ratio is taken from the
+report's own timing summary: ``fair_seconds / (read_seconds + write_seconds)`` (read
+includes the safe child-process read, write includes verification). Target: median <= 1.
+A file that fails or times out is listed with its reason, not dropped.
+
+``--write`` replaces ``## Fairing vs STEP I/O`` in ``docs/performance.md``.
+
+    python benchmarks/bench_fair_vs_io.py [--quick] [--category 1] [--limit N] [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from _peers import CORPUS, ROOT, command_line, fair_file_function, loadavg, md_table, update_section
+
+HEADING = "## Fairing vs STEP I/O"
+
+CHILD = r"""
+import json, sys, time
+root, src, dst = sys.argv[1:4]
+sys.path.insert(0, root)
+from wireframe_fair.errors import WireframeFairError
+from wireframe_fair.fairing import fair_file
+from wireframe_fair.options import FairOptions
+KEEP = ("read_seconds", "fair_seconds", "write_seconds", "curves", "faired_curves",
+        "g1_joins", "max_g1_angle_deg", "max_deviation")
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    try:
+        s = fair_file(src, dst, FairOptions()).get("summary", {})
+        out = {k: s.get(k) for k in KEEP}
+    except WireframeFairError as exc:
+        out = {"error": f"{type(exc).__name__}: {exc}"}
+    out["wall"] = time.perf_counter() - t0
+    print(json.dumps(out))
+"""
+
+
+def corpus_rows(category=None, limit=None, max_kb=None):
+    with open(CORPUS / "MANIFEST.csv", newline="", encoding="utf-8") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["reads_ok"] == "True"]
+    if category:
+        rows = [r for r in rows if r["category"] in category]
+    if max_kb:
+        rows = [r for r in rows if int(r["bytes"]) <= max_kb * 1024]
+    rows.sort(key=lambda r: int(r["bytes"]))
+    return rows[:limit] if limit else rows
+
+
+def fair_one(row, tmp, timeout) -> dict:
+    """Run ``fair_file`` on one corpus file in a fresh interpreter; its summary or why not."""
+    src = str(CORPUS / row["file"])
+    dst = f"{tmp}/out.step"
+    script = f"{tmp}/child.py"
+    with open(script, "w", encoding="utf-8") as fh:
+        fh.write(CHILD)
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, script, str(ROOT), src, dst], capture_output=True, text=True,
+                              timeout=timeout, cwd=tmp)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timeout after {timeout:.0f} s", "wall": time.perf_counter() - t0}
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"error": f"exit {proc.returncode}: {tail[:200]}", "wall": time.perf_counter() - t0}
+    return json.loads(lines[-1])
+
+
+def ratio(r):
+    try:
+        return r["fair_seconds"] / (r["read_seconds"] + r["write_seconds"])
+    except (KeyError, TypeError, ZeroDivisionError):
+        return float("nan")
+
+
+def table(results) -> list[str]:
+    rows = []
+    for row, r in results:
+        kb = int(row["bytes"]) / 1024
+        if "error" in r:
+            rows.append([row["file"], f"{kb:.0f}", row["edges"], "--", "--", "--", "--", "--",
+                         f"failed: {r['error']}"])
+            continue
+        rows.append([row["file"], f"{kb:.0f}", r.get("curves"), r.get("faired_curves"),
+                     f"{r['read_seconds']:.2f}", f"{r['fair_seconds']:.2f}",
+                     f"{r['write_seconds']:.2f}", f"{ratio(r):.2f}", ""])
+    ok = [ratio(r) for _, r in results if "error" not in r]
+    ok = [x for x in ok if np.isfinite(x)]
+    lines = md_table(["file", "KB", "curves", "faired", "read s", "fair s", "write s",
+                      "fair / (read + write)", "note"], rows)
+    if ok:
+        lines += ["", f"Median fair / (read + write) over {len(ok)} faired files: "
+                      f"**{np.median(ok):.2f}** (target <= 1; min {min(ok):.2f}, max "
+                      f"{max(ok):.2f}); {len(results) - len(ok)} of {len(results)} files "
+                      f"failed or timed out."]
+    else:
+        lines += ["", f"No file was faired ({len(results)} tried): no ratio to report."]
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the 3 smallest category-1 files")
+    ap.add_argument("--category", action="append", help="MANIFEST category (repeatable)")
+    ap.add_argument("--limit", type=int, help="only the N smallest files")
+    ap.add_argument("--max-kb", type=float, help="skip larger files")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per file")
+    ap.add_argument("--write", action="store_true", help="update docs/performance.md")
+    args = ap.parse_args(argv)
+    try:
+        fair_file_function()
+    except Exception as exc:  # FairingMissing: say so clearly, measure nothing
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cat = ["1"] if args.quick else args.category
+    rows = corpus_rows(cat, 3 if args.quick else args.limit, args.max_kb)
+    load0, results = loadavg(), []
+    with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
+        for row in rows:
+            r = fair_one(row, tmp, args.timeout)
+            results.append((row, r))
+            print(f"{row['file']:48} " + (f"FAILED {r['error'][:100]}" if "error" in r else
+                  f"read {r['read_seconds']:.2f} fair {r['fair_seconds']:.2f} write "
+                  f"{r['write_seconds']:.2f} ratio {ratio(r):.2f}"), flush=True)
+    lines = table(results) + ["", f"Default `FairOptions()`, one fresh interpreter per file "
+                                  f"(timeout {args.timeout:.0f} s). 1-minute load average at "
+                                  f"start / end: {load0[0]} / {loadavg()[0]}."]
+    print("\n".join(lines))
+    if args.write:
+        update_section(ROOT / "docs" / "performance.md", HEADING, lines,
+                       command_line("bench_fair_vs_io.py", argv))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
