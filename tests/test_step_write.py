@@ -212,3 +212,14 @@ def test_edge_orientation_is_respected():
     a0, a1 = fwd_curve.domain
     b0, b1 = rev_curve.domain
     assert np.allclose(fwd_curve(a0 + u * (a1 - a0)), rev_curve(b1 - u * (b1 - b0)), atol=1e-12)
+
+
+def test_curve_order_is_kept_with_interleaved_parts(tmp_path):
+    parts = ["A", "B", "A", None, "B"]
+    curves = tuple(c.__class__(f"c{i}", None, c.kind, c.geometry, c.color, c.layer, parts[i])
+                   for i, c in enumerate(_curves()))
+    out = tmp_path / "order.step"
+    write_step(Wireframe(curves), out)
+    got = read_step(out)
+    assert [c.name for c in got.curves] == [f"c{i}" for i in range(5)]
+    assert [c.part for c in got.curves] == ["A", "B", "A", "wireframe", "B"]

@@ -81,22 +81,22 @@ def _target_unit(wf: Wireframe, unit: str | None):
 
 
 def _plain_parts(wf: Wireframe, scale: float) -> list:
-    parts: dict[str, list] = {}
-    for c in wf.curves:
-        g = c.geometry
-        parts.setdefault(c.part or "wireframe", []).append({
-            "name": c.name, "color": c.color, "layer": c.layer, "degree": g.degree,
-            "knots": g.knots, "poles": g.poles * scale, "weights": g.weights,
-            "domain": g.domain})
-    return list(parts.items())
+    """[(part name, curve dicts)]: one product per run of consecutive curves of one part,
+    so the re-read order is the wireframe's order (a part placed twice, as in an assembly
+    read, becomes two products of that name)."""
+    import itertools
+    parts = []
+    for name, run in itertools.groupby(wf.curves, key=lambda c: c.part or "wireframe"):
+        parts.append((name, [{
+            "name": c.name, "color": c.color, "layer": c.layer, "degree": c.geometry.degree,
+            "knots": c.geometry.knots, "poles": c.geometry.poles * scale,
+            "weights": c.geometry.weights, "domain": c.geometry.domain} for c in run]))
+    return parts
 
 
 def _ordered(wf: Wireframe) -> list:
-    """Curves in the order they are written (grouped by part, as the reader returns)."""
-    groups: dict[str, list] = {}
-    for c in wf.curves:
-        groups.setdefault(c.part or "wireframe", []).append(c)
-    return [c for g in groups.values() for c in g]
+    """Curves in the order they are written and read back: the wireframe's order."""
+    return list(wf.curves)
 
 
 def _compare(expected: list, got: Wireframe, scale: float) -> tuple[float, bool, bool]:
