@@ -137,11 +137,11 @@ def code_state() -> str:
     def git(*a):
         try:
             return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True,
-                                  timeout=20).stdout.strip()
+                                  timeout=20).stdout
         except (OSError, subprocess.SubprocessError):
             return ""
-    head = git("rev-parse", "--short", "HEAD") or "unknown"
-    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "wireframe_fair").splitlines()]
+    head = git("rev-parse", "--short", "HEAD").strip() or "unknown"
+    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "wireframe_fair").splitlines() if ln]
     return f"commit {head}" + (f" with uncommitted {', '.join(dirty)}" if dirty else "")
 
 
