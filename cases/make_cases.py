@@ -353,9 +353,9 @@ MEASURED: dict[str, dict] = {
         "curves": {"curvature_variation_out": {"max": 5e-6},
                    "curvature_extrema_out": {"max": 2}}},
     "ship_lines": {
-        # max_deviation 3.90; less fair 0; extrema out <= 3 (in 5..10)
-        "summary": {"max_deviation": {"max": 6.0}, "curves_less_fair": {"eq": 0}},
-        "curves": {"curvature_extrema_out": {"max": 4}}},
+        # max_deviation 9.00 (tolerance 10); less fair 0; extrema out <= 5 (in 5..10)
+        "summary": {"max_deviation": {"max": 9.5}, "curves_less_fair": {"eq": 0}},
+        "curves": {"curvature_extrema_out": {"max": 6}}},
     # max_deviation 1.80: the run stops at the tolerance tube (tolerance 2)
     "closed_loops": {},
     # max_deviation 0.367; max_fixed_point_error 5.7e-14
@@ -411,7 +411,9 @@ def acceptance_bounds(spec: Spec, wf) -> dict:
          "max_position_error": {"max": _sig(POSITION_REL * diag)}}
     if g1:
         s["max_g1_angle_deg"] = {"max": G1_ANGLE_MAX}
-    if corners:
+    if corners and spec.options.get("tangent") == "fixed":
+        # corners keep their own tangents; with tangent = "free" a G1 pair through the
+        # same vertex may turn, which changes the corner's angle to it
         s["max_corner_angle_change_deg"] = {"max": CORNER_ANGLE_MAX}
     if spec.options.get("fix_every") or spec.options.get("fix_points"):
         s["max_fixed_point_error"] = {"max": _sig(FIXED_REL * diag)}

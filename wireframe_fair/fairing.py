@@ -43,6 +43,9 @@ __all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
 MIN_CONTROL = 8
+#: what stops at the tolerance tube: the whole "curve" (at first contact) or the
+#: control points of the touching spans ("points", an obstacle-style contact set)
+CONTACT = "curve"
 
 
 @dataclass(eq=False)
@@ -56,7 +59,9 @@ class _Plan:
     length_in: float
     ref: tuple                       # (kdtree, dense input points)
     T: float = 1.0
+    anchor: np.ndarray = None        # control points the fidelity term pulls towards
     frozen: bool = False
+    held: set = field(default_factory=set)   # control points stopped at the tube
     ctx: dict = field(default_factory=dict)
 
 
@@ -88,9 +93,14 @@ def _reference(geometry: NurbsData, m: int = 4000):
 def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     """Max distance of ``curve`` samples to the input polyline (dense, refined to the
     two neighbouring segments): the in-loop measure of the tolerance tube."""
-    tree, pts = ref
     m = m or max(200, 6 * curve.n_control)
-    p = curve(np.linspace(*curve.domain, m))
+    return float(_distances(curve, ref, np.linspace(*curve.domain, m)).max())
+
+
+def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
+    """Distance of ``curve(u)`` to the dense input polyline ``ref``."""
+    tree, pts = ref
+    p = curve(u)
     d, i = tree.query(p)
     best = d
     for j in (np.maximum(i - 1, 0), np.minimum(i + 1, len(pts) - 1)):
@@ -99,7 +109,7 @@ def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
         s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
                               out=np.zeros_like(ss), where=ss > 0), 0, 1)
         best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
-    return float(best.max())
+    return best
 
 
 def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
@@ -158,7 +168,9 @@ class _Run:
         self.graph = build_graph(wf, angle_deg=options.angle)
         self.diag = wf.diagonal()
         self.tol = options.tolerance if options.tolerance is not None else options.tolerance_rel * self.diag
-        self.fit_tol = options.fit_tolerance or min(1e-6 * self.diag, 0.01 * self.tol)
+        # the fit is the coarse representation the flow starts from: a fifth of the
+        # tolerance keeps it close to the input without interpolating noise
+        self.fit_tol = options.fit_tolerance or 0.2 * self.tol
         kinds = FREEFORM_KINDS if options.only == "freeform" else None
         self.faired = [i for i, c in enumerate(wf.curves) if kinds is None or c.kind in kinds]
         if self.flow.order == 2 and options.g1 == "auto" and self._has_g1():
@@ -172,7 +184,8 @@ class _Run:
         for i in self.faired:
             rec = wf.curves[i]
             curve, fixed = _fit(rec, options, self.fit_tol, fixes.get(i, np.zeros((0, 3))))
-            L = rec.geometry.length()
+            u, w = rec.geometry.quadrature(12, subdivide=4)
+            L = float(np.sum(w * np.linalg.norm(rec.geometry(u, 1), axis=1)))
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, _reference(rec.geometry), T)
             p.ctx = self.flow.prepare(curve)
@@ -196,6 +209,8 @@ class _Run:
                 targets[int(self.graph.curve_ends[c, e])] = ends[e]
         return targets
 
+    mu = 0.0
+
     def _snap_ends(self):
         """Move each fitted curve's end control points onto the join targets (the fit
         interpolates the input's own end, within the merge distance of the vertex)."""
@@ -206,6 +221,7 @@ class _Run:
                 P[end] += shift
                 P[nb] += shift
             p.curve = p.curve.with_control(P)
+            p.anchor = P
 
     # ----------------------------------------------------------------- constraints
     def _rows(self, active, layout, exact: bool):
@@ -222,6 +238,9 @@ class _Run:
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
             for u, target in p.fixed:
                 rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
+            if not exact:
+                for k in sorted(p.held):
+                    rows.hold(c, k, p.curve.control[k], f"tube:{i}")
             self._length_row(rows, c, p)
         return rows
 
@@ -230,8 +249,10 @@ class _Run:
         c = pos[i]
         mate = self.partner.get((i, e))
         if mate is None:
-            rows.tangent_line(c, end, nb, self._o0[(i, e)], f"tangent:{i}:{e}")
-            return
+            v = int(self.graph.curve_ends[i, e])
+            if self.graph.valence[v] > 1:  # a corner keeps its tangent (its angle)
+                rows.tangent_line(c, end, nb, self._o0[(i, e)], f"tangent:{i}:{e}")
+            return  # a free end keeps only its position (natural end condition)
         j, f = mate
         if j not in pos:  # fixed or frozen partner: continue its tangent exactly
             other = self.plans[j].curve if j in self.plans else None
@@ -279,7 +300,10 @@ class _Run:
             p = self.plans[i]
             q = quad_data(p.curve, p.ctx.get("basis"))
             p.ctx["basis"] = q.basis
-            systems.append(self.flow.system(q, p.curve.control, tau * p.T, p.ctx))
+            s = self.flow.system(q, p.curve.control, tau * p.T, p.ctx)
+            if self.mu:
+                s = _with_fidelity(s, q, tau * self.mu, p.anchor)
+            systems.append(s)
         layout = net.Layout(tuple(c.n_control for c in curves), net.extras_of(systems, curves))
         S, rhs = net.block_system(systems, curves, layout)
         rows = self._rows(active, layout, exact=False)
@@ -301,29 +325,47 @@ class _Run:
         return new, err
 
     def run(self, progress=None):
-        opt = self.opt
-        active = [i for i in self.faired]
-        if not active:
+        """Steady mode: a continuation in the fidelity weight ``mu`` (pseudo-time units),
+        each stage run to its steady state; a curve whose stage result would leave the
+        tolerance tube keeps the previous stage's (fairest admissible) state. Time mode:
+        the plain flow in physical time with error-controlled extrapolated steps."""
+        if not self.faired:
             return self._finish(0, 0.0, True, "no free-form curves to fair")
-        t, tau, steps = 0.0, 1e-4 if opt.steady else opt.time / 100, 0
-        t_end = None if opt.steady else float(opt.time)
-        steady, message = False, ""
-        rtol = opt.rtol
-        while steps < opt.max_steps:
+        if not self.opt.steady:
+            return self._run_time(progress)
+        steps, t, tau = 0, 0.0, 1e-4
+        message = ""
+        for mu in FIDELITY_STAGES if self.opt.fidelity else (0.0,):
+            active = [i for i in self.faired if not self.plans[i].frozen]
+            if not active:
+                break
+            saved = {i: self.plans[i].curve for i in active}
+            self.mu = mu
+            n, dt, tau, done = self._stage(active, tau, progress, steps)
+            steps, t = steps + n, t + dt
+            if not done:
+                message = f"stopped after max_steps={self.opt.max_steps} steps"
+                break
+            for i in active:
+                p = self.plans[i]
+                if not p.frozen and _deviation(p.curve, p.ref) > 0.9 * self.tol:
+                    p.curve, p.frozen = saved[i], True
+            tau = max(1e-4, tau / 100)
+        frozen = sum(p.frozen for p in self.plans.values())
+        message = message or ("steady state reached" + (f"; {frozen} curve(s) stopped at the "
+                                                          "tolerance" if frozen else ""))
+        return self._finish(steps, t, not message.startswith("stopped"), message)
+
+    def _stage(self, active, tau, progress, steps0):
+        """Euler steps (growing) to the steady state of the current stage."""
+        steps, t = 0, 0.0
+        while steps0 + steps < self.opt.max_steps:
             active = [i for i in active if not self.plans[i].frozen]
             if not active:
-                steady, message = True, "every curve reached the tolerance tube and was stopped"
-                break
-            if t_end is not None:
-                if t >= t_end * (1 - 1e-12):
-                    break
-                tau = min(tau, t_end - t)
-            try:
-                new, err = self._advance(active, tau)
-            except ConstraintError:
-                raise
-            if not (err <= rtol) or not all(np.all(np.isfinite(P)) for P in new):
-                tau *= 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(rtol / err))
+                return steps, t, tau, True
+            new = self._step(active, tau)
+            if not all(np.all(np.isfinite(P)) for P in new):
+                tau *= 0.25
                 if tau < 1e-14:
                     raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this "
                                      "network (check for degenerate curves)")
@@ -332,17 +374,41 @@ class _Run:
             steps += 1
             t += tau
             if progress is not None:
-                progress(steps, t, vel)
-            if opt.steady and vel < 1e-5 and steps > 3:
-                steady, message = True, "steady state reached"
+                progress(steps0 + steps, t, vel)
+            if vel < 1e-5 and steps > 2:
+                return steps, t, tau, True
+            tau = min(2.0 * tau, 1e6)
+        return steps, t, tau, False
+
+    def _run_time(self, progress):
+        opt = self.opt
+        active = list(self.faired)
+        t, tau, steps, t_end = 0.0, opt.time / 100, 0, float(opt.time)
+        message = ""
+        while steps < opt.max_steps:
+            active = [i for i in active if not self.plans[i].frozen]
+            if not active:
+                message = "every curve reached the tolerance tube and was stopped"
                 break
-            tau *= min(4.0, max(0.3, 0.9 * math.sqrt(rtol / max(err, 1e-300))))
-            if opt.steady:
-                tau = min(tau, 1e3)
+            if t >= t_end * (1 - 1e-12):
+                break
+            tau = min(tau, t_end - t)
+            new, err = self._advance(active, tau)
+            if not (err <= opt.rtol) or not all(np.all(np.isfinite(P)) for P in new):
+                tau *= 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(opt.rtol / err))
+                if tau < 1e-14 * t_end:
+                    raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this "
+                                     "network (check for degenerate curves)")
+                continue
+            vel = self._accept(active, new, tau)
+            steps += 1
+            t += tau
+            if progress is not None:
+                progress(steps, t, vel)
+            tau *= min(4.0, max(0.3, 0.9 * math.sqrt(opt.rtol / max(err, 1e-300))))
         else:
             message = f"stopped after max_steps={opt.max_steps} steps"
-        return self._finish(steps, t, steady or (t_end is not None and t >= t_end * (1 - 1e-12)),
-                            message or "time reached")
+        return self._finish(steps, t, t >= t_end * (1 - 1e-12), message or "time reached")
 
     def _accept(self, active, new, tau):
         vel = 0.0
@@ -353,10 +419,25 @@ class _Run:
             self._check_sense(i, cand)
             if _deviation(cand, p.ref) > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
-                p.frozen = True
+                if CONTACT == "curve":
+                    p.frozen = True
+                else:
+                    self._hold_contact(p, cand)
             vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * _size(old)))
             p.curve = cand
         return vel
+
+    def _hold_contact(self, p, curve):
+        """Stop the control points whose spans touch the tube (an obstacle-style contact
+        set); the rest of the curve goes on fairing. A curve with no free interior control
+        point left is frozen."""
+        u = np.linspace(*curve.domain, max(400, 12 * curve.n_control))
+        near = u[_distances(curve, p.ref, u) > 0.8 * self.tol]
+        _, _, index = curve.local_basis(near, 0)
+        n = curve.n_control
+        p.held |= {int(k) for k in np.unique(index)} - {0, 1, n - 2, n - 1}
+        if len(p.held) >= n - 4:
+            p.frozen = True
 
     def _blend_to_tube(self, p, old, new):
         lo, hi = 0.0, 1.0
@@ -371,7 +452,7 @@ class _Run:
 
     def _check_sense(self, i, curve):
         for e in (0, 1):
-            if _outgoing(curve, e) @ self._o0[(i, e)] <= 0:
+            if (i, e) in self.partner and _outgoing(curve, e) @ self._o0[(i, e)] <= 0:
                 rec = self.wf.curves[i]
                 raise ConstraintError(f"curve {rec.label}: its tangent at the "
                                       f"{'start' if e == 0 else 'end'} turned over (a cusp would "
@@ -391,11 +472,13 @@ class _Run:
             r = d - C @ z
             if np.max(np.abs(r)) <= 1e-15 * max(self.diag, 1.0):
                 break
+            import scipy.sparse as sp
             import scipy.sparse.linalg as spla
 
             CC = (C @ C.T).tocsc()
+            ridge = 1e-13 * max(float(np.abs(CC.diagonal()).max()), 1e-300)
             try:
-                y = spla.splu(CC).solve(r)
+                y = spla.splu(CC + ridge * sp.identity(CC.shape[0], format="csc")).solve(r)
             except RuntimeError as exc:
                 raise ConstraintError(net._singular_message(C, rows.labels)) from exc
             z = z + C.T @ y
@@ -403,8 +486,27 @@ class _Run:
                 o, n = layout.offsets[k], layout.ns[k]
                 self.plans[i].curve = self.plans[i].curve.with_control(z[o: o + 3 * n].reshape(3, n).T)
 
+    def _no_less_fair(self):
+        """A faired curve must not be less fair than its input (more curvature variation
+        ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve goes back to its
+        starting representation, then the final projection restores the joins."""
+        from .metrics import curve_metrics
+
+        reverted = 0
+        for i, p in self.plans.items():
+            before = curve_metrics(p.input)
+            after = curve_metrics(p.curve)
+            if (after.curvature_variation > before.curvature_variation * (1 + 1e-9)
+                    or after.curvature_extrema > before.curvature_extrema):
+                p.curve = p.curve.with_control(p.anchor)
+                reverted += 1
+        return reverted
+
     def _finish(self, steps, t, steady, message):
         self._project()
+        self.reverted = self._no_less_fair()
+        if self.reverted:
+            self._project()
         curves = list(self.wf.curves)
         outcome = []
         for i, rec in enumerate(self.wf.curves):
@@ -423,8 +525,32 @@ class _Run:
         run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
                    steady=bool(steady), message=message, tolerance=self.tol,
                    fit_tolerance=self.fit_tol, unit=self.wf.unit,
-                   frozen=sum(1 for p in self.plans.values() if p.frozen))
+                   frozen=sum(1 for p in self.plans.values() if p.frozen),
+                   reverted=getattr(self, "reverted", 0))
         return out, tuple(outcome), run
+
+
+#: fidelity weights (1 / pseudo-time) of the steady-mode continuation, last = plain flow
+FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
+
+
+def _with_fidelity(system, q, weight, anchor):
+    """Add ``weight int (x - x_anchor) . phi ds`` to a step: the flow plus a pull towards
+    the input representation, ``x_t = V - mu (x - x_anchor)`` (a geometric smoothing
+    spline at its steady state)."""
+    import scipy.sparse as sp
+
+    from . import forms
+    from .flows import StepSystem
+
+    M = forms.mass(q)
+    if system.scalar:
+        return StepSystem(system.lhs + weight * M, system.rhs + weight * (M @ anchor), system.multiplier)
+    n = q.n
+    extra = system.lhs.shape[0] - 3 * n
+    Mk = sp.block_diag([M] * 3 + ([sp.csr_matrix((extra, extra))] if extra else []), format="csr")
+    add = np.concatenate([(M @ anchor).T.ravel(), np.zeros(extra)])
+    return StepSystem(system.lhs + weight * Mk, system.rhs + weight * add, system.multiplier)
 
 
 def _size(curve):
@@ -457,7 +583,13 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
             g1 = (a, ea) in partner
             kind = "g1" if g1 else "corner"
         else:
-            ang_in, ang_out, kind = j.angle_deg, float("nan"), "corner"
+            others = graph.incident(j.vertex)
+
+            def corner_angle(wf):
+                angs = [tangent_angle_deg(outdir(wf, c, e), -outdir(wf, d, g))
+                        for c, e in ends for d, g in others if (d, g) != (c, e)]
+                return min(angs) if angs else float("nan")
+            ang_in, ang_out, kind = corner_angle(before), corner_angle(after), "corner"
         out.append(dict(vertex=[float(x) for x in v], ends=[list(x) for x in ends], kind=kind,
                         angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
                         position_error=pos_err, same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))

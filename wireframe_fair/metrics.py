@@ -335,7 +335,7 @@ def _extrema_params(curve, per_span=None):
     return _pieces(curve, n * (4 if _is_rational(curve) else 1))
 
 
-def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-6,
+def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
                       per_span: int | None = None, closed: bool | None = None,
                       _length: float | None = None) -> int:
     """Number of strict local extrema of the curvature (curve "vertices").
@@ -343,9 +343,10 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-6,
     ``k`` is sampled at ``per_span`` points per knot span (default
     :data:`EXTREMA_SAMPLES`, x 4 on rational spans, knots included) and counted by
     :func:`count_extrema` with prominence threshold
-    ``delta = rel (k_max - k_min) + floor max(k_max, 1 / L)`` (defaults 1e-6 and 1e-6:
-    round-off ripples of an exact line or circle, and relative curvature ripples below
-    1e-6 of a fine B-spline approximation of a helix, count 0); ``L`` is the length
+    ``delta = rel (k_max - k_min) + floor max(k_max, 1 / L)`` (defaults 1e-6 and 1e-3:
+    an extremum counts when it stands out by 0.1 % of the curvature scale, as on a
+    curvature comb; round-off ripples of an exact line or circle, and the ripple of a
+    cubic spline's curvature at its knots, count 0); ``L`` is the length
     (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
     Samples where ``k`` is undefined (``x' = 0``) are left out.

@@ -115,7 +115,9 @@ class Rows:
         """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``."""
         q = quad_data(curve, basis)
         g = forms.stiffness(q) @ curve.control
-        self.add_block(c, g, float(np.sum(g * curve.control)) + (target - q.length), label)
+        u, w = curve.quadrature(12)  # the length itself to ~1e-15 (the bound is 1e-9)
+        L = float(np.sum(w * curve.speed(u)))
+        self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
         C = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), self.layout.size))
@@ -184,8 +186,12 @@ def solve_network(S, rhs, C, d, layout: Layout, labels=None):
         raise ConstraintError("a curve's step matrix is singular (degenerate curve?)") from exc
     if m:
         r = C @ w - d
+        schur = sp.csc_matrix(schur)
+        # a tiny ridge keeps consistent but redundant rows (e.g. a held control point that
+        # a fixed-point row also pins) solvable; the rows still hold to ~1e-13 relative
+        ridge = 1e-13 * max(float(np.abs(schur.diagonal()).max()), 1e-300)
         try:
-            y = spla.splu(sp.csc_matrix(schur)).solve(r)
+            y = spla.splu(schur + ridge * sp.identity(m, format="csc")).solve(r)
         except RuntimeError as exc:
             raise ConstraintError(_singular_message(C, labels)) from exc
         for a, b, rows, Y in parts:

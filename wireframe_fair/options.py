@@ -50,6 +50,7 @@ class FairOptions:
     rtol: float = 1e-4
     max_steps: int = 2000
     fit_tolerance: float | None = None
+    fidelity: bool = True
     keep_going: bool = False
 
     def __post_init__(self):

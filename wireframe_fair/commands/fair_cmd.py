@@ -1,0 +1,124 @@
+"""``wireframe-fair fair IN.step -o OUT.step [options]``: fair a wireframe."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..errors import UsageError
+from ..options import DEFAULT_FLOW, FairOptions
+
+FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
+             "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18); "
+             f"default {DEFAULT_FLOW}")
+
+
+def _point(text: str):
+    try:
+        xyz = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        xyz = ()
+    if len(xyz) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z, got {text!r}")
+    return xyz
+
+
+def add_fair_options(p: argparse.ArgumentParser) -> None:
+    """The fairing options (shared with ``batch``); defaults come from FairOptions or
+    ``--config``, so every option is also a TOML key."""
+    g = p.add_argument_group("fairing options (also TOML keys in --config)")
+    g.add_argument("--config", metavar="case.toml", help="read options from a TOML file")
+    g.add_argument("--flow", help=FLOW_HELP)
+    t = g.add_mutually_exclusive_group()
+    t.add_argument("--time", type=float, metavar="T", help="evolve to time T (physical)")
+    t.add_argument("--steady", action="store_true", default=None, help="run to a steady state (default)")
+    g.add_argument("--g1", choices=("auto", "none"), help="make smooth joins G1 (default auto)")
+    g.add_argument("--tangent", choices=("free", "fixed"),
+                   help="a G1 join's shared tangent may turn (free, default) or is held")
+    g.add_argument("--length", metavar="keep|free|P%", help="curve lengths kept (default), free, or within P%%")
+    g.add_argument("--tolerance", type=float, metavar="D",
+                   help="max distance of any faired point from its input curve, model units "
+                        "(default 1e-3 x model diagonal)")
+    g.add_argument("--fix-every", type=int, metavar="K", help="hold every K-th of the fit samples of each curve")
+    g.add_argument("--fix-point", type=_point, action="append", metavar="X,Y,Z",
+                   help="hold the point of the nearest curve closest to X,Y,Z (repeatable)")
+    g.add_argument("--only", choices=("freeform", "all"),
+                   help="fair only free-form curves (default; lines, circles, conics stay exact) or all")
+    g.add_argument("--angle", type=float, metavar="DEG", help="joins below this tangent angle are smooth (default 3)")
+    g.add_argument("--max-steps", type=int, metavar="N", help="step limit (default 2000)")
+    g.add_argument("--keep-going", action="store_true", default=None,
+                   help="fair what could be read when the input lost curves")
+
+
+def options_from_args(args) -> FairOptions:
+    """FairOptions from ``--config`` overridden by explicit command-line options."""
+    base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
+    given = {}
+    for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
+                 "angle", "max_steps", "keep_going"):
+        v = getattr(args, name, None)
+        if v is not None:
+            given[name] = v
+    if getattr(args, "fix_point", None):
+        given["fix_points"] = tuple(args.fix_point)
+    if getattr(args, "steady", None):
+        given["steady"], given["time"] = True, None
+    return FairOptions.from_dict(given, base)
+
+
+def add_parser(sub):
+    p = sub.add_parser("fair", help="fair a STEP wireframe", description=__doc__)
+    p.add_argument("input", metavar="IN.step")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.step")
+    add_fair_options(p)
+    out = p.add_argument_group("outputs")
+    out.add_argument("--report", metavar="FILE.json", help="write the JSON report (docs/report.md)")
+    out.add_argument("--plots", metavar="DIR", help="write curvature and comb plots (PNG)")
+    out.add_argument("--html", metavar="FILE.html", help="write an HTML page with report and plots")
+    out.add_argument("--json", action="store_true", help="print the report summary as JSON")
+    out.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    return p
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ..fairing import fair_file
+
+    opts = options_from_args(args)
+    if Path(args.output).resolve() == Path(args.input).resolve():
+        raise UsageError("the output must not be the input file (inputs are never modified)",
+                         path=args.output)
+    progress = None if args.quiet or args.json or not sys.stderr.isatty() else _progress
+    report = fair_file(args.input, args.output, opts, report_path=args.report,
+                       plots_dir=args.plots, html_path=args.html, progress=progress)
+    if progress:
+        print(file=sys.stderr)
+    if args.json:
+        print(json.dumps(report["summary"], indent=2))
+    elif not args.quiet:
+        _print_summary(report, args)
+    return 0
+
+
+def _progress(step, t, vel):
+    print(f"\r  step {step:5d}  t={t:.3g}  velocity {vel:.2e}", end="", file=sys.stderr, flush=True)
+
+
+def _print_summary(report, args):
+    s, r = report["summary"], report["run"]
+    unit = s.get("unit") or ""
+    print(f"{args.input} -> {args.output}")
+    print(f"  flow {r['flow']} ({r['flow_name']}), {r['steps']} steps, "
+          f"{'steady' if r['steady'] else 'not steady'}: {r['message']}")
+    print(f"  curves {s['curves']} (faired {s.get('faired_curves')}), G1 joins {s['g1_joins']}, "
+          f"corners {s.get('corner_joins')}")
+    fmt = lambda v: "n/a" if v is None else f"{v:.3g}"
+    print(f"  max G1 angle {fmt(s['max_g1_angle_deg'])} deg, max deviation {fmt(s['max_deviation'])} {unit} "
+          f"(tolerance {fmt(r.get('tolerance'))}), max length change {fmt(s['max_length_change_rel'])}, "
+          f"max fixed-point error {fmt(s['max_fixed_point_error'])} {unit}")
+    print(f"  read {s['read_seconds']:.2f} s, fair {s['fair_seconds']:.2f} s, write {s['write_seconds']:.2f} s")
+    if s.get("curves_less_fair"):
+        print(f"  note: {s['curves_less_fair']} curve(s) have more curvature variation or extrema than "
+              "their input")
