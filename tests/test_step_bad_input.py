@@ -259,3 +259,16 @@ def _read_in_daemon(ok, bad):
     except UnreadableInput as exc:
         return names, str(exc)
     return names, "no error"
+
+
+def test_reader_under_a_callers_address_space_cap(tmp_path):
+    """A batch worker caps RLIMIT_AS itself: the reader child keeps within that cap
+    instead of failing to raise it."""
+    path = _write(tmp_path, "ok", TEMPLATE)
+    code = ("import resource, sys\n"
+            "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
+            "from wireframe_fair.step import read_step\n"
+            f"print(len(read_step({path!r}, memory_mb=8192).curves))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0 and res.stdout.strip() == "2", res.stderr

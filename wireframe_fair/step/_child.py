@@ -22,7 +22,10 @@ def _limit_memory(memory_mb):
         return
     import resource
     limit = int(memory_mb) * 1024 * 1024
-    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:  # a caller's cap (e.g. a batch worker) stays
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
 
 
 def _is_memory(exc) -> bool:
