@@ -154,6 +154,7 @@ def test_names_colours_layers_parts():
     wires = read_step(root / "occt/tr9_asd-db.stp")  # pure wireframe, coloured green
     assert len(wires) == 12
     assert all(c.color == (0.0, 1.0, 0.0) and c.part == "test" for c in wires.curves)
+    assert {c.layer for c in wires.curves} == {"0"}  # written '  0': blanks dropped
     cage = read_step(root / "pythonocc/splinecage.stp")
     named = [c for c in cage.curves if c.name == "3d BsCrv"]
     assert len(named) == 6 and all(c.color == (0.0, 0.0, 0.0) for c in named)

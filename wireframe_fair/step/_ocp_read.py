@@ -115,7 +115,8 @@ class _Context:
         seq = self.layers.GetLayers(label)
         if seq is None or seq.Length() == 0:
             return None
-        return seq.Value(1).ToExtString()
+        # blanks around a layer name are insignificant (the OCCT writer strips them)
+        return seq.Value(1).ToExtString().strip() or None
 
 
 def _own_name(ent) -> str:
