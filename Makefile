@@ -1,6 +1,6 @@
 # Two entry points, both self-contained on a machine with Python 3.11 and make:
 #   make demo   fair the bundled sample and write STEP, report, plots and HTML to demo-out/
-#   make test   run the test suite (and the sample-case regression check)
+#   make test   the sample-case regression check, then the test suite
 PYTHON ?= python3.11
 VENV   ?= .venv
 PY      = $(VENV)/bin/python
@@ -21,10 +21,11 @@ demo: $(STAMP)
 	$(PY) -m wireframe_fair.demo demo-out
 
 test: $(STAMP)
+	$(VENV)/bin/wireframe-fair check cases/
 	$(PY) -m pytest -n 2 -q tests
 
 bench: $(STAMP)
-	$(PY) benchmarks/run_all.py
+	for b in benchmarks/bench_*.py; do $(PY) $$b --write || exit 1; done
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache
