@@ -37,7 +37,7 @@ def pick_files(n: int) -> list[str]:
 
 
 def run(files, job, jobs, executor) -> dict:
-    from wireframe_fair.batch import batch
+    from wireframe_fair.batching.api import batch
 
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as out:
         t0 = time.perf_counter()

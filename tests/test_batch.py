@@ -22,7 +22,7 @@ import pytest
 
 from conftest import REQUIRE, corpus_dir, corpus_manifest
 
-from wireframe_fair.batch import BatchInterrupted, batch
+from wireframe_fair.batching.api import BatchInterrupted, batch
 from wireframe_fair.batching.discover import find_inputs
 from wireframe_fair.batching.records import options_hash, up_to_date, write_sidecar
 from wireframe_fair.errors import EXIT_BATCH_FAILED, EXIT_INTERRUPTED, UsageError

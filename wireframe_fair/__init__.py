@@ -23,7 +23,7 @@ _LAZY = {
     "write_step": ("step", "write_step"),
     "from_shapes": ("step", "from_shapes"),
     "fair": ("fairing", "fair"),
-    "batch": ("batch", "batch"),
+    "batch": ("batching.api", "batch"),
 }
 
 

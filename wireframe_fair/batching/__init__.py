@@ -1,4 +1,4 @@
-"""Batch machinery behind :func:`wireframe_fair.batch.batch`, one module per concept.
+"""Batch machinery behind :func:`wireframe_fair.batch`, one module per concept.
 
 * :mod:`.discover` -- which files a list of inputs names, and their output names;
 * :mod:`.jobs` -- the registry of per-file jobs (``fair``, ``convert``, test-only faults);

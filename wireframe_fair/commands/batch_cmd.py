@@ -68,7 +68,7 @@ def _add(parser, *flags, **kw):
 
 
 def run(args) -> int:
-    from ..batch import BatchInterrupted, batch
+    from ..batching.api import BatchInterrupted, batch
     from ..batching.jobs import available_jobs
     from ..batching.records import format_table
     from ..progress import make_renderer

@@ -25,12 +25,12 @@ import shutil
 import time
 from datetime import datetime, timezone
 
-from .batching import records
-from .batching.discover import InputFile, find_inputs
-from .batching.executors import EXECUTORS, run_dask, run_local
-from .batching.jobs import JOBS
-from .errors import UsageError
-from .progress import ProgressEvent
+from . import records
+from .discover import InputFile, find_inputs
+from .executors import EXECUTORS, run_dask, run_local
+from .jobs import JOBS
+from ..errors import UsageError
+from ..progress import ProgressEvent
 
 __all__ = ["batch", "BatchInterrupted", "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB",
            "SUMMARY_SCHEMA", "normalize_options"]
@@ -101,7 +101,7 @@ def normalize_options(job: str, options) -> dict:
         raise UsageError(f"options must be a dict or FairOptions, got {type(options).__name__}")
     if job == "fair":
         try:
-            from .fairing import FairOptions
+            from ..options import FairOptions
         except ImportError:
             return dict(options)
         return dict(FairOptions.from_dict(dict(options)).to_dict())
@@ -110,7 +110,7 @@ def normalize_options(job: str, options) -> dict:
 
 def _header(job, opts, ohash, outdir, jobs, executor, scheduler, timeout, memory_mb,
             resume) -> dict:
-    from . import __version__
+    from .. import __version__
 
     return {"schema": SUMMARY_SCHEMA, "version": __version__, "job": job, "options": opts,
             "options_hash": ohash, "outdir": outdir, "executor": executor,
