@@ -85,12 +85,12 @@ class Flow:
 
     def invariant(self, q: QuadData, ctx: dict):
         """``(value, gradient (n, 3))`` of the quantity this flow preserves exactly in the
-        continuum (3.6: length; 3.5 on plane curves: enclosed area), else ``None``. The
+        continuum (3.6: length; 3.5 and 4.3 on plane curves: enclosed area), else ``None``. The
         stepper projects every step back onto its initial value (a standard projection
         method for ODE invariants), so the discrete flow keeps it to round-off."""
         if self.paper_id == "3.6":
             return q.length, forms.stiffness(q) @ q.basis_control
-        if self.paper_id == "3.5" and ctx.get("plane") is not None:
+        if self.paper_id in ("3.5", "4.3") and ctx.get("plane") is not None:
             e = ctx["plane"]
             area = 0.5 * float(np.sum(q.ds * np.einsum("c,qc->q", e, np.cross(q.x, q.t))))
             return area, forms.normal_load(q, np.cross(q.t, e))
@@ -190,6 +190,8 @@ def _curve_diffusion(self, q, P, tau, ctx):
     ``M + tau D M^{-1} D^T`` is symmetric positive definite (dissipative).
     """
     plane = ctx.get("plane")
+    if plane is not None:
+        return _curve_diffusion_plane(q, P, tau)
     N, ks = oriented_normal(q, plane, self.eps_value(q.length))
     dsN = -ks[:, None] * q.t
     if plane is None:
@@ -199,6 +201,16 @@ def _curve_diffusion(self, q, P, tau, ctx):
     lhs = sp.bmat([[_kron3(M), -tau * D], [D.T, M]], format="csr")
     rhs = np.concatenate([_flat(M @ P), np.zeros(q.n)])
     return StepSystem(lhs, rhs)
+
+
+def _curve_diffusion_plane(q, P, tau):
+    """4.3 on a plane curve, in the direct form of the identity (plane curves, any k):
+    ``-(k_s)_ss N = -lap_c kvec - k^2 kvec - (3/2)(k^2)_s t``, weak form
+    ``(M + tau B) P^{m+1} = M P^m + tau [(3/2) int k^2 t . d_s phi + (1/2) int k^2 kvec . phi]``
+    (Green's formula on the tangential term). The bi-Laplacian is implicit as in 4.4/4.6."""
+    k2 = q.k**2
+    force = 1.5 * forms.linear(q, k2[:, None] * q.t, q.dsN) + 0.5 * forms.normal_load(q, k2[:, None] * q.kvec)
+    return _simple(q, P, tau, forms.bilaplace(q), force)
 
 
 def _quasi_diffusion(self, q, P, tau, ctx):

@@ -10,6 +10,8 @@ import numpy as np
 
 from .assembly import QuadData, bilinear, linear
 
+__all__ = ["mass", "stiffness", "bilaplace", "normal_load", "tangential_div_load", "diffusion_coupling", "linear"]
+
 
 def mass(q: QuadData, weight=None):
     """``M_ij = int w N_i N_j ds``."""
