@@ -17,6 +17,9 @@ from wireframe_fair.fit import deviation
 
 READABLE = [r["file"] for r in corpus_manifest()
             if r["reads_ok"] == "True" and int(r["edges"] or 0) > 0]
+#: manifest-readable files whose only curve is unbounded (an infinite LINE that OCCT
+#: bounds at +-2e100): reading refuses them with InvalidInput (docs/step-io.md)
+UNBOUNDED_ONLY = {"occt/bug27333_simple.stp"}
 CLI_FILES = ["pythonocc/splinecage.stp", "occt/tr9_asd-db.stp", "gmsh/SampleCrankshaft4A.stp"]
 
 
@@ -41,6 +44,12 @@ def test_convert_round_trip(name, tmp_path):
     from wireframe_fair.commands.convert_cmd import convert
     from wireframe_fair.step import read_step
     src, out = root / name, tmp_path / "out.step"
+    if name in UNBOUNDED_ONLY:
+        from wireframe_fair.errors import InvalidInput
+        with pytest.raises(InvalidInput):
+            convert(_args(src, out, keep_going=True))
+        assert not out.exists()
+        return
     # keep_going: a few "readable" files lose a curve in OCCT (e.g. a composite curve);
     # convert then writes what was read, and that is what must round-trip
     summary = convert(_args(src, out, keep_going=True))

@@ -61,6 +61,7 @@ class _Plan:
     T: float = 1.0
     anchor: np.ndarray = None        # control points the fidelity term pulls towards
     frozen: bool = False
+    kept: bool = False
     held: set = field(default_factory=set)   # control points stopped at the tube
     ctx: dict = field(default_factory=dict)
 
@@ -230,6 +231,8 @@ class _Run:
         done = set()
         for i in active:
             p, c = self.plans[i], pos[i]
+            if p.kept:
+                continue
             for e, (end, nb) in enumerate(_ends(p)):
                 v = int(self.graph.curve_ends[i, e])
                 rows.hold(c, end, self._targets[v], f"position:{i}:{e}")
@@ -492,15 +495,29 @@ class _Run:
         starting representation, then the final projection restores the joins."""
         from .metrics import curve_metrics
 
+        def worse(m, ref):
+            return (m.curvature_variation > ref.curvature_variation * (1 + 1e-9)
+                    or m.curvature_extrema > ref.curvature_extrema)
+
         reverted = 0
         for i, p in self.plans.items():
             before = curve_metrics(p.input)
-            after = curve_metrics(p.curve)
-            if (after.curvature_variation > before.curvature_variation * (1 + 1e-9)
-                    or after.curvature_extrema > before.curvature_extrema):
-                p.curve = p.curve.with_control(p.anchor)
-                reverted += 1
+            if not worse(curve_metrics(p.curve), before):
+                continue
+            reverted += 1
+            p.curve = p.curve.with_control(p.anchor)
+            if worse(curve_metrics(p.curve), before) and self._can_keep_input(i):
+                p.kept = True  # already fairer than any result: written back unchanged
         return reverted
+
+    def _can_keep_input(self, i) -> bool:
+        """The input curve itself meets every constraint: no G1 join to make, and its
+        ends on the join targets to 1e-9 of the model diagonal."""
+        if any((i, e) in self.partner for e in (0, 1)):
+            return False
+        ends = self.wf.curves[i].geometry.end_points()
+        return all(np.linalg.norm(ends[e] - self._targets[int(self.graph.curve_ends[i, e])])
+                   <= 1e-9 * self.diag for e in (0, 1))
 
     def _finish(self, steps, t, steady, message):
         self._project()
@@ -511,7 +528,7 @@ class _Run:
         outcome = []
         for i, rec in enumerate(self.wf.curves):
             p = self.plans.get(i)
-            if p is None:
+            if p is None or p.kept:
                 outcome.append(dict(faired=False, before=rec.geometry, after=rec.geometry,
                                     fixed_point_error=0.0, frozen=False,
                                     control_points=rec.geometry.n_poles))
