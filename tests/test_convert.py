@@ -57,7 +57,9 @@ def test_convert_round_trip(name, tmp_path):
     tol = summary["tolerance"]
     assert tol == pytest.approx(1e-6 * wf_in.diagonal())
     assert len(wf_out.curves) == len(wf_in.curves) > 0
-    assert wf_out.unit == wf_in.unit
+    # a file whose unit OCCT reports as unknown is written in mm (its coordinates as read,
+    # which OCCT interprets as mm); every known unit is kept
+    assert wf_out.unit == ("mm" if wf_in.unit == "unknown" else wf_in.unit)
     assert [c.name for c in wf_out.curves] == [c.name for c in wf_in.curves]
     assert [c.layer for c in wf_out.curves] == [c.layer for c in wf_in.curves]
     for a, b in zip(wf_in.curves, wf_out.curves):

@@ -106,10 +106,13 @@ def test_time_convergence_order(fid, scheme, order):
     r = 1 + 0.1 * np.cos(3 * th)
     c = wf.BSplineCurve.interpolate(np.c_[r * np.cos(th), r * np.sin(th), 0 * th], closed=True)
     t_end = 0.01 if fid.startswith("3") else 0.001
+    # fourth-order flows reach the asymptotic range at smaller steps
+    fine = np.array([16, 32, 64, 128]) * (2 if fid.startswith("4") else 1)
     ref = None
-    for st in steps(c, fid, dt=t_end / 1024, t_end=t_end, scheme="extrapolated", redistribute_ratio=0):
+    for st in steps(c, fid, dt=t_end / (8 * fine[-1]), t_end=t_end, scheme="extrapolated",
+                    redistribute_ratio=0):
         ref = st.curve
-    dts = t_end / np.array([16, 32, 64, 128])
+    dts = t_end / fine
     errs = [_fixed_step_error(c, fid, t_end, dt, scheme, ref) for dt in dts]
     slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
     assert slope >= order - 0.05, f"observed order {slope:.3f}, errors {errs}"
