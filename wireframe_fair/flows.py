@@ -5,7 +5,8 @@ Each flow builds the linear system of one semi-implicit (Dziuk-type) Euler step 
 averages ``k0``, ``k1``, ``kbar``, ``eps`` terms) is taken from ``x^m``, the highest-order
 operator is implicit in ``x^{m+1}``, lower-order terms are explicit. Unknowns are the
 control points in blocked order ``p = [P[:, 0], P[:, 1], P[:, 2]]`` (plus extra unknowns
-for mixed forms). Time accuracy and step size control live in :mod:`.evolve`.
+for the averaged flows' multipliers). Time accuracy and step size control live in
+:mod:`.stepping`.
 
 Look flows up by paper id or readable name: ``FLOWS["4.4"]``, ``get_flow("curve-diffusion")``.
 """
@@ -180,27 +181,14 @@ def _area_preserving(self, q, P, tau, ctx):
 
 
 def _curve_diffusion(self, q, P, tau, ctx):
-    """4.3 ``x_t = -(lap_c k_s) N``, mixed with ``kappa = k_s`` as a second unknown:
-
-    ``int x_t . phi ds = int d_s kappa d_s(N . phi) ds`` and
-    ``int kappa psi ds = int kvec . N psi ds = -int d_s x . d_s(N psi) ds``,
-    with ``N`` and ``d_s N = -k_s t + torsion (t x N)`` (Frenet) from ``x^m``. With
-    ``D = int d_s(N phi) d_s psi ds`` one step is
-    ``[[M, -tau D], [D^T, M]] [P^{m+1}; kappa] = [M P^m; 0]``, whose Schur complement
-    ``M + tau D M^{-1} D^T`` is symmetric positive definite (dissipative).
-    """
-    plane = ctx.get("plane")
-    if plane is not None:
+    """4.3 ``x_t = -(lap_c k_s) N`` in direct form: plane curves through the exact plane
+    identity (:func:`_curve_diffusion_plane`), space curves with ``k > 0`` through the
+    Frenet form with torsion terms (:func:`_curve_diffusion_space`). (A mixed form with
+    ``kappa = k_s`` as a second unknown was tried first; its normal velocity was off by a
+    factor ~4 against the exact ``-k_ss`` and it was unstable for large steps.)"""
+    if ctx.get("plane") is not None:
         return _curve_diffusion_plane(q, P, tau)
-    N, ks = oriented_normal(q, plane, self.eps_value(q.length))
-    dsN = -ks[:, None] * q.t
-    if plane is None:
-        dsN = dsN + torsion(q)[:, None] * np.cross(q.t, N)
-    D = forms.diffusion_coupling(q, N, dsN)
-    M = forms.mass(q)
-    lhs = sp.bmat([[_kron3(M), -tau * D], [D.T, M]], format="csr")
-    rhs = np.concatenate([_flat(M @ P), np.zeros(q.n)])
-    return StepSystem(lhs, rhs)
+    return _curve_diffusion_space(q, P, tau)
 
 
 def _curve_diffusion_plane(q, P, tau):
@@ -211,6 +199,29 @@ def _curve_diffusion_plane(q, P, tau):
     k2 = q.k**2
     force = 1.5 * forms.linear(q, k2[:, None] * q.t, q.dsN) + 0.5 * forms.normal_load(q, k2[:, None] * q.kvec)
     return _simple(q, P, tau, forms.bilaplace(q), force)
+
+
+def _curve_diffusion_space(q, P, tau):
+    """4.3 on a space curve with ``k > 0`` (``N = n``, ``k_s = k``), direct form: from
+    Frenet, ``-k_ss n = -(I - t t^T) lap_c kvec - (k^3 + k tau^2) n + ((k^2 tau)_s / k) b``;
+    after Green's formula on the last term (``k b = t x kvec``, ``b_s = -tau n``) the
+    ``k tau^2`` parts cancel and one step is the plane step plus
+    ``tau_t int tau [(k_s / k^2) (t x kvec) . phi - (t x kvec) . d_s phi] ds``
+    (``tau`` the torsion, ``k_s = kvec . d_s kvec / k``)."""
+    base = _curve_diffusion_plane(q, P, tau)
+    tors = torsion(q)
+    s2 = np.einsum("qc,qc->q", q.d1, q.d1)
+    dot = np.einsum("qc,qc->q", q.d1, q.d2)
+    dd = np.einsum("qc,qc->q", q.d2, q.d2) + np.einsum("qc,qc->q", q.d1, q.d3)
+    num = q.d2 * s2[:, None] - q.d1 * dot[:, None]
+    dnum = q.d3 * s2[:, None] + q.d2 * dot[:, None] - q.d1 * dd[:, None]
+    dkvec = (dnum / (s2**2)[:, None] - num * (4 * dot / s2**3)[:, None]) / q.speed[:, None]
+    k2 = np.maximum(q.k**2, 1e-300)
+    ks_over_k2 = np.einsum("qc,qc->q", q.kvec, dkvec) / (k2 * np.maximum(q.k, 1e-300))
+    tk = np.cross(q.t, q.kvec)
+    extra = (forms.normal_load(q, (tors * ks_over_k2)[:, None] * tk)
+             - forms.linear(q, tors[:, None] * tk, q.dsN))
+    return StepSystem(base.lhs, base.rhs + tau * extra)
 
 
 def _quasi_diffusion(self, q, P, tau, ctx):

@@ -10,7 +10,7 @@ import numpy as np
 
 from .assembly import QuadData, bilinear, linear
 
-__all__ = ["mass", "stiffness", "bilaplace", "normal_load", "tangential_div_load", "diffusion_coupling", "linear"]
+__all__ = ["mass", "stiffness", "bilaplace", "normal_load", "tangential_div_load", "linear"]
 
 
 def mass(q: QuadData, weight=None):
@@ -41,13 +41,3 @@ def tangential_div_load(q: QuadData, coeff: np.ndarray):
     ``t . lap_c kvec = -(3/2)(k^2)_s`` on any regular curve.
     """
     return linear(q, coeff[:, None] * q.kvec, q.N) + linear(q, coeff[:, None] * q.t, q.dsN)
-
-
-def diffusion_coupling(q: QuadData, normal: np.ndarray, ds_normal: np.ndarray):
-    """``D[c*n + i, j] = int d_s(N_c N_i) d_s N_j ds``: the mixed weak form of
-    ``-(lap_c k_s) N`` (Green's formula moves one ``d_s`` onto ``N phi``)."""
-    import scipy.sparse as sp
-
-    blocks = [bilinear(q, q.N, q.dsN, ds_normal[:, c]) + bilinear(q, q.dsN, q.dsN, normal[:, c])
-              for c in range(3)]
-    return sp.vstack(blocks).tocsr()
