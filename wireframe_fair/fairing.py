@@ -43,9 +43,6 @@ __all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
 MIN_CONTROL = 8
-#: what stops at the tolerance tube: the whole "curve" (at first contact) or the
-#: control points of the touching spans ("points", an obstacle-style contact set)
-CONTACT = "curve"
 
 
 @dataclass(eq=False)
@@ -62,7 +59,6 @@ class _Plan:
     anchor: np.ndarray = None        # control points the fidelity term pulls towards
     frozen: bool = False
     kept: bool = False
-    held: set = field(default_factory=set)   # control points stopped at the tube
     ctx: dict = field(default_factory=dict)
 
 
@@ -241,9 +237,6 @@ class _Run:
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
             for u, target in p.fixed:
                 rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
-            if not exact:
-                for k in sorted(p.held):
-                    rows.hold(c, k, p.curve.control[k], f"tube:{i}")
             self._length_row(rows, c, p)
         return rows
 
@@ -368,14 +361,10 @@ class _Run:
                 return steps, t, tau, True
             new = self._step(active, tau)
             if not all(np.all(np.isfinite(P)) for P in new):
-                tau *= 0.25
-                if tau < 1e-14:
-                    raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this "
-                                     "network (check for degenerate curves)")
+                tau = _shrink(tau, 0.25, 1.0)
                 continue
             vel = self._accept(active, new, tau)
-            steps += 1
-            t += tau
+            steps, t = steps + 1, t + tau
             if progress is not None:
                 progress(steps0 + steps, t, vel)
             if vel < 1e-5 and steps > 2:
@@ -398,14 +387,11 @@ class _Run:
             tau = min(tau, t_end - t)
             new, err = self._advance(active, tau)
             if not (err <= opt.rtol) or not all(np.all(np.isfinite(P)) for P in new):
-                tau *= 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(opt.rtol / err))
-                if tau < 1e-14 * t_end:
-                    raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this "
-                                     "network (check for degenerate curves)")
+                factor = 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(opt.rtol / err))
+                tau = _shrink(tau, factor, t_end)
                 continue
             vel = self._accept(active, new, tau)
-            steps += 1
-            t += tau
+            steps, t = steps + 1, t + tau
             if progress is not None:
                 progress(steps, t, vel)
             tau *= min(4.0, max(0.3, 0.9 * math.sqrt(opt.rtol / max(err, 1e-300))))
@@ -422,25 +408,10 @@ class _Run:
             self._check_sense(i, cand)
             if _deviation(cand, p.ref) > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
-                if CONTACT == "curve":
-                    p.frozen = True
-                else:
-                    self._hold_contact(p, cand)
+                p.frozen = True
             vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * _size(old)))
             p.curve = cand
         return vel
-
-    def _hold_contact(self, p, curve):
-        """Stop the control points whose spans touch the tube (an obstacle-style contact
-        set); the rest of the curve goes on fairing. A curve with no free interior control
-        point left is frozen."""
-        u = np.linspace(*curve.domain, max(400, 12 * curve.n_control))
-        near = u[_distances(curve, p.ref, u) > 0.8 * self.tol]
-        _, _, index = curve.local_basis(near, 0)
-        n = curve.n_control
-        p.held |= {int(k) for k in np.unique(index)} - {0, 1, n - 2, n - 1}
-        if len(p.held) >= n - 4:
-            p.frozen = True
 
     def _blend_to_tube(self, p, old, new):
         lo, hi = 0.0, 1.0
@@ -568,6 +539,15 @@ def _with_fidelity(system, q, weight, anchor):
     Mk = sp.block_diag([M] * 3 + ([sp.csr_matrix((extra, extra))] if extra else []), format="csr")
     add = np.concatenate([(M @ anchor).T.ravel(), np.zeros(extra)])
     return StepSystem(system.lhs + weight * Mk, system.rhs + weight * add, system.multiplier)
+
+
+def _shrink(tau, factor, scale):
+    """A rejected step: the smaller step, or FlowBlowUp when it collapses."""
+    tau *= factor
+    if tau < 1e-14 * scale:
+        raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this network "
+                         "(check for degenerate curves)")
+    return tau
 
 
 def _size(curve):
