@@ -21,8 +21,9 @@ demo: $(STAMP)
 	$(PY) -m wireframe_fair.demo demo-out
 
 test: $(STAMP)
-	$(VENV)/bin/wireframe-fair check cases/
-	$(PY) -m pytest -n 2 -q tests
+	@$(VENV)/bin/wireframe-fair check cases/; c=$$?; \
+	$(PY) -m pytest -n 2 -q tests; p=$$?; \
+	test $$c -eq 0 -a $$p -eq 0
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b --write || exit 1; done

@@ -499,9 +499,9 @@ class _Run:
         outcome = []
         for i, rec in enumerate(self.wf.curves):
             p = self.plans.get(i)
-            if p is None or p.kept:
-                outcome.append(dict(faired=False, before=rec.geometry, after=rec.geometry,
-                                    fixed_point_error=0.0, frozen=False,
+            if p is None or p.kept:  # not free-form, or already fairer than any result
+                outcome.append(dict(faired=p is not None, kept=p is not None, before=rec.geometry,
+                                    after=rec.geometry, fixed_point_error=0.0, frozen=False,
                                     control_points=rec.geometry.n_poles))
                 continue
             curves[i] = rec.with_geometry(NurbsData.from_bspline(p.curve))
@@ -514,7 +514,8 @@ class _Run:
                    steady=bool(steady), message=message, tolerance=self.tol,
                    fit_tolerance=self.fit_tol, unit=self.wf.unit,
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
-                   reverted=getattr(self, "reverted", 0))
+                   reverted=getattr(self, "reverted", 0),
+                   kept_input=sum(1 for p in self.plans.values() if p.kept))
         return out, tuple(outcome), run
 
 
