@@ -145,10 +145,12 @@ def test_straight_segment_is_stationary_under_every_flow():
 # --------------------------------------------------------------------------- long runs
 
 
-@pytest.mark.parametrize("fid", ["4.4", "4.12", "3.5"])
+@pytest.mark.parametrize("fid", ["4.3", "4.12", "3.5"])
 def test_long_runs_stay_regular_and_finite(fid):
-    """To a steady state (or a long time for 4.12, whose circles grow): no NaN, and the
-    parametrisation stays regular: max|x'| / min|x'| <= 10."""
+    """To a steady state (3.5 and 4.3 keep the area and end as circles) or a long time for
+    4.12 (whose circles grow): no NaN, and the parametrisation stays regular:
+    max|x'| / min|x'| <= 10. (4.4 and 4.6 shrink a closed curve to a point in finite
+    time, like 3.1: that end is a FlowBlowUp, tested below.)"""
     c = plane_nonconvex()
     T = time_scale(c, int(fid[0]))
     worst, n = 1.0, 0
