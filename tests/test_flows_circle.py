@@ -70,27 +70,27 @@ def test_minimal_curvature_flow_eps_drift_law(eps):
     assert radius_error(out, r) <= 1e-5
 
 
-def shape_distance(a, b, m=400, dense=40000):
-    """Max distance of ``m`` points of curve ``a`` to curve ``b`` (dense samples of ``b``
-    plus one Newton-free refinement: the distance to the polyline of the samples)."""
+def shape_distance(a, b, m=400, dense=4000):
+    """Max distance of ``m`` points of curve ``a`` to curve ``b``: nearest of dense samples
+    of ``b``, then Newton steps to the foot point (accurate to round-off, so the smallest
+    time errors of the order study are not hidden by the measure)."""
     from scipy.spatial import cKDTree
 
     pa = a(np.linspace(*a.domain, m, endpoint=False))
-    pb = b(np.linspace(*b.domain, dense, endpoint=False))
-    d, i = cKDTree(pb).query(pa)
-    # refine against the two neighbouring polyline segments
-    best = d
-    for j in (i - 1, i + 1):
-        j = j % len(pb)
-        seg = pb[j] - pb[i]
-        s = np.clip(np.einsum("qc,qc->q", pa - pb[i], seg) / np.einsum("qc,qc->q", seg, seg), 0, 1)
-        best = np.minimum(best, np.linalg.norm(pa - pb[i] - s[:, None] * seg, axis=1))
-    return float(best.max())
+    ub = np.linspace(*b.domain, dense, endpoint=False)
+    _, i = cKDTree(b(ub)).query(pa)
+    u = ub[i]
+    for _ in range(4):  # Newton on |b(u) - p|^2: the foot point to round-off
+        x, d1, d2 = b.derivatives(u, 2)
+        r = x - pa
+        u = u - np.einsum("qc,qc->q", r, d1) / (np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2))
+    return float(np.linalg.norm(b(u) - pa, axis=1).max())
 
 
 def _fixed_step_error(curve, fid, t_end, dt, scheme, reference):
     state = None
-    for state in steps(curve, fid, dt=dt, t_end=t_end, scheme=scheme, redistribute_ratio=0):
+    for state in steps(curve, fid, dt=dt, t_end=t_end, scheme=scheme, redistribute_ratio=0,
+                       project=False):
         pass
     return shape_distance(state.curve, reference)
 
@@ -101,7 +101,8 @@ def test_time_convergence_order(fid, scheme, order):
     """Fixed steps on a non-circular plane curve against a fine-step reference (same
     space discretisation, so only the time error is measured). The error is geometric
     (distance between the curves): tangential motion of control points is not part of
-    a flow's solution."""
+    a flow's solution. The invariant projection (3.5, 3.6, 4.3) is off: this measures the
+    order of the time scheme itself."""
     th = np.linspace(0, 2 * np.pi, 12, endpoint=False)
     r = 1 + 0.1 * np.cos(3 * th)
     c = wf.BSplineCurve.interpolate(np.c_[r * np.cos(th), r * np.sin(th), 0 * th], closed=True)
@@ -110,7 +111,7 @@ def test_time_convergence_order(fid, scheme, order):
     fine = np.array([16, 32, 64, 128]) * (2 if fid.startswith("4") else 1)
     ref = None
     for st in steps(c, fid, dt=t_end / (8 * fine[-1]), t_end=t_end, scheme="extrapolated",
-                    redistribute_ratio=0):
+                    redistribute_ratio=0, project=False):
         ref = st.curve
     dts = t_end / fine
     errs = [_fixed_step_error(c, fid, t_end, dt, scheme, ref) for dt in dts]

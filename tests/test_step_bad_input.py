@@ -193,10 +193,16 @@ def test_segfault_in_the_reader_child_is_an_error_of_the_file(tmp_path):
     assert read_step(_write(tmp_path, "ok", TEMPLATE)).curves  # this process is fine
 
 
-def test_time_and_memory_limits_of_the_child(tmp_path):
-    path = _write(tmp_path, "ok", TEMPLATE)
-    with pytest.raises(UnreadableInput, match="timed out after 0.05 s"):
-        read_step(path, timeout=0.05)
+@pytest.mark.corpus
+def test_time_and_memory_limits_of_the_child():
+    """A 5.4 MB part (about 4 s and several hundred MB to read) under limits it cannot
+    meet: a tiny file can be read within any small limit by the pre-forked reader, so
+    it would not test the limits."""
+    from conftest import corpus_dir
+
+    path = corpus_dir() / "gmsh" / "tough_second_order.step"
+    with pytest.raises(UnreadableInput, match="timed out after 0.5 s"):
+        read_step(path, timeout=0.5)
     with pytest.raises(UnreadableInput, match="memory limit of 64 MB exceeded"):
         read_step(path, memory_mb=64)
 

@@ -220,7 +220,8 @@ def _check(P, size0, t, step, curve):
 
 def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | None = None,
           dt0: float | None = None, t_end: float | None = None, constraints: Constraints | None = None,
-          scheme: str = "extrapolated", redistribute_ratio: float | None = None, max_steps: int = 10**6):
+          scheme: str = "extrapolated", redistribute_ratio: float | None = None, max_steps: int = 10**6,
+          project: bool = True):
     """Yield :class:`State` after every accepted step (the initial state first).
 
     ``rtol`` sets adaptive steps (local error relative to the curve's size); ``dt`` fixed
@@ -228,7 +229,8 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     keep their ends (:func:`end_constraints`) unless ``constraints`` are given.
     ``scheme``: ``"extrapolated"`` (order 2, default) or ``"euler"`` (order 1).
     ``redistribute_ratio``: re-parametrise (:func:`redistribute`) when ``max|x'|/min|x'|``
-    exceeds it (default ``TOL.speed_ratio``; ``0`` disables).
+    exceeds it (default ``TOL.speed_ratio``; ``0`` disables). ``project``: keep the flow's
+    exact invariant (:meth:`Flow.invariant`) by projection after each step.
     """
     flow = get_flow(flow)
     if scheme not in ("extrapolated", "euler"):
@@ -238,7 +240,7 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     cons = end_constraints(curve, flow.order) if constraints is None else constraints
     ratio = TOL.speed_ratio if redistribute_ratio is None else redistribute_ratio
     ctx = flow.prepare(curve)
-    inv = flow.invariant(quad_data(curve), ctx)
+    inv = flow.invariant(quad_data(curve), ctx) if project else None
     invariant0 = None if inv is None else inv[0]
     size0 = _scale(curve)
     T = time_scale(curve, flow.order)
