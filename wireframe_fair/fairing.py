@@ -117,12 +117,16 @@ def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
     except FairingFailed as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     curve = r.curve
-    if curve.n_control < MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0):
-        need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
-        r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=need,
-                      fixed_every=options.fix_every or None,
-                      fixed_points=fix_points if len(fix_points) else None)
+    need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
+    for n in range(need, need + 8) if curve.n_control < need else ():
+        try:  # the fit places knots at the input's kinks: not every count fits them
+            r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=n,
+                          fixed_every=options.fix_every or None,
+                          fixed_points=fix_points if len(fix_points) else None)
+        except UsageError:
+            continue
         curve = r.curve
+        break
     fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
     return curve, fixed
 
