@@ -153,9 +153,15 @@ def machine_line() -> str:
 def update_section(doc: Path, heading: str, lines, command: str) -> None:
     """Replace the ``heading`` section of ``doc`` (up to the next ``## ``) by ``lines``,
     preceded by the command that produced them; append it when missing."""
-    text = doc.read_text(encoding="utf-8") if doc.exists() else f"# {doc.stem.title()}\n"
     section = "\n".join([heading, "", f"Produced by `{command}` on {machine_line()}.", "",
                          *lines, ""])
+    replace_section(doc, heading, section)
+
+
+def replace_section(doc: Path, heading: str, section: str) -> None:
+    """Put ``section`` in place of ``doc``'s ``heading`` section (up to the next
+    ``## ``), or append it; other sections are left as they are."""
+    text = doc.read_text(encoding="utf-8") if doc.exists() else f"# {doc.stem.title()}\n"
     if heading + "\n" in text:
         head, rest = text.split(heading + "\n", 1)
         nxt = rest.find("\n## ")

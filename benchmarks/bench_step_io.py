@@ -26,6 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _peers import replace_section
+
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = Path(os.environ.get("WIREFRAME_FAIR_SHARED", ROOT.parent / "shared")) / "real-step"
 HEADING = "## STEP read and write"
@@ -91,20 +93,12 @@ def _table(results) -> list[str]:
 
 def _update_doc(lines, command):
     doc = ROOT / "docs" / "performance.md"
-    text = doc.read_text(encoding="utf-8") if doc.exists() else "# Performance\n"
     section = "\n".join([HEADING, "", f"Produced by `{command}` on {platform.node()} "
                          f"({os.cpu_count()} cores, Python {platform.python_version()}), "
                          f"{time.strftime('%Y-%m-%d')}; load average at the end "
                          f"{os.getloadavg()[0]:.1f} (the machine is shared: wall times "
                          f"include waiting).", "", *lines, ""])
-    if HEADING in text:
-        head, rest = text.split(HEADING, 1)
-        nxt = rest.find("\n## ")
-        tail = rest[nxt + 1:] if nxt >= 0 else ""
-        text = head + section + ("\n" + tail if tail else "")
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    doc.write_text(text, encoding="utf-8")
+    replace_section(doc, HEADING, section)
 
 
 def main(argv=None) -> int:
