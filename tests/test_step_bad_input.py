@@ -278,3 +278,18 @@ def test_reader_under_a_callers_address_space_cap(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300)
     assert res.returncode == 0 and res.stdout.strip() == "2", res.stderr
+
+
+def test_a_crash_at_the_memory_limit_is_reported_as_the_limit():
+    """OCCT may segfault instead of raising when an allocation fails under RLIMIT_AS
+    (seen in CI on tough_second_order.step at 64 MB): a signal while the child's sampled
+    address space was at its limit names the limit; the same signal far below it does not."""
+    import signal
+
+    from wireframe_fair.step._child import _died
+
+    job = {"memory_mb": 64}
+    at_limit = _died(-signal.SIGSEGV, job, peak_mb=850.0)["error"]
+    assert at_limit.startswith("memory limit of 64 MB exceeded") and "SIGSEGV" in at_limit
+    below = _died(-signal.SIGSEGV, {"memory_mb": 4096}, peak_mb=850.0)["error"]
+    assert below == "OCCT reader crashed (SIGSEGV)"

@@ -92,12 +92,23 @@ def _entry(job_path: str):
     os._exit(code)
 
 
-def _died(exitcode: int, job: dict, timeout: float) -> dict:
+#: a crash with the child's address space within this fraction of its limit is the limit's
+MEMORY_MARGIN = 0.9
+
+
+def _died(exitcode: int, job: dict, peak_mb: float) -> dict:
+    """Why a child died without a result. OCCT does not always survive a failed
+    allocation: under ``RLIMIT_AS`` it may segfault instead of raising, so a signal while
+    the child's address space (sampled by the parent) was at its limit is reported as the
+    memory limit, with the signal."""
     import signal
+    limit = job.get("memory_mb")
     if exitcode < 0:
         name = signal.Signals(-exitcode).name
-        hint = (f" (memory limit {job['memory_mb']} MB)" if job.get("memory_mb")
-                and name in ("SIGABRT", "SIGKILL", "SIGBUS") else "")
+        if limit and peak_mb >= MEMORY_MARGIN * limit:
+            return {"ok": False, "error": f"memory limit of {limit} MB exceeded (OCCT "
+                                          f"crashed with {name} at {peak_mb:.0f} MB)"}
+        hint = f" (memory limit {limit} MB)" if limit and name in ("SIGKILL", "SIGBUS") else ""
         return {"ok": False, "error": f"OCCT reader crashed ({name}){hint}"}
     if exitcode == MEMORY_EXIT:
         return {"ok": False, "error": f"memory limit of {job.get('memory_mb')} MB exceeded"}
@@ -110,31 +121,59 @@ def _daemonic() -> bool:
     return bool(mp.current_process().daemon)
 
 
+def _vm_mb(pid: int) -> float:
+    """Address space (``VmSize``, what ``RLIMIT_AS`` limits) of a live process in MiB."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0.0
+
+
+def _wait(pid: int, done, timeout: float, poll: float = 0.02):
+    """Wait for ``done()`` up to ``timeout`` s, sampling the child's address space.
+    Returns (finished, peak MiB)."""
+    import time
+    end, peak = time.monotonic() + timeout, 0.0
+    while not done():
+        peak = max(peak, _vm_mb(pid))
+        if time.monotonic() >= end:
+            return False, peak
+        time.sleep(poll)
+    return True, peak
+
+
 def _run_fork(job_path: str, timeout: float):
-    """Exit code of a forkserver child, None after killing it on timeout."""
+    """(exit code, peak MiB) of a forkserver child; exit code None after killing it on
+    timeout."""
     proc = _forkserver().Process(target=_entry, args=(job_path,), daemon=True)
     proc.start()
-    proc.join(timeout)
-    if proc.is_alive():
+    finished, peak = _wait(proc.pid, lambda: not proc.is_alive(), timeout)
+    if not finished:
         proc.kill()
         proc.join()
-        return None
-    return proc.exitcode
+        return None, peak
+    proc.join()
+    return proc.exitcode, peak
 
 
 def _run_subprocess(job_path: str, timeout: float):
-    """Exit code of ``python -m wireframe_fair.step._child JOB``, None on timeout."""
+    """(exit code, peak MiB) of ``python -m wireframe_fair.step._child JOB``; None on
+    timeout."""
     import signal
     import subprocess
     cmd = [sys.executable, "-m", "wireframe_fair.step._child", job_path]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
+    finished, peak = _wait(proc.pid, lambda: proc.poll() is not None, timeout)
+    if not finished:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-        return None
+        return None, peak
+    return proc.returncode, peak
 
 
 def run_in_child(job: dict, timeout: float) -> dict:
@@ -149,11 +188,11 @@ def run_in_child(job: dict, timeout: float) -> dict:
         job_path = os.path.join(tmp, "job.pkl")
         with open(job_path, "wb") as fh:
             pickle.dump(job, fh)
-        exitcode = (_run_subprocess if _daemonic() else _run_fork)(job_path, timeout)
+        exitcode, peak = (_run_subprocess if _daemonic() else _run_fork)(job_path, timeout)
         if exitcode is None:
             return {"ok": False, "error": f"reader timed out after {timeout:g} s (killed)"}
         if not os.path.exists(job["out"]):
-            return _died(exitcode, job, timeout)
+            return _died(exitcode, job, peak)
         with open(job["out"], "rb") as fh:
             return pickle.load(fh)
 
