@@ -20,8 +20,6 @@ READABLE = [r["file"] for r in corpus_manifest()
 #: manifest-readable files whose only curve is unbounded (an infinite LINE that OCCT
 #: bounds at +-2e100): reading refuses them with InvalidInput (docs/step-io.md)
 UNBOUNDED_ONLY = {"occt/bug27333_simple.stp"}
-#: the in-process fit of this METRE-unit ProSTEP part crashed the CI worker (memory)
-FIT_MEMORY = {"occt/t4mec.stp"}
 CLI_FILES = ["pythonocc/splinecage.stp", "occt/tr9_asd-db.stp", "gmsh/SampleCrankshaft4A.stp"]
 
 
@@ -46,9 +44,6 @@ def test_convert_round_trip(name, tmp_path):
     from wireframe_fair.commands.convert_cmd import convert
     from wireframe_fair.step import read_step
     src, out = root / name, tmp_path / "out.step"
-    if name in FIT_MEMORY:
-        pytest.skip("known defect: fitting this file's curves exhausts the test worker's "
-                    "memory (tracked in the STEP in/out issue)")
     if name in UNBOUNDED_ONLY:
         from wireframe_fair.errors import InvalidInput
         with pytest.raises(InvalidInput):

@@ -237,3 +237,43 @@ def test_fit_wireframe_keeps_identity():
         assert f.tolerance == pytest.approx(tol) and f.within_tolerance
         assert not rec.geometry.is_rational
     assert deviation(out.curves[0].geometry, wf.curves[0].geometry) <= tol
+
+
+def _slow_end_bezier():
+    """t4mec.stp's curve #982 (ProSTEP, METRE): a degree-13 Bezier whose last two poles
+    are 1.8e-5 apart, so the speed at the end is 5e-4 of the mean and the end tangent
+    turns by ~90 degrees within a few microns."""
+    P = np.array([[0.971955238, 0.409670419, -0.58918382], [0.978070856, 0.391070328, -0.588377978],
+                  [0.996776435, 0.333736219, -0.58589387], [1.00021789, 0.306283888, -0.584328964],
+                  [1.00494088, 0.293872244, -0.583836265], [1.00347762, 0.271393867, -0.582260098],
+                  [1.02996434, 0.224259474, -0.58102508], [1.01169632, 0.177132205, -0.576690177],
+                  [1.03655885, 0.138953447, -0.575926737], [1.01647339, 0.12919813, -0.573897257],
+                  [1.03046297, 0.118524504, -0.574182686], [1.02994332, 0.0776200472, -0.571512901],
+                  [1.02500628, -3.63982386e-08, -0.566150859], [1.02501827, -3.64091226e-08, -0.566164455]])
+    return NurbsData(13, np.r_[np.zeros(14), np.ones(14)], P, None, (0.0, 1.0))
+
+
+def test_arc_length_inverse_holds_at_a_slow_end():
+    """u_of_s inverts s_of_u to round-off everywhere, also in the last micron of a curve
+    whose speed nearly vanishes there (the Hermite inverse alone overshot whole cells,
+    which left fit spans without samples and made the fit singular)."""
+    from wireframe_fair.fit import ArcLength
+
+    arc = ArcLength(_slow_end_bezier())
+    s = np.concatenate([np.linspace(0, 1, 2001), 1 - np.logspace(-12, -2, 200)]) * arc.length
+    u = arc.u_of_s(s)
+    assert np.all((u >= 0) & (u <= 1))
+    assert np.max(np.abs(arc.s_of_u(u) - s)) <= 1e-12 * arc.length
+
+
+def test_slow_end_curve_fits_within_tolerance_quickly():
+    """The curve that made convert of t4mec.stp run out of memory: fits to 2.3e-6 (1e-6
+    of the part's diagonal) with ends and end tangents exact, in well under a second."""
+    g = _slow_end_bezier()
+    t0 = time.perf_counter()
+    r = fit_curve(g, tolerance=2.29e-6)
+    elapsed = time.perf_counter() - t0
+    assert r.within_tolerance and r.max_deviation <= 2.29e-6
+    assert deviation(r.curve, g, per_span=60) <= 2.29e-6 * 1.05
+    assert r.fixed_error <= 1e-12 and r.n_control < 200
+    assert elapsed < 5.0, elapsed  # it ran > 150 s and out of memory before the fix

@@ -45,6 +45,10 @@ CURVATURE_JUMP = 1e-6
 SAMPLES_PER_SPAN, MIN_SAMPLES, SAMPLES_PER_FIT_SPAN = 20, 200, 8
 #: Largest number of fitted spans tried by the automatic search.
 MAX_SPANS = 4000
+#: Times the search tightens its working tolerance when the measured deviation exceeds
+#: the tolerance although every span's sampled error is within it, and the cap on the
+#: least-squares samples per span that each tightening doubles.
+MAX_RETRIES, MAX_PER_SPAN = 6, 48
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,9 +111,9 @@ class ArcLength:
     ``S`` is tabulated on a grid (``per_span`` cells per span, at least ``minimum``) by
     6-point Gauss-Legendre per cell and interpolated by the cubic Hermite spline with
     ``dS/du = |C'|`` at the nodes (error ``O(h^4)``, about 1e-12 relative here), so
-    ``s_of_u`` is smooth. ``u_of_s`` is the Hermite spline of the inverse (slopes
-    ``1/|C'|``; linear where the speed vanishes): it only places samples, the pairs
-    ``(S(u), C(u))`` used by the fits come from ``s_of_u``.
+    ``s_of_u`` is smooth. ``u_of_s`` inverts it (Newton from the Hermite spline of the
+    inverse, safeguarded by bisection); the pairs ``(S(u), C(u))`` used by the fits come
+    from ``s_of_u``.
     """
 
     def __init__(self, g: NurbsData, per_span: int = 8, minimum: int = 256):
@@ -135,12 +139,31 @@ class ArcLength:
         u = np.clip(np.atleast_1d(np.asarray(u, float)), self.grid[0], self.grid[-1])
         return self._fwd(u)
 
-    def u_of_s(self, s) -> np.ndarray:
-        """Parameters at (about) arc lengths ``s`` (clipped to ``[0, length]``)."""
+    def u_of_s(self, s, iterations: int = 30) -> np.ndarray:
+        """Parameters ``u`` with ``s_of_u(u) = s`` (``s`` clipped to ``[0, length]``).
+
+        Starts from the Hermite inverse and solves by Newton on ``s_of_u``, safeguarded
+        by bisection inside the grid cell holding ``s``: near an end where the speed
+        almost vanishes (a degree-13 end whose last poles nearly coincide) the inverse
+        spline alone overshoots by whole cells."""
         s = np.clip(np.atleast_1d(np.asarray(s, float)), 0.0, self.length)
-        if self._inv is None:
-            return np.interp(s, self.table, self.grid)
-        return np.clip(self._inv(s), self.grid[0], self.grid[-1])
+        grid, table = self.grid, self.table
+        i = np.clip(np.searchsorted(table, s, side="right") - 1, 0, grid.size - 2)
+        lo, hi = grid[i].copy(), grid[i + 1].copy()
+        u = np.interp(s, table, grid) if self._inv is None else self._inv(s)
+        u = np.where((u >= lo) & (u <= hi), u, 0.5 * (lo + hi))
+        eps = 1e-15 * (grid[-1] - grid[0])
+        for _ in range(iterations):
+            f = self._fwd(u) - s
+            lo, hi = np.where(f < 0, u, lo), np.where(f > 0, u, hi)
+            with np.errstate(all="ignore"):
+                new = u - f / self._fwd(u, 1)
+            new = np.where(np.isfinite(new) & (new > lo) & (new < hi), new, 0.5 * (lo + hi))
+            step = np.max(np.abs(new - u)) if u.size else 0.0
+            u = new
+            if step <= eps:
+                break
+        return u
 
 
 # --------------------------------------------------------------------------- deviation
@@ -179,7 +202,7 @@ def _one_sided(a: NurbsData, b: NurbsData, la: ArcLength, lb: ArcLength,
                per_span: int, minimum: int, iterations: int) -> float:
     u = _span_samples(a, per_span, minimum)
     frac = la.s_of_u(u) / max(la.length, 1e-300)
-    u0 = np.interp(frac * lb.length, lb.table, lb.grid)
+    u0 = lb.u_of_s(frac * lb.length)  # the Hermite inverse: a start that slow ends need
     return float(np.max(_project(b, a(u), u0, iterations)))
 
 
@@ -208,6 +231,10 @@ class _UnitSpeed:
     @staticmethod
     def s_of_u(u):
         return np.asarray(u, float)
+
+    @staticmethod
+    def u_of_s(s):
+        return np.clip(np.asarray(s, float), 0.0, 1.0)
 
 
 def _fit_deviation(curve: BSplineCurve, pb) -> float:
@@ -505,10 +532,11 @@ def fit_curve(geometry: NurbsData, *, tolerance: float, degree: int = 3,
 def _search(pb: _Problem, tol: float) -> FitResult:
     """Adaptive refinement: fit, estimate the error per span, split the spans above the
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
-    deviation is within ``tol`` or ``MAX_SPANS`` is reached (then the last fit)."""
+    deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
+    last fit, ``within_tolerance`` False)."""
     k = pb.degree
     knots = _initial_knots(pb, int(np.clip(pb.g.breakpoints().size - 1, 1, 8)))
-    pool, work, per, last = _Pool(pb), tol, 6, None
+    pool, work, per, last, retries = _Pool(pb), tol, 6, None, 0
     while True:
         pool.ensure(knots, per)
         sol = _solve(pb, knots, pool.s, pool.X)
@@ -527,9 +555,10 @@ def _search(pb: _Problem, tol: float) -> FitResult:
         bad[-1] |= not beta > 0
         if not bad.any():
             last = _result(pb, knots, P, tol)
-            if last.within_tolerance:
+            if last.within_tolerance or retries >= MAX_RETRIES:
                 return last
-            work, per = 0.5 * work, 2 * per
+            # the measured deviation sees what the samples did not: tighten both, boundedly
+            work, per, retries = 0.5 * work, min(2 * per, MAX_PER_SPAN), retries + 1
             continue
         if nsp >= MAX_SPANS:
             return last or _result(pb, knots, P, tol)
