@@ -404,7 +404,10 @@ def acceptance_bounds(spec: Spec, wf) -> dict:
     diag = wf.diagonal()
     g1, corners = _count_joins(spec, wf)
     freeform = spec.options.get("only", "freeform") == "freeform"
-    faired = sum(c.kind == "bspline" for c in wf.curves) if freeform else len(wf.curves)
+    from wireframe_fair.graph import exact_shape
+    # exact lines and arcs written as B-splines (fillet arcs) are kept like lines
+    faired = (sum(c.kind == "bspline" and exact_shape(c.geometry) is None for c in wf.curves)
+              if freeform else len(wf.curves))
     s = {"curves": {"eq": len(wf.curves)}, "faired_curves": {"eq": faired},
          "g1_joins": {"eq": g1}, "corner_joins": {"eq": corners},
          "max_deviation": {"max": float(spec.options["tolerance"])},

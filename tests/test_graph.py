@@ -185,3 +185,28 @@ def test_pure_wireframe_of_trimmed_lines():
     assert set(g.kinds) == {"line"}
     for j in g.joins:
         assert 0.0 <= j.angle_deg <= 180.0
+
+
+def _rational_quarter_arc(r=6.0, z=2.0):
+    """The exact quarter circle as a rational quadratic (how CAD writes a fillet arc)."""
+    w = np.sqrt(0.5)
+    P = np.array([[r, 0, z], [r, r, z], [0, r, z]], float)
+    return NurbsData(2, np.r_[0, 0, 0, 1, 1, 1.0], P, np.array([1, w, 1]), (0.0, 1.0))
+
+
+def test_exact_shape_finds_lines_and_arcs_written_as_bsplines():
+    """A degree-1 and a (collinear) cubic B-spline are lines, a rational quadratic
+    quarter circle is a circle; a cubic approximation of a circle (error ~1e-5 of the
+    radius) and a free-form S-curve are neither."""
+    from wireframe_fair.graph import exact_shape
+
+    line1 = NurbsData(1, np.r_[0, 0, 1, 1.0], np.array([[0, 0, 0], [3, 4, 5.0]]), None, (0.0, 1.0))
+    cubic_line = NurbsData.from_bspline(BSplineCurve.clamped(
+        np.outer(np.linspace(0, 1, 6) ** 1.5, [1.0, 2.0, -0.5])))
+    assert exact_shape(line1) == "line" and exact_shape(cubic_line) == "line"
+    assert exact_shape(_rational_quarter_arc()) == "circle"
+    approx = BSplineCurve.circle(radius=6.0, n_control=12)
+    assert exact_shape(NurbsData.from_bspline(approx)) is None
+    s = np.linspace(0, 1, 8)
+    S = NurbsData.from_bspline(BSplineCurve.clamped(np.c_[s, np.sin(2 * np.pi * s), 0.1 * s]))
+    assert exact_shape(S) is None

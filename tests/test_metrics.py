@@ -357,3 +357,17 @@ def test_micro_spans_of_real_cad_curves_cost_milliseconds():
         assert time.process_time() - t0 < 1.0  # measured <= 0.08 s
         assert np.isfinite([m.length, m.bending_energy, m.curvature_variation]).all()
         assert m.length == pytest.approx(nd.length(), rel=1e-9)
+
+
+def test_less_fair_ignores_round_off_of_a_straight_line_but_not_a_bend():
+    """A straight line's curvature variation is 0 in and round-off (1e-28) out: not less
+    fair; a real bend, or one more curvature extremum, is."""
+    from wireframe_fair.metrics import CurveMetrics, less_fair
+
+    line = CurveMetrics(10.0, 0.0, 0.0, 0)
+    assert not less_fair(CurveMetrics(10.0, 1e-30, 1e-28, 0), line)
+    assert less_fair(CurveMetrics(10.0, 1e-6, 1e-9, 0), line)
+    curve = CurveMetrics(10.0, 0.5, 2e-3, 3)
+    assert not less_fair(CurveMetrics(10.0, 0.4, 2e-3 * (1 + 1e-10), 3), curve)
+    assert less_fair(CurveMetrics(10.0, 0.4, 2e-3 * (1 + 1e-8), 3), curve)
+    assert less_fair(CurveMetrics(10.0, 0.4, 1e-3, 4), curve)

@@ -33,7 +33,8 @@ from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .fit import fit_curve
 from .flows import get_flow
-from .graph import build_graph
+from .metrics import curve_metrics, less_fair
+from .graph import build_graph, exact_shape
 from .nurbs import NurbsData
 from .options import FairOptions
 from .wireframe import Wireframe
@@ -59,6 +60,8 @@ class _Plan:
     anchor: np.ndarray = None        # control points the fidelity term pulls towards
     frozen: bool = False
     kept: bool = False
+    metrics_in: object = None        # curve_metrics of the input
+    best: BSplineCurve = None        # last stage state inside the tube and no less fair
     ctx: dict = field(default_factory=dict)
 
 
@@ -173,7 +176,9 @@ class _Run:
         # tolerance keeps it close to the input without interpolating noise
         self.fit_tol = options.fit_tolerance or 0.2 * self.tol
         kinds = FREEFORM_KINDS if options.only == "freeform" else None
-        self.faired = [i for i, c in enumerate(wf.curves) if kinds is None or c.kind in kinds]
+        # exact lines and arcs written as B-splines are kept like lines and circles
+        self.faired = [i for i, c in enumerate(wf.curves) if kinds is None
+                       or (c.kind in kinds and exact_shape(c.geometry) is None)]
         if self.flow.order == 2 and options.g1 == "auto" and self._has_g1():
             raise UsageError(f"flow {self.flow.paper_id} ({self.flow.name}) is second order: it can "
                              "hold only positions at joins (G0); G1 joins need a fourth-order flow "
@@ -189,6 +194,7 @@ class _Run:
             L = float(np.sum(w * np.linalg.norm(rec.geometry(u, 1), axis=1)))
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, _reference(rec.geometry), T)
+            p.metrics_in = curve_metrics(rec.geometry)
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self._targets = self._vertex_targets()
@@ -350,6 +356,8 @@ class _Run:
                 p = self.plans[i]
                 if not p.frozen and _deviation(p.curve, p.ref) > 0.9 * self.tol:
                     p.curve, p.frozen = saved[i], True
+                if not _less_fair(p.curve, p.metrics_in):
+                    p.best = p.curve  # the fairest admissible state so far
             tau = max(1e-4, tau / 100)
         frozen = sum(p.frozen for p in self.plans.values())
         message = message or ("steady state reached" + (f"; {frozen} curve(s) stopped at the "
@@ -357,8 +365,10 @@ class _Run:
         return self._finish(steps, t, not message.startswith("stopped"), message)
 
     def _stage(self, active, tau, progress, steps0):
-        """Euler steps (growing) to the steady state of the current stage."""
-        steps, t = 0, 0.0
+        """Euler steps (growing) to the steady state of the current stage. A step that
+        would turn a curve's end tangent over at a G1 join (a cusp) is retried smaller;
+        if it keeps doing so the curve stops at its last state."""
+        steps, t, retries = 0, 0.0, 0
         while steps0 + steps < self.opt.max_steps:
             active = [i for i in active if not self.plans[i].frozen]
             if not active:
@@ -367,6 +377,17 @@ class _Run:
             if not all(np.all(np.isfinite(P)) for P in new):
                 tau = _shrink(tau, 0.25, 1.0)
                 continue
+            flipped = self._flipped(active, new)
+            if flipped:
+                retries += 1
+                if retries <= MAX_FLIP_RETRIES:
+                    tau = _shrink(tau, 0.25, 1.0)
+                    continue
+                for i in flipped:  # stays at its last state (an admissible one)
+                    self.plans[i].frozen = True
+                retries = 0
+                continue
+            retries = 0
             vel = self._accept(active, new, tau)
             steps, t = steps + 1, t + tau
             if progress is not None:
@@ -390,6 +411,8 @@ class _Run:
                 break
             tau = min(tau, t_end - t)
             new, err = self._advance(active, tau)
+            if self._flipped(active, new):
+                err = np.inf  # a cusp would form: a smaller step
             if not (err <= opt.rtol) or not all(np.all(np.isfinite(P)) for P in new):
                 factor = 0.25 if not np.isfinite(err) else max(0.2, 0.9 * math.sqrt(opt.rtol / err))
                 tau = _shrink(tau, factor, t_end)
@@ -409,7 +432,6 @@ class _Run:
             p = self.plans[i]
             old = p.curve
             cand = old.with_control(P)
-            self._check_sense(i, cand)
             if _deviation(cand, p.ref) > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
                 p.frozen = True
@@ -428,13 +450,19 @@ class _Run:
                 hi = mid
         return old.with_control(old.control + lo * (new.control - old.control))
 
-    def _check_sense(self, i, curve):
-        for e in (0, 1):
-            if (i, e) in self.partner and _outgoing(curve, e) @ self._o0[(i, e)] <= 0:
-                rec = self.wf.curves[i]
-                raise ConstraintError(f"curve {rec.label}: its tangent at the "
-                                      f"{'start' if e == 0 else 'end'} turned over (a cusp would "
-                                      "form); the join constraints cannot be met with this flow")
+    def _flipped(self, active, new) -> list:
+        """Curves whose end tangent at a G1 join would turn over (against its initial
+        sense: a cusp) with control points ``new``."""
+        out = []
+        for i, P in zip(active, new):
+            for e in (0, 1):
+                if (i, e) not in self.partner:
+                    continue
+                (a, b) = ((0, 1), (len(P) - 1, len(P) - 2))[e]
+                if (P[b] - P[a]) @ self._o0[(i, e)] <= 0:
+                    out.append(i)
+                    break
+        return out
 
     # ----------------------------------------------------------------- final
     def _project(self, iterations: int = 6):
@@ -448,8 +476,8 @@ class _Run:
             C, d = rows.matrix()
             z = np.concatenate([self.plans[i].curve.control.T.ravel() for i in active])
             r = d - C @ z
-            if np.max(np.abs(r)) <= 1e-15 * max(self.diag, 1.0):
-                break
+            if not r.size or np.max(np.abs(r)) <= 1e-15 * max(self.diag, 1.0):
+                break  # nothing to hold (free ends, length free) or already exact
             import scipy.sparse as sp
             import scipy.sparse.linalg as spla
 
@@ -467,21 +495,16 @@ class _Run:
     def _no_less_fair(self):
         """A faired curve must not be less fair than its input (more curvature variation
         ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve goes back to its
-        starting representation, then the final projection restores the joins."""
-        from .metrics import curve_metrics
-
-        def worse(m, ref):
-            return (m.curvature_variation > ref.curvature_variation * (1 + 1e-9)
-                    or m.curvature_extrema > ref.curvature_extrema)
-
+        fairest admissible stage state, else to its starting representation, else (when
+        its ends and joins allow) to the input itself; then the final projection restores
+        the joins."""
         reverted = 0
         for i, p in self.plans.items():
-            before = curve_metrics(p.input)
-            if not worse(curve_metrics(p.curve), before):
+            if not _less_fair(p.curve, p.metrics_in):
                 continue
             reverted += 1
-            p.curve = p.curve.with_control(p.anchor)
-            if worse(curve_metrics(p.curve), before) and self._can_keep_input(i):
+            p.curve = p.best if p.best is not None else p.curve.with_control(p.anchor)
+            if _less_fair(p.curve, p.metrics_in) and self._can_keep_input(i):
                 p.kept = True  # already fairer than any result: written back unchanged
         return reverted
 
@@ -525,6 +548,8 @@ class _Run:
 
 #: fidelity weights (1 / pseudo-time) of the steady-mode continuation, last = plain flow
 FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
+#: smaller retries of a step that would form a cusp before the curve stops where it is
+MAX_FLIP_RETRIES = 4
 
 
 def _with_fidelity(system, q, weight, anchor):
@@ -544,6 +569,13 @@ def _with_fidelity(system, q, weight, anchor):
     Mk = sp.block_diag([M] * 3 + ([sp.csr_matrix((extra, extra))] if extra else []), format="csr")
     add = np.concatenate([(M @ anchor).T.ravel(), np.zeros(extra)])
     return StepSystem(system.lhs + weight * Mk, system.rhs + weight * add, system.multiplier)
+
+
+def _less_fair(curve, ref) -> bool:
+    """More curvature variation ``int (dk/ds)^2 ds`` (1e-9 relative) or more curvature
+    extrema than the input's metrics ``ref`` (the report's ``less_fair``)."""
+
+    return less_fair(curve_metrics(curve), ref)
 
 
 def _shrink(tau, factor, scale):

@@ -25,7 +25,7 @@ from .nurbs import NurbsData
 from .tolerances import TOL
 from .wireframe import Wireframe
 
-__all__ = ["Join", "Chain", "WireframeGraph", "build_graph", "chains",
+__all__ = ["Join", "Chain", "WireframeGraph", "build_graph", "chains", "exact_shape",
            "default_merge_tol", "end_directions", "pair_angle_deg"]
 
 #: Absolute merge distance in millimetres (CATIA's default merging distance).
@@ -180,6 +180,44 @@ def end_directions(geometry: NurbsData) -> np.ndarray:
         nv = np.linalg.norm(v)
         out[i] = v / nv if nv > 0 else np.nan
     return out
+
+
+#: a B-spline whose points lie on a line or a circle to this fraction of its length is one
+EXACT_SHAPE_RTOL = 1e-9
+
+
+def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
+    """``"line"`` or ``"circle"`` when a curve of any kind is exactly straight or a
+    circular arc (to ``EXACT_SHAPE_RTOL`` of its length, at ``samples`` points and the
+    control polygon's extent), else None. CAD exports often write lines and arcs as
+    B-splines (every edge of ANC101-ill.stp): fairing must keep them as they are."""
+    p = geometry.sample(samples)
+    chord = p[-1] - p[0]
+    size = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    if not size > 0:
+        return None
+    tol = EXACT_SHAPE_RTOL * size
+    c = np.linalg.norm(chord)
+    if c > 0:
+        t = chord / c
+        r = p - p[0]
+        off = r - np.outer(r @ t, t)
+        if np.max(np.linalg.norm(off, axis=1)) <= tol:
+            return "line"
+    a, b, m = p[0], p[-1], p[samples // 2]
+    u, v = m - a, b - a
+    n = np.cross(u, v)
+    nn = float(n @ n)
+    if nn <= (tol * size) ** 2:
+        return None
+    # circumcentre of a, m, b
+    centre = a + ((u @ u) * np.cross(v, n) + (v @ v) * np.cross(n, u)) / (2 * nn)
+    radius = np.linalg.norm(a - centre)
+    nrm = n / np.sqrt(nn)
+    if (np.max(np.abs(np.linalg.norm(p - centre, axis=1) - radius)) <= tol
+            and np.max(np.abs((p - centre) @ nrm)) <= tol):
+        return "circle"
+    return None
 
 
 def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:

@@ -254,6 +254,21 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
     return tuple(float(x) for x in out)
 
 
+#: relative growth of ``int (dk/ds)^2 ds`` that counts as less fair, and the absolute
+#: floor ``CV_FLOOR / L^3`` below which a curve has no curvature variation at all
+#: (a curvature changing by 1e-8 / L over its length: round-off of a straight line)
+LESS_FAIR_RTOL, CV_FLOOR = 1e-9, 1e-16
+
+
+def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
+    """``after`` is less fair than ``before``: more curvature variation (beyond
+    ``LESS_FAIR_RTOL`` relative and the ``CV_FLOOR`` of round-off) or more curvature
+    extrema. The report's ``less_fair`` and the fairing driver's revert use this."""
+    floor = CV_FLOOR / max(before.length, 1e-300) ** 3
+    return (after.curvature_variation > before.curvature_variation * (1 + LESS_FAIR_RTOL) + floor
+            or after.curvature_extrema > before.curvature_extrema)
+
+
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
     """All measures of :class:`CurveMetrics` with one quadrature pass."""
     _check_curve(curve)

@@ -56,7 +56,7 @@ _IN_CURVE = ("name", "kind", "entity_id", "before", "after", "deviation", "fixed
 _IN_JOIN = ("vertex", "curves", "kind", "angle_in_deg", "angle_out_deg", "position_error")
 _TIMINGS = ("read_seconds", "fair_seconds", "write_seconds")
 #: Relative growth of int (dk/ds)^2 ds above which a curve counts as less fair.
-LESS_FAIR_RTOL = 1e-9
+LESS_FAIR_RTOL = metrics.LESS_FAIR_RTOL
 
 
 # --------------------------------------------------------------------------- JSON values
@@ -109,8 +109,7 @@ def curve_entry(c: dict, index: int = 0) -> dict:
     mi = metrics.curve_metrics(c["before"])
     mo = mi if c["after"] is c["before"] else metrics.curve_metrics(c["after"])
     rel = (mo.length - mi.length) / mi.length if mi.length > 0 else None
-    grew = (mo.curvature_variation > mi.curvature_variation * (1 + LESS_FAIR_RTOL) + 1e-300
-            or mo.curvature_extrema > mi.curvature_extrema)
+    grew = metrics.less_fair(mo, mi)
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
         "faired": bool(c["faired"]), "length_in": mi.length, "length_out": mo.length,
