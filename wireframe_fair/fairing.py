@@ -61,7 +61,7 @@ class _Plan:
     frozen: bool = False
     kept: bool = False
     metrics_in: object = None        # curve_metrics of the input
-    best: BSplineCurve = None        # last stage state inside the tube and no less fair
+    history: list = field(default_factory=list)  # stage-end states inside the tube
     ctx: dict = field(default_factory=dict)
 
 
@@ -185,6 +185,7 @@ class _Run:
                              "(4.3, 4.4, 4.6, 4.12, 4.18) or --g1 none")
         self.partner = self.graph.smooth_partner() if options.g1 == "auto" else {}
         self.mode, self.band = options.length_mode()
+        self.length_released = set()  # curves whose length could not be held (see _project)
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
         for i in self.faired:
@@ -287,7 +288,7 @@ class _Run:
         return end_directions(self.wf.curves[j].geometry)[f] * (1.0 if f == 0 else -1.0)
 
     def _length_row(self, rows, c, p):
-        if self.mode == "free":
+        if self.mode == "free" or p.index in self.length_released:
             return
         target = p.length_in
         if self.mode == "band":
@@ -339,7 +340,7 @@ class _Run:
             return self._finish(0, 0.0, True, "no free-form curves to fair")
         if not self.opt.steady:
             return self._run_time(progress)
-        steps, t, tau = 0, 0.0, 1e-4
+        steps, t, tau = 0, 0.0, TAU0
         message = ""
         for mu in FIDELITY_STAGES if self.opt.fidelity else (0.0,):
             active = [i for i in self.faired if not self.plans[i].frozen]
@@ -356,9 +357,8 @@ class _Run:
                 p = self.plans[i]
                 if not p.frozen and _deviation(p.curve, p.ref) > 0.9 * self.tol:
                     p.curve, p.frozen = saved[i], True
-                if not _less_fair(p.curve, p.metrics_in):
-                    p.best = p.curve  # the fairest admissible state so far
-            tau = max(1e-4, tau / 100)
+                p.history.append(p.curve)  # inside the tube: a candidate to return to
+            tau = max(TAU0, tau / 100)
         frozen = sum(p.frozen for p in self.plans.values())
         message = message or ("steady state reached" + (f"; {frozen} curve(s) stopped at the "
                                                           "tolerance" if frozen else ""))
@@ -394,7 +394,7 @@ class _Run:
                 progress(steps0 + steps, t, vel)
             if vel < 1e-5 and steps > 2:
                 return steps, t, tau, True
-            tau = min(2.0 * tau, 1e6)
+            tau = min(GROWTH * tau, 1e6)
         return steps, t, tau, False
 
     def _run_time(self, progress):
@@ -465,8 +465,36 @@ class _Run:
         return out
 
     # ----------------------------------------------------------------- final
-    def _project(self, iterations: int = 6):
-        """Make G1 directions, positions, fixed points and lengths exact (minimal change)."""
+    def _project(self, iterations: int = 8):
+        """Make G1 directions, positions, fixed points and lengths exact (minimal change).
+
+        When the rows cannot all hold (a nearly straight curve between G1 joins whose
+        tangents do not line up cannot keep its length: bending it lengthens it), the
+        length of each curve left with a residual is released (``length_released``, named
+        in the run's message) and the projection repeats, so joins and positions stay
+        exact."""
+        self._project_once(iterations)
+        bad = self._residual_curves()
+        if bad and self.mode != "free":
+            self.length_released |= bad
+            self._project_once(iterations)
+
+    def _residual_curves(self) -> set:
+        active = [i for i in self.plans]
+        layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
+        rows = self._rows(active, layout, exact=True)
+        C, d = rows.matrix()
+        if not d.size:
+            return set()
+        z = np.concatenate([self.plans[i].curve.control.T.ravel() for i in active])
+        r = np.abs(d - C @ z)
+        out = set()
+        for k in np.nonzero(r > 1e-12 * max(self.diag, 1.0))[0]:
+            cols = C.indices[C.indptr[k]:C.indptr[k + 1]]
+            out |= {active[int(np.searchsorted(layout.offsets, c, side="right")) - 1] for c in cols}
+        return out - self.length_released
+
+    def _project_once(self, iterations: int):
         active = list(self.plans)
         if not active:
             return
@@ -503,7 +531,9 @@ class _Run:
             if not _less_fair(p.curve, p.metrics_in):
                 continue
             reverted += 1
-            p.curve = p.best if p.best is not None else p.curve.with_control(p.anchor)
+            earlier = [c for c in reversed(p.history) if c is not p.curve]
+            p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
+                           p.curve.with_control(p.anchor))
             if _less_fair(p.curve, p.metrics_in) and self._can_keep_input(i):
                 p.kept = True  # already fairer than any result: written back unchanged
         return reverted
@@ -537,17 +567,27 @@ class _Run:
                                 fixed_point_error=err, frozen=p.frozen, control_points=p.curve.n_control,
                                 deviation_solver=_deviation(p.curve, p.ref)))
         out = self.wf.with_curves(curves)
+        if self.length_released:
+            names = ", ".join(self.wf.curves[i].label for i in sorted(self.length_released)[:5])
+            more = len(self.length_released) - 5
+            message += (f"; the length of {len(self.length_released)} curve(s) could not be held "
+                        f"with their joins ({names}{f' and {more} more' if more > 0 else ''}): "
+                        "tangents at both ends that do not line up bend a nearly straight curve")
         run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
                    steady=bool(steady), message=message, tolerance=self.tol,
                    fit_tolerance=self.fit_tol, unit=self.wf.unit,
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
                    reverted=getattr(self, "reverted", 0),
-                   kept_input=sum(1 for p in self.plans.values() if p.kept))
+                   kept_input=sum(1 for p in self.plans.values() if p.kept),
+                   length_released=sorted(self.wf.curves[i].label for i in self.length_released))
         return out, tuple(outcome), run
 
 
 #: fidelity weights (1 / pseudo-time) of the steady-mode continuation, last = plain flow
 FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
+#: first pseudo-time step of a stage (units of each curve's own time scale) and its growth
+#: per accepted step
+TAU0, GROWTH = 1e-2, 8.0
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
 

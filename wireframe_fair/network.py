@@ -115,13 +115,29 @@ class Rows:
         """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``."""
         q = quad_data(curve, basis)
         g = forms.stiffness(q) @ curve.control
-        u, w = curve.quadrature(12)  # the length itself to ~1e-15 (the bound is 1e-9)
-        L = float(np.sum(w * curve.speed(u)))
+        L = precise_length(curve)  # the length itself to ~1e-15 (the bound is 1e-9)
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
         C = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), self.layout.size))
         return C, np.asarray(self.rhs)
+
+
+_LENGTH_RULES: dict = {}
+
+
+def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
+    """Arc length by ``n_gauss``-point Gauss per span, with the derivative matrix of the
+    rule cached per knot vector (a run evaluates the same knots thousands of times)."""
+    key = (curve.degree, curve.closed, curve.n_control, n_gauss, curve.knots.tobytes())
+    rule = _LENGTH_RULES.get(key)
+    if rule is None:
+        if len(_LENGTH_RULES) > 4096:
+            _LENGTH_RULES.clear()
+        u, w = curve.quadrature(n_gauss)
+        rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
+    D, w = rule
+    return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
 
 
 def length_gradient(curve: BSplineCurve) -> np.ndarray:
