@@ -494,10 +494,37 @@ class _Run:
             out |= {active[int(np.searchsorted(layout.offsets, c, side="right")) - 1] for c in cols}
         return out - self.length_released
 
+    def _smooth_metric(self, active):
+        """Block-diagonal inverse ``W`` of the projection's metric: per curve
+        ``B + M / L^4`` (``B`` the bilaplacian form ``int lap N_i lap N_j ds``, ``M`` the
+        mass), so the correction that makes the joins exact is the smoothest one, spread
+        along the curve, not piled on the control points next to the join (which bends
+        the curve there and multiplies its curvature variation)."""
+        import scipy.linalg as sla
+        import scipy.sparse as sp
+
+        from . import forms
+        blocks = []
+        for i in active:
+            p = self.plans[i]
+            q = quad_data(p.curve, p.ctx.get("basis"))
+            L = max(float(np.sum(q.ds)), 1e-300)
+            K = (forms.bilaplace(q) + forms.mass(q) / L ** 4)
+            K = K.toarray() if hasattr(K, "toarray") else np.asarray(K)
+            K = 0.5 * (K + K.T)
+            try:
+                Wi = sla.cho_solve(sla.cho_factor(K), np.eye(K.shape[0]))
+            except np.linalg.LinAlgError:
+                Wi = np.eye(K.shape[0]) * L ** 4
+            Wi /= max(float(np.abs(Wi).max()), 1e-300)  # scale: only the shape matters
+            blocks += [Wi] * 3
+        return sp.block_diag(blocks, format="csr")
+
     def _project_once(self, iterations: int):
         active = list(self.plans)
         if not active:
             return
+        W = None
         for _ in range(iterations):
             layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
             rows = self._rows(active, layout, exact=True)
@@ -509,13 +536,16 @@ class _Run:
             import scipy.sparse as sp
             import scipy.sparse.linalg as spla
 
-            CC = (C @ C.T).tocsc()
+            if W is None:
+                W = self._smooth_metric(active)
+            CW = (C @ W).tocsr()
+            CC = (CW @ C.T).tocsc()
             ridge = 1e-13 * max(float(np.abs(CC.diagonal()).max()), 1e-300)
             try:
                 y = spla.splu(CC + ridge * sp.identity(CC.shape[0], format="csc")).solve(r)
             except RuntimeError as exc:
                 raise ConstraintError(net._singular_message(C, rows.labels)) from exc
-            z = z + C.T @ y
+            z = z + CW.T @ y
             for k, i in enumerate(active):
                 o, n = layout.offsets[k], layout.ns[k]
                 self.plans[i].curve = self.plans[i].curve.with_control(z[o: o + 3 * n].reshape(3, n).T)

@@ -222,10 +222,10 @@ def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
 
 def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
     """Tangent angle of two outgoing directions: 0 smooth continuation, 180 cusp."""
-    c = float(np.clip(-np.dot(o_i, o_j), -1.0, 1.0))
-    if not np.isfinite(c):
-        return float("nan")
-    return float(np.degrees(np.arccos(c)))
+    a, b = -np.asarray(o_i, float), np.asarray(o_j, float)
+    # atan2 of |a x b| and a . b: exact to round-off near 0 (arccos loses half the digits)
+    ang = np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b))
+    return float(np.degrees(ang)) if np.isfinite(ang) else float("nan")
 
 
 # --------------------------------------------------------------------------- joins

@@ -1,0 +1,127 @@
+"""Acceptance of a fairing run measured from the files, not taken from the solver.
+
+:func:`measure` reads the input STEP and the WRITTEN output STEP (each in the reader's
+child process), pairs their curves in file order and measures, independently of the
+fairing driver and of its report:
+
+* every G1 join (a pair classified smooth on the input at the run's ``angle``): the
+  tangent angle of the output curves' end tangents, in degrees, and whether the sense is
+  kept (the curves continue rather than fold back);
+* every join: the largest distance between the output curves' ends at the vertex;
+* every faired curve: the two-sided sampled distance to its input curve
+  (:func:`~wireframe_fair.fit.deviation`, ``per_span`` samples per knot span), its
+  relative length change and whether it is less fair than its input
+  (:func:`~wireframe_fair.metrics.less_fair`);
+* every curve that was not faired (lines, circles, conics, exact lines and arcs written
+  as B-splines): the largest distance between input and output at the same parameters.
+
+The result is plain data (``dict``) with per-item lists and maxima, in model units and
+degrees; :func:`violations` compares it with the issue's acceptance bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import metrics
+from .fit import deviation
+from .graph import build_graph, end_directions, pair_angle_deg
+
+__all__ = ["measure", "violations", "BOUNDS"]
+
+#: acceptance bounds: G1 angle (degrees), join positions and untouched curves
+#: (fraction of the model diagonal), relative length change under length = keep
+BOUNDS = {"g1_angle_deg": 1e-6, "position_rel": 1e-9, "untouched_rel": 1e-9,
+          "length_rel": 1e-9}
+
+
+def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dict:
+    """Measured acceptance quantities of a run (see the module docstring); ``report`` is
+    the run's JSON report (which curves were faired, the options, the tolerance)."""
+    from .step import read_step
+
+    wf_in = read_step(input_path, keep_going=bool(report["run"].get("options", {}).get("keep_going")))
+    wf_out = read_step(output_path)
+    if len(wf_in.curves) != len(wf_out.curves):
+        raise ValueError(f"{output_path}: {len(wf_out.curves)} curves, input has {len(wf_in.curves)}")
+    diag = wf_in.diagonal()
+    opts = report["run"].get("options", {})
+    graph = build_graph(wf_in, angle_deg=opts.get("angle"))
+    faired = [bool(c["faired"]) and not c.get("kept") for c in report["curves"]]
+    dirs = np.array([end_directions(c.geometry) for c in wf_out.curves])  # (C, 2, 3) unit
+    out_ends = np.array([c.geometry.end_points() for c in wf_out.curves])
+
+    g1 = []
+    for j in graph.joins:
+        if not (j.smooth and j.is_pair):
+            continue
+        (ci, ei), (cj, ej) = j.ends
+        # outgoing directions: the start tangent points away, the end tangent inwards
+        oi = dirs[ci, ei] * (1.0 if ei == 0 else -1.0)
+        oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
+        angle = pair_angle_deg(oi, oj)
+        g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
+                       angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0)))
+    positions = []
+    for v in range(graph.n_vertices):
+        at = [out_ends[c, e] for c, e in zip(*np.nonzero(graph.curve_ends == v))]
+        if len(at) > 1:
+            p = np.array(at)
+            positions.append(float(np.max(np.linalg.norm(p[:, None] - p[None], axis=2))))
+    curves = []
+    for i, (a, b) in enumerate(zip(wf_in.curves, wf_out.curves)):
+        entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
+        if faired[i]:
+            mi, mo = metrics.curve_metrics(a.geometry), metrics.curve_metrics(b.geometry)
+            entry.update(deviation=deviation(b.geometry, a.geometry, per_span=per_span),
+                         length_change_rel=abs(mo.length - mi.length) / mi.length,
+                         less_fair=metrics.less_fair(mo, mi),
+                         curvature_variation=(mi.curvature_variation, mo.curvature_variation),
+                         curvature_extrema=(mi.curvature_extrema, mo.curvature_extrema))
+        else:
+            u = np.linspace(*a.geometry.domain, 101)
+            ub = np.linspace(*b.geometry.domain, 101)
+            entry.update(untouched_error=float(np.max(np.linalg.norm(a.geometry(u) - b.geometry(ub), axis=1))))
+        curves.append(entry)
+    imposed = {c for j in g1 if j["faired"] and j["angle_in_deg"] > BOUNDS["g1_angle_deg"] for c in j["curves"]}
+
+    def mx(values):
+        values = [v for v in values if v is not None]
+        return max(values) if values else None
+
+    fc = [c for c in curves if c["faired"]]
+    return dict(
+        diagonal=diag, tolerance=report["run"]["tolerance"],
+        length_mode=str(opts.get("length", "keep")), curves=curves, g1=g1,
+        length_released=list(report["run"].get("length_released") or []),
+        max_g1_angle_deg=mx([j["angle_out_deg"] for j in g1 if j["faired"]]),
+        g1_sense_flips=sum(1 for j in g1 if not j["same_sense"]),
+        max_position_rel=mx(positions) / diag if positions else None,
+        max_deviation=mx([c["deviation"] for c in fc]),
+        max_length_change_rel=mx([c["length_change_rel"] for c in fc]),
+        max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
+        faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
+        less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
+    )
+
+
+def violations(m: dict) -> list[str]:
+    """The acceptance bounds ``m`` (from :func:`measure`) does not meet, one line each."""
+    out = []
+    if m["max_g1_angle_deg"] is not None and m["max_g1_angle_deg"] > BOUNDS["g1_angle_deg"]:
+        out.append(f"G1 angle {m['max_g1_angle_deg']:.3g} deg > {BOUNDS['g1_angle_deg']:g}")
+    if m["g1_sense_flips"]:
+        out.append(f"{m['g1_sense_flips']} G1 join(s) folded back")
+    if m["max_position_rel"] is not None and m["max_position_rel"] > BOUNDS["position_rel"]:
+        out.append(f"join position {m['max_position_rel']:.3g} of the diagonal > {BOUNDS['position_rel']:g}")
+    if m["max_deviation"] is not None and m["max_deviation"] > m["tolerance"] * (1 + 1e-9):
+        out.append(f"deviation {m['max_deviation']:.6g} > tolerance {m['tolerance']:.6g}")
+    if (m["length_mode"] == "keep" and m["max_length_change_rel"] is not None
+            and m["max_length_change_rel"] > BOUNDS["length_rel"]):
+        out.append(f"length change {m['max_length_change_rel']:.3g} > {BOUNDS['length_rel']:g}")
+    if m["max_untouched_rel"] > BOUNDS["untouched_rel"]:
+        out.append(f"a curve that is not faired moved by {m['max_untouched_rel']:.3g} of the diagonal")
+    if m["less_fair"]:
+        out.append(f"{m['less_fair']} of {m['faired']} faired curve(s) less fair than the input "
+                   f"({m['less_fair_at_imposed_g1']} at joins made G1)")
+    return out
