@@ -7,7 +7,9 @@ fairing driver and of its report:
 * every G1 join (a pair classified smooth on the input at the run's ``angle``): the
   tangent angle of the output curves' end tangents, in degrees, and whether the sense is
   kept (the curves continue rather than fold back);
-* every join: the largest distance between the output curves' ends at the vertex;
+* every join with a faired curve: the largest distance of a faired curve's end from its
+  target (the exact end of a curve kept as it is at that vertex, else the other faired
+  ends there); gaps between two curves that were not faired are the input's own;
 * every faired curve: the two-sided sampled distance to its input curve
   (:func:`~wireframe_fair.fit.deviation`, ``per_span`` samples per knot span), its
   relative length change and whether it is less fair than its input
@@ -64,10 +66,16 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0)))
     positions = []
     for v in range(graph.n_vertices):
-        at = [out_ends[c, e] for c, e in zip(*np.nonzero(graph.curve_ends == v))]
-        if len(at) > 1:
-            p = np.array(at)
-            positions.append(float(np.max(np.linalg.norm(p[:, None] - p[None], axis=2))))
+        ends = list(zip(*np.nonzero(graph.curve_ends == v)))
+        moved = np.array([out_ends[c, e] for c, e in ends if faired[c]]).reshape(-1, 3)
+        fixed = np.array([out_ends[c, e] for c, e in ends if not faired[c]]).reshape(-1, 3)
+        if not moved.size or len(ends) < 2:
+            continue
+        if fixed.size:  # a faired end's target: the exact end of a curve kept as it is
+            d = np.linalg.norm(moved[:, None] - fixed[None], axis=2).min(axis=1)
+        else:  # faired curves only: they must meet each other
+            d = np.linalg.norm(moved[:, None] - moved[None], axis=2)
+        positions.append(float(d.max()))
     curves = []
     for i, (a, b) in enumerate(zip(wf_in.curves, wf_out.curves)):
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])

@@ -62,6 +62,7 @@ class _Plan:
     kept: bool = False
     metrics_in: object = None        # curve_metrics of the input
     history: list = field(default_factory=list)  # stage-end states inside the tube
+    spread: float = 2.0              # SMOOTH_SPREAD of the final projection (see _project)
     ctx: dict = field(default_factory=dict)
 
 
@@ -206,15 +207,18 @@ class _Run:
         return any(j.smooth for j in self.graph.joins)
 
     def _vertex_targets(self):
-        """Join position targets: an unfaired curve's exact end if one meets the vertex,
-        else the merged vertex."""
+        """Join position targets: an unfaired curve's exact end if one meets the vertex
+        (such a vertex is pinned), else the merged vertex."""
         targets = {v: self.graph.vertices[v] for v in range(self.graph.n_vertices)}
+        self._pinned = set()
         for c, rec in enumerate(self.wf.curves):
             if c in self.plans:
                 continue
             ends = rec.geometry.end_points()
             for e in (0, 1):
-                targets[int(self.graph.curve_ends[c, e])] = ends[e]
+                v = int(self.graph.curve_ends[c, e])
+                targets[v] = ends[e]
+                self._pinned.add(v)
         return targets
 
     mu = 0.0
@@ -262,7 +266,7 @@ class _Run:
             return  # a free end keeps only its position (natural end condition)
         j, f = mate
         if j not in pos:  # fixed or frozen partner: continue its tangent exactly
-            other = self.plans[j].curve if j in self.plans else None
+            other = self.plans[j].curve if j in self.plans and not self.plans[j].kept else None
             o = _outgoing(other, f) if other is not None else self._fixed_outgoing(j, f)
             rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
             return
@@ -469,18 +473,34 @@ class _Run:
         """Make G1 directions, positions, fixed points and lengths exact (minimal change).
 
         When the rows cannot all hold (a nearly straight curve between G1 joins whose
-        tangents do not line up cannot keep its length: bending it lengthens it), the
-        length of each curve left with a residual is released (``length_released``, named
-        in the run's message) and the projection repeats, so joins and positions stay
-        exact."""
-        self._project_once(iterations)
-        bad = self._residual_curves()
-        if bad and self.mode != "free":
-            self.length_released |= bad
+        tangents do not line up cannot keep its length: bending it lengthens it), each
+        curve left with a residual is kept as its input where its joins allow, else its
+        length is released (``length_released``, named in the run's message), and the
+        projection repeats, so joins and positions stay exact."""
+        start = {i: p.curve for i, p in self.plans.items()}
+        for _ in range(4):
             self._project_once(iterations)
+            bad = self._residual_curves()
+            if bad and self.mode != "free":
+                # the input itself holds its length: keep it where its joins allow
+                for i in sorted(bad):
+                    if self._can_keep_input(i):
+                        self.plans[i].kept = True
+                self.length_released |= {i for i in bad if not self.plans[i].kept}
+                self._project_once(iterations)
+            # the smooth correction must stay in the tolerance tube: a curve it pushes out
+            # takes a more local one (its spread grows) and the projection repeats
+            out = [i for i, p in self.plans.items() if not p.kept
+                   and _deviation(p.curve, p.ref) > 0.95 * self.tol]
+            if not out:
+                return
+            for i, p in self.plans.items():
+                p.curve = start[i]
+            for i in out:
+                self.plans[i].spread *= 8.0
 
     def _residual_curves(self) -> set:
-        active = [i for i in self.plans]
+        active = [i for i in self.plans if not self.plans[i].kept]
         layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
         rows = self._rows(active, layout, exact=True)
         C, d = rows.matrix()
@@ -496,9 +516,10 @@ class _Run:
 
     def _smooth_metric(self, active):
         """Block-diagonal inverse ``W`` of the projection's metric: per curve
-        ``B + M / L^4`` (``B`` the bilaplacian form ``int lap N_i lap N_j ds``, ``M`` the
-        mass), so the correction that makes the joins exact is the smoothest one, spread
-        along the curve, not piled on the control points next to the join (which bends
+        ``B + (s 2 pi / L)^4 M`` (``B`` the bilaplacian form ``int lap N_i lap N_j ds``, ``M`` the
+        mass, ``s`` the curve's ``spread``, 2 at first: the correction reaches about
+        ``L / (2 pi s)`` from a join), so the correction that makes the joins exact is the
+        smoothest one, spread along the curve, not piled on the control points next to the join (which bends
         the curve there and multiplies its curvature variation)."""
         import scipy.linalg as sla
         import scipy.sparse as sp
@@ -509,7 +530,7 @@ class _Run:
             p = self.plans[i]
             q = quad_data(p.curve, p.ctx.get("basis"))
             L = max(float(np.sum(q.ds)), 1e-300)
-            K = (forms.bilaplace(q) + forms.mass(q) / L ** 4)
+            K = forms.bilaplace(q) + forms.mass(q) * (p.spread * 2 * np.pi / L) ** 4
             K = K.toarray() if hasattr(K, "toarray") else np.asarray(K)
             K = 0.5 * (K + K.T)
             try:
@@ -521,7 +542,7 @@ class _Run:
         return sp.block_diag(blocks, format="csr")
 
     def _project_once(self, iterations: int):
-        active = list(self.plans)
+        active = [i for i in self.plans if not self.plans[i].kept]
         if not active:
             return
         W = None
@@ -552,35 +573,65 @@ class _Run:
 
     def _no_less_fair(self):
         """A faired curve must not be less fair than its input (more curvature variation
-        ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve goes back to its
-        fairest admissible stage state, else to its starting representation, else (when
-        its ends and joins allow) to the input itself; then the final projection restores
-        the joins."""
+        ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve is kept as the input
+        itself when its ends and joins allow (:meth:`_can_keep_input`), else goes back to
+        its last stage state that is no less fair, else to its starting representation;
+        then the final projection restores the joins."""
         reverted = 0
         for i, p in self.plans.items():
-            if not _less_fair(p.curve, p.metrics_in):
+            if p.kept or not _less_fair(p.curve, p.metrics_in):
                 continue
             reverted += 1
+            if self._can_keep_input(i):
+                p.kept = True  # already fairer than any result: written back unchanged
+                continue
             earlier = [c for c in reversed(p.history) if c is not p.curve]
             p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
                            p.curve.with_control(p.anchor))
-            if _less_fair(p.curve, p.metrics_in) and self._can_keep_input(i):
-                p.kept = True  # already fairer than any result: written back unchanged
         return reverted
 
     def _can_keep_input(self, i) -> bool:
-        """The input curve itself meets every constraint: no G1 join to make, and its
-        ends on the join targets to 1e-9 of the model diagonal."""
-        if any((i, e) in self.partner for e in (0, 1)):
-            return False
-        ends = self.wf.curves[i].geometry.end_points()
-        return all(np.linalg.norm(ends[e] - self._targets[int(self.graph.curve_ends[i, e])])
-                   <= 1e-9 * self.diag for e in (0, 1))
+        """Whether the input curve itself can stay, unchanged, as boundary data: at each
+        G1 join its partner is still faired (it will continue this curve's tangent) or
+        the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
+        or can become it (a curve kept as it is pins that vertex within ``KEEP_GAP`` of the
+        model diagonal: the input's own gap, within the acceptance bound). On success the
+        targets of unpinned vertices move to this curve's exact ends."""
+        from .graph import pair_angle_deg
+
+        g = self.wf.curves[i].geometry
+        ends, dirs = g.end_points(), self._fixed_outgoing_pair(i)
+        for e in (0, 1):
+            mate = self.partner.get((i, e))
+            if mate is None:
+                continue
+            j, f = mate
+            if j in self.plans and not self.plans[j].kept:
+                continue
+            other = self._fixed_outgoing(j, f) if (j not in self.plans or self.plans[j].kept) \
+                else _outgoing(self.plans[j].curve, f)
+            if pair_angle_deg(dirs[e], other) > KEEP_G1_DEG:
+                return False
+        verts = [int(self.graph.curve_ends[i, e]) for e in (0, 1)]
+        for e, v in enumerate(verts):
+            if v in self._pinned and np.linalg.norm(ends[e] - self._targets[v]) > KEEP_GAP * self.diag:
+                return False
+        for e, v in enumerate(verts):
+            if v not in self._pinned:
+                self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
+        return True
+
+    def _fixed_outgoing_pair(self, i):
+        return [self._fixed_outgoing(i, e) for e in (0, 1)]
 
     def _finish(self, steps, t, steady, message):
         self._project()
-        self.reverted = self._no_less_fair()
-        if self.reverted:
+        self.reverted = 0
+        for _ in range(3):  # a revert moves targets and tangents: project and look again
+            n = self._no_less_fair()
+            if not n:
+                break
+            self.reverted += n
             self._project()
         curves = list(self.wf.curves)
         outcome = []
@@ -618,6 +669,10 @@ FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
 #: first pseudo-time step of a stage (units of each curve's own time scale) and its growth
 #: per accepted step
 TAU0, GROWTH = 1e-2, 8.0
+#: a G1 join of the input this close to straight lets a curve be kept as it is
+KEEP_G1_DEG = 1e-7
+#: ... and its end this close (fraction of the model diagonal) to a pinned join target
+KEEP_GAP = 5e-10
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
 
