@@ -12,7 +12,8 @@ fairing driver and of its report:
   ends there); gaps between two curves that were not faired are the input's own;
 * every faired curve: the two-sided sampled distance to its input curve
   (:func:`~wireframe_fair.fit.deviation`, ``per_span`` samples per knot span), its
-  relative length change and whether it is less fair than its input
+  relative length change (the maximum leaves out curves whose length the run released
+  and named, ``length_released``) and whether it is less fair than its input
   (:func:`~wireframe_fair.metrics.less_fair`);
 * every curve that was not faired (lines, circles, conics, exact lines and arcs written
   as B-splines): the largest distance between input and output at the same parameters.
@@ -97,6 +98,9 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         values = [v for v in values if v is not None]
         return max(values) if values else None
 
+    released = set(report["run"].get("length_released") or [])
+    for c, r in zip(curves, report["curves"]):
+        c["length_released"] = bool(released) and _label(r) in released
     fc = [c for c in curves if c["faired"]]
     return dict(
         diagonal=diag, tolerance=report["run"]["tolerance"],
@@ -106,11 +110,18 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         g1_sense_flips=sum(1 for j in g1 if not j["same_sense"]),
         max_position_rel=mx(positions) / diag if positions else None,
         max_deviation=mx([c["deviation"] for c in fc]),
-        max_length_change_rel=mx([c["length_change_rel"] for c in fc]),
+        max_length_change_rel=mx([c["length_change_rel"] for c in fc if not c["length_released"]]),
         max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
         faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
     )
+
+
+def _label(entry: dict) -> str:
+    """The label the driver uses for a curve (``CurveRecord.label``): its name, else
+    ``#entity``."""
+    from .wireframe import CurveRecord
+    return CurveRecord.label_of(entry.get("name") or "", entry.get("entity_id"))
 
 
 def violations(m: dict) -> list[str]:

@@ -192,11 +192,11 @@ class _Run:
         for i in self.faired:
             rec = wf.curves[i]
             curve, fixed = _fit(rec, options, self.fit_tol, fixes.get(i, np.zeros((0, 3))))
-            u, w = rec.geometry.quadrature(12, subdivide=4)
-            L = float(np.sum(w * np.linalg.norm(rec.geometry(u, 1), axis=1)))
+            m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
+            L = m_in.length
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, _reference(rec.geometry), T)
-            p.metrics_in = curve_metrics(rec.geometry)
+            p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self._targets = self._vertex_targets()
@@ -478,7 +478,7 @@ class _Run:
         length is released (``length_released``, named in the run's message), and the
         projection repeats, so joins and positions stay exact."""
         start = {i: p.curve for i, p in self.plans.items()}
-        for _ in range(4):
+        for attempt in range(5):
             self._project_once(iterations)
             bad = self._residual_curves()
             if bad and self.mode != "free":
@@ -488,12 +488,14 @@ class _Run:
                         self.plans[i].kept = True
                 self.length_released |= {i for i in bad if not self.plans[i].kept}
                 self._project_once(iterations)
-            # the smooth correction must stay in the tolerance tube: a curve it pushes out
-            # takes a more local one (its spread grows) and the projection repeats
+            # the smooth correction must stay in the tolerance tube and keep each end's
+            # first leg (it carries the tangent): a curve it breaks takes a more local
+            # correction (its spread grows) and the projection repeats
             out = [i for i, p in self.plans.items() if not p.kept
-                   and _deviation(p.curve, p.ref) > 0.95 * self.tol]
-            if not out:
-                return
+                   and (_deviation(p.curve, p.ref) > 0.95 * self.tol
+                        or _leg_collapsed(start[i], p.curve))]
+            if not out or attempt == 4:
+                return  # (a curve still outside is caught by fair_file's deviation check)
             for i, p in self.plans.items():
                 p.curve = start[i]
             for i in out:
@@ -694,6 +696,17 @@ def _with_fidelity(system, q, weight, anchor):
     Mk = sp.block_diag([M] * 3 + ([sp.csr_matrix((extra, extra))] if extra else []), format="csr")
     add = np.concatenate([(M @ anchor).T.ravel(), np.zeros(extra)])
     return StepSystem(system.lhs + weight * Mk, system.rhs + weight * add, system.multiplier)
+
+
+def _leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:
+    """An end's first control-polygon leg (which carries the end tangent) shrank below
+    1e-3 of what it was: the tangent of the result would be round-off."""
+    for a, b in ((0, 1), (-1, -2)):
+        la = np.linalg.norm(before.control[b] - before.control[a])
+        lb = np.linalg.norm(after.control[b] - after.control[a])
+        if lb < 1e-3 * la:
+            return True
+    return False
 
 
 def _less_fair(curve, ref) -> bool:

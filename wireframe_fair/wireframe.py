@@ -44,9 +44,14 @@ class CurveRecord:
     @property
     def label(self) -> str:
         """A human label: the name, else ``#id``, for messages and reports."""
-        if self.name:
-            return self.name
-        return f"#{self.entity_id}" if self.entity_id is not None else "<unnamed>"
+        return self.label_of(self.name, self.entity_id)
+
+    @staticmethod
+    def label_of(name: str, entity_id) -> str:
+        """:attr:`label` of a curve with this name and STEP entity id."""
+        if name:
+            return name
+        return f"#{entity_id}" if entity_id is not None else "<unnamed>"
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,55 @@
+"""Fairing real parts: default options (tolerance 1e-3 of the model diagonal) on the
+free-form files of ``../shared/real-step`` (category 1 with B-spline edges, and the curve
+networks of category 2), measured from the WRITTEN STEP by :mod:`wireframe_fair.acceptance`
+(independent of the solver and of its report).
+
+Asserted per file: every G1 join with a faired curve within 1e-6 deg after fairing and
+in the same sense; every faired end within 1e-9 of the diagonal of its target; every
+curve's length kept to 1e-9 (except curves the run released and named because their
+joins make the length impossible: asserted to be few and named); deviation from the
+input within the tolerance at dense sampling; every curve that was not faired unchanged.
+The number of curves left less fair than their input is recorded in docs (it is not
+zero on every part: see docs/fairing.md, "Already fair inputs").
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import corpus_dir, corpus_manifest
+
+from wireframe_fair.acceptance import BOUNDS, measure
+
+#: the largest files (1800+ curves, minutes each) run in the benchmark, not here
+SLOW = {"occt/trj4_pm2-ec-214.stp", "gmsh/tough_second_order.step"}
+
+
+def _files():
+    rows = corpus_manifest()
+    return [r["file"] for r in rows
+            if r["category"] in ("1", "2") and int(r["bspline_edges"] or 0) > 0
+            and r["reads_ok"] == "True" and r["file"] not in SLOW]
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name", _files() or ["<corpus missing>"])
+def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
+    from wireframe_fair.fairing import fair_file
+
+    src, out = corpus_dir() / name, tmp_path / "out.step"
+    before = src.read_bytes()
+    report = fair_file(src, out, {"keep_going": True}, report_path=tmp_path / "r.json")
+    assert src.read_bytes() == before
+    assert json.loads((tmp_path / "r.json").read_text())["summary"]["curves"] == report["summary"]["curves"]
+    m = measure(src, out, report)
+    assert m["max_g1_angle_deg"] is None or m["max_g1_angle_deg"] <= BOUNDS["g1_angle_deg"], m["max_g1_angle_deg"]
+    assert m["g1_sense_flips"] == 0
+    assert m["max_position_rel"] is None or m["max_position_rel"] <= BOUNDS["position_rel"], m["max_position_rel"]
+    assert m["max_deviation"] is None or m["max_deviation"] <= m["tolerance"] * (1 + 1e-9)
+    assert m["max_untouched_rel"] <= BOUNDS["untouched_rel"], m["max_untouched_rel"]
+    assert m["max_length_change_rel"] is None or m["max_length_change_rel"] <= BOUNDS["length_rel"]
+    released = [c for c in m["curves"] if c.get("length_released")]
+    assert len(released) == len(m["length_released"]) and len(released) <= max(2, m["faired"] // 20)
+    if m["length_released"]:
+        assert "could not be held" in report["run"]["message"]
