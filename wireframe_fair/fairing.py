@@ -287,9 +287,14 @@ class _Run:
         rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
 
     def _fixed_outgoing(self, j, f):
+        """Outgoing unit direction of input curve ``j`` at end ``f`` (cached: inputs do
+        not change, and every step's rows ask again)."""
         from .graph import end_directions
 
-        return end_directions(self.wf.curves[j].geometry)[f] * (1.0 if f == 0 else -1.0)
+        cache = self.__dict__.setdefault("_fixed_dirs", {})
+        if j not in cache:
+            cache[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
+        return cache[j][f]
 
     def _length_row(self, rows, c, p):
         if self.mode == "free" or p.index in self.length_released:
@@ -587,7 +592,7 @@ class _Run:
             if self._can_keep_input(i):
                 p.kept = True  # already fairer than any result: written back unchanged
                 continue
-            earlier = [c for c in reversed(p.history) if c is not p.curve]
+            earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
             p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
                            p.curve.with_control(p.anchor))
         return reverted
@@ -671,6 +676,8 @@ FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
 #: first pseudo-time step of a stage (units of each curve's own time scale) and its growth
 #: per accepted step
 TAU0, GROWTH = 1e-2, 8.0
+#: stage states a less-fair curve tries, newest first, before its starting state
+HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is
 KEEP_G1_DEG = 1e-7
 #: ... and its end this close (fraction of the model diagonal) to a pinned join target
@@ -709,11 +716,20 @@ def _leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:
     return False
 
 
+_METRICS: dict = {}
+
+
 def _less_fair(curve, ref) -> bool:
     """More curvature variation ``int (dk/ds)^2 ds`` (1e-9 relative) or more curvature
-    extrema than the input's metrics ``ref`` (the report's ``less_fair``)."""
-
-    return less_fair(curve_metrics(curve), ref)
+    extrema than the input's metrics ``ref`` (the report's ``less_fair``). Metrics are
+    cached per curve state (the rounds of the final check see the same states again)."""
+    key = (curve.knots.tobytes(), curve.control.tobytes())
+    m = _METRICS.get(key)
+    if m is None:
+        if len(_METRICS) > 20000:
+            _METRICS.clear()
+        m = _METRICS[key] = curve_metrics(curve)
+    return less_fair(m, ref)
 
 
 def _shrink(tau, factor, scale):

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -28,18 +30,23 @@ import scipy.sparse.linalg as spla
 from .assembly import quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError
-from . import forms
 
 __all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient"]
 
 
-def perp_basis(d: np.ndarray):
-    """Two unit vectors orthogonal to ``d`` and to each other."""
-    d = d / np.linalg.norm(d)
-    a = np.array([1.0, 0, 0]) if abs(d[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = a - d * (a @ d)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(d, e1)
+def perp_basis(d):
+    """Two unit vectors (tuples) orthogonal to ``d`` and to each other (scalar code: it
+    runs for every join row of every step)."""
+    x, y, z = float(d[0]), float(d[1]), float(d[2])
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    if abs(x) < 0.9:  # a = (1, 0, 0)
+        e = (1.0 - x * x, -x * y, -x * z)
+    else:  # a = (0, 1, 0)
+        e = (-y * x, 1.0 - y * y, -y * z)
+    m = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    e = (e[0] / m, e[1] / m, e[2] / m)
+    return e, (y * e[2] - z * e[1], z * e[0] - x * e[2], x * e[1] - y * e[0])
 
 
 class Layout:
@@ -61,17 +68,19 @@ class Rows:
 
     def __init__(self, layout: Layout):
         self.layout = layout
+        self._off = [int(o) for o in layout.offsets]
         self.rows, self.cols, self.vals, self.rhs, self.labels = [], [], [], [], []
 
     def add(self, entries, rhs: float, label: str):
         """``entries``: iterable of ``(curve, control index, coord, value)``."""
         r = len(self.rhs)
-        off, ns = self.layout.offsets, self.layout.ns
+        off, ns = self._off, self.layout.ns
+        rows, cols, vals = self.rows, self.cols, self.vals
         for c, i, k, v in entries:
             if v != 0.0:
-                self.rows.append(r)
-                self.cols.append(int(off[c] + k * ns[c] + i))
-                self.vals.append(float(v))
+                rows.append(r)
+                cols.append(off[c] + k * ns[c] + int(i))
+                vals.append(float(v))
         self.rhs.append(float(rhs))
         self.labels.append(label)
 
@@ -113,8 +122,7 @@ class Rows:
 
     def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None):
         """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``."""
-        q = quad_data(curve, basis)
-        g = forms.stiffness(q) @ curve.control
+        g = length_gradient(curve, quad_data(curve, basis))
         L = precise_length(curve)  # the length itself to ~1e-15 (the bound is 1e-9)
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
@@ -140,10 +148,13 @@ def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
     return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
 
 
-def length_gradient(curve: BSplineCurve) -> np.ndarray:
-    """``dL/dP_i = int N_i' t du`` (= ``K P``): ``(n, 3)``."""
-    q = quad_data(curve)
-    return forms.stiffness(q) @ curve.control
+def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
+    """``dL/dP_i = int N_i' . t du`` (= ``K P`` with ``K`` the stiffness form):
+    ``(n, 3)``, summed directly at the Gauss points of ``q``."""
+    q = quad_data(curve) if q is None else q
+    g = np.zeros((curve.n_control, 3))
+    np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
+    return g
 
 
 def block_system(systems, curves, layout: Layout):
