@@ -10,8 +10,9 @@ fairing driver and of its report:
 * every join with a faired curve: the largest distance of a faired curve's end from its
   target (the exact end of a curve kept as it is at that vertex, else the other faired
   ends there); gaps between two curves that were not faired are the input's own;
-* every faired curve: the two-sided sampled distance to its input curve
-  (:func:`~wireframe_fair.fit.deviation`, ``per_span`` samples per knot span), its
+* every faired curve: the largest distance of its points from its input curve (what
+  ``--tolerance`` bounds; :func:`~wireframe_fair.metrics.max_deviation` at ``per_span``
+  samples per control point, each projected onto the input), its
   relative length change (the maximum leaves out curves whose length the run released
   and named, ``length_released``) and whether it is less fair than its input
   (:func:`~wireframe_fair.metrics.less_fair`);
@@ -27,7 +28,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import metrics
-from .fit import deviation
 from .graph import build_graph, end_directions, pair_angle_deg
 
 __all__ = ["measure", "violations", "BOUNDS"]
@@ -82,7 +82,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
         if faired[i]:
             mi, mo = metrics.curve_metrics(a.geometry), metrics.curve_metrics(b.geometry)
-            entry.update(deviation=deviation(b.geometry, a.geometry, per_span=per_span),
+            entry.update(deviation=metrics.max_deviation(b.geometry, a.geometry,
+                                                         samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,
                          less_fair=metrics.less_fair(mo, mi),
                          curvature_variation=(mi.curvature_variation, mo.curvature_variation),

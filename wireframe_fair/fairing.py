@@ -396,8 +396,12 @@ class _Run:
                     self.plans[i].frozen = True
                 retries = 0
                 continue
+            far, devs = self._overshoots(active, new)
+            if far and tau > TAU_MIN:
+                tau = _shrink(tau, 0.25, 1.0)
+                continue
             retries = 0
-            vel = self._accept(active, new, tau)
+            vel = self._accept(active, new, tau, devs)
             steps, t = steps + 1, t + tau
             if progress is not None:
                 progress(steps0 + steps, t, vel)
@@ -435,13 +439,22 @@ class _Run:
             message = f"stopped after max_steps={opt.max_steps} steps"
         return self._finish(steps, t, t >= t_end * (1 - 1e-12), message or "time reached")
 
-    def _accept(self, active, new, tau):
+    def _overshoots(self, active, new) -> tuple[bool, list]:
+        """Deviation of each candidate; True when one leaves the tube far (beyond
+        ``OVERSHOOT`` x tolerance): a step too large for the lagged linearisation (noisy
+        input at the first steps), to be retried smaller rather than stopped on the tube."""
+        devs = [_deviation(self.plans[i].curve.with_control(P), self.plans[i].ref)
+                for i, P in zip(active, new)]
+        return any(d > OVERSHOOT * self.tol for d in devs), devs
+
+    def _accept(self, active, new, tau, devs=None):
         vel = 0.0
-        for i, P in zip(active, new):
+        for k, (i, P) in enumerate(zip(active, new)):
             p = self.plans[i]
             old = p.curve
             cand = old.with_control(P)
-            if _deviation(cand, p.ref) > 0.9 * self.tol:
+            dev = devs[k] if devs is not None else _deviation(cand, p.ref)
+            if dev > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
                 p.frozen = True
             vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * _size(old)))
@@ -676,6 +689,9 @@ FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
 #: first pseudo-time step of a stage (units of each curve's own time scale) and its growth
 #: per accepted step
 TAU0, GROWTH = 1e-2, 8.0
+#: a step taking a curve beyond OVERSHOOT x tolerance from its input is retried 4x
+#: smaller, down to TAU_MIN (then the curve stops on the tube as usual)
+OVERSHOOT, TAU_MIN = 1.5, 1e-8
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is
