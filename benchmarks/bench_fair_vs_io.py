@@ -6,7 +6,11 @@ default ``FairOptions()`` (the CLI's ``wireframe-fair fair IN.step -o OUT.step``
 own child process (``--timeout`` seconds each, default 600); the ratio is taken from the
 report's own timing summary: ``fair_seconds / (read_seconds + write_seconds)`` (read
 includes the safe child-process read, write includes verification). Target: median <= 1.
-A file that fails or times out is listed with its reason, not dropped.
+A file that fails or times out is listed with its reason, not dropped. For every file
+with faired curves the child also measures acceptance from the written STEP
+(:mod:`wireframe_fair.acceptance`): largest G1 angle, deviation / tolerance, curves less
+fair than their input (and how many of them sit at joins that had to be made G1),
+released lengths, and any bound not met.
 
 ``--write`` replaces ``## Fairing vs STEP I/O`` in ``docs/performance.md``.
 
@@ -42,8 +46,17 @@ KEEP = ("read_seconds", "fair_seconds", "write_seconds", "curves", "faired_curve
 if __name__ == "__main__":
     t0 = time.perf_counter()
     try:
-        s = fair_file(src, dst, FairOptions()).get("summary", {})
+        rep = fair_file(src, dst, FairOptions())
+        s = rep.get("summary", {})
         out = {k: s.get(k) for k in KEEP}
+        if s.get("faired_curves"):
+            from wireframe_fair.acceptance import measure, violations
+            m = measure(src, dst, rep)
+            out.update(acc_g1=m["max_g1_angle_deg"], acc_dev=m["max_deviation"], acc_tol=m["tolerance"],
+                       acc_pos=m["max_position_rel"], acc_len=m["max_length_change_rel"],
+                       less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
+                       released=len(m["length_released"]),
+                       bounds=[v for v in violations(m) if "less fair" not in v])
     except WireframeFairError as exc:
         out = {"error": f"{type(exc).__name__}: {exc}"}
     out["wall"] = time.perf_counter() - t0
@@ -89,6 +102,10 @@ def ratio(r):
         return float("nan")
 
 
+def _g(x):
+    return "--" if x is None else f"{x:.2g}"
+
+
 def table(results) -> list[str]:
     rows = []
     for row, r in results:
@@ -97,18 +114,29 @@ def table(results) -> list[str]:
             rows.append([row["file"], f"{kb:.0f}", row["edges"], "--", "--", "--", "--", "--",
                          f"failed: {r['error']}"])
             continue
+        acc = ""
+        if "less" in r:
+            acc = (f"G1 {_g(r['acc_g1'])} deg, dev/tol {_g(r['acc_dev'] / r['acc_tol'] if r['acc_dev'] else 0)}, "
+                   f"less fair {r['less']} ({r['less_g1']} at joins made G1), released {r['released']}"
+                   + (f"; OUT OF BOUNDS: {'; '.join(r['bounds'])}" if r["bounds"] else ""))
         rows.append([row["file"], f"{kb:.0f}", r.get("curves"), r.get("faired_curves"),
                      f"{r['read_seconds']:.2f}", f"{r['fair_seconds']:.2f}",
-                     f"{r['write_seconds']:.2f}", f"{ratio(r):.2f}", ""])
+                     f"{r['write_seconds']:.2f}", f"{ratio(r):.2f}", acc])
     ok = [ratio(r) for _, r in results if "error" not in r]
     ok = [x for x in ok if np.isfinite(x)]
     lines = md_table(["file", "KB", "curves", "faired", "read s", "fair s", "write s",
-                      "fair / (read + write)", "note"], rows)
+                      "fair / (read + write)", "acceptance, measured on the written file"], rows)
     if ok:
         lines += ["", f"Median fair / (read + write) over {len(ok)} faired files: "
                       f"**{np.median(ok):.2f}** (target <= 1; min {min(ok):.2f}, max "
                       f"{max(ok):.2f}); {len(results) - len(ok)} of {len(results)} files "
                       f"failed or timed out."]
+        ff = [ratio(r) for _, r in results if "error" not in r and (r.get("faired_curves") or 0) > 0]
+        ff = [x for x in ff if np.isfinite(x)]
+        if ff:
+            lines += ["", f"Over the {len(ff)} files with at least one faired (free-form) curve "
+                          f"alone: median **{np.median(ff):.2f}** (min {min(ff):.2f}, max "
+                          f"{max(ff):.2f}); files with only lines and circles fair in no time."]
     else:
         lines += ["", f"No file was faired ({len(results)} tried): no ratio to report."]
     return lines

@@ -351,15 +351,14 @@ FULL = REQUIRE or os.environ.get("WIREFRAME_FAIR_FULL_BATCH") == "1"
 @pytest.mark.slow
 @pytest.mark.skipif(not FULL, reason="full-corpus batch runs in CI (or WIREFRAME_FAIR_FULL_BATCH=1)")
 def test_full_corpus_batch_then_resume(tmp_path):
-    """The whole corpus through the batch machinery (isolation, summary, resume). It runs
-    the ``convert`` job (read, fit, verified write): fairing every corpus file is not yet
-    within CI's time budget (tracked with the fairing issue); the small batches above
-    run the ``fair`` job."""
+    """The whole corpus in one ``fair`` batch (read, fair with the default options,
+    verified write, report per file): every file in the summary, readable ones faired,
+    unreadable ones failed with their reason; then ``--resume`` does no work."""
     root = corpus_dir()
     rows = {r["file"]: r for r in corpus_manifest()}
     out = tmp_path / "out"
     t0 = time.perf_counter()
-    s = batch([root], out, recursive=True, job="convert", jobs=2, timeout=300)
+    s = batch([root], out, recursive=True, job="fair", jobs=2, timeout=600)
     first = time.perf_counter() - t0
     assert sorted(e["relative"] for e in s["files"]) == sorted(rows) and len(rows) == 60
     for e in s["files"]:
@@ -368,12 +367,13 @@ def test_full_corpus_batch_then_resume(tmp_path):
             assert e["error"] and e["exit_code"] in (3, 4, 5, 6), e
         else:
             assert Path(e["output"]).is_file() and e["curves"] > 0
+            assert Path(e["report"]).is_file()  # the fair job writes a report per file
         if rows[e["relative"]]["reads_ok"] == "False":
             assert e["status"] == "failed", e["relative"]
     ok_share = s["totals"]["ok"] / 60
     assert ok_share >= 0.75, [(e["relative"], e["error"]) for e in s["files"] if e["error"]]
     t0 = time.perf_counter()
-    again = batch([root], out, recursive=True, job="convert", jobs=2, timeout=300, resume=True)
+    again = batch([root], out, recursive=True, job="fair", jobs=2, timeout=600, resume=True)
     resumed = time.perf_counter() - t0
     for a, b in zip(s["files"], again["files"]):  # failures are retried, never skipped
         assert b["status"] in (("skipped",) if a["status"] == "ok" else ("ok", "failed")), b
