@@ -512,8 +512,13 @@ class _Run:
             out = [i for i, p in self.plans.items() if not p.kept
                    and (_deviation(p.curve, p.ref) > 0.95 * self.tol
                         or _leg_collapsed(start[i], p.curve))]
-            if not out or attempt == 4:
-                return  # (a curve still outside is caught by fair_file's deviation check)
+            if not out:
+                return
+            if attempt == 4:  # still broken: those curves keep their state from before the
+                for i in out:  # projection (a join error is reported, never a cusp)
+                    if _leg_collapsed(start[i], self.plans[i].curve):
+                        self.plans[i].curve = start[i]
+                return  # (one still outside the tube is caught by fair_file's check)
             for i, p in self.plans.items():
                 p.curve = start[i]
             for i in out:
@@ -581,7 +586,10 @@ class _Run:
                 W = self._smooth_metric(active)
             CW = (C @ W).tocsr()
             CC = (CW @ C.T).tocsc()
-            ridge = 1e-13 * max(float(np.abs(CC.diagonal()).max()), 1e-300)
+            # rows that are dependent up to round-off (a straight curve between joins that
+            # are almost in line) must not blow the correction up: a ridge, with the
+            # Newton iterations recovering the exactness of the consistent rows
+            ridge = 1e-10 * max(float(np.abs(CC.diagonal()).max()), 1e-300)
             try:
                 y = spla.splu(CC + ridge * sp.identity(CC.shape[0], format="csc")).solve(r)
             except RuntimeError as exc:
@@ -723,11 +731,12 @@ def _with_fidelity(system, q, weight, anchor):
 
 def _leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:
     """An end's first control-polygon leg (which carries the end tangent) shrank below
-    1e-3 of what it was: the tangent of the result would be round-off."""
+    1e-3 of what it was (the tangent of the result would be round-off) or turned by
+    more than 90 degrees (a G1 join folded into a cusp: seen on ec_turbine-A.stp)."""
     for a, b in ((0, 1), (-1, -2)):
-        la = np.linalg.norm(before.control[b] - before.control[a])
-        lb = np.linalg.norm(after.control[b] - after.control[a])
-        if lb < 1e-3 * la:
+        va = before.control[b] - before.control[a]
+        vb = after.control[b] - after.control[a]
+        if np.linalg.norm(vb) < 1e-3 * np.linalg.norm(va) or float(va @ vb) <= 0.0:
             return True
     return False
 

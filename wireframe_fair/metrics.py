@@ -467,19 +467,24 @@ def span_params(curve, count: int) -> np.ndarray:
     return _pieces(curve, max(2, -(-int(count) // nspan)))
 
 
-def _seed(points, ref_pts, chunk=1024):
-    """Index of the nearest reference sample: ``|r|^2 - 2 p.r`` by matrix product."""
-    best = np.empty(points.shape[0], dtype=np.int64)
-    r2 = np.einsum("qc,qc->q", ref_pts, ref_pts)
-    for i in range(0, points.shape[0], chunk):
-        best[i:i + chunk] = np.argmin(r2[None, :] - 2.0 * points[i:i + chunk] @ ref_pts.T, axis=1)
-    return best
+def _seed(points, ref_pts):
+    """Index of the nearest reference sample (k-d tree: exact; the expansion
+    ``|r|^2 - 2 p.r`` loses the distance to cancellation when coordinates are large
+    against it, and picked seeds on the wrong branch of a part 1 m from its origin)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(ref_pts).query(points)[1].astype(np.int64)
+
+
+#: uniform parameter samples added to the per-span seeds of :func:`project`
+SEEDS = 2000
 
 
 def project(points, reference, iterations: int = 12) -> np.ndarray:
     """Distances of ``points`` ``(m, 3)`` to the curve ``reference``.
 
-    Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all). Then
+    Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all, and
+    ``SEEDS`` uniform in the parameter). Then
     safeguarded Newton on ``g(u) = (R(u) - p) . R'(u)``, ``g' = |R'|^2 + (R - p) . R''``,
     steps limited to one seed cell and accepted only when the distance decreases;
     parameters are clipped to the domain (open curves project onto their ends).
@@ -487,10 +492,12 @@ def project(points, reference, iterations: int = 12) -> np.ndarray:
     _check_curve(reference)
     p = np.asarray(points, float).reshape(-1, 3)
     ug = span_params(reference, 400)
-    ug = np.unique(np.concatenate([ug, _pieces(reference, 8)]))
+    lo, hi = reference.domain
+    # per-span samples starve long spans when a few spans are tiny (knots refined at one
+    # place): uniform samples in the parameter as well
+    ug = np.unique(np.concatenate([ug, _pieces(reference, 8), np.linspace(lo, hi, SEEDS)]))
     u = ug[_seed(p, derivatives3(reference, ug)[0])]
     cell = float(np.max(np.diff(ug)))
-    lo, hi = reference.domain
     d = _dist(reference, p, u)
     for _ in range(iterations):
         x, d1, d2, _ = derivatives3(reference, u)
@@ -520,7 +527,9 @@ def max_deviation(curve, reference, samples: int = 400) -> float:
     the samples, so a deviation peak narrower than the sample spacing may be missed.
     """
     _check_curve(curve)
-    pts = derivatives3(curve, span_params(curve, samples))[0]
+    lo, hi = curve.domain
+    u = np.unique(np.concatenate([span_params(curve, samples), np.linspace(lo, hi, samples)]))
+    pts = derivatives3(curve, u)[0]
     return float(np.max(project(pts, reference)))
 
 
