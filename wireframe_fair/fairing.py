@@ -33,8 +33,8 @@ from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .fit import fit_curve
 from .flows import get_flow
+from .graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from .metrics import curve_metrics, less_fair
-from .graph import build_graph, exact_shape
 from .nurbs import NurbsData
 from .options import FairOptions
 from .wireframe import Wireframe
@@ -62,7 +62,7 @@ class _Plan:
     kept: bool = False
     metrics_in: object = None        # curve_metrics of the input
     history: list = field(default_factory=list)  # stage-end states inside the tube
-    spread: float = 2.0              # SMOOTH_SPREAD of the final projection (see _project)
+    spread: float = 2.0              # reach of the final projection's correction (_smooth_metric)
     ctx: dict = field(default_factory=dict)
 
 
@@ -187,6 +187,7 @@ class _Run:
         self.partner = self.graph.smooth_partner() if options.g1 == "auto" else {}
         self.mode, self.band = options.length_mode()
         self.length_released = set()  # curves whose length could not be held (see _project)
+        self._fixed_dirs = {}  # input end directions of curves kept as they are
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
         for i in self.faired:
@@ -289,12 +290,9 @@ class _Run:
     def _fixed_outgoing(self, j, f):
         """Outgoing unit direction of input curve ``j`` at end ``f`` (cached: inputs do
         not change, and every step's rows ask again)."""
-        from .graph import end_directions
-
-        cache = self.__dict__.setdefault("_fixed_dirs", {})
-        if j not in cache:
-            cache[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
-        return cache[j][f]
+        if j not in self._fixed_dirs:
+            self._fixed_dirs[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
+        return self._fixed_dirs[j][f]
 
     def _length_row(self, rows, c, p):
         if self.mode == "free" or p.index in self.length_released:
@@ -524,15 +522,21 @@ class _Run:
             for i in out:
                 self.plans[i].spread *= 8.0
 
-    def _residual_curves(self) -> set:
-        active = [i for i in self.plans if not self.plans[i].kept]
+    def _exact_residual(self, active):
+        """The exact constraint rows of the ``active`` curves at their current state:
+        ``(layout, rows, C, z, r)`` with ``r = d - C z``."""
         layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
         rows = self._rows(active, layout, exact=True)
         C, d = rows.matrix()
-        if not d.size:
+        z = np.concatenate([np.zeros(0)] + [self.plans[i].curve.control.T.ravel() for i in active])
+        return layout, rows, C, z, d - C @ z
+
+    def _residual_curves(self) -> set:
+        active = [i for i in self.plans if not self.plans[i].kept]
+        layout, _, C, _, r = self._exact_residual(active)
+        if not r.size:
             return set()
-        z = np.concatenate([self.plans[i].curve.control.T.ravel() for i in active])
-        r = np.abs(d - C @ z)
+        r = np.abs(r)
         out = set()
         for k in np.nonzero(r > 1e-12 * max(self.diag, 1.0))[0]:
             cols = C.indices[C.indptr[k]:C.indptr[k + 1]]
@@ -544,8 +548,8 @@ class _Run:
         ``B + (s 2 pi / L)^4 M`` (``B`` the bilaplacian form ``int lap N_i lap N_j ds``, ``M`` the
         mass, ``s`` the curve's ``spread``, 2 at first: the correction reaches about
         ``L / (2 pi s)`` from a join), so the correction that makes the joins exact is the
-        smoothest one, spread along the curve, not piled on the control points next to the join (which bends
-        the curve there and multiplies its curvature variation)."""
+        smoothest one, spread along the curve, not piled on the control points next to the
+        join (which bends the curve there and multiplies its curvature variation)."""
         import scipy.linalg as sla
         import scipy.sparse as sp
 
@@ -572,11 +576,7 @@ class _Run:
             return
         W = None
         for _ in range(iterations):
-            layout = net.Layout(tuple(self.plans[i].curve.n_control for i in active), (0,) * len(active))
-            rows = self._rows(active, layout, exact=True)
-            C, d = rows.matrix()
-            z = np.concatenate([self.plans[i].curve.control.T.ravel() for i in active])
-            r = d - C @ z
+            layout, rows, C, z, r = self._exact_residual(active)
             if not r.size or np.max(np.abs(r)) <= 1e-15 * max(self.diag, 1.0):
                 break  # nothing to hold (free ends, length free) or already exact
             import scipy.sparse as sp
@@ -625,10 +625,8 @@ class _Run:
         or can become it (a curve kept as it is pins that vertex within ``KEEP_GAP`` of the
         model diagonal: the input's own gap, within the acceptance bound). On success the
         targets of unpinned vertices move to this curve's exact ends."""
-        from .graph import pair_angle_deg
-
         g = self.wf.curves[i].geometry
-        ends, dirs = g.end_points(), self._fixed_outgoing_pair(i)
+        ends, dirs = g.end_points(), [self._fixed_outgoing(i, e) for e in (0, 1)]
         for e in (0, 1):
             mate = self.partner.get((i, e))
             if mate is None:
@@ -648,9 +646,6 @@ class _Run:
             if v not in self._pinned:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
         return True
-
-    def _fixed_outgoing_pair(self, i):
-        return [self._fixed_outgoing(i, e) for e in (0, 1)]
 
     def _finish(self, steps, t, steady, message):
         self._project()
@@ -777,7 +772,6 @@ def _size(curve):
 def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None):
     """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
     same sense, position error of the curve ends to the vertex."""
-    from .graph import end_directions
     from .metrics import tangent_angle_deg
 
     def outdir(wf, c, e):
