@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import denoise
 from . import network as net
 from .assembly import quad_data
 from .bspline import BSplineCurve
@@ -63,6 +64,7 @@ class _Plan:
     metrics_in: object = None        # curve_metrics of the input
     history: list = field(default_factory=list)  # stage-end states inside the tube
     spread: float = 2.0              # reach of the final projection's correction (_smooth_metric)
+    noise: float = 0.0               # estimated noise sigma of a denoised input (:mod:`.denoise`)
     ctx: dict = field(default_factory=dict)
 
 
@@ -135,6 +137,28 @@ def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
     return curve, fixed
 
 
+def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
+    """Start of a noisy curve (:mod:`.denoise`): ``(curve, fixed, sigma)``, or ``None``
+    when no estimate can be reduced within the tolerance tube. The estimate of
+    generalised cross-validation first; where it leaves the tube (a run of same-sign
+    noise), weaker smoothing, half a decade at a time (at most :data:`DENOISE_TRIES`)."""
+    try:
+        est = denoise.smooth_estimate(rec.geometry)
+    except np.linalg.LinAlgError:
+        return None  # the ordinary fit takes it
+    for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
+        try:
+            r = fit_curve(NurbsData.from_bspline(est.curve(k)), tolerance=max(est.sigma, 1e-9 * tol),
+                          degree=denoise.DEGREE, fixed_every=options.fix_every or None,
+                          fixed_points=fix_points if len(fix_points) else None)
+        except (FairingFailed, UsageError):
+            return None
+        if _deviation(r.curve, ref) <= 0.9 * tol:
+            fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
+            return r.curve, fixed, max(est.sigma, 1e-300)
+    return None
+
+
 def _assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
     """Each user fixed point goes to the nearest faired curve (within ``tol``)."""
     out = {i: [] for i in faired}
@@ -192,17 +216,27 @@ class _Run:
         self.plans = {}
         for i in self.faired:
             rec = wf.curves[i]
-            curve, fixed = _fit(rec, options, self.fit_tol, fixes.get(i, np.zeros((0, 3))))
+            fix, ref = fixes.get(i, np.zeros((0, 3))), _reference(rec.geometry)
             m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
+            noisy = None
+            if options.denoise == "auto" and denoise.is_noisy(rec.geometry, m_in.curvature_extrema):
+                noisy = _denoised(rec, options, self.tol, fix, ref)
+            curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
             L = m_in.length
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
-            p = _Plan(i, curve, rec.geometry, fixed, L, _reference(rec.geometry), T)
+            p = _Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
             p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self._targets = self._vertex_targets()
         self._o0 = {(i, e): _outgoing(p.curve, e) for i, p in self.plans.items() for e in (0, 1)}
         self._snap_ends()
+
+    def _flowing(self) -> list:
+        """Curves the flow moves: not stopped on the tube, not denoised (a noisy curve's
+        start is its estimate: the flow's steady states would bias it by O(tolerance),
+        docs/fairing.md "Noisy inputs"; the final projection still makes its joins exact)."""
+        return [i for i in self.faired if not self.plans[i].frozen and not self.plans[i].noise]
 
     def _has_g1(self):
         return any(j.smooth for j in self.graph.joins)
@@ -345,12 +379,15 @@ class _Run:
         the plain flow in physical time with error-controlled extrapolated steps."""
         if not self.faired:
             return self._finish(0, 0.0, True, "no free-form curves to fair")
+        if not self._flowing():
+            return self._finish(0, 0.0, True, "every free-form curve is noisy: faired by its "
+                                              "smoothing estimate")
         if not self.opt.steady:
             return self._run_time(progress)
         steps, t, tau = 0, 0.0, TAU0
         message = ""
         for mu in FIDELITY_STAGES if self.opt.fidelity else (0.0,):
-            active = [i for i in self.faired if not self.plans[i].frozen]
+            active = self._flowing()
             if not active:
                 break
             saved = {i: self.plans[i].curve for i in active}
@@ -410,7 +447,7 @@ class _Run:
 
     def _run_time(self, progress):
         opt = self.opt
-        active = list(self.faired)
+        active = self._flowing()
         t, tau, steps, t_end = 0.0, opt.time / 100, 0, float(opt.time)
         message = ""
         while steps < opt.max_steps:
@@ -671,6 +708,10 @@ class _Run:
                                 fixed_point_error=err, frozen=p.frozen, control_points=p.curve.n_control,
                                 deviation_solver=_deviation(p.curve, p.ref)))
         out = self.wf.with_curves(curves)
+        noisy = [self.wf.curves[i].label for i, p in self.plans.items() if p.noise and not p.kept]
+        if noisy:
+            message += (f"; {len(noisy)} noisy curve(s) started from a smoothing estimate "
+                        f"(noise up to {max(p.noise for p in self.plans.values()):.3g})")
         if self.length_released:
             names = ", ".join(self.wf.curves[i].label for i in sorted(self.length_released)[:5])
             more = len(self.length_released) - 5
@@ -683,7 +724,8 @@ class _Run:
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
                    reverted=getattr(self, "reverted", 0),
                    kept_input=sum(1 for p in self.plans.values() if p.kept),
-                   length_released=sorted(self.wf.curves[i].label for i in self.length_released))
+                   length_released=sorted(self.wf.curves[i].label for i in self.length_released),
+                   denoised=sorted(noisy))
         return out, tuple(outcome), run
 
 
@@ -695,6 +737,8 @@ TAU0, GROWTH = 1e-2, 8.0
 #: a step taking a curve beyond OVERSHOOT x tolerance from its input is retried 4x
 #: smaller, down to TAU_MIN (then the curve stops on the tube as usual)
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
+#: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the tube
+DENOISE_TRIES = 12
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is

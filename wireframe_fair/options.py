@@ -13,6 +13,7 @@ with the same names (dashes or underscores), e.g.::
     fix_points = [[0, 0, 0], [10, 0, 5]]
     only = "freeform"      # freeform | all
     angle = 3.0            # degrees: joins below are smooth (G1)
+    denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ class FairOptions:
     fix_points: tuple = ()
     only: str = "freeform"
     angle: float = 3.0
+    denoise: str = "auto"
     rtol: float = 1e-4
     max_steps: int = 2000
     fit_tolerance: float | None = None
@@ -64,6 +66,7 @@ class FairOptions:
         _choice("g1", self.g1, ("auto", "none"))
         _choice("tangent", self.tangent, ("free", "fixed"))
         _choice("only", self.only, ("freeform", "all"))
+        _choice("denoise", self.denoise, ("auto", "off"))
         self.length_mode()  # validates
         if self.time is not None:
             if not (float(self.time) > 0):

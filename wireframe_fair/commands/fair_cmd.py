@@ -45,6 +45,9 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
                    help="hold the point of the nearest curve closest to X,Y,Z (repeatable)")
     g.add_argument("--only", choices=("freeform", "all"),
                    help="fair only free-form curves (default; lines, circles, conics stay exact) or all")
+    g.add_argument("--denoise", choices=("auto", "off"),
+                   help="curves detected as noisy start from a smoothing estimate (auto, default) "
+                        "or are fitted like any other (off); docs/fairing.md 'Noisy inputs'")
     g.add_argument("--angle", type=float, metavar="DEG", help="joins below this tangent angle are smooth (default 3)")
     g.add_argument("--max-steps", type=int, metavar="N", help="step limit (default 2000)")
     g.add_argument("--keep-going", action="store_true", default=None,
@@ -56,7 +59,7 @@ def options_from_args(args) -> FairOptions:
     base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
     given = {}
     for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
-                 "angle", "max_steps", "keep_going"):
+                 "denoise", "angle", "max_steps", "keep_going"):
         v = getattr(args, name, None)
         if v is not None:
             given[name] = v

@@ -1,0 +1,137 @@
+"""Noisy input curves: detect the noise and give such a curve a smooth start.
+
+A digitised curve handed over as a B-spline through its noisy samples has a control
+point per sample. Fitting it within a fraction of the tolerance reproduces the noise
+(near-cusps every few samples), and the fourth-order flows cannot start from there: their
+steps are unstable at near-cusps, and their steady states, run to the tolerance tube,
+are the fairest curves in a tube around the *noise*, biased by up to the tolerance.
+
+So a noisy curve starts from a statistical estimate instead (``docs/fairing.md``, "Noisy
+inputs"):
+
+1. :func:`is_noisy`: a curve is noisy when it has at least :data:`MIN_POLES` poles and
+   at least :data:`EXTREMA_PER_POLE` curvature extrema per pole. Interpolants through
+   noisy samples (the benchmark's curves, 50-2000 samples, noise 0.01-2 % of the
+   diagonal) give 1.1-1.9, except the faintest noise on the densest samples (0.8-1.0);
+   over the 339 free-form curves of ``../shared/real-step`` with at least 32 poles the
+   largest is 1.07 and the 99th percentile 0.80, so no clean industrial curve of the
+   corpus counts as noisy. (Tests on the differences of the samples fail: the knot
+   layout of industrial curves makes their third differences alternate like white
+   noise.)
+2. :func:`smooth_estimate` samples the input at its Greville abscissae (for an
+   interpolant, about its data points) and fits a penalised spline (P-spline: cubic,
+   uniform knots in the chord length of the samples, fourth-difference penalty, ends
+   interpolated) whose weight minimises generalised cross-validation (exact trace through
+   one symmetric eigendecomposition, so every trial weight costs O(n)); the noise
+   ``sigma`` is estimated from its residual, ``RSS / (3 (N - trace))``;
+3. the estimate is reduced to the fewest control points of degree :data:`DEGREE` that
+   stay within ``sigma`` of it (:func:`.fit.fit_curve`, fixed points interpolated): a
+   coarse curve has no room for curvature ripples.
+
+Measured on the denoising benchmark (``docs/benchmarks.md``) before it went in: median
+rms error 0.22 sigma, +2 curvature extrema over 28 cases, against OCCT variational
+smoothing 0.22 / +1 and splprep 0.26 / +6 in the same run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .bspline import BSplineCurve, _clamped_template, _uniform_clamped
+from .nurbs import NurbsData
+
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "MIN_POLES", "EXTREMA_PER_POLE", "DEGREE"]
+
+#: fewer poles than this: too few samples to tell noise from shape
+MIN_POLES = 32
+#: curvature extrema per pole from which a curve counts as noisy
+EXTREMA_PER_POLE = 1.1
+#: degree of the reduced estimate
+DEGREE = 5
+#: penalty order (differences of control points) and log10 weights tried by GCV
+PENALTY_ORDER = 4
+LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
+
+
+def _greville(g: NurbsData) -> np.ndarray:
+    k, t, n = g.degree, g.knots, g.n_poles
+    u = np.array([t[i + 1:i + k + 1].mean() for i in range(n)])
+    return np.clip(u, *g.domain)
+
+
+def samples(g: NurbsData) -> np.ndarray:
+    """The input at its Greville abscissae (for an interpolant: about its data points)."""
+    return g(_greville(g))
+
+
+def is_noisy(g: NurbsData, extrema: int) -> bool:
+    """Whether curve ``g``, with ``extrema`` curvature extrema
+    (:func:`.metrics.curvature_extrema`), is noisy (step 1 of the module doc)."""
+    return g.n_poles >= MIN_POLES and extrema >= EXTREMA_PER_POLE * g.n_poles
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The P-splines of one curve's samples for every weight of :data:`LOG_WEIGHTS`.
+
+    best : index of the weight generalised cross-validation picks; sigma : the noise
+    estimated there (model units, per coordinate); trace : its effective degrees of
+    freedom. :meth:`curve` gives the spline at any weight index (a smaller index smooths
+    less: the fairing driver steps back when the estimate leaves the tolerance tube)."""
+
+    template: BSplineCurve
+    ends: np.ndarray
+    M: np.ndarray
+    coef: np.ndarray
+    best: int
+    sigma: float
+    trace: float
+
+    def curve(self, k: int | None = None) -> BSplineCurve:
+        P = np.empty((self.template.n_control, 3))
+        P[0], P[-1] = self.ends
+        P[1:-1] = self.M @ self.coef[self.best if k is None else int(k)]
+        return self.template.with_control(P)
+
+
+def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
+    """Penalised cubic splines through the Greville samples of ``g``, ends interpolated,
+    with the weight of generalised cross-validation and the noise estimated from its
+    residual (step 2 of the module doc)."""
+    X = samples(g)
+    N = X.shape[0]
+    n = n_control or int(min(N // 2, max(100, N // 10)))
+    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+    u = d / d[-1]
+    curve = _clamped_template(_uniform_clamped(n, 3), n, 3)
+    B = curve.basis_matrix(u).tocsc()
+    Bf = B[:, 1:-1]
+    Y = X - B[:, [0]].toarray() * X[0] - B[:, [n - 1]].toarray() * X[-1]
+    D = np.diff(np.eye(n), n=PENALTY_ORDER, axis=0)
+    Df = D[:, 1:-1]
+    dY = -(np.outer(D[:, 0], X[0]) + np.outer(D[:, -1], X[-1]))
+    G = (Bf.T @ Bf).toarray()
+    G += 1e-12 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])
+    R = np.linalg.cholesky(G)
+    Ri = sla.solve_triangular(R, np.eye(G.shape[0]), lower=True)
+    S = Ri @ (Df.T @ Df) @ Ri.T
+    s, U = np.linalg.eigh(0.5 * (S + S.T))
+    s = np.maximum(s, 0.0)
+    M = Ri.T @ U          # free control points M diag(f) (a + lam c), M^T G M = I
+    a = U.T @ (Ri @ (Bf.T @ Y))
+    c = U.T @ (Ri @ (Df.T @ dY))
+    yy = float(np.sum(Y * Y))
+    lam = 10.0 ** LOG_WEIGHTS[:, None]
+    f = 1.0 / (1.0 + lam * s[None, :])                       # (weights, modes)
+    coef = f[:, :, None] * (a[None] + lam[:, :, None] * c[None])
+    # |Y - Bf M coef|^2 = |Y|^2 - 2 a.coef + |coef|^2 (M^T Bf^T Y = a, M^T G M = I)
+    rss = yy - 2.0 * np.einsum("mc,wmc->w", a, coef) + np.einsum("wmc,wmc->w", coef, coef)
+    rss = np.maximum(rss, 0.0)
+    trace = f.sum(axis=1)
+    rdof = np.maximum(N - trace, 1e-9)
+    k = int(np.argmin(N * rss / rdof ** 2))
+    return Estimate(curve, np.array([X[0], X[-1]]), M, coef, k,
+                    float(np.sqrt(rss[k] / (3.0 * rdof[k]))), float(trace[k]))
