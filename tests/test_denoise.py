@@ -46,26 +46,27 @@ def _rms(curve, clean) -> float:
 # --------------------------------------------------------------------------- detection
 
 
-@pytest.mark.parametrize("n, frac", [(200, 0.005), (200, 0.02), (1000, 0.02)])
+@pytest.mark.parametrize("n, frac", [(50, 0.0005), (200, 0.005), (1000, 0.005), (2000, 0.02)])
 def test_noisy_interpolants_are_detected(n, frac):
     g = NurbsData.from_bspline(_noisy(_clean(), n, frac * 2.0, seed=n))
-    assert denoise.is_noisy(g, M.curvature_extrema(g))
+    assert denoise.is_noisy(g)
 
 
 def test_clean_dense_interpolant_is_not_noisy():
     g = NurbsData.from_bspline(BSplineCurve.interpolate(_helix(np.linspace(0, 1, 300)), degree=3))
     assert g.n_poles >= denoise.MIN_POLES
-    assert not denoise.is_noisy(g, M.curvature_extrema(g))
+    assert not denoise.is_noisy(g)
 
 
 def test_no_free_form_curve_of_a_real_part_counts_as_noisy():
     """Industrial curves with many poles (wing_fuselage has 50-58-pole edges, their third
     differences look like white noise because of the knot layout) are not noisy."""
-    for name in ("gmsh/wing_fuselage.step", "occt/trj4_s1-tu-214.stp", "occt/bug29241.stp"):
+    for name in ("gmsh/wing_fuselage.step", "occt/trj4_s1-tu-214.stp", "occt/bug29241.stp",
+                 "occt/trj6_k1-ec-214.stp", "gmsh/wrenchnut.stp"):
         wf = read_step(corpus_dir() / name, keep_going=True)
         many = [c for c in wf.curves if c.kind == "bspline" and c.geometry.n_poles >= denoise.MIN_POLES]
         assert many, name
-        flagged = [c.label for c in many if denoise.is_noisy(c.geometry, M.curvature_extrema(c.geometry))]
+        flagged = [c.label for c in many if denoise.is_noisy(c.geometry)]
         assert not flagged, (name, flagged)
 
 

@@ -10,14 +10,15 @@ So a noisy curve starts from a statistical estimate instead (``docs/fairing.md``
 inputs"):
 
 1. :func:`is_noisy`: a curve is noisy when it has at least :data:`MIN_POLES` poles and
-   at least :data:`EXTREMA_PER_POLE` curvature extrema per pole. Interpolants through
-   noisy samples (the benchmark's curves, 50-2000 samples, noise 0.01-2 % of the
-   diagonal) give 1.1-1.9, except the faintest noise on the densest samples (0.8-1.0);
-   over the 339 free-form curves of ``../shared/real-step`` with at least 32 poles the
-   largest is 1.07 and the 99th percentile 0.80, so no clean industrial curve of the
-   corpus counts as noisy. (Tests on the differences of the samples fail: the knot
-   layout of industrial curves makes their third differences alternate like white
-   noise.)
+   at least :data:`WIGGLES_PER_POLE` curvature wiggles per pole (:func:`wiggles`:
+   curvature extrema standing out by 1 % of the *median* curvature). Interpolants
+   through noisy samples (the denoising benchmark's curves at 50, 200 and 2000 samples,
+   noise 0.01-2 % of the diagonal, 60 inputs) give 0.82-1.96; the 339 free-form curves of
+   ``../shared/real-step`` with at least 32 poles give at most 0.72 (99th percentile
+   0.69), so no clean industrial curve of the corpus counts as noisy. (The report's
+   extrema count, relative to the *largest* curvature, misses noise whose near-cusps set
+   that scale; tests on the differences of the samples fail because the knot layout of
+   industrial curves makes their third differences alternate like white noise.)
 2. :func:`smooth_estimate` samples the input at its Greville abscissae (for an
    interpolant, about its data points) and fits a penalised spline (P-spline: cubic,
    uniform knots in the chord length of the samples, fourth-difference penalty, ends
@@ -43,12 +44,12 @@ import scipy.linalg as sla
 from .bspline import BSplineCurve, _clamped_template, _uniform_clamped
 from .nurbs import NurbsData
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "MIN_POLES", "EXTREMA_PER_POLE", "DEGREE"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
 #: curvature extrema per pole from which a curve counts as noisy
-EXTREMA_PER_POLE = 1.1
+WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate
 DEGREE = 5
 #: penalty order (differences of control points) and log10 weights tried by GCV
@@ -67,10 +68,24 @@ def samples(g: NurbsData) -> np.ndarray:
     return g(_greville(g))
 
 
-def is_noisy(g: NurbsData, extrema: int) -> bool:
-    """Whether curve ``g``, with ``extrema`` curvature extrema
-    (:func:`.metrics.curvature_extrema`), is noisy (step 1 of the module doc)."""
-    return g.n_poles >= MIN_POLES and extrema >= EXTREMA_PER_POLE * g.n_poles
+def wiggles(g: NurbsData) -> float:
+    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
+    median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
+    from . import metrics as M
+
+    u = M._extrema_params(g)
+    pts, k = g(u), M.curvature(g, u)
+    k = k[np.isfinite(k)]
+    if k.size < 3:
+        return 0.0
+    L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    delta = 1e-2 * float(np.median(k)) + 1e-3 / max(L, 1e-300)
+    return M.count_extrema(k, delta, cyclic=False) / g.n_poles
+
+
+def is_noisy(g: NurbsData) -> bool:
+    """Whether curve ``g`` is noisy (step 1 of the module doc)."""
+    return g.n_poles >= MIN_POLES and wiggles(g) >= WIGGLES_PER_POLE
 
 
 @dataclass(frozen=True, eq=False)

@@ -219,7 +219,7 @@ class _Run:
             fix, ref = fixes.get(i, np.zeros((0, 3))), _reference(rec.geometry)
             m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
             noisy = None
-            if options.denoise == "auto" and denoise.is_noisy(rec.geometry, m_in.curvature_extrema):
+            if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
                 noisy = _denoised(rec, options, self.tol, fix, ref)
             curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
             L = m_in.length
