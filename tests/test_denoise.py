@@ -177,3 +177,20 @@ def test_denoise_off_keeps_the_ordinary_fit(tmp_path, noisy_network):
               FairOptions(length="free", tolerance=3 * noisy_network["sigma"], denoise="off"),
               report_path=rep)
     assert json.loads(rep.read_text())["run"]["denoised"] == []
+
+
+@pytest.mark.parametrize("length", ["keep", "5%"])
+def test_noisy_length_is_released_by_name_not_held(length):
+    """Holding a noisy curve's length would put the noise back (or break the tolerance
+    tube): the length is released, named in the run, and the curve is still denoised."""
+    from wireframe_fair.fairing import fair
+
+    clean = _clean()
+    g = NurbsData.from_bspline(_noisy(clean, 300, 0.01, seed=1))
+    res = fair(Wireframe((CurveRecord("scan", None, "bspline", g),)),
+               FairOptions(tolerance=0.03, length=length))
+    out = res.wireframe.curves[0].geometry
+    assert res.run["length_released"] == ["scan"] and res.run["denoised"] == ["scan"]
+    assert "length of 1 noisy curve(s) was not held (scan)" in res.run["message"]
+    assert M.length(out) < 0.8 * M.length(g)
+    assert _rms(out, clean) < 0.6 * 0.01 < _rms(g, clean)

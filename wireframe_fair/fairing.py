@@ -211,6 +211,7 @@ class _Run:
         self.partner = self.graph.smooth_partner() if options.g1 == "auto" else {}
         self.mode, self.band = options.length_mode()
         self.length_released = set()  # curves whose length could not be held (see _project)
+        self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self._fixed_dirs = {}  # input end directions of curves kept as they are
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
@@ -226,6 +227,9 @@ class _Run:
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
             p.metrics_in = m_in
+            if sigma and self.mode != "free" and not self._length_allowed(curve.length(), L):
+                # the input's length is mostly noise: holding it would put the noise back
+                self.noisy_length_released.add(i)
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self._targets = self._vertex_targets()
@@ -328,8 +332,14 @@ class _Run:
             self._fixed_dirs[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
         return self._fixed_dirs[j][f]
 
+    def _length_allowed(self, L, L_in) -> bool:
+        """Whether length ``L`` meets the length option for a curve of input length ``L_in``
+        (``keep``: to 1e-9)."""
+        band = self.band if self.mode == "band" else 1e-9
+        return self.mode == "free" or abs(L - L_in) <= band * L_in
+
     def _length_row(self, rows, c, p):
-        if self.mode == "free" or p.index in self.length_released:
+        if self.mode == "free" or p.index in self.length_released or p.index in self.noisy_length_released:
             return
         target = p.length_in
         if self.mode == "band":
@@ -380,8 +390,7 @@ class _Run:
         if not self.faired:
             return self._finish(0, 0.0, True, "no free-form curves to fair")
         if not self._flowing():
-            return self._finish(0, 0.0, True, "every free-form curve is noisy: faired by its "
-                                              "smoothing estimate")
+            return self._finish(0, 0.0, True, "no curve to flow")
         if not self.opt.steady:
             return self._run_time(progress)
         steps, t, tau = 0, 0.0, TAU0
@@ -712,6 +721,13 @@ class _Run:
         if noisy:
             message += (f"; {len(noisy)} noisy curve(s) started from a smoothing estimate "
                         f"(noise up to {max(p.noise for p in self.plans.values()):.3g})")
+        if self.noisy_length_released:
+            names = ", ".join(self.wf.curves[i].label for i in sorted(self.noisy_length_released)[:5])
+            more = len(self.noisy_length_released) - 5
+            message += (f"; the length of {len(self.noisy_length_released)} noisy curve(s) was not held "
+                        f"({names}{f' and {more} more' if more > 0 else ''}): their input length is "
+                        "mostly noise and a smooth curve within the tolerance is shorter "
+                        "(--length free, or a band that allows it, says so explicitly)")
         if self.length_released:
             names = ", ".join(self.wf.curves[i].label for i in sorted(self.length_released)[:5])
             more = len(self.length_released) - 5
@@ -724,7 +740,8 @@ class _Run:
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
                    reverted=getattr(self, "reverted", 0),
                    kept_input=sum(1 for p in self.plans.values() if p.kept),
-                   length_released=sorted(self.wf.curves[i].label for i in self.length_released),
+                   length_released=sorted(self.wf.curves[i].label
+                                          for i in self.length_released | self.noisy_length_released),
                    denoised=sorted(noisy))
         return out, tuple(outcome), run
 
