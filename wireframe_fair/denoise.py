@@ -25,13 +25,17 @@ inputs"):
    interpolated) whose weight minimises generalised cross-validation (exact trace through
    one symmetric eigendecomposition, so every trial weight costs O(n)); the noise
    ``sigma`` is estimated from its residual, ``RSS / (3 (N - trace))``;
-3. the estimate is reduced to the fewest control points of degree :data:`DEGREE` that
-   stay within ``sigma`` of it (:func:`.fit.fit_curve`, fixed points interpolated): a
-   coarse curve has no room for curvature ripples.
+3. :func:`reduce` refits the estimate with the fewest control points of degree
+   :data:`DEGREE` that stay within :data:`REDUCE` x ``sigma`` of it (bisection on the
+   count, :func:`.fit.fit_curve`, fixed points interpolated): a coarse curve has no room
+   for curvature ripples, and half the noise is about the estimate's own standard error
+   (``sigma sqrt(2 trace / N)``), so the reduction does not move it beyond what it knows.
 
-Measured on the denoising benchmark (``docs/benchmarks.md``) before it went in: median
-rms error 0.22 sigma, +2 curvature extrema over 28 cases, against OCCT variational
-smoothing 0.22 / +1 and splprep 0.26 / +6 in the same run.
+Measured on the denoising benchmark's 28 inputs (same run, docs/benchmarks.md has the
+committed table): reducing within sigma with the fit's own knot search (13 poles at
+least) gave median rms 0.23 sigma and +5 extra curvature extrema; the fewest poles within
+sigma / 2: 0.23 and +3; within 0.7 sigma: 0.31 and +1; within sigma: 0.32 and +0.5; OCCT's
+variational smoothing: 0.24 and +0.5.
 """
 
 from __future__ import annotations
@@ -44,14 +48,14 @@ import scipy.linalg as sla
 from .bspline import BSplineCurve, _clamped_template, _uniform_clamped
 from .nurbs import NurbsData
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
 #: curvature extrema per pole from which a curve counts as noisy
 WIGGLES_PER_POLE = 0.8
-#: degree of the reduced estimate
-DEGREE = 5
+#: degree of the reduced estimate, and its bound in units of the estimated noise
+DEGREE, REDUCE = 5, 0.5
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -150,3 +154,27 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     k = int(np.argmin(N * rss / rdof ** 2))
     return Estimate(curve, np.array([X[0], X[-1]]), M, coef, k,
                     float(np.sqrt(rss[k] / (3.0 * rdof[k]))), float(trace[k]))
+
+
+def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
+    """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
+    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve``."""
+    from .errors import FairingFailed, UsageError
+    from .fit import fit_curve
+
+    g = NurbsData.from_bspline(curve)
+    kw = dict(tolerance=REDUCE * sigma, degree=DEGREE, fixed_every=fixed_every, fixed_points=fixed_points)
+    best = fit_curve(g, **kw)           # the knot search: within the bound, an upper count
+    lo, hi = DEGREE + 1, best.n_control
+    while lo < hi:
+        mid = (lo + hi) // 2
+        try:
+            r = fit_curve(g, n_control=mid, **kw)
+        except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
+            lo = mid + 1
+            continue
+        if r.within_tolerance:
+            hi, best = mid, r
+        else:
+            lo = mid + 1
+    return best

@@ -148,9 +148,8 @@ def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
         return None  # the ordinary fit takes it
     for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
         try:
-            r = fit_curve(NurbsData.from_bspline(est.curve(k)), tolerance=max(est.sigma, 1e-9 * tol),
-                          degree=denoise.DEGREE, fixed_every=options.fix_every or None,
-                          fixed_points=fix_points if len(fix_points) else None)
+            r = denoise.reduce(est.curve(k), max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
+                               fixed_points=fix_points if len(fix_points) else None)
         except (FairingFailed, UsageError):
             return None
         if _deviation(r.curve, ref) <= 0.9 * tol:
