@@ -26,10 +26,7 @@ SLOW = {"occt/trj4_pm2-ec-214.stp", "gmsh/tough_second_order.step"}
 #: known defect, open in the fairing issue: degree-13 Beziers whose last two poles are
 #: 1e-5 apart (a micro-hook) give fitted curves whose end tangent sits on a leg of 1e-9;
 #: STEP keeps 13 significant digits, so that G1 join reads back at 0.011 deg
-#: and: two nearly straight 8-point curves between joins 2e-5 deg off G1 whose final
-#: projection would fold an end leg keep their state from before it, so those joins stay
-#: 2e-5 deg off
-KNOWN = {"occt/t4mec.stp", "occt/trj6_b1-ec-214.stp"}
+KNOWN = {"occt/t4mec.stp"}
 
 
 def _files():

@@ -143,6 +143,27 @@ def test_closed_loop_chain():
     assert ch.closed and set(ch.curves) == {0, 1}
 
 
+def test_sliver_below_the_merge_distance_joins_nothing():
+    """A curve shorter than the merge distance has both ends in one vertex: it is a
+    sliver (trj6_b1-ec-214.stp has 1.5e-4 mm ones), not a loop; it gets vertices of its
+    own and the curves around it join each other."""
+    tol = default_merge_tol(wf([line((0, 0, 0), (1, 0, 0))]))   # 0.001 mm
+    a = line((-1, 0, 0), (0, 0, 0))
+    sliver = line((0, 0, 0), (0.2 * tol, 0, 0))
+    b = line((0.2 * tol, 0, 0), (1, 0, 0))
+    g = build_graph(wf([a, sliver, b]))
+    assert g.degenerate == (1,)
+    assert g.curve_ends[0, 1] == g.curve_ends[2, 0]                 # a and b meet
+    assert len(set(g.curve_ends[1])) == 2 and all(g.valence[g.curve_ends[1]] == 1)
+    (join,) = [j for j in g.joins if j.is_pair]
+    assert set(join.ends) == {(0, 1), (2, 0)} and join.smooth
+    # a closed loop longer than the merge distance stays a loop joined to itself
+    th = np.linspace(0, 2 * np.pi, 13)[:-1]
+    loop = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(th), np.sin(th), 0 * th], closed=True))
+    g = build_graph(wf([loop]))
+    assert g.degenerate == () and g.curve_ends[0, 0] == g.curve_ends[0, 1] and len(g.joins) == 1
+
+
 # ------------------------------------------------------------------- corpus
 
 

@@ -201,8 +201,9 @@ class _Run:
         self.fit_tol = options.fit_tolerance or 0.2 * self.tol
         kinds = FREEFORM_KINDS if options.only == "freeform" else None
         # exact lines and arcs written as B-splines are kept like lines and circles
-        self.faired = [i for i, c in enumerate(wf.curves) if kinds is None
-                       or (c.kind in kinds and exact_shape(c.geometry) is None)]
+        # slivers below the merge distance (graph.degenerate) are written back as they are
+        self.faired = [i for i, c in enumerate(wf.curves) if i not in self.graph.degenerate
+                       and (kinds is None or (c.kind in kinds and exact_shape(c.geometry) is None))]
         if self.flow.order == 2 and options.g1 == "auto" and self._has_g1():
             raise UsageError(f"flow {self.flow.paper_id} ({self.flow.name}) is second order: it can "
                              "hold only positions at joins (G0); G1 joins need a fourth-order flow "

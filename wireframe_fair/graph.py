@@ -77,7 +77,9 @@ class WireframeGraph:
     vertices : (V, 3) float64; curve_ends : (C, 2) int64 vertex of each start/end;
     directions : (C, 2, 3) outgoing unit directions at each end; kinds : input curve
     kinds; joins : every join (pairs and corner sets); merge_tol : distance used;
-    angle_deg : smooth-join threshold used.
+    angle_deg : smooth-join threshold used; degenerate : curves shorter than
+    ``merge_tol`` whose two ends merged into one vertex (slivers below the merge
+    distance): each end gets a vertex of its own, so they take part in no join.
     """
 
     vertices: np.ndarray
@@ -87,6 +89,7 @@ class WireframeGraph:
     joins: tuple[Join, ...]
     merge_tol: float
     angle_deg: float
+    degenerate: tuple[int, ...] = ()
 
     @property
     def n_vertices(self) -> int:
@@ -273,6 +276,7 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
                      for c in wireframe.curves]).reshape(n, 2, 3)
     verts, index = merge_points(ends, tol) if n else (np.zeros((0, 3)), np.zeros(0, np.int64))
     curve_ends = index.reshape(n, 2)
+    verts, curve_ends, degenerate = _isolate_slivers(wireframe, verts, curve_ends, tol)
     joins = []
     for v in range(verts.shape[0]):
         c, e = np.nonzero(curve_ends == v)
@@ -281,7 +285,39 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
     curve_ends.setflags(write=False)
     dirs.setflags(write=False)
     return WireframeGraph(verts, curve_ends, dirs, tuple(c.kind for c in wireframe.curves),
-                          tuple(joins), tol, angle)
+                          tuple(joins), tol, angle, degenerate)
+
+
+def _isolate_slivers(wireframe, verts, curve_ends, tol):
+    """Curves whose two ends merged into one vertex and whose length (polyline of 64
+    samples, a lower bound) is within the merge distance are slivers, not loops
+    (trj6_b1-ec-214.stp: 1.5e-4 mm long degree-9 edges): forcing both their ends onto
+    one point and pairing them at the vertex collapses them. Each of their ends gets a
+    vertex of its own (valence 1); the other curves at the vertex join as if the sliver
+    were not there."""
+    out = []
+    for c in np.nonzero(curve_ends[:, 0] == curve_ends[:, 1])[0]:
+        pts = wireframe.curves[int(c)].geometry.sample(64)
+        if float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))) <= tol:
+            out.append(int(c))
+    if not out:
+        return verts, curve_ends, ()
+    curve_ends = curve_ends.copy()
+    extra = []
+    for c in out:
+        for e, p in enumerate(wireframe.curves[c].geometry.end_points()):
+            curve_ends[c, e] = verts.shape[0] + len(extra)
+            extra.append(p)
+    used = np.unique(curve_ends)  # a vertex held only by slivers is dropped
+    remap = -np.ones(verts.shape[0] + len(extra), np.int64)
+    remap[used] = np.arange(used.size)
+    curve_ends = remap[curve_ends]
+    # vertices at the mean of their remaining members (as merge_points places them)
+    ends = np.array([c.geometry.end_points() for c in wireframe.curves]).reshape(-1, 3)
+    index = curve_ends.ravel()
+    verts = np.zeros((used.size, 3))
+    np.add.at(verts, index, ends)
+    return verts / np.bincount(index, minlength=used.size)[:, None], curve_ends, tuple(out)
 
 
 # --------------------------------------------------------------------------- chains
