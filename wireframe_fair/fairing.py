@@ -668,9 +668,12 @@ class _Run:
         """Whether the input curve itself can stay, unchanged, as boundary data: at each
         G1 join its partner is still faired (it will continue this curve's tangent) or
         the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
-        or can become it (a curve kept as it is pins that vertex within ``KEEP_GAP`` of the
-        model diagonal: the input's own gap, within the acceptance bound). On success the
-        targets of unpinned vertices move to this curve's exact ends."""
+        or can become it: a vertex pinned by another curve kept as it is accepts this one
+        within the merge distance (the input's own gap, which the graph already counts as
+        meeting: Zylkopf.stp's corners have gaps of 3e-9 to 7e-8 of the diagonal between
+        circles and B-splines; the faired curves there still meet the pinned end
+        exactly). On success the targets of unpinned vertices move to this curve's exact
+        ends."""
         g = self.wf.curves[i].geometry
         ends, dirs = g.end_points(), [self._fixed_outgoing(i, e) for e in (0, 1)]
         for e in (0, 1):
@@ -686,7 +689,7 @@ class _Run:
                 return False
         verts = [int(self.graph.curve_ends[i, e]) for e in (0, 1)]
         for e, v in enumerate(verts):
-            if v in self._pinned and np.linalg.norm(ends[e] - self._targets[v]) > KEEP_GAP * self.diag:
+            if v in self._pinned and np.linalg.norm(ends[e] - self._targets[v]) > self.graph.merge_tol:
                 return False
         for e, v in enumerate(verts):
             if v not in self._pinned:
@@ -760,8 +763,6 @@ DENOISE_TRIES = 12
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is
 KEEP_G1_DEG = 1e-7
-#: ... and its end this close (fraction of the model diagonal) to a pinned join target
-KEEP_GAP = 5e-10
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
 
@@ -911,7 +912,8 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
         curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
                            after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
-                           control_points=oc["control_points"], faired=oc["faired"]))
+                           control_points=oc["control_points"], faired=oc["faired"],
+                           kept=bool(oc.get("kept", False))))
     tol = res.run["tolerance"]
     worst = max([c["deviation"] for c in curves] + [0.0])
     if worst > tol * (1 + 1e-6):

@@ -34,7 +34,7 @@ __all__ = ["SCHEMA", "CURVE_KEYS", "JOIN_KEYS", "SUMMARY_KEYS", "RUN_KEYS", "mak
 SCHEMA = "wireframe_fair.report/1"
 
 #: Keys of ``report["curves"][i]``.
-CURVE_KEYS = ("name", "kind", "entity_id", "faired", "length_in", "length_out",
+CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "length_in", "length_out",
               "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair")
@@ -112,7 +112,8 @@ def curve_entry(c: dict, index: int = 0) -> dict:
     grew = metrics.less_fair(mo, mi)
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
-        "faired": bool(c["faired"]), "length_in": mi.length, "length_out": mo.length,
+        "faired": bool(c["faired"]), "kept": bool(c.get("kept", False)),
+        "length_in": mi.length, "length_out": mo.length,
         "length_change_rel": rel, "max_deviation": _num(c["deviation"]),
         "bending_energy_in": mi.bending_energy, "bending_energy_out": mo.bending_energy,
         "curvature_variation_in": mi.curvature_variation,
@@ -183,7 +184,8 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
 
     curves : dicts with name, kind, entity_id, before, after (NurbsData or BSplineCurve),
         deviation (max distance after -> before, measured by the caller on the written
-        file; None -> null), fixed_point_error, control_points (after), faired.
+        file; None -> null), fixed_point_error, control_points (after), faired, kept
+        (optional, default False).
     joins : dicts with vertex (3 floats), curves (names), kind ('g1' | 'corner'),
         angle_in_deg, angle_out_deg, position_error (optional same_sense).
     run : flow, flow_name, options, time, steps, steady, message, unit, input, output,
