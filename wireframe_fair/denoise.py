@@ -27,15 +27,19 @@ inputs"):
    ``sigma`` is estimated from its residual, ``RSS / (3 (N - trace))``;
 3. :func:`reduce` refits the estimate with the fewest control points of degree
    :data:`DEGREE` that stay within :data:`REDUCE` x ``sigma`` of it (bisection on the
-   count, :func:`.fit.fit_curve`, fixed points interpolated): a coarse curve has no room
-   for curvature ripples, and half the noise is about the estimate's own standard error
-   (``sigma sqrt(2 trace / N)``), so the reduction does not move it beyond what it knows.
+   count, :func:`.fit.fit_curve`, fixed points interpolated): model selection, since a
+   coarse curve has no room for curvature ripples;
+4. :func:`refine` then fits the samples themselves by least squares in that space (ends
+   interpolated), with each sample's parameter at its foot point on the current curve
+   (two rounds of parameter correction, i.e. orthogonal distance regression): the
+   reduction chose the space, the data place the curve in it. Skipped when the curve has
+   interior fixed points (the reduction interpolates them).
 
-Measured on the denoising benchmark's 28 inputs (same run, docs/benchmarks.md has the
-committed table): reducing within sigma with the fit's own knot search (13 poles at
-least) gave median rms 0.23 sigma and +5 extra curvature extrema; the fewest poles within
-sigma / 2: 0.23 and +3; within 0.7 sigma: 0.31 and +1; within sigma: 0.32 and +0.5; OCCT's
-variational smoothing: 0.24 and +0.5.
+Measured on the denoising benchmark's 28 inputs (same run; docs/benchmarks.md has the
+committed table), median rms error / extra curvature extrema: reduction within
+0.5 / 1.0 / 1.5 / 2.0 sigma alone 0.23 / 0.32 / 0.44 / 0.50 sigma and +3 / +0.5 / +0.5 /
++1; with the refinement 0.18 / 0.18 / 0.19 / 0.22 sigma and +4.5 / +1 / +0.5 / +0.5;
+OCCT's variational smoothing 0.24 and +0.5.
 """
 
 from __future__ import annotations
@@ -48,14 +52,14 @@ import scipy.linalg as sla
 from .bspline import BSplineCurve, _clamped_template, _uniform_clamped
 from .nurbs import NurbsData
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
 #: curvature extrema per pole from which a curve counts as noisy
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
-DEGREE, REDUCE = 5, 0.5
+DEGREE, REDUCE = 5, 1.5
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -178,3 +182,33 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
         else:
             lo = mid + 1
     return best
+
+
+def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2) -> BSplineCurve:
+    """Step 4 of the module doc: least squares of the samples ``X`` in the space of
+    ``curve`` (its degree and knots), end control points held, parameters at the
+    samples' foot points on the current curve, ``rounds`` times."""
+    import scipy.sparse.linalg as spla
+    from scipy.spatial import cKDTree
+
+    a, b = curve.domain
+    n = curve.n_control
+    for _ in range(rounds):
+        dense = np.linspace(a, b, 20 * X.shape[0] + 1)
+        u = dense[cKDTree(curve(dense)).query(X)[1]]
+        for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
+            r, d1, d2 = curve(u) - X, curve(u, 1), curve(u, 2)
+            f = np.einsum("ij,ij->i", r, d1)
+            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+            u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+        B = curve.basis_matrix(u).tocsc()
+        H = (B.T @ B).tocsc()
+        P = curve.control.copy()
+        rhs = B.T @ X - H[:, [0, n - 1]] @ P[[0, n - 1]]
+        free = np.arange(1, n - 1)
+        sol = spla.spsolve(H[free][:, free].tocsc(), rhs[free])
+        if not np.all(np.isfinite(sol)):
+            return curve
+        P[free] = sol.reshape(-1, 3)
+        curve = curve.with_control(P)
+    return curve

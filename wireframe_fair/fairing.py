@@ -152,9 +152,11 @@ def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
                                fixed_points=fix_points if len(fix_points) else None)
         except (FairingFailed, UsageError):
             return None
-        if _deviation(r.curve, ref) <= 0.9 * tol:
-            fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
-            return r.curve, fixed, max(est.sigma, 1e-300)
+        fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
+        tries = [r.curve] if fixed else [denoise.refine(r.curve, denoise.samples(rec.geometry)), r.curve]
+        for curve in tries:
+            if _deviation(curve, ref) <= 0.9 * tol:
+                return curve, fixed, max(est.sigma, 1e-300)
     return None
 
 
