@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from .bspline import BSplineCurve, _clamped_template, _uniform_clamped
 from .nurbs import NurbsData
@@ -184,10 +185,10 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     return best
 
 
-def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2) -> BSplineCurve:
-    """Step 4 of the module doc: least squares of the samples ``X`` in the space of
-    ``curve`` (its degree and knots), end control points held, parameters at the
-    samples' foot points on the current curve, ``rounds`` times."""
+def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) -> BSplineCurve:
+    """Step 4 of the module doc: least squares of the samples ``X`` (optionally
+    weighted) in the space of ``curve`` (its degree and knots), end control points held,
+    parameters at the samples' foot points on the current curve, ``rounds`` times."""
     import scipy.sparse.linalg as spla
     from scipy.spatial import cKDTree
 
@@ -202,9 +203,10 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2) -> BSplineCurve:
             fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
             u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
         B = curve.basis_matrix(u).tocsc()
-        H = (B.T @ B).tocsc()
+        BW = B.T if weights is None else B.T @ sp.diags(weights)
+        H = (BW @ B).tocsc()
         P = curve.control.copy()
-        rhs = B.T @ X - H[:, [0, n - 1]] @ P[[0, n - 1]]
+        rhs = BW @ X - H[:, [0, n - 1]] @ P[[0, n - 1]]
         free = np.arange(1, n - 1)
         sol = spla.spsolve(H[free][:, free].tocsc(), rhs[free])
         if not np.all(np.isfinite(sol)):
@@ -212,3 +214,12 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2) -> BSplineCurve:
         P[free] = sol.reshape(-1, 3)
         curve = curve.with_control(P)
     return curve
+
+
+def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
+    """Parameters of the points of ``curve`` nearest to the samples ``X``."""
+    from scipy.spatial import cKDTree
+
+    a, b = curve.domain
+    dense = np.linspace(a, b, 20 * X.shape[0] + 1)
+    return dense[cKDTree(curve(dense)).query(X)[1]]

@@ -139,9 +139,10 @@ def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
 
 def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
     """Start of a noisy curve (:mod:`.denoise`): ``(curve, fixed, sigma)``, or ``None``
-    when no estimate can be reduced within the tolerance tube. The estimate of
-    generalised cross-validation first; where it leaves the tube (a run of same-sign
-    noise), weaker smoothing, half a decade at a time (at most :data:`DENOISE_TRIES`)."""
+    when no estimate fits the tolerance tube. The estimate of generalised
+    cross-validation, reduced and refined first (:func:`_refined_in_tube`); where that
+    cannot stay in the tube, finer reductions, then weaker smoothing, half a decade at a
+    time (at most :data:`DENOISE_TRIES`)."""
     try:
         est = denoise.smooth_estimate(rec.geometry)
     except np.linalg.LinAlgError:
@@ -153,11 +154,41 @@ def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
         except (FairingFailed, UsageError):
             return None
         fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
-        tries = [r.curve] if fixed else [denoise.refine(r.curve, denoise.samples(rec.geometry)), r.curve]
-        for curve in tries:
-            if _deviation(curve, ref) <= 0.9 * tol:
-                return curve, fixed, max(est.sigma, 1e-300)
+        if fixed:
+            if _deviation(r.curve, ref, max(200, 8 * rec.geometry.n_poles)) <= 0.9 * tol:
+                return r.curve, fixed, max(est.sigma, 1e-300)
+            continue
+        # a coarser space cannot bend locally into the tube: finer reductions next
+        for scale in (1.0, 0.5, 0.25):
+            if scale < 1.0:
+                r = denoise.reduce(est.curve(k), max(scale * est.sigma, 1e-9 * tol))
+            curve = _refined_in_tube(r.curve, rec.geometry, ref, tol)
+            if curve is not None:
+                return curve, [], max(est.sigma, 1e-300)
     return None
+
+
+def _refined_in_tube(curve, g, ref, tol):
+    """:func:`.denoise.refine` of a reduced estimate, kept inside 0.9 x the tolerance
+    tube: where the refined curve leaves it (a run of same-sign noise: the clean curve
+    itself is up to ~3 sigma from a noisy interpolant), the samples there weigh 4x more,
+    up to :data:`TUBE_REWEIGHTS` times; else the unrefined curve if it is inside, else
+    ``None``. Distances are sampled as densely as the input's poles: the distance to a
+    zigzag input varies on the scale of its spans."""
+    X = denoise.samples(g)
+    m = max(200, 8 * g.n_poles)
+    w = np.ones(X.shape[0])
+    for _ in range(TUBE_REWEIGHTS + 1):
+        c = denoise.refine(curve, X, weights=w)
+        u = np.linspace(*c.domain, m)
+        d = _distances(c, ref, u)
+        if d.max() <= 0.9 * tol:
+            return c
+        out = u[d > 0.85 * tol]
+        fu = denoise.foot_params(c, X)
+        near = np.min(np.abs(fu[:, None] - out[None, :]), axis=1) <= 2.0 * (u[1] - u[0]) * (m / X.shape[0])
+        w[near] *= 4.0
+    return curve if _deviation(curve, ref, m) <= 0.9 * tol else None
 
 
 def _assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
@@ -219,7 +250,8 @@ class _Run:
         self.plans = {}
         for i in self.faired:
             rec = wf.curves[i]
-            fix, ref = fixes.get(i, np.zeros((0, 3))), _reference(rec.geometry)
+            fix = fixes.get(i, np.zeros((0, 3)))
+            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles))
             m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
             noisy = None
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
@@ -759,8 +791,9 @@ TAU0, GROWTH = 1e-2, 8.0
 #: a step taking a curve beyond OVERSHOOT x tolerance from its input is retried 4x
 #: smaller, down to TAU_MIN (then the curve stops on the tube as usual)
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
-#: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the tube
-DENOISE_TRIES = 12
+#: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
+#: tube, and the reweightings of its refinement that pull it back into the tube
+DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is
