@@ -190,13 +190,11 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve, ``rounds`` times."""
     import scipy.sparse.linalg as spla
-    from scipy.spatial import cKDTree
 
     a, b = curve.domain
     n = curve.n_control
     for _ in range(rounds):
-        dense = np.linspace(a, b, 20 * X.shape[0] + 1)
-        u = dense[cKDTree(curve(dense)).query(X)[1]]
+        u = foot_params(curve, X)
         for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
             r, d1, d2 = curve(u) - X, curve(u, 1), curve(u, 2)
             f = np.einsum("ij,ij->i", r, d1)
@@ -217,7 +215,8 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
 
 
 def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
-    """Parameters of the points of ``curve`` nearest to the samples ``X``."""
+    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 20 per
+    sample, uniform in the parameter)."""
     from scipy.spatial import cKDTree
 
     a, b = curve.domain

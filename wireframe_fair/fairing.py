@@ -147,6 +147,8 @@ def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
         est = denoise.smooth_estimate(rec.geometry)
     except np.linalg.LinAlgError:
         return None  # the ordinary fit takes it
+    X = denoise.samples(rec.geometry)
+    m = max(200, 8 * rec.geometry.n_poles)  # the distance to a zigzag input varies per span
     for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
         try:
             r = denoise.reduce(est.curve(k), max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
@@ -155,28 +157,26 @@ def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
             return None
         fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
         if fixed:
-            if _deviation(r.curve, ref, max(200, 8 * rec.geometry.n_poles)) <= 0.9 * tol:
+            if _deviation(r.curve, ref, m) <= 0.9 * tol:
                 return r.curve, fixed, max(est.sigma, 1e-300)
             continue
         # a coarser space cannot bend locally into the tube: finer reductions next
         for scale in (1.0, 0.5, 0.25):
             if scale < 1.0:
                 r = denoise.reduce(est.curve(k), max(scale * est.sigma, 1e-9 * tol))
-            curve = _refined_in_tube(r.curve, rec.geometry, ref, tol)
+            curve = _refined_in_tube(r.curve, X, m, ref, tol)
             if curve is not None:
                 return curve, [], max(est.sigma, 1e-300)
     return None
 
 
-def _refined_in_tube(curve, g, ref, tol):
-    """:func:`.denoise.refine` of a reduced estimate, kept inside 0.9 x the tolerance
-    tube: where the refined curve leaves it (a run of same-sign noise: the clean curve
-    itself is up to ~3 sigma from a noisy interpolant), the samples there weigh 4x more,
-    up to :data:`TUBE_REWEIGHTS` times; else the unrefined curve if it is inside, else
-    ``None``. Distances are sampled as densely as the input's poles: the distance to a
-    zigzag input varies on the scale of its spans."""
-    X = denoise.samples(g)
-    m = max(200, 8 * g.n_poles)
+def _refined_in_tube(curve, X, m, ref, tol):
+    """:func:`.denoise.refine` of a reduced estimate on the input's samples ``X``, kept
+    inside 0.9 x the tolerance tube (distances at ``m`` points: as densely as the input's
+    poles, since the distance to a zigzag input varies on the scale of its spans): where
+    the refined curve leaves it (a run of same-sign noise: the clean curve itself is up to
+    ~3 sigma from a noisy interpolant), the samples there weigh 4x more, up to
+    :data:`TUBE_REWEIGHTS` times; else the unrefined curve if it is inside, else ``None``."""
     w = np.ones(X.shape[0])
     for _ in range(TUBE_REWEIGHTS + 1):
         c = denoise.refine(curve, X, weights=w)
@@ -730,6 +730,12 @@ class _Run:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
         return True
 
+    def _names(self, indices, shown: int = 5) -> str:
+        """Labels of the first ``shown`` curves of ``indices`` and how many more."""
+        names = ", ".join(self.wf.curves[i].label for i in sorted(indices)[:shown])
+        more = len(indices) - shown
+        return names + (f" and {more} more" if more > 0 else "")
+
     def _finish(self, steps, t, steady, message):
         self._project()
         self.reverted = 0
@@ -759,17 +765,13 @@ class _Run:
             message += (f"; {len(noisy)} noisy curve(s) started from a smoothing estimate "
                         f"(noise up to {max(p.noise for p in self.plans.values()):.3g})")
         if self.noisy_length_released:
-            names = ", ".join(self.wf.curves[i].label for i in sorted(self.noisy_length_released)[:5])
-            more = len(self.noisy_length_released) - 5
             message += (f"; the length of {len(self.noisy_length_released)} noisy curve(s) was not held "
-                        f"({names}{f' and {more} more' if more > 0 else ''}): their input length is "
+                        f"({self._names(self.noisy_length_released)}): their input length is "
                         "mostly noise and a smooth curve within the tolerance is shorter "
                         "(--length free, or a band that allows it, says so explicitly)")
         if self.length_released:
-            names = ", ".join(self.wf.curves[i].label for i in sorted(self.length_released)[:5])
-            more = len(self.length_released) - 5
             message += (f"; the length of {len(self.length_released)} curve(s) could not be held "
-                        f"with their joins ({names}{f' and {more} more' if more > 0 else ''}): "
+                        f"with their joins ({self._names(self.length_released)}): "
                         "tangents at both ends that do not line up bend a nearly straight curve")
         run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
                    steady=bool(steady), message=message, tolerance=self.tol,

@@ -276,7 +276,7 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
                      for c in wireframe.curves]).reshape(n, 2, 3)
     verts, index = merge_points(ends, tol) if n else (np.zeros((0, 3)), np.zeros(0, np.int64))
     curve_ends = index.reshape(n, 2)
-    verts, curve_ends, degenerate = _isolate_slivers(wireframe, verts, curve_ends, tol)
+    verts, curve_ends, degenerate = _isolate_slivers(wireframe, ends, verts, curve_ends, tol)
     joins = []
     for v in range(verts.shape[0]):
         c, e = np.nonzero(curve_ends == v)
@@ -288,13 +288,13 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
                           tuple(joins), tol, angle, degenerate)
 
 
-def _isolate_slivers(wireframe, verts, curve_ends, tol):
+def _isolate_slivers(wireframe, ends, verts, curve_ends, tol):
     """Curves whose two ends merged into one vertex and whose length (polyline of 64
     samples, a lower bound) is within the merge distance are slivers, not loops
     (trj6_b1-ec-214.stp: 1.5e-4 mm long degree-9 edges): forcing both their ends onto
     one point and pairing them at the vertex collapses them. Each of their ends gets a
     vertex of its own (valence 1); the other curves at the vertex join as if the sliver
-    were not there."""
+    were not there. ``ends``: the ``(2 C, 3)`` end points the vertices were merged from."""
     out = []
     for c in np.nonzero(curve_ends[:, 0] == curve_ends[:, 1])[0]:
         pts = wireframe.curves[int(c)].geometry.sample(64)
@@ -303,17 +303,13 @@ def _isolate_slivers(wireframe, verts, curve_ends, tol):
     if not out:
         return verts, curve_ends, ()
     curve_ends = curve_ends.copy()
-    extra = []
-    for c in out:
-        for e, p in enumerate(wireframe.curves[c].geometry.end_points()):
-            curve_ends[c, e] = verts.shape[0] + len(extra)
-            extra.append(p)
+    for k, c in enumerate(out):
+        curve_ends[c] = verts.shape[0] + 2 * k + np.arange(2)
     used = np.unique(curve_ends)  # a vertex held only by slivers is dropped
-    remap = -np.ones(verts.shape[0] + len(extra), np.int64)
+    remap = -np.ones(verts.shape[0] + 2 * len(out), np.int64)
     remap[used] = np.arange(used.size)
     curve_ends = remap[curve_ends]
     # vertices at the mean of their remaining members (as merge_points places them)
-    ends = np.array([c.geometry.end_points() for c in wireframe.curves]).reshape(-1, 3)
     index = curve_ends.ravel()
     verts = np.zeros((used.size, 3))
     np.add.at(verts, index, ends)
