@@ -169,13 +169,17 @@ def _execute(head, entries, specs, jobs, executor, scheduler, progress) -> dict:
     for index in sorted(known):
         entries[index] = known[index]
         clock.emit("file", known[index], entries, worked=False)
-    runner = run_local(specs, jobs) if executor == "local" else run_dask(specs, jobs, scheduler)
+    finished: dict = {}  # files published before an interrupt, yielded or not
+    runner = (run_local(specs, jobs, finished) if executor == "local"
+              else run_dask(specs, jobs, scheduler, finished))
     try:
         for spec, entry in runner:
             entries[spec["index"]] = entry
             clock.emit("file", entry, entries)
     except KeyboardInterrupt:
-        runner.close()
+        runner.close()  # kills workers, waits for threads still publishing
+        for index, entry in finished.items():
+            entries.setdefault(index, entry)
         summary = _finish(head, entries, specs, clock, interrupted=True)
         raise BatchInterrupted(summary) from None
     summary = _finish(head, entries, specs, clock, interrupted=False)

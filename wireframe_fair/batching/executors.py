@@ -11,7 +11,9 @@ index). Each file always gets its own worker process with its limits:
   output folder must be visible to the Dask workers under the same path.
 
 On ``KeyboardInterrupt`` both kill every running worker process, drop queued work, and
-re-raise; the caller marks unfinished files as interrupted.
+re-raise; the caller marks unfinished files as interrupted. A file that finished (its
+outputs published) but was not yet yielded when the interrupt came is put in
+``finished`` (index -> entry), so the caller can still record it as done.
 """
 
 from __future__ import annotations
@@ -26,11 +28,19 @@ __all__ = ["EXECUTORS", "run_local", "run_dask"]
 EXECUTORS = ("local", "dask")
 
 
-def run_local(specs, jobs: int):
+def run_local(specs, jobs: int, finished: dict | None = None):
     """Yield ``(spec, entry)`` running ``jobs`` isolated workers at a time."""
     registry = ProcessRegistry()
+    finished = {} if finished is None else finished
+
+    def work(spec):
+        entry = run_isolated(spec, registry)
+        if entry["status"] == "ok":  # published: survives an interrupt from here on
+            finished[spec["index"]] = entry
+        return entry
+
     pool = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="wf-batch")
-    futures = {pool.submit(run_isolated, s, registry): s for s in specs}
+    futures = {pool.submit(work, s): s for s in specs}
     pending = set(futures)
     try:
         while pending:
@@ -46,7 +56,7 @@ def run_local(specs, jobs: int):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def run_dask(specs, jobs: int, scheduler: str | None = None):
+def run_dask(specs, jobs: int, scheduler: str | None = None, finished: dict | None = None):
     """Yield ``(spec, entry)`` from a Dask cluster (see the module docstring)."""
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -60,7 +70,8 @@ def run_dask(specs, jobs: int, scheduler: str | None = None):
     try:
         client = _connect(Client, scheduler or cluster)
         try:
-            yield from _dask_results(client, as_completed, specs)
+            yield from _dask_results(client, as_completed, specs,
+                                     {} if finished is None else finished)
         finally:
             client.close()
     finally:
@@ -75,7 +86,7 @@ def _connect(client_cls, address):
         raise UsageError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
 
 
-def _dask_results(client, as_completed, specs):
+def _dask_results(client, as_completed, specs, finished: dict):
     futures = {}
     for s in specs:
         fut = client.submit(run_isolated, s, pure=False, retries=0,
@@ -87,6 +98,11 @@ def _dask_results(client, as_completed, specs):
             spec = futures[fut.key][1]
             yield spec, _entry_of(fut, spec)
     except BaseException:
+        for fut, spec in futures.values():
+            if fut.status == "finished":
+                entry = _entry_of(fut, spec)
+                if entry["status"] == "ok":
+                    finished[spec["index"]] = entry
         client.cancel([f for f, _ in futures.values()], force=True)
         raise
 
