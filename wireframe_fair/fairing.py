@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import denoise
+from . import denoise, retouch
 from . import network as net
 from .assembly import quad_data
 from .bspline import BSplineCurve
@@ -65,6 +65,8 @@ class _Plan:
     history: list = field(default_factory=list)  # stage-end states inside the tube
     spread: float = 2.0              # reach of the final projection's correction (_smooth_metric)
     noise: float = 0.0               # estimated noise sigma of a denoised input (:mod:`.denoise`)
+    retouched: NurbsData = None      # the input itself, retouched (:mod:`.retouch`)
+    fixed_in: list = None            # fixed points in the retouched input's parameter
     ctx: dict = field(default_factory=dict)
 
 
@@ -98,6 +100,25 @@ def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     two neighbouring segments): the in-loop measure of the tolerance tube."""
     m = m or max(200, 6 * curve.n_control)
     return float(_distances(curve, ref, np.linspace(*curve.domain, m)).max())
+
+
+def _dense(curve: NurbsData) -> np.ndarray:
+    """Parameters for the tube check of a curve in its input representation."""
+    return np.linspace(*curve.domain, max(400, 8 * curve.n_poles))
+
+
+def _foot(curve: NurbsData, x) -> float:
+    """Parameter of the point of ``curve`` nearest to ``x`` (dense samples, then Newton)."""
+    u = np.linspace(*curve.domain, 4001)
+    t = float(u[np.argmin(np.linalg.norm(curve(u) - x, axis=1))])
+    for _ in range(8):
+        d = curve.derivatives(np.array([t]), 2)[:, 0]
+        r = d[0] - x
+        h = float(d[1] @ d[1] + r @ d[2])
+        if h <= 0:
+            break
+        t = float(np.clip(t - (r @ d[1]) / h, *curve.domain))
+    return t
 
 
 def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
@@ -730,6 +751,34 @@ class _Run:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
         return True
 
+    def _retouch_less_fair(self):
+        """A curve still less fair than its input after all of the above: its input
+        itself, retouched (:mod:`.retouch`: its own poles moved, degree, knots and
+        weights kept) to meet what the final state meets -- the same end points, the
+        same end directions (so its joins stay exactly as G1 as they are), its fixed
+        points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube.
+        Used when it is no less fair than the input; else the curve stays as it is (and
+        is reported less fair)."""
+        for i, p in self.plans.items():
+            if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+                continue
+            g = self.wf.curves[i].geometry
+            if not retouch.retouchable(g):
+                continue
+            dirs = []
+            for e in (0, 1):
+                v = int(self.graph.curve_ends[i, e])
+                held = (i, e) in self.partner or self.graph.valence[v] > 1
+                dirs.append(_outgoing(p.curve, e) if held else None)
+            fixed = [(_foot(g, x), x) for _, x in p.fixed]
+            hold = self.mode != "free" and i not in self.length_released  # a band: the input length
+            out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
+                                  lambda c, u, ref=p.ref: _distances(c, ref, u), self.tol,
+                                  length=p.length_in if hold else None, fixed=fixed,
+                                  reference=p.metrics_in)
+            if out is not None:
+                p.retouched, p.fixed_in = out, fixed
+
     def _names(self, indices, shown: int = 5) -> str:
         """Labels of the first ``shown`` curves of ``indices`` and how many more."""
         names = ", ".join(self.wf.curves[i].label for i in sorted(indices)[:shown])
@@ -745,20 +794,28 @@ class _Run:
                 break
             self.reverted += n
             self._project()
+        self._retouch_less_fair()
         curves = list(self.wf.curves)
         outcome = []
         for i, rec in enumerate(self.wf.curves):
             p = self.plans.get(i)
             if p is None or p.kept:  # not free-form, or already fairer than any result
-                outcome.append(dict(faired=p is not None, kept=p is not None, before=rec.geometry,
+                outcome.append(dict(faired=p is not None, kept=p is not None, retouched=False,
+                                    before=rec.geometry,
                                     after=rec.geometry, fixed_point_error=0.0, frozen=False,
                                     control_points=rec.geometry.n_poles))
                 continue
-            curves[i] = rec.with_geometry(NurbsData.from_bspline(p.curve))
-            err = max([float(np.linalg.norm(p.curve(np.array([u]))[0] - x)) for u, x in p.fixed] + [0.0])
-            outcome.append(dict(faired=True, before=rec.geometry, after=curves[i].geometry,
-                                fixed_point_error=err, frozen=p.frozen, control_points=p.curve.n_control,
-                                deviation_solver=_deviation(p.curve, p.ref)))
+            if p.retouched is not None:
+                after, fixed = p.retouched, p.fixed_in
+                dev = float(_distances(after, p.ref, _dense(after)).max())
+            else:
+                after, fixed = NurbsData.from_bspline(p.curve), p.fixed
+                dev = _deviation(p.curve, p.ref)
+            curves[i] = rec.with_geometry(after)
+            err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
+            outcome.append(dict(faired=True, before=rec.geometry, after=after,
+                                fixed_point_error=err, frozen=p.frozen, control_points=after.n_poles,
+                                kept=False, retouched=p.retouched is not None, deviation_solver=dev))
         out = self.wf.with_curves(curves)
         noisy = [self.wf.curves[i].label for i, p in self.plans.items() if p.noise and not p.kept]
         if noisy:
@@ -779,6 +836,7 @@ class _Run:
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
                    reverted=getattr(self, "reverted", 0),
                    kept_input=sum(1 for p in self.plans.values() if p.kept),
+                   retouched=sum(1 for p in self.plans.values() if p.retouched is not None),
                    length_released=sorted(self.wf.curves[i].label
                                           for i in self.length_released | self.noisy_length_released),
                    denoised=sorted(noisy))
@@ -950,7 +1008,8 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
                            after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
                            control_points=oc["control_points"], faired=oc["faired"],
-                           kept=bool(oc.get("kept", False))))
+                           kept=bool(oc.get("kept", False)),
+                           retouched=bool(oc.get("retouched", False))))
     tol = res.run["tolerance"]
     worst = max([c["deviation"] for c in curves] + [0.0])
     if worst > tol * (1 + 1e-6):

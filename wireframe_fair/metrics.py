@@ -255,9 +255,12 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
 
 
 #: relative growth of ``int (dk/ds)^2 ds`` that counts as less fair, and the absolute
-#: floor ``CV_FLOOR / L^3`` below which a curve has no curvature variation at all
-#: (a curvature changing by 1e-8 / L over its length: round-off of a straight line)
-LESS_FAIR_RTOL, CV_FLOOR = 1e-9, 1e-16
+#: floor ``CV_FLOOR / L^3`` below which two values are not told apart: the adaptive
+#: quadrature's own absolute accuracy (``RTOL / L^3``, see the module docstring), i.e. a
+#: curvature changing by 3e-5 / L over the length. Below it the comparison was decided
+#: by the quadrature's refinement path: an arc of component4.stp written back unchanged
+#: measured 5.1014016e-14 in and 5.1014151e-14 out after the STEP round trip.
+LESS_FAIR_RTOL, CV_FLOOR = 1e-9, RTOL
 
 
 def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:

@@ -9,12 +9,13 @@ not), so ``knots`` is always the full flat knot vector of length ``n + degree + 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import comb
 
 import numpy as np
 
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
 
-__all__ = ["NurbsData"]
+__all__ = ["NurbsData", "basis_matrices", "insert_knots"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,3 +134,52 @@ class NurbsData:
     def is_finite(self) -> bool:
         ok = np.all(np.isfinite(self.poles)) and np.all(np.isfinite(self.knots))
         return bool(ok and (self.weights is None or np.all(np.isfinite(self.weights))))
+
+
+def basis_matrices(curve: NurbsData, u, nder: int) -> np.ndarray:
+    """``(nder + 1, m, n)`` dense matrices ``R[j]`` with ``curve(u, j) == R[j] @ poles``.
+
+    With the weights fixed a NURBS is linear in its poles: ``R_i = N_i w_i / W`` and its
+    derivatives by the quotient rule (any order; zero above the degree inside a span)."""
+    k, n = curve.degree, curve.n_poles
+    u = np.clip(np.atleast_1d(np.asarray(u, float)), *curve.domain)
+    m = u.size
+    spans = find_spans(curve.knots, k, n, u)
+    nd = min(nder, k)
+    ders = basis_functions(curve.knots, k, u, spans, nd)
+    idx = spans[:, None] - k + np.arange(k + 1)[None, :]
+    w = np.ones(n) if curve.weights is None else curve.weights
+    A = np.zeros((nder + 1, m, n))
+    rows = np.repeat(np.arange(m), k + 1)
+    for j in range(nd + 1):
+        np.add.at(A[j], (rows, idx.ravel()), (ders[:, j, :] * w[idx]).ravel())
+    if curve.weights is None:
+        return A
+    W = A.sum(axis=2)
+    R = np.empty_like(A)
+    for j in range(nder + 1):
+        acc = A[j].copy()
+        for i in range(1, j + 1):
+            acc -= comb(j, i) * W[i][:, None] * R[j - i]
+        R[j] = acc / W[0][:, None]
+    return R
+
+
+def insert_knots(curve: NurbsData, per_span: int) -> NurbsData:
+    """The same curve with every knot span split into ``per_span`` equal parts (Boehm's
+    insertion in homogeneous coordinates: exact, the parametrisation unchanged)."""
+    k = curve.degree
+    t = np.asarray(curve.knots, float)
+    w = np.ones(curve.n_poles) if curve.weights is None else curve.weights
+    Pw = np.concatenate([curve.poles * w[:, None], w[:, None]], axis=1)
+    br = curve.breakpoints()
+    f = np.arange(1, per_span) / per_span
+    for x in (br[:-1, None] + np.diff(br)[:, None] * f[None, :]).ravel():
+        s = int(np.searchsorted(t, x, side="right")) - 1
+        i = np.arange(s - k + 1, s + 1)
+        a = ((x - t[i]) / (t[i + k] - t[i]))[:, None]
+        Pw = np.concatenate([Pw[:s - k + 1], a * Pw[i] + (1 - a) * Pw[i - 1], Pw[s:]])
+        t = np.insert(t, s + 1, x)
+    ww = Pw[:, 3]
+    return NurbsData(k, t, Pw[:, :3] / ww[:, None], None if curve.weights is None else ww,
+                     curve.domain)

@@ -34,7 +34,7 @@ __all__ = ["SCHEMA", "CURVE_KEYS", "JOIN_KEYS", "SUMMARY_KEYS", "RUN_KEYS", "mak
 SCHEMA = "wireframe_fair.report/1"
 
 #: Keys of ``report["curves"][i]``.
-CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "length_in", "length_out",
+CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "length_in", "length_out",
               "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair")
@@ -113,6 +113,7 @@ def curve_entry(c: dict, index: int = 0) -> dict:
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
         "faired": bool(c["faired"]), "kept": bool(c.get("kept", False)),
+        "retouched": bool(c.get("retouched", False)),
         "length_in": mi.length, "length_out": mo.length,
         "length_change_rel": rel, "max_deviation": _num(c["deviation"]),
         "bending_energy_in": mi.bending_energy, "bending_energy_out": mo.bending_energy,

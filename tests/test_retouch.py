@@ -1,0 +1,145 @@
+"""Retouching an already fair input (wireframe_fair.retouch) and the NURBS tools it uses.
+
+Against mathematics: the basis matrices reproduce the quotient-rule derivatives, knot
+insertion leaves the curve where it was, the jump term of the objective is the spread
+jump of an exact two-radius arc; and against the case that motivated it: exact arcs
+written with 8-digit weights (component4.stp) whose joins are 5e-5 deg off G1 come back
+G1 to round-off and no less fair, where the re-fitted cubic was 1e10 times less fair.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wireframe_fair import metrics as M
+from wireframe_fair import retouch as R
+from wireframe_fair.fairing import _distances, _reference, fair
+from wireframe_fair.nurbs import NurbsData, basis_matrices, insert_knots
+from wireframe_fair.wireframe import CurveRecord, Wireframe
+
+W8 = 0.70710694  # cos 45 deg as an exporter wrote it: 8 digits (component4.stp)
+
+
+def _half_circle(r, a0, w=W8, centre=(0.0, 0.0, 0.0)):
+    """Two quarter arcs as one rational quadratic (5 poles, knots 0 0 0 .5 .5 1 1 1),
+    from angle a0 to a0 + pi, in the plane z = centre z."""
+    c = np.asarray(centre, float)
+    ang = a0 + np.array([0.0, 0.25, 0.5, 0.75, 1.0]) * np.pi
+    rad = np.array([r, r * np.sqrt(2.0), r, r * np.sqrt(2.0), r])
+    P = c + np.stack([rad * np.cos(ang), rad * np.sin(ang), np.zeros(5)], axis=1)
+    return NurbsData(2, np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0], P, np.array([1, w, 1, w, 1.0]))
+
+
+def _random_nurbs(k, n, rational, seed):
+    rng = np.random.default_rng(seed)
+    t = np.r_[[0.0] * (k + 1), np.sort(rng.uniform(0, 1, n - k - 1)), [1.0] * (k + 1)]
+    w = rng.uniform(0.5, 2.0, n) if rational else None
+    return NurbsData(k, t, rng.normal(size=(n, 3)), w)
+
+
+@pytest.mark.parametrize("k,n,rational", [(2, 5, True), (3, 9, False), (5, 12, True), (9, 10, True)])
+def test_basis_matrices_reproduce_the_quotient_rule_derivatives(k, n, rational):
+    c = _random_nurbs(k, n, rational, seed=k * 100 + n)
+    u = np.linspace(0, 1, 301)
+    R3 = basis_matrices(c, u, 3)
+    D = M.derivatives3(c, u)
+    for j in range(4):
+        assert np.abs(R3[j] @ c.poles - D[j]).max() <= 1e-13 * np.abs(D[j]).max()
+    assert np.allclose(R3[0].sum(axis=1), 1.0, atol=1e-14)  # a partition of unity
+
+
+@pytest.mark.parametrize("k,n,rational", [(2, 5, True), (3, 9, False), (10, 14, True)])
+def test_knot_insertion_keeps_the_curve(k, n, rational):
+    c = _random_nurbs(k, n, rational, seed=7 * k + n)
+    spans = c.breakpoints().size - 1
+    d = insert_knots(c, 4)
+    assert d.n_poles == n + 3 * spans and d.domain == c.domain
+    u = np.linspace(0, 1, 997)
+    assert np.abs(d(u) - c(u)).max() <= 1e-13 * np.abs(c.poles).max()
+    assert np.abs(M.derivatives3(d, u)[2] - M.derivatives3(c, u)[2]).max() <= 1e-9 * np.abs(M.derivatives3(c, u)[2]).max()
+
+
+def test_the_jump_term_is_the_spread_curvature_jump_of_a_two_radius_arc():
+    """A quarter circle of radius 1 followed, G1, by a quarter of radius 2 (a C1 knot of
+    the rational quadratic): no variation inside the spans, one curvature-vector jump of
+    1 - 1/2 = 0.5, spread over the mean span length h: F = 0.25 / h."""
+    s2 = np.sqrt(0.5)
+    P = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-2, 1, 0], [-2, -1, 0.0]])
+    c = NurbsData(2, np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0], P, np.array([1, s2, 1, s2, 1.0]))
+    k = M.curvature(c, np.array([0.1, 0.4, 0.6, 0.9]))
+    assert np.allclose(k, [1, 1, 0.5, 0.5], rtol=1e-12)
+    F = R._Variation(c)
+    h = 0.5 * (np.pi / 2 * 1 + np.pi / 2 * 2)
+    assert F.h.size == 1 and F.h[0] == pytest.approx(h, rel=1e-12)
+    assert F.value(c.poles) == pytest.approx(0.25 / h, rel=1e-9)
+    J = F.jacobian(c.poles)  # exact (complex step) against central differences
+    P0, eps = c.poles.copy(), 1e-6
+    for col in (1, 7, 12):
+        i, comp = col % 5, col // 5
+        dp = np.zeros_like(P0)
+        dp[i, comp] = eps
+        fd = (F.residual(P0 + dp) - F.residual(P0 - dp)) / (2 * eps)
+        assert np.abs(J[:, comp * 5 + i] - fd).max() <= 1e-6 * max(np.abs(fd).max(), 1.0)
+
+
+def _targets(curve, angle_deg, gap):
+    """End targets turned by ``angle_deg`` about z (the end directions) and moved by ``gap``."""
+    a = np.radians(angle_deg)
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+    t = curve.end_tangents()
+    ends = curve.end_points() + np.array([[gap, 0, 0], [0, gap, 0]])
+    return ends, [rot @ t[0], rot.T @ -t[1]]
+
+
+def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
+    arc = _half_circle(3.75, 0.0)
+    m_in = M.curve_metrics(arc)
+    assert m_in.curvature_extrema == 0 and m_in.curvature_variation < 1e-12  # fair, not exact
+    ends, dirs = _targets(arc, 5e-5, 1.6e-6)
+    tol, ref = 0.35, _reference(arc)
+    out = R.retouch(arc, ends, dirs, lambda c, u: _distances(c, ref, u), tol,
+                    length=m_in.length, reference=m_in)
+    assert out is not None
+    assert out.degree == 2 and np.array_equal(out.knots, arc.knots) and np.array_equal(out.weights, arc.weights)
+    assert np.abs(out.end_points() - ends).max() <= 1e-13 * 3.75
+    t = out.end_tangents()
+    assert M.tangent_angle_deg(t[0], dirs[0]) <= 1e-10 and M.tangent_angle_deg(-t[1], dirs[1]) <= 1e-10
+    m_out = M.curve_metrics(out)
+    assert abs(m_out.length - m_in.length) <= 1e-11 * m_in.length
+    assert not M.less_fair(m_out, m_in)
+    assert M.max_deviation(out, arc) <= 1e-4 * tol
+
+
+def test_retouch_refuses_more_rows_than_the_poles_can_take():
+    arc = _half_circle(3.75, 0.0)
+    m_in = M.curve_metrics(arc)
+    ends, dirs = _targets(arc, 5e-5, 0.0)
+    fixed = [(u, arc(np.array([u]))[0]) for u in (0.2, 0.4, 0.6, 0.8)]  # 12 rows on 15 unknowns
+    ref = _reference(arc)
+    assert R.retouch(arc, ends, dirs, lambda c, u: _distances(c, ref, u), 0.35,
+                     length=m_in.length, fixed=fixed) is None
+
+
+def test_fairing_two_8_digit_arcs_retouches_them_g1_and_no_less_fair():
+    """A closed loop of two half circles whose joins are 5e-5 deg off G1 (the second
+    turned by that much about the loop's centre) and 1e-6 apart: both curves are
+    retouched (they are not exact circles, so they are faired), the joins come out G1 to
+    round-off and neither curve is less fair than its input. (The driver keeps the first
+    as it is -- its partner is faired and continues its tangent -- and retouches the
+    second; before retouching, that one was re-fitted as a cubic: int (dk/ds)^2 ds from
+    5e-14 to 1e-3 and nine curvature extrema.)"""
+    a = _half_circle(3.75, 0.0)
+    turn = np.radians(5e-5)
+    b = _half_circle(3.75, np.pi + turn)
+    wf = Wireframe((CurveRecord("a", 1, "bspline", a), CurveRecord("b", 2, "bspline", b)))
+    res = fair(wf, {"tolerance": 0.01})
+    assert res.run["retouched"] >= 1 and res.run["retouched"] + res.run["kept_input"] == 2
+    for c in res.curves:
+        assert c["faired"] and (c["retouched"] or c["kept"])
+        assert not M.less_fair(M.curve_metrics(c["after"]), M.curve_metrics(c["before"]))
+        assert abs(M.length(c["after"]) / M.length(c["before"]) - 1) <= 1e-9
+    assert len(res.joins) == 2
+    for j in res.joins:
+        assert j["kind"] == "g1" and j["angle_in_deg"] > 1e-5 and j["angle_out_deg"] <= 1e-9
+        assert j["position_error"] <= 1e-12 * wf.diagonal()
