@@ -325,9 +325,11 @@ def fixed_points() -> Spec:
              segment(guide(-60), 0, 300, 12, noise=(rng, 0.3)),
              segment(guide(60), 0, 300, 12, noise=(rng, 0.3))]
     names = ["handrail_lower", "handrail_upper", "guide_left", "guide_right"]
-    # points on the input curves themselves (the noisy rail, mid-domain of each segment)
+    # points on the input curves themselves (the noisy rail, mid-domain of each segment),
+    # to 1e-9 mm as a designer would type them (the last digits of an evaluation are
+    # round-off, which changes with the evaluator: case.toml must be reproducible)
     from wireframe_fair.step import from_shapes
-    pins = [[float(v) for v in c.geometry(np.array([np.mean(c.geometry.domain)]))[0]]
+    pins = [[round(float(v), 9) for v in c.geometry(np.array([np.mean(c.geometry.domain)]))[0]]
             for c in from_shapes(edges[:2]).curves]
     return Spec("fixed_points", edges, names, [RED, RED, GREEN, GREEN], ["Fixpunkte"] * 4,
                 "Geländer", {"tolerance": 2.0, "length": "keep", "g1": "auto",

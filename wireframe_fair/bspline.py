@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.interpolate import BSpline as _BSpline
 import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre"]
@@ -205,10 +206,13 @@ class BSplineCurve:
         return spans, ders, index
 
     def derivatives(self, u, nder: int = 2) -> np.ndarray:
-        """``(nder + 1, m, 3)``: the curve and its first ``nder`` derivatives at ``u``."""
-        _, ders, index = self.local_basis(u, nder)
-        cp = self._c[index]  # (m, k+1, 3)
-        return np.einsum("qdj,qjc->dqc", ders, cp)
+        """``(nder + 1, m, 3)``: the curve and its first ``nder`` derivatives at ``u``
+        (de Boor's algorithm, scipy's compiled ``BSpline``: the same right-continuous
+        spans as :meth:`local_basis`; closed curves on their cyclic control points)."""
+        u = self._wrap(u)
+        c = self._c[np.arange(self._n_basis()) % self.n_control] if self._closed else self._c
+        spl = _BSpline.construct_fast(self._t, c, self._k, extrapolate=False)
+        return np.stack([spl(u, nu) for nu in range(nder + 1)])
 
     def __call__(self, u, nu: int = 0) -> np.ndarray:
         """Points (``nu = 0``) or ``nu``-th derivatives at parameters ``u``: ``(m, 3)``."""

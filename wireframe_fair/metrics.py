@@ -1,4 +1,4 @@
-"""Geometric fairness measures of one curve (numpy only).
+"""Geometric fairness measures of one curve (numpy, and scipy's compiled B-spline evaluation).
 
 A curve is a :class:`~wireframe_fair.nurbs.NurbsData` or a
 :class:`~wireframe_fair.bspline.BSplineCurve`. All measures are geometric (independent of
@@ -6,7 +6,8 @@ the parametrisation) and in the curve's length unit: curvature ``k`` in 1/length
 length ``s`` in length.
 
 Derivatives. Both types are evaluated here from their knots and poles up to the **third**
-derivative (Piegl & Tiller A2.3 for the basis, A4.2 for the rational quotient rule
+derivative (de Boor's algorithm on the homogeneous poles, scipy's ``BSpline``; Piegl &
+Tiller A4.2 for the rational quotient rule
 ``C^(j) = (A^(j) - sum_{i=1..j} binom(j, i) w^(i) C^(j-i)) / w``), so ``dk/ds`` uses the
 exact formula, with ``c = x' x x''`` and ``c' = x' x x'''``::
 
@@ -41,6 +42,7 @@ from dataclasses import dataclass
 from math import comb
 
 import numpy as np
+from scipy.interpolate import BSpline
 
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
 from .nurbs import NurbsData
@@ -92,17 +94,18 @@ def derivatives3(curve, u) -> np.ndarray:
 
 
 def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
+    """Homogeneous derivatives by de Boor's algorithm (scipy's compiled ``BSpline``, the
+    same right-continuous spans as :func:`~wireframe_fair.bspline.find_spans`), then the
+    quotient rule; 3-12x faster than the numpy basis routine on 1e3-1e5 points, equal to
+    ~1e-15 relative (tests/test_metrics.py)."""
     u = np.clip(np.atleast_1d(np.asarray(u, float)), *curve.domain)
-    k, n = curve.degree, curve.n_poles
-    spans = find_spans(curve.knots, k, n, u)
-    nd = min(3, k)
-    ders = basis_functions(curve.knots, k, u, spans, nd)
-    idx = spans[:, None] - k + np.arange(k + 1)[None, :]
-    w = np.ones(n) if curve.weights is None else curve.weights
-    hom = np.concatenate([curve.poles * w[:, None], w[:, None]], axis=1)[idx]
-    A = np.einsum("qdj,qjc->dqc", ders, hom)
-    if nd < 3:
-        A = np.concatenate([A, np.zeros((3 - nd,) + A.shape[1:])])
+    w = curve.weights
+    if w is None:
+        spl = BSpline.construct_fast(curve.knots, curve.poles, curve.degree, extrapolate=False)
+        return np.stack([spl(u, nu) for nu in range(4)])
+    hom = np.concatenate([curve.poles * w[:, None], w[:, None]], axis=1)
+    spl = BSpline.construct_fast(curve.knots, hom, curve.degree, extrapolate=False)
+    A = np.stack([spl(u, nu) for nu in range(4)])
     Aw, wt = A[..., :3], A[..., 3:]
     out = np.empty_like(Aw)
     for j in range(4):

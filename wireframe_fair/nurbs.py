@@ -2,8 +2,8 @@
 
 :class:`NurbsData` is the interchange value between the STEP layer (which converts every
 OCCT curve, lines and conics included, to its exact NURBS form) and the numerical layers.
-Evaluation is numpy only. Periodic OCCT curves are stored unperiodised (flat, clamped or
-not), so ``knots`` is always the full flat knot vector of length ``n + degree + 1``.
+Evaluation: de Boor on the homogeneous poles (scipy's compiled ``BSpline``). Periodic
+OCCT curves are stored unperiodised (flat, clamped or not), so ``knots`` is always the full flat knot vector of length ``n + degree + 1``.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from math import comb
 
 import numpy as np
+from scipy.interpolate import BSpline as _BSpline
 
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
 
@@ -71,20 +72,19 @@ class NurbsData:
 
     # --------------------------------------------------------------- evaluation
     def derivatives(self, u, nder: int = 1) -> np.ndarray:
-        """``(nder + 1, m, 3)`` points and derivatives (rational: up to second order)."""
+        """``(nder + 1, m, 3)`` points and derivatives (rational: up to second order).
+        De Boor's algorithm on the homogeneous poles (scipy's compiled ``BSpline``),
+        then the quotient rule."""
         if nder > 2:
             raise ValueError("NurbsData evaluates up to second derivatives")
         u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
-        k, n = self.degree, self.n_poles
-        spans = find_spans(self.knots, k, n, u)
-        nd = min(nder, k)
-        ders = basis_functions(self.knots, k, u, spans, nd)
-        idx = spans[:, None] - k + np.arange(k + 1)[None, :]
-        w = np.ones(n) if self.weights is None else self.weights
-        hom = np.concatenate([self.poles * w[:, None], w[:, None]], axis=1)[idx]  # (m, k+1, 4)
-        A = np.einsum("qdj,qjc->dqc", ders, hom)
-        if nd < nder:
-            A = np.concatenate([A, np.zeros((nder - nd,) + A.shape[1:])])
+        w = self.weights
+        if w is None:
+            spl = _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)
+            return np.stack([spl(u, nu) for nu in range(nder + 1)])
+        hom = np.concatenate([self.poles * w[:, None], w[:, None]], axis=1)
+        spl = _BSpline.construct_fast(self.knots, hom, self.degree, extrapolate=False)
+        A = np.stack([spl(u, nu) for nu in range(nder + 1)])
         Aw, wt = A[..., :3], A[..., 3:]
         out = np.empty((nder + 1,) + Aw.shape[1:])
         out[0] = Aw[0] / wt[0]
