@@ -35,7 +35,7 @@ from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .fit import fit_curve
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, pair_angle_deg
-from .metrics import curve_metrics, less_fair
+from .metrics import curve_metrics, length, less_fair
 from .nurbs import NurbsData
 from .options import FairOptions
 from .wireframe import Wireframe
@@ -273,18 +273,27 @@ class _Run:
             rec = wf.curves[i]
             fix = fixes.get(i, np.zeros((0, 3)))
             ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles))
-            m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
             noisy = None
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
                 noisy = _denoised(rec, options, self.tol, fix, ref)
             curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
-            L = m_in.length
+            m_in = None
+            if sigma:  # a denoised curve is not compared with its noise (_no_less_fair)
+                # fixed 8-point rule per span: a noisy interpolant's exact length costs
+                # 0.1 s at 2000 poles (near-cusps in every span), and only a held length
+                # needs it (below); the report measures the input itself
+                L = length(rec.geometry, subdivide=1)
+                if self.mode != "free" and not self._length_allowed(curve.length(), L):
+                    # the input's length is mostly noise: holding it would put the noise back
+                    self.noisy_length_released.add(i)
+                elif self.mode != "free":  # held: to the digits the report measures
+                    m_in = curve_metrics(rec.geometry)
+            else:
+                m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
+            L = m_in.length if m_in is not None else L
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
             p.metrics_in = m_in
-            if sigma and self.mode != "free" and not self._length_allowed(curve.length(), L):
-                # the input's length is mostly noise: holding it would put the noise back
-                self.noisy_length_released.add(i)
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self._targets = self._vertex_targets()
@@ -708,7 +717,9 @@ class _Run:
         then the final projection restores the joins."""
         reverted = 0
         for i, p in self.plans.items():
-            if p.kept or not _less_fair(p.curve, p.metrics_in):
+            # a denoised curve is not reverted: its input is noise (the report still
+            # compares them; the estimate drops both measures: tests/test_denoise.py)
+            if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
                 continue
             reverted += 1
             if self._can_keep_input(i):
