@@ -62,7 +62,9 @@ def _turning_deg(g, m=400) -> float:
 def pick_curve(wireframe):
     """The free-form edge to use from a part: polynomial B-spline, degree >= 2, at least 5 %
     of the part's diagonal long, open and curved (chord / length in [0.2, 0.96]), turning
-    60-300 degrees with 1-40 curvature extrema; the one turning most. ``None`` if none.
+    60-300 degrees with 1-40 curvature extrema; the one turning most (by more than 1e-6
+    degrees: ties, e.g. two 180-degree arcs of ANC101-ill.stp, go to the first in the file,
+    not to the round-off of the turning angle). ``None`` if none.
     (``occt/trj4_s1-tu-214.stp`` has none: its curved edges are rational arcs.)"""
     diag = wireframe.diagonal()
     best, score = None, -1.0
@@ -75,7 +77,7 @@ def pick_curve(wireframe):
         if L < 0.05 * diag or not 0.2 <= np.linalg.norm(b - a) / L <= 0.96:
             continue
         turn = _turning_deg(g)
-        if 60 <= turn <= 300 and 1 <= M.curvature_extrema(g) <= 40 and turn > score:
+        if 60 <= turn <= 300 and 1 <= M.curvature_extrema(g) <= 40 and turn > score + 1e-6:
             best, score = c, turn
     return best
 
