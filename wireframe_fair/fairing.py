@@ -197,10 +197,14 @@ def _refined_in_tube(curve, X, m, ref, tol):
     poles, since the distance to a zigzag input varies on the scale of its spans): where
     the refined curve leaves it (a run of same-sign noise: the clean curve itself is up to
     ~3 sigma from a noisy interpolant), the samples there weigh 4x more, up to
-    :data:`TUBE_REWEIGHTS` times; else the unrefined curve if it is inside, else ``None``."""
+    :data:`TUBE_REWEIGHTS` times; a refinement longer than :data:`REFINE_MAX_GROWTH`
+    is not used; else the unrefined curve if it is inside, else ``None``."""
     w = np.ones(X.shape[0])
+    L0 = curve.length()
     for _ in range(TUBE_REWEIGHTS + 1):
         c = denoise.refine(curve, X, weights=w)
+        if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
+            break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
         d = _distances(c, ref, u)
         if d.max() <= 0.9 * tol:
@@ -865,6 +869,12 @@ OVERSHOOT, TAU_MIN = 1.5, 1e-8
 #: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
 #: tube, and the reweightings of its refinement that pull it back into the tube
 DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
+#: a refinement of a denoised curve that makes it longer than this (relative) follows
+#: the noise, not the data's shape: measured, the curve-network benchmark at 2 % noise
+#: (noise large against each curve) +1.5 to +22 %, median +10 %, rms 0.15 -> 0.28 sigma;
+#: the single-curve benchmark's refinements -0.1 to +2.0 %, where they help (rms 0.28 ->
+#: 0.19 sigma against the reduction alone)
+REFINE_MAX_GROWTH = 0.03
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is
