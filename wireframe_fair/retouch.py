@@ -25,7 +25,10 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
   residual removed by the smoothest correction after every step (Newton: exact to
   round-off);
 * a step is accepted when ``F`` decreases, the curve stays in the tolerance tube
-  (``TUBE`` x tolerance from the input) and its speed nowhere drops below
+  (``TUBE`` x tolerance from the input), has no more curvature extrema than the input
+  (a minimiser of ``F`` alone often turns a monotone curvature into one with a maximum:
+  repatch-hpdc.stp, 0.2x the input's ``F`` with one extremum more) and its speed nowhere
+  drops below
   ``SPEED_FLOOR`` of the input's (measured: without it the minimiser of ``F`` on a
   U_Joint_2.stp edge bunched poles until ``x'`` nearly vanished and hid curvature jumps
   of 1.5 / mm between the quadrature points), else ``lam`` grows; the iteration stops
@@ -292,8 +295,10 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
     return bool(np.max(distance(curve, u)) <= TUBE * tol)
 
 
-def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol) -> list:
-    """The accepted iterates (rows exact, inside the tube, ``F`` decreasing), in order."""
+def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
+              max_extrema: int | None = None) -> list:
+    """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
+    ``max_extrema`` curvature extrema), in order."""
     F = _Variation(curve)
     rows = _Rows(curve, F, ends, dirs, length, fixed)
     P, f, states = curve.poles.copy(), np.inf, []
@@ -308,7 +313,8 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol) -> lis
             Pn = rows.restore(Pn)
             fn = F.value(Pn)
             cand = _with_poles(curve, Pn)
-            if fn < f and F.regular(cand) and _in_tube(cand, distance, tol):
+            if (fn < f and F.regular(cand) and _in_tube(cand, distance, tol)
+                    and (max_extrema is None or M.curvature_extrema(cand) <= max_extrema)):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
                 lam = max(lam_k / 16.0, 1e-12)
@@ -363,7 +369,8 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
         if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
             continue
-        out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol), reference)
+        cap = None if reference is None else reference.curvature_extrema
+        out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
         if out is not None and _exact(out, ends, dirs, length, fixed):
             return out
     return None
