@@ -1039,7 +1039,9 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         os.unlink(output_path)
         raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
                             f"tolerance {tol:.6g}; no output written", path=input_path)
+    faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}
     joins = [dict(vertex=j["vertex"], curves=[wf.curves[c].label for c, _ in j["ends"]], kind=j["kind"],
+                  faired=any(c in faired for c, _ in j["ends"]),
                   angle_in_deg=j["angle_in_deg"], angle_out_deg=j["angle_out_deg"],
                   position_error=j["position_error"], same_sense=j["same_sense"]) for j in res.joins]
     run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)

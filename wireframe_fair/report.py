@@ -39,11 +39,11 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "lengt
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair")
 #: Keys of ``report["joins"][i]``.
-JOIN_KEYS = ("vertex", "curves", "kind", "angle_in_deg", "angle_out_deg", "same_sense",
+JOIN_KEYS = ("vertex", "curves", "kind", "faired", "angle_in_deg", "angle_out_deg", "same_sense",
              "position_error")
 #: Keys of ``report["summary"]``.
 SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins",
-                "max_g1_angle_deg",
+                "max_g1_angle_deg", "max_g1_angle_unfaired_deg",
                 "max_corner_angle_change_deg", "max_position_error", "max_fixed_point_error",
                 "max_length_change_rel", "max_deviation", "curves_less_fair", "read_seconds",
                 "fair_seconds", "write_seconds", "total_seconds", "fair_to_io_ratio", "unit")
@@ -141,7 +141,8 @@ def join_entry(j: dict, index: int = 0) -> dict:
     same = j["same_sense"] if "same_sense" in j else _same_sense(a_in, a_out)
     vertex = [float(v) for v in np.asarray(j["vertex"], float).reshape(3)]
     return to_json_value({"vertex": vertex, "curves": [str(n) for n in j["curves"]],
-                          "kind": j["kind"], "angle_in_deg": a_in, "angle_out_deg": a_out,
+                          "kind": j["kind"], "faired": bool(j.get("faired", True)),
+                          "angle_in_deg": a_in, "angle_out_deg": a_out,
                           "same_sense": same, "position_error": _num(j["position_error"])})
 
 
@@ -166,7 +167,9 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
         "curves": len(curves),
         "faired_curves": sum(1 for c in curves if c["faired"]),
         "joins": len(joins), "g1_joins": len(g1), "corner_joins": len(corner),
-        "max_g1_angle_deg": _max(j["angle_out_deg"] for j in g1),
+        "max_g1_angle_deg": _max(j["angle_out_deg"] for j in g1 if j.get("faired", True)),
+        "max_g1_angle_unfaired_deg": _max(j["angle_out_deg"] for j in g1
+                                          if not j.get("faired", True)),
         "max_corner_angle_change_deg": _max(turn),
         "max_position_error": _max(j["position_error"] for j in joins),
         "max_fixed_point_error": _max(c["fixed_point_error"] for c in curves),
@@ -188,7 +191,8 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
         file; None -> null), fixed_point_error, control_points (after), faired, kept
         (optional, default False).
     joins : dicts with vertex (3 floats), curves (names), kind ('g1' | 'corner'),
-        angle_in_deg, angle_out_deg, position_error (optional same_sense).
+        angle_in_deg, angle_out_deg, position_error (optional same_sense; optional faired,
+        default True: a free-form curve at the join was faired, kept or not).
     run : flow, flow_name, options, time, steps, steady, message, unit, input, output,
         tolerance (missing keys -> null, extra keys kept).
     timings : read_seconds, fair_seconds, write_seconds.

@@ -121,6 +121,13 @@ def _print_summary(report, args):
     print(f"  max G1 angle {fmt(s['max_g1_angle_deg'])} deg, max deviation {fmt(s['max_deviation'])} {unit} "
           f"(tolerance {fmt(r.get('tolerance'))}), max length change {fmt(s['max_length_change_rel'])}, "
           f"max fixed-point error {fmt(s['max_fixed_point_error'])} {unit}")
+    if s.get("max_g1_angle_unfaired_deg") is not None:
+        print(f"  G1 joins between curves kept exactly (lines, arcs): input angle up to "
+              f"{fmt(s['max_g1_angle_unfaired_deg'])} deg, unchanged")
+    r_k, r_t = r.get("kept_input") or 0, r.get("retouched") or 0
+    if r_k or r_t:
+        print(f"  {r_k} free-form curve(s) kept as they are, {r_t} retouched in their own "
+              "representation (already fairer than a re-fit)")
     print(f"  read {s['read_seconds']:.2f} s, fair {s['fair_seconds']:.2f} s, write {s['write_seconds']:.2f} s")
     if s.get("curves_less_fair"):
         print(f"  note: {s['curves_less_fair']} curve(s) have more curvature variation or extrema than "
