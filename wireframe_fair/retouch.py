@@ -25,15 +25,17 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
   residual removed by the smoothest correction after every step (Newton: exact to
   round-off);
 * a step is accepted when ``F`` decreases, the curve stays in the tolerance tube
-  (``TUBE`` x tolerance from the input), has no more curvature extrema than the input
-  (a minimiser of ``F`` alone often turns a monotone curvature into one with a maximum:
-  repatch-hpdc.stp, 0.2x the input's ``F`` with one extremum more) and its speed nowhere
-  drops below
+  (``TUBE`` x tolerance from the input) and its speed nowhere drops below
   ``SPEED_FLOOR`` of the input's (measured: without it the minimiser of ``F`` on a
   U_Joint_2.stp edge bunched poles until ``x'`` nearly vanished and hid curvature jumps
   of 1.5 / mm between the quadrature points), else ``lam`` grows; the iteration stops
   when ``F`` no longer drops by ``RTOL``; of its states the last one no less fair than
-  the input (curvature variation and extrema, :func:`metrics.less_fair`) is taken.
+  the input (curvature variation and extrema, :func:`metrics.less_fair`) is taken;
+* when none is, a second run accepts only steps that add no curvature extrema beyond
+  the input's (a minimiser of ``F`` alone often turns a monotone curvature into one with
+  a maximum: repatch-hpdc.stp, 0.2x the input's ``F`` with one extremum more; but that
+  rule alone blocks other curves at their first step: trj4_pm2 25 -> 52 less-fair
+  curves, so it is the second try, not the only one).
 
 A curve that is not fair enough in its own space with few poles gets a second try with
 every span split into ``REFINE`` (exact knot insertion: the same curve, more poles).
@@ -61,8 +63,9 @@ TUBE = 0.9
 #: reach of the smooth metric (as the driver's projection) and the lowest speed, relative
 #: to the input's, a state may have anywhere
 SPREAD, SPEED_FLOOR = 2.0, 0.25
-#: iterates checked (newest first) for one that is no less fair than the input
-PICKED = 8
+#: iterates checked (the last, then 1, 2, 4, ... before it, and the first) for one that
+#: is no less fair than the input
+PICKED = 7
 #: pieces per knot span of the quadrature of F (x ``degree + 3`` Gauss points each)
 PIECES = 4
 #: split of every span for the second try, and the most poles it may reach
@@ -325,14 +328,18 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
 
 
 def _pick(states: list, reference):
-    """The fairest state (the last) that is no less fair than ``reference``; going back
-    through at most ``PICKED`` earlier ones: the minimum of ``F`` alone can add tiny
-    curvature extrema (a nearly straight curve), an earlier state does not."""
+    """The fairest state (the last) that is no less fair than ``reference``, else the
+    latest of states ever further back (1, 2, 4, ... before the last, and the first):
+    the minimum of ``F`` alone can add a curvature extremum that an earlier state
+    does not have."""
     if reference is None:
         return states[-1] if states else None
-    for c in states[::-1][:PICKED]:
-        if not M.less_fair(M.curve_metrics(c), reference):
-            return c
+    n = len(states)
+    back = sorted({n - 1 - (2 ** j - 1) for j in range(PICKED) if 2 ** j - 1 < n} | ({0} if n else set()),
+                  reverse=True)  # the last, then ever further back: n-1, n-2, n-4, ..., 0
+    for i in back:
+        if not M.less_fair(M.curve_metrics(states[i]), reference):
+            return states[i]
     return None
 
 
@@ -369,10 +376,14 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
         if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
             continue
-        cap = None if reference is None else reference.curvature_extrema
-        out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
-        if out is not None and _exact(out, ends, dirs, length, fixed):
-            return out
+        # first the plain minimisation, then one whose steps may not add curvature
+        # extrema (each finds cases the other misses: the extremum-free trajectory can
+        # be blocked at its first step, the plain one can end with an extremum too many)
+        caps = (None,) if reference is None else (None, reference.curvature_extrema)
+        for cap in caps:
+            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
+            if out is not None and _exact(out, ends, dirs, length, fixed):
+                return out
     return None
 
 
