@@ -102,11 +102,6 @@ def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     return float(_distances(curve, ref, np.linspace(*curve.domain, m)).max())
 
 
-def _dense(curve: NurbsData) -> np.ndarray:
-    """Parameters for the tube check of a curve in its input representation."""
-    return np.linspace(*curve.domain, max(400, 8 * curve.n_poles))
-
-
 def _foot(curve: NurbsData, x) -> float:
     """Parameter of the point of ``curve`` nearest to ``x`` (dense samples, then Newton)."""
     u = np.linspace(*curve.domain, 4001)
@@ -281,20 +276,19 @@ class _Run:
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
                 noisy = _denoised(rec, options, self.tol, fix, ref)
             curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
-            m_in = None
-            if sigma:  # a denoised curve is not compared with its noise (_no_less_fair)
-                # fixed 8-point rule per span: a noisy interpolant's exact length costs
-                # 0.1 s at 2000 poles (near-cusps in every span), and only a held length
-                # needs it (below); the report measures the input itself
+            # the input's metrics (adaptive: the length the report measures); a denoised
+            # curve is not compared with its noise (_no_less_fair), so it needs them only
+            # when its length is held: else the fixed 8-point rule per span (the exact
+            # metrics of a 2000-pole noisy interpolant cost 0.1 s: near-cusps in every span)
+            m_in, L = None, None
+            if sigma:
                 L = length(rec.geometry, subdivide=1)
                 if self.mode != "free" and not self._length_allowed(curve.length(), L):
                     # the input's length is mostly noise: holding it would put the noise back
                     self.noisy_length_released.add(i)
-                elif self.mode != "free":  # held: to the digits the report measures
-                    m_in = curve_metrics(rec.geometry)
-            else:
-                m_in = curve_metrics(rec.geometry)  # adaptive: the length the report measures
-            L = m_in.length if m_in is not None else L
+            if not sigma or (self.mode != "free" and i not in self.noisy_length_released):
+                m_in = curve_metrics(rec.geometry)
+                L = m_in.length
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
             p = _Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
             p.metrics_in = m_in
@@ -822,7 +816,7 @@ class _Run:
                 continue
             if p.retouched is not None:
                 after, fixed = p.retouched, p.fixed_in
-                dev = float(_distances(after, p.ref, _dense(after)).max())
+                dev = float(_distances(after, p.ref, retouch.dense_params(after)).max())
             else:
                 after, fixed = NurbsData.from_bspline(p.curve), p.fixed
                 dev = _deviation(p.curve, p.ref)

@@ -39,12 +39,10 @@ show in ``curvature_extrema``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
-from scipy.interpolate import BSpline
 
-from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+from .bspline import BSplineCurve, gauss_legendre
 from .nurbs import NurbsData
 
 __all__ = [
@@ -94,26 +92,11 @@ def derivatives3(curve, u) -> np.ndarray:
 
 
 def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
-    """Homogeneous derivatives by de Boor's algorithm (scipy's compiled ``BSpline``, the
-    same right-continuous spans as :func:`~wireframe_fair.bspline.find_spans`), then the
-    quotient rule; 3-12x faster than the numpy basis routine on 1e3-1e5 points, equal to
-    ~1e-15 relative (tests/test_metrics.py)."""
-    u = np.clip(np.atleast_1d(np.asarray(u, float)), *curve.domain)
-    w = curve.weights
-    if w is None:
-        spl = BSpline.construct_fast(curve.knots, curve.poles, curve.degree, extrapolate=False)
-        return np.stack([spl(u, nu) for nu in range(4)])
-    hom = np.concatenate([curve.poles * w[:, None], w[:, None]], axis=1)
-    spl = BSpline.construct_fast(curve.knots, hom, curve.degree, extrapolate=False)
-    A = np.stack([spl(u, nu) for nu in range(4)])
-    Aw, wt = A[..., :3], A[..., 3:]
-    out = np.empty_like(Aw)
-    for j in range(4):
-        acc = Aw[j].copy()
-        for i in range(1, j + 1):
-            acc -= comb(j, i) * wt[i] * out[j - i]
-        out[j] = acc / wt[0]
-    return out
+    """:meth:`NurbsData.derivatives` to third order (de Boor on the homogeneous poles by
+    scipy's compiled ``BSpline``, the same right-continuous spans as
+    :func:`~wireframe_fair.bspline.find_spans`, then the quotient rule): 3-12x faster
+    than the numpy basis routine on 1e3-1e5 points, equal to ~1e-15 relative."""
+    return curve.derivatives(u, 3)
 
 
 def _breaks(curve) -> np.ndarray:

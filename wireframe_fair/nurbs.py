@@ -3,7 +3,8 @@
 :class:`NurbsData` is the interchange value between the STEP layer (which converts every
 OCCT curve, lines and conics included, to its exact NURBS form) and the numerical layers.
 Evaluation: de Boor on the homogeneous poles (scipy's compiled ``BSpline``). Periodic
-OCCT curves are stored unperiodised (flat, clamped or not), so ``knots`` is always the full flat knot vector of length ``n + degree + 1``.
+OCCT curves are stored unperiodised (flat, clamped or not), so ``knots`` is always the
+full flat knot vector of length ``n + degree + 1``.
 """
 
 from __future__ import annotations
@@ -72,11 +73,11 @@ class NurbsData:
 
     # --------------------------------------------------------------- evaluation
     def derivatives(self, u, nder: int = 1) -> np.ndarray:
-        """``(nder + 1, m, 3)`` points and derivatives (rational: up to second order).
-        De Boor's algorithm on the homogeneous poles (scipy's compiled ``BSpline``),
-        then the quotient rule."""
-        if nder > 2:
-            raise ValueError("NurbsData evaluates up to second derivatives")
+        """``(nder + 1, m, 3)`` points and derivatives, ``nder <= 3``. De Boor's algorithm
+        on the homogeneous poles (scipy's compiled ``BSpline``), then the quotient rule
+        (Piegl & Tiller A4.2); parameters are clipped to the domain."""
+        if nder > 3:
+            raise ValueError("NurbsData evaluates up to third derivatives")
         u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
         w = self.weights
         if w is None:
@@ -85,14 +86,7 @@ class NurbsData:
         hom = np.concatenate([self.poles * w[:, None], w[:, None]], axis=1)
         spl = _BSpline.construct_fast(self.knots, hom, self.degree, extrapolate=False)
         A = np.stack([spl(u, nu) for nu in range(nder + 1)])
-        Aw, wt = A[..., :3], A[..., 3:]
-        out = np.empty((nder + 1,) + Aw.shape[1:])
-        out[0] = Aw[0] / wt[0]
-        if nder >= 1:
-            out[1] = (Aw[1] - wt[1] * out[0]) / wt[0]
-        if nder >= 2:
-            out[2] = (Aw[2] - 2 * wt[1] * out[1] - wt[2] * out[0]) / wt[0]
-        return out
+        return _quotient(A[..., :3], A[..., 3:])
 
     def __call__(self, u, nu: int = 0) -> np.ndarray:
         return self.derivatives(u, nu)[nu]
@@ -153,16 +147,19 @@ def basis_matrices(curve: NurbsData, u, nder: int) -> np.ndarray:
     rows = np.repeat(np.arange(m), k + 1)
     for j in range(nd + 1):
         np.add.at(A[j], (rows, idx.ravel()), (ders[:, j, :] * w[idx]).ravel())
-    if curve.weights is None:
-        return A
-    W = A.sum(axis=2)
-    R = np.empty_like(A)
-    for j in range(nder + 1):
+    return A if curve.weights is None else _quotient(A, A.sum(axis=2, keepdims=True))
+
+
+def _quotient(A: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Derivatives of ``A / W`` from those of ``A`` and ``W`` (leading axis: order, ``W``
+    broadcasting against ``A``): ``C^(j) = (A^(j) - sum_i binom(j, i) W^(i) C^(j-i)) / W``."""
+    out = np.empty(np.broadcast_shapes(A.shape, W.shape))
+    for j in range(A.shape[0]):
         acc = A[j].copy()
         for i in range(1, j + 1):
-            acc -= comb(j, i) * W[i][:, None] * R[j - i]
-        R[j] = acc / W[0][:, None]
-    return R
+            acc -= comb(j, i) * W[i] * out[j - i]
+        out[j] = acc / W[0]
+    return out
 
 
 def insert_knots(curve: NurbsData, per_span: int) -> NurbsData:

@@ -39,10 +39,10 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
 
 A curve that is not fair enough in its own space with few poles gets a second try with
 every span split into ``REFINE`` (exact knot insertion: the same curve, more poles).
-Measured on the corpus (docs/fairing.md "Already fair inputs"): the curves of
-component4.step, trj3_s1-ct-203.stp and nist_ctc_04 that ended less fair at joins made
-G1 come back no less fair than their input, with G1 and positions exact and deviations
-of 1e-7 to 4e-2 of the tolerance.
+Measured on the corpus (docs/fairing.md "Already fair inputs"): curves less fair than
+their input 895 -> 196 over the 54 faired files (component4.stp 10 -> 0,
+trj3_s1-ct-203.stp 33 -> 0, nist_ctc_04 210 -> 1), with G1 and positions exact; most of
+those left sit at joins 0.1-3 degrees off G1.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ import numpy as np
 from . import metrics as M
 from .nurbs import NurbsData, basis_matrices, insert_knots
 
-__all__ = ["retouch", "MAX_POLES"]
+__all__ = ["retouch", "retouchable", "dense_params", "MAX_POLES"]
 
 #: curves with more poles are not retouched (dense Jacobian: 3 n columns)
 MAX_POLES = 160
@@ -70,6 +70,11 @@ PICKED = 7
 PIECES = 4
 #: split of every span for the second try, and the most poles it may reach
 REFINE, MAX_REFINED_POLES = 4, 64
+
+
+def dense_params(curve: NurbsData) -> np.ndarray:
+    """Parameters of the tube and speed checks: at least 200, 8 per pole."""
+    return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
 
 
 def _dk_ds(d1, d2, d3):
@@ -131,17 +136,14 @@ class _Variation:
         K = 0.5 * (K + K.T)
         self.K = K / max(float(np.abs(K).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
-        self.speed0 = np.linalg.norm(curve(self._dense(curve), 1), axis=1)
-
-    @staticmethod
-    def _dense(curve):
-        return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
+        self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
+        self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
         of the input's at every dense sample (a minimiser of ``F`` can otherwise hide
         curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
-        sp = np.linalg.norm(curve(self._dense(curve), 1), axis=1)
+        sp = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
         return bool(np.all(sp >= SPEED_FLOOR * self.speed0))
 
     def smooth(self, A, b):
@@ -279,9 +281,8 @@ def _step(F, rows, P, lam):
     JZ = J @ Z
     H = JZ.T @ JZ
     g = JZ.T @ (r + J @ d0)
-    Kfull = np.kron(np.eye(3), F.K)  # coordinate-major blocks
-    KZ = Z.T @ Kfull @ Z
-    Kd0 = Z.T @ (Kfull @ d0)
+    KZ = Z.T @ F.Kfull @ Z
+    Kd0 = Z.T @ (F.Kfull @ d0)
     scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
     out = []
     for lam_k in lam:
@@ -294,8 +295,7 @@ def _step(F, rows, P, lam):
 
 
 def _in_tube(curve: NurbsData, distance, tol) -> bool:
-    u = np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
-    return bool(np.max(distance(curve, u)) <= TUBE * tol)
+    return bool(np.max(distance(curve, dense_params(curve))) <= TUBE * tol)
 
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
@@ -332,12 +332,10 @@ def _pick(states: list, reference):
     latest of states ever further back (1, 2, 4, ... before the last, and the first):
     the minimum of ``F`` alone can add a curvature extremum that an earlier state
     does not have."""
-    if reference is None:
+    if not states or reference is None:
         return states[-1] if states else None
     n = len(states)
-    back = sorted({n - 1 - (2 ** j - 1) for j in range(PICKED) if 2 ** j - 1 < n} | ({0} if n else set()),
-                  reverse=True)  # the last, then ever further back: n-1, n-2, n-4, ..., 0
-    for i in back:
+    for i in sorted({n - 2 ** j for j in range(PICKED) if 2 ** j <= n} | {0}, reverse=True):
         if not M.less_fair(M.curve_metrics(states[i]), reference):
             return states[i]
     return None
