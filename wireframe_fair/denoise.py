@@ -67,8 +67,9 @@ LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
 
 
 def _greville(g: NurbsData) -> np.ndarray:
-    k, t, n = g.degree, g.knots, g.n_poles
-    u = np.array([t[i + 1:i + k + 1].mean() for i in range(n)])
+    k, t, n = g.degree, np.asarray(g.knots, float), g.n_poles
+    c = np.concatenate([[0.0], np.cumsum(t)])
+    u = (c[k + 1:n + k + 1] - c[1:n + 1]) / k      # mean of t[i + 1 : i + k + 1]
     return np.clip(u, *g.domain)
 
 
@@ -163,18 +164,21 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
 
 def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
     """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
-    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve``."""
+    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
+    the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
+    screen where it can be, so ``max_deviation`` may be the screen's bound, not the
+    measurement)."""
     from .errors import FairingFailed, UsageError
-    from .fit import fit_curve
+    from .fit import Fitter
 
-    g = NurbsData.from_bspline(curve)
-    kw = dict(tolerance=REDUCE * sigma, degree=DEGREE, fixed_every=fixed_every, fixed_points=fixed_points)
-    best = fit_curve(g, **kw)           # the knot search: within the bound, an upper count
+    fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
+                  fixed_every=fixed_every, fixed_points=fixed_points)
+    best = fits.search(screen=True)     # the knot search: within the bound, an upper count
     lo, hi = DEGREE + 1, best.n_control
     while lo < hi:
         mid = (lo + hi) // 2
         try:
-            r = fit_curve(g, n_control=mid, **kw)
+            r = fits.at(mid, screen=True)
         except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
             lo = mid + 1
             continue
@@ -215,10 +219,11 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
 
 
 def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
-    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 20 per
-    sample, uniform in the parameter)."""
+    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 4 per
+    sample, uniform in the parameter: a start for Newton, within an eighth of the
+    samples' spacing of the foot on the smooth curves used here)."""
     from scipy.spatial import cKDTree
 
     a, b = curve.domain
-    dense = np.linspace(a, b, 20 * X.shape[0] + 1)
+    dense = np.linspace(a, b, 4 * X.shape[0] + 1)
     return dense[cKDTree(curve(dense)).query(X)[1]]

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
+from threadpoolctl import threadpool_limits
 
 from . import denoise, retouch
 from . import network as net
@@ -45,6 +46,11 @@ __all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
 MIN_CONTROL = 8
+#: BLAS threads during a run: its dense systems are small (at most a few hundred
+#: unknowns), where OpenBLAS's threads cost more than they give: on 2 cores the noisy
+#: curve's P-spline estimate took 8 ms with two threads and 2.7 ms with one at 200
+#: samples, 24 ms and 12 ms at 2000 (and spikes of 90-110 ms under load). Restored after.
+BLAS_THREADS = 1
 
 
 @dataclass(eq=False)
@@ -989,8 +995,9 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None)
         wireframe = from_shapes(wireframe)
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
-    run = _Run(wireframe, opt)
-    out, curves, info = run.run(progress)
+    with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+        run = _Run(wireframe, opt)
+        out, curves, info = run.run(progress)
     joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets)
     info["options"] = opt.to_dict()
     return FairResult(out, run.graph, curves, tuple(joins), info, _time.perf_counter() - t0)

@@ -34,7 +34,7 @@ from .nurbs import NurbsData
 from .tolerances import TOL
 from .wireframe import Wireframe
 
-__all__ = ["FitResult", "fit_curve", "fit_wireframe", "deviation", "ArcLength",
+__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "deviation", "ArcLength",
            "clamp_to_domain"]
 
 #: Tangent jump (rad) above which an input break is a kink (C0 knot + fixed point).
@@ -443,9 +443,14 @@ def _expand(pb: _Problem, n: int, y: np.ndarray) -> np.ndarray:
 class _Pool:
     """Least-squares samples ``(s, X)`` (X scaled), densified where spans need them."""
 
-    def __init__(self, pb: _Problem):
+    def __init__(self, pb: _Problem, s=None, X=None):
         self.pb = pb
-        self.s, self.X = self._eval(np.linspace(0.0, 1.0, pb.base_samples))
+        self.s, self.X = self._eval(np.linspace(0.0, 1.0, pb.base_samples)) if s is None else (s, X)
+
+    def copy(self) -> "_Pool":
+        """The same samples (a fit at another count starts from the base samples, so
+        that its result does not depend on the counts tried before)."""
+        return _Pool(self.pb, self.s, self.X)
 
     def _eval(self, s_target):
         """Samples near ``s_target``: input parameters by the approximate inverse, their
@@ -508,35 +513,81 @@ def fit_curve(geometry: NurbsData, *, tolerance: float, degree: int = 3,
     the input; the target is the projection). ``n_control`` fixes the number of control
     points (``within_tolerance`` then says whether it suffices). ``keep_knots`` with a
     polynomial input returns the input's degree, knots and poles (clamped to its domain).
+    Several fits of one input (other counts): :class:`Fitter`.
     """
     g = _check(geometry, tolerance, degree, n_control, fixed_every)
     if keep_knots and not g.is_rational:
         return _keep(g, tolerance, fixed_every, fixed_params, fixed_points)
-    pb = _problem(g, degree, fixed_every, fixed_params, fixed_points)
-    if n_control is not None:
+    f = Fitter(g, tolerance=tolerance, degree=degree, fixed_every=fixed_every,
+               fixed_params=fixed_params, fixed_points=fixed_points)
+    return f.search() if n_control is None else f.at(n_control)
+
+
+class Fitter:
+    """The fits of one input at any number of control points (:func:`fit_curve`'s
+    arguments), sharing what does not depend on the count: the input's arc length, its
+    breaks, the fixed points and the base least-squares samples. ``at(n)`` gives the
+    same result as ``fit_curve(..., n_control=n)``, ``search()`` as ``fit_curve(...)``."""
+
+    def __init__(self, geometry: NurbsData, *, tolerance: float, degree: int = 3,
+                 fixed_every: int | None = None, fixed_params=None, fixed_points=None):
+        g = _check(geometry, tolerance, degree, None, fixed_every)
+        self.tolerance = float(tolerance)
+        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points)
+        self._pool = None
+
+    def pool(self) -> _Pool:
+        if self._pool is None:
+            self._pool = _Pool(self.pb)
+        return self._pool.copy()
+
+    def search(self, screen: bool = False) -> FitResult:
+        """The automatic count (:func:`_search`); ``screen`` as in :meth:`at`."""
+        return _search(self.pb, self.tolerance, self.pool(), screen)
+
+    def at(self, n_control: int, screen: bool = False) -> FitResult:
+        """The fit with ``n_control`` control points (``within_tolerance`` says whether
+        it suffices); :class:`UsageError` when the count does not fit the input's breaks,
+        :class:`FairingFailed` when the fixed points cannot be met with it.
+
+        ``screen``: when the parameter-matched residual at the least-squares samples is
+        within the tolerance, that residual (an upper bound of the two-sided distance at
+        those samples) is returned as ``max_deviation`` and the measurement skipped
+        (:meth:`measured` gives it). A search over counts needs only the decisions: on the
+        denoising benchmark's 28 reductions no screened count had a measured deviation
+        above the tolerance."""
+        pb, degree = self.pb, self.pb.degree
+        _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
         t = _fit_knots(spans, pb.breaks, pb.kinks, degree)
         if t.size - degree - 1 != int(n_control):
             raise UsageError(f"n_control={n_control} does not fit {pb.breaks.size} breaks and "
                              f"degree {degree}; try {t.size - degree - 1}")
-        pool = _Pool(pb)
+        pool = self.pool()
         pool.ensure(t, 6)
         sol = _solve(pb, t, pool.s, pool.X)
         if sol is None:
             raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met with "
                                 f"n_control={n_control}")
-        return _result(pb, t, sol[0], tolerance)
-    return _search(pb, tolerance)
+        if screen:
+            bound = float(pool.span_errors(t, BSplineCurve.construct_fast(t, sol[0], degree, False)).max())
+            if bound <= self.tolerance:
+                return _result(pb, t, sol[0], self.tolerance, bound)
+        return _result(pb, t, sol[0], self.tolerance)
+
+    def measured(self, r: FitResult) -> FitResult:
+        """``r`` with its deviation measured (:func:`deviation`), e.g. after a screen."""
+        return _result(self.pb, r.curve.knots, r.curve.control, self.tolerance)
 
 
-def _search(pb: _Problem, tol: float) -> FitResult:
+def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
     """Adaptive refinement: fit, estimate the error per span, split the spans above the
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
     deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
     last fit, ``within_tolerance`` False)."""
     k = pb.degree
     knots = _initial_knots(pb, int(np.clip(pb.g.breakpoints().size - 1, 1, 8)))
-    pool, work, per, last, retries = _Pool(pb), tol, 6, None, 0
+    work, per, last, retries = tol, 6, None, 0
     while True:
         pool.ensure(knots, per)
         sol = _solve(pb, knots, pool.s, pool.X)
@@ -554,6 +605,8 @@ def _search(pb: _Problem, tol: float) -> FitResult:
         bad[0] |= not alpha > 0
         bad[-1] |= not beta > 0
         if not bad.any():
+            if screen and work == tol:   # every span's sampled residual within tol
+                return _result(pb, knots, P, tol, float(err.max()))
             last = _result(pb, knots, P, tol)
             if last.within_tolerance or retries >= MAX_RETRIES:
                 return last
@@ -568,9 +621,9 @@ def _search(pb: _Problem, tol: float) -> FitResult:
         knots = _split(knots, idx, pieces)
 
 
-def _result(pb: _Problem, t, P, tol) -> FitResult:
+def _result(pb: _Problem, t, P, tol, dev=None) -> FitResult:
     curve = BSplineCurve(t, P, pb.degree, closed=False)
-    dev = _fit_deviation(curve, pb)
+    dev = _fit_deviation(curve, pb) if dev is None else dev
     fs = np.concatenate([[0.0], pb.fixed_s, [1.0]])
     fp = np.vstack([pb.ends[:1], pb.fixed_p, pb.ends[1:]])
     order = np.argsort(fs, kind="stable")

@@ -77,18 +77,19 @@ def _is_rational(curve) -> bool:
     return isinstance(curve, NurbsData) and curve.is_rational
 
 
-def derivatives3(curve, u) -> np.ndarray:
-    """``(4, m, 3)``: points and first three derivatives at parameters ``u``.
+def derivatives3(curve, u, nder: int = 3) -> np.ndarray:
+    """``(nder + 1, m, 3)``: points and first ``nder`` (default three) derivatives at
+    parameters ``u``.
 
     Derivatives above the degree are zero inside a span. NurbsData parameters are clipped
     to the domain; closed BSplineCurve parameters wrap (as their own evaluation does).
     """
     _check_curve(curve)
     if isinstance(curve, BSplineCurve):
-        nd = min(3, curve.degree)
+        nd = min(nder, curve.degree)
         d = curve.derivatives(u, nd)
-        return np.concatenate([d, np.zeros((3 - nd,) + d.shape[1:])]) if nd < 3 else d
-    return _nurbs_derivatives3(curve, u)
+        return np.concatenate([d, np.zeros((nder - nd,) + d.shape[1:])]) if nd < nder else d
+    return curve.derivatives(u, nder) if nder != 3 else _nurbs_derivatives3(curve, u)
 
 
 def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
@@ -154,8 +155,14 @@ def _local(curve, u) -> _Local:
 
 def curvature(curve, u) -> np.ndarray:
     """Unsigned curvature ``k = |x' x x''| / |x'|^3`` at parameters ``u``: ``(m,)``;
-    NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole)."""
-    return _local(curve, u).k
+    NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole).
+    (The same values as :func:`_local`'s ``k``, without the third derivative.)"""
+    _, d1, d2 = derivatives3(curve, u, 2)
+    sp = np.linalg.norm(d1, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.linalg.norm(np.cross(d1, d2), axis=1) / sp**3
+    k[sp == 0] = np.nan
+    return k
 
 
 def curvature_vectors(curve, u) -> np.ndarray:
@@ -321,6 +328,13 @@ def count_extrema(values, delta: float, cyclic: bool = False) -> int:
 
 
 def _zigzag(v, delta):
+    # the walk changes state only at turning points: keep the first and last samples
+    # and those where the sequence turns (the same count, a fraction of the loop)
+    dv = np.sign(np.diff(v))
+    nz = np.nonzero(dv)[0]
+    if nz.size > 1:
+        turn = nz[1:][dv[nz[1:]] != dv[nz[:-1]]]
+        v = v[np.concatenate([[0], turn, [v.size - 1]])]
     trend, ext, count = 0, v[0], 0
     for x in v[1:]:
         if trend == 0:
