@@ -237,11 +237,16 @@ class _UnitSpeed:
         return np.clip(np.asarray(s, float), 0.0, 1.0)
 
 
-def _fit_deviation(curve: BSplineCurve, pb) -> float:
-    """:func:`deviation` of a fit against its input, reusing the input's arc length."""
+def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf) -> float:
+    """:func:`deviation` of a fit against its input, reusing the input's arc length.
+    When the fit's side alone (its own samples onto the input) exceeds ``above``, that
+    side is returned: a lower bound, enough to say the fit is out of ``above``."""
     f = NurbsData.from_bspline(curve)
     u = _UnitSpeed()
-    return max(_one_sided(f, pb.g, u, pb.arc, 20, 200, 5), _one_sided(pb.g, f, pb.arc, u, 20, 200, 5))
+    fit_side = _one_sided(f, pb.g, u, pb.arc, 20, 200, 5)
+    if fit_side > above:
+        return fit_side
+    return max(fit_side, _one_sided(pb.g, f, pb.arc, u, 20, 200, 5))
 
 
 def _as_nurbs(c) -> NurbsData:
@@ -550,12 +555,14 @@ class Fitter:
         it suffices); :class:`UsageError` when the count does not fit the input's breaks,
         :class:`FairingFailed` when the fixed points cannot be met with it.
 
-        ``screen``: when the parameter-matched residual at the least-squares samples is
-        within the tolerance, that residual (an upper bound of the two-sided distance at
-        those samples) is returned as ``max_deviation`` and the measurement skipped
-        (:meth:`measured` gives it). A search over counts needs only the decisions: on the
-        denoising benchmark's 28 reductions no screened count had a measured deviation
-        above the tolerance."""
+        ``screen``: a search over counts needs only the decision. When the
+        parameter-matched residual at the least-squares samples is within the tolerance,
+        that residual (an upper bound of the two-sided distance at those samples) is
+        returned as ``max_deviation`` and the measurement skipped (on the denoising
+        benchmark's 28 reductions no screened count had a measured deviation above the
+        tolerance); else, when the fit's own samples are already farther than the
+        tolerance from the input, that one-sided distance (a lower bound) is returned.
+        :meth:`measured` gives the measurement."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
@@ -573,6 +580,8 @@ class Fitter:
             bound = float(pool.span_errors(t, BSplineCurve.construct_fast(t, sol[0], degree, False)).max())
             if bound <= self.tolerance:
                 return _result(pb, t, sol[0], self.tolerance, bound)
+            curve = BSplineCurve(t, sol[0], degree, closed=False)
+            return _result(pb, t, sol[0], self.tolerance, _fit_deviation(curve, pb, self.tolerance))
         return _result(pb, t, sol[0], self.tolerance)
 
     def measured(self, r: FitResult) -> FitResult:
