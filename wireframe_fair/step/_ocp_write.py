@@ -8,16 +8,18 @@ and ``write.step.unit`` are both the output unit, so coordinates are written as 
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 
 from OCP.BRep import BRep_Builder
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
 from OCP.Geom import Geom_BSplineCurve
 from OCP.gp import gp_Pnt
-from OCP.IFSelect import IFSelect_ReturnStatus
 from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
 from OCP.STEPCAFControl import STEPCAFControl_Controller, STEPCAFControl_Writer
 from OCP.STEPControl import STEPControl_StepModelType
+from OCP.StepData import StepData_StepWriter
 from OCP.TColgp import TColgp_Array1OfPnt
 from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
 from OCP.TCollection import TCollection_ExtendedString
@@ -29,7 +31,17 @@ from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
 from ._ocp import ext_string, set_statics
 
-__all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS"]
+__all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS", "REAL_FORMAT"]
+
+#: printf format of every real in the written file: 16 significant digits. OCCT's own
+#: writer keeps 12 decimals (13 significant digits; absolute 5e-13 for values in
+#: [0.1, 1000)), which turns a G1 join carried by a control leg of length l at
+#: coordinates |x| by up to ~5e-13 |x| / l rad: 1.8e-6 deg on trj4_pm2 (a 0.003 mm leg
+#: near x = 1000 mm), 0.011 deg on t4mec's 1e-9 legs. "%.15E" is at most 23 characters
+#: for any double (OCCT formats a real into a 24-byte buffer, so "%.16E" with a
+#: three-digit exponent would overflow it), and zero suppression stays off (OCCT's
+#: scans only 16 characters for the exponent and cuts a longer number there).
+REAL_FORMAT = "%.15E"
 
 #: our unit name -> write.step.unit value
 STEP_UNIT = {"mm": "MM", "cm": "CM", "m": "M", "inch": "INCH", "foot": "FT", "um": "UM",
@@ -121,6 +133,17 @@ def write_plain(parts: list, path: str, unit: str, unit_mm: float, schema: str) 
             getattr(writer, mode)(False)
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         raise RuntimeError("OCCT transfer to STEP failed")
-    status = writer.Write(path)
-    if status != IFSelect_ReturnStatus.IFSelect_RetDone:
-        raise RuntimeError(f"OCCT writer returned {str(status).split('_')[-1]}")
+    # the model is written by a StepData_StepWriter of our own (what writer.Write does
+    # inside, with OCCT's default real format): the same file but for REAL_FORMAT
+    session = writer.ChangeWriter()
+    model = session.Model()
+    if model is None:
+        raise RuntimeError("OCCT transfer to STEP produced no model")
+    out = StepData_StepWriter(model)
+    out.FloatWriter().SetFormat(REAL_FORMAT)
+    out.SendModel(session.WS().Protocol())
+    buf = io.BytesIO()
+    if not out.Print(buf):
+        raise RuntimeError("OCCT STEP writer could not print the model")
+    with open(path, "wb") as fh:
+        fh.write(buf.getvalue())
