@@ -134,18 +134,50 @@ class Rows:
 _LENGTH_RULES: dict = {}
 
 
+#: pieces per span of :func:`precise_length`'s rules, tried in turn until two agree
+LENGTH_PIECES = (2, 8, 64)
+
+
 def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
-    """Arc length by ``n_gauss``-point Gauss per span, with the derivative matrix of the
-    rule cached per knot vector (a run evaluates the same knots thousands of times)."""
-    key = (curve.degree, curve.closed, curve.n_control, n_gauss, curve.knots.tobytes())
+    """Arc length to ~1e-15 relative: ``n_gauss``-point Gauss on every span cut into 1
+    and 2 pieces, and when those disagree beyond 1e-13, into 8 and 64 pieces in turn
+    (the finest that agrees with the one before wins). One rule per span is not enough
+    where the speed varies by orders within a span: a cubic faired from a micro-hooked
+    degree-11 edge of trj4_pm2 (end leg 0.003 mm of 42 mm) measured 1e-7 short, so its
+    length row "held" a curve 1e-7 too long. Rules are cached per knot vector (a run
+    evaluates the same knots thousands of times)."""
+    prev = _rule_length(curve, n_gauss, 1)
+    for pieces in LENGTH_PIECES:
+        L = _rule_length(curve, n_gauss, pieces)
+        if abs(L - prev) <= 1e-13 * abs(L):
+            return L
+        prev = L
+    return prev
+
+
+def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
+    key = (curve.degree, curve.closed, curve.n_control, n_gauss, pieces, curve.knots.tobytes())
     rule = _LENGTH_RULES.get(key)
     if rule is None:
         if len(_LENGTH_RULES) > 4096:
             _LENGTH_RULES.clear()
-        u, w = curve.quadrature(n_gauss)
+        u, w = curve.quadrature(n_gauss) if pieces == 1 else _split_rule(curve, n_gauss, pieces)
         rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
     D, w = rule
     return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
+
+
+def _split_rule(curve: BSplineCurve, n_gauss: int, pieces: int):
+    """Gauss points and weights of ``curve.quadrature(n_gauss)`` on every span cut into
+    ``pieces`` equal parts."""
+    from .bspline import gauss_legendre
+
+    x, wx = gauss_legendre(n_gauss)  # on [0, 1]
+    br = curve.breakpoints
+    h = np.diff(br) / pieces
+    starts = (br[:-1, None] + h[:, None] * np.arange(pieces)[None, :]).ravel()
+    hh = np.repeat(h, pieces)
+    return (starts[:, None] + hh[:, None] * x[None, :]).ravel(), (hh[:, None] * wx[None, :]).ravel()
 
 
 def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
