@@ -783,7 +783,14 @@ class _Run:
             dirs = []
             for e in (0, 1):
                 v = int(self.graph.curve_ends[i, e])
-                held = (i, e) in self.partner or self.graph.valence[v] > 1
+                mate = self.partner.get((i, e))
+                if mate is not None and (mate[0] not in self.plans or self.plans[mate[0]].kept):
+                    # the partner is exact boundary data: continue its tangent, not the
+                    # final state's (whose G1 row may not have closed: trj4_pm2's #7891,
+                    # a micro-hooked edge, ended 0.003 deg off a curve kept as its input)
+                    dirs.append(-self._fixed_outgoing(*mate))
+                    continue
+                held = mate is not None or self.graph.valence[v] > 1
                 dirs.append(_outgoing(p.curve, e) if held else None)
             fixed = [(_foot(g, x), x) for _, x in p.fixed]
             hold = self.mode != "free" and i not in self.length_released  # a band: the input length
