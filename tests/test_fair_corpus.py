@@ -23,17 +23,13 @@ from wireframe_fair.acceptance import BOUNDS, measure
 
 #: the largest files (1800+ curves, minutes each) run in the benchmark, not here
 SLOW = {"occt/trj4_pm2-ec-214.stp", "gmsh/tough_second_order.step"}
-#: known defect, open in the fairing issue: degree-13 Beziers whose last two poles are
-#: 1e-5 apart (a micro-hook) give fitted curves whose end tangent sits on a leg of 1e-9;
-#: STEP keeps 13 significant digits, so that G1 join reads back at 0.011 deg
-KNOWN = {"occt/t4mec.stp"}
 
 
 def _files():
     rows = corpus_manifest()
     return [r["file"] for r in rows
             if r["category"] in ("1", "2") and int(r["bspline_edges"] or 0) > 0
-            and r["reads_ok"] == "True" and r["file"] not in SLOW | KNOWN]
+            and r["reads_ok"] == "True" and r["file"] not in SLOW]
 
 
 @pytest.mark.corpus

@@ -164,6 +164,42 @@ def test_sliver_below_the_merge_distance_joins_nothing():
     assert g.degenerate == () and g.curve_ends[0, 0] == g.curve_ends[0, 1] and len(g.joins) == 1
 
 
+def hooked(body_end, hook_dir, hook_len=1e-7):
+    """A straight cubic from the origin to ``body_end`` whose last leg turns onto
+    ``hook_dir`` for ``hook_len``: a micro-hook far below the 0.001 mm merge distance."""
+    q = np.asarray(body_end, float)
+    P = [np.zeros(3), q / 3, 2 * q / 3, q, q + hook_len * np.asarray(hook_dir, float)]
+    return NurbsData(3, [0, 0, 0, 0, 0.5, 1, 1, 1, 1], np.array(P))
+
+
+def test_a_micro_hook_makes_a_join_a_corner_not_a_smooth_one():
+    """Two edges whose exact end tangents agree only through micro-hooks (t4mec.stp:
+    91 degrees within 4e-7 mm of the end) meet at the corner of their bodies; without the
+    hooks the same tangents make a smooth join. An arc turning as fast near its end is no
+    hook, and neither is an exactly straight end."""
+    from wireframe_fair.graph import hooked_directions
+
+    tol = 1e-3
+    a = hooked((1, 0, 0), (0, 1, 0))                        # along x, hooks onto +y
+    end = a.end_points()[1]
+    b = NurbsData(1, [0, 0, 1, 1], np.array([end, end + (0, 1, 0)]))  # leaves along +y
+    h = hooked_directions(a, tol)
+    assert h is not None and np.allclose(h[1], (1, 0, 0), atol=1e-4)   # the body's direction
+    assert np.allclose(h[0], (1, 0, 0))                                 # start: no hook
+    (join,) = build_graph(wf([a, b]), merge_tol=tol).joins
+    assert not join.smooth and join.angle_deg == pytest.approx(90.0, abs=0.1)
+    # the exact tangents alone (a straight end, no hook) meet smoothly
+    straight = NurbsData(1, [0, 0, 1, 1], np.array([end - (0, 1, 0), end]))
+    (join,) = build_graph(wf([straight, b]), merge_tol=tol).joins
+    assert join.smooth
+    assert hooked_directions(straight, tol) is None
+    # an arc of radius 10 merge distances turns 5.7 deg within the first: not a hook
+    th = np.linspace(0, np.pi / 2, 40)
+    arc = NurbsData.from_bspline(BSplineCurve.interpolate(10 * tol * np.c_[np.cos(th), np.sin(th), 0 * th],
+                                                          degree=5))
+    assert hooked_directions(arc, tol) is None
+
+
 # ------------------------------------------------------------------- corpus
 
 

@@ -26,7 +26,7 @@ from .tolerances import TOL
 from .wireframe import Wireframe
 
 __all__ = ["Join", "Chain", "WireframeGraph", "build_graph", "chains", "exact_shape",
-           "default_merge_tol", "end_directions", "pair_angle_deg"]
+           "default_merge_tol", "end_directions", "hooked_directions", "pair_angle_deg"]
 
 #: Absolute merge distance in millimetres (CATIA's default merging distance).
 MERGE_MM = 1e-3
@@ -185,6 +185,44 @@ def end_directions(geometry: NurbsData) -> np.ndarray:
     return out
 
 
+#: an end is a micro-hook when its tangent turns by more than HOOK_DEG within the merge
+#: distance of the end and by HOOK_RATIO times more there than over the next 9 merge
+#: distances (an arc of any radius turns 9x more over the second stretch than the first)
+HOOK_DEG, HOOK_RATIO = 1.0, 10.0
+
+
+def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
+    """``(2, 3)`` unit tangents at start and end (the curve's sense) where the exact end
+    tangent belongs to a micro-hook: the tangent where the curve leaves the ball of
+    radius ``reach`` (the merge distance) around that end; the exact end tangent at an
+    end without a hook. ``None`` when neither end has one.
+
+    Fitted industrial edges can end in hooks far below any modelling resolution:
+    occt/t4mec.stp has degree-13 Beziers whose tangent turns 91 degrees within the last
+    4e-7 mm (1e-6 of the edge) and a partner hooked the same way, so the exact end
+    tangents agree to 1.5e-6 deg while the edges meet at a 95-degree corner."""
+    if not reach > 0:
+        return None
+    a, b = geometry.domain
+    f = np.geomspace(1e-13, 1.0, 79)
+    out, hooked = end_directions(geometry), False
+    for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
+        x, d1 = geometry.derivatives(u, 1)
+        dist = np.linalg.norm(x - geometry(np.array([a, b][e]))[0], axis=1)
+        k1 = int(np.argmax(dist >= reach))
+        k10 = int(np.argmax(dist >= 10 * reach))
+        if dist[k1] < reach or dist[k10] < 10 * reach:
+            continue  # the curve stays within reach: no tangent to resolve
+        t = d1 / np.maximum(np.linalg.norm(d1, axis=1), 1e-300)[:, None] * (1.0 if e == 0 else -1.0)
+        t0 = out[e] * (1.0 if e == 0 else -1.0)
+        near = pair_angle_deg(t0, -t[k1])
+        far = pair_angle_deg(t[k1], -t[k10])
+        if near > HOOK_DEG and near > HOOK_RATIO * far:
+            out[e] = t[k1] * (1.0 if e == 0 else -1.0)
+            hooked = True
+    return out if hooked else None
+
+
 #: a B-spline whose points lie on a line or a circle to this fraction of its length is one
 EXACT_SHAPE_RTOL = 1e-9
 
@@ -234,16 +272,23 @@ def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
 # --------------------------------------------------------------------------- joins
 
 
-def _vertex_joins(v: int, ends, dirs, angle_deg: float) -> list[Join]:
-    """Joins at one vertex: one pair at valence 2; greedy smooth pairs, then a corner."""
+def _vertex_joins(v: int, ends, dirs, angle_deg: float, hooks=None) -> list[Join]:
+    """Joins at one vertex: one pair at valence 2; greedy smooth pairs, then a corner.
+    ``hooks``: ``{curve: (2, 3) outgoing directions}`` past the micro-hooks of those
+    curves (:func:`hooked_directions`); a pair's angle is the larger of the exact and the
+    resolved one, so a hook can make a join a corner but never a smooth one."""
     if len(ends) < 2:
         return []
     out_dir = [dirs[c, e] for c, e in ends]
+    res_dir = [hooks[c][e] if hooks and c in hooks else dirs[c, e] for c, e in ends]
+
+    def angle(i, j):
+        return max(pair_angle_deg(out_dir[i], out_dir[j]), pair_angle_deg(res_dir[i], res_dir[j]))
+
     if len(ends) == 2:
-        ang = pair_angle_deg(out_dir[0], out_dir[1])
+        ang = angle(0, 1)
         return [Join(v, tuple(ends), ang, bool(ang < angle_deg))]
-    cand = sorted((pair_angle_deg(out_dir[i], out_dir[j]), i, j)
-                  for i in range(len(ends)) for j in range(i + 1, len(ends)))
+    cand = sorted((angle(i, j), i, j) for i in range(len(ends)) for j in range(i + 1, len(ends)))
     used, joins = set(), []
     for ang, i, j in cand:
         if ang < angle_deg and i not in used and j not in used:
@@ -277,10 +322,15 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
     verts, index = merge_points(ends, tol) if n else (np.zeros((0, 3)), np.zeros(0, np.int64))
     curve_ends = index.reshape(n, 2)
     verts, curve_ends, degenerate = _isolate_slivers(wireframe, ends, verts, curve_ends, tol)
+    hooks = {}
+    for i, rec in enumerate(wireframe.curves):
+        h = hooked_directions(rec.geometry, tol)
+        if h is not None:
+            hooks[i] = h * np.array([[1.0], [-1.0]])
     joins = []
     for v in range(verts.shape[0]):
         c, e = np.nonzero(curve_ends == v)
-        joins += _vertex_joins(v, [(int(a), int(b)) for a, b in zip(c, e)], dirs, angle)
+        joins += _vertex_joins(v, [(int(a), int(b)) for a, b in zip(c, e)], dirs, angle, hooks)
     verts.setflags(write=False)
     curve_ends.setflags(write=False)
     dirs.setflags(write=False)
