@@ -68,7 +68,7 @@ def test_convert_round_trip(name, tmp_path):
             assert np.allclose(a.color, b.color, atol=1e-6)
     worst = max(deviation(b.geometry, a.geometry, per_span=5, minimum=50)
                 for a, b in zip(wf_in.curves, wf_out.curves))
-    # re-read control points carry about 13 significant digits (docs/step-io.md)
+    # re-read control points carry 16 significant digits (docs/step-io.md)
     assert worst <= tol * (1 + 1e-6) + 1e-12 * wf_in.diagonal()
     assert summary["max_deviation"] <= tol
 

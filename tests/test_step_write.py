@@ -60,13 +60,40 @@ def test_round_trip_names_colours_layers_geometry(tmp_path):
         assert (a.color is None and b.color is None) or np.allclose(a.color, b.color, atol=1e-6)
         assert b.part == "Teil ö"
         assert b.geometry.degree == a.geometry.degree
-        # written with 12-13 significant digits (1/3 is not exact in the file)
-        assert np.allclose(b.geometry.knots, a.geometry.knots, rtol=0, atol=1e-12)
-        assert np.allclose(b.geometry.poles, a.geometry.poles, rtol=1e-12, atol=1e-12)
+        # written with 16 significant digits (REAL_FORMAT; OCCT's own 12 decimals failed
+        # this by 1e-4 relative at 1/3-like poles near 10)
+        assert np.allclose(b.geometry.knots, a.geometry.knots, rtol=1e-15, atol=1e-16)
+        assert np.allclose(b.geometry.poles, a.geometry.poles, rtol=1e-15, atol=1e-16)
     assert got.curves[-1].geometry.is_rational
     assert _max_sample_distance(wf, got) < 1e-9
     assert compare(properties(wf), properties(got), 1e-12)["ok"]
     assert sorted(os.listdir(tmp_path)) == ["out.step"]  # no temporary file left
+
+
+def test_g1_joins_on_short_legs_far_from_the_origin_survive_writing(tmp_path):
+    """Twenty pairs of cubics meeting G1 at 1000-9000 mm from the origin, each tangent
+    carried by 0.01 mm legs: with OCCT's default reals (13 significant digits above
+    1000: up to 5e-10 mm off) a written join reads back up to ~3e-6 deg off; with 16
+    digits (5e-13 mm) below 1e-7 deg. The fairing's G1 bound is 1e-6 deg."""
+    from wireframe_fair.graph import end_directions, pair_angle_deg
+
+    rng = np.random.default_rng(3)
+    recs, before = [], []
+    for k in range(20):
+        x0 = rng.uniform(1000.0, 9000.0, 3)
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        a = NurbsData(3, [0, 0, 0, 0, 1, 1, 1, 1], np.array([x0 - 7 * d + (0, 3, 1), x0 - 3 * d + (1, 0, 0),
+                                                            x0 - 1e-2 * d, x0]))
+        b = NurbsData(3, [0, 0, 0, 0, 1, 1, 1, 1], np.array([x0, x0 + 1e-2 * d, x0 + 3 * d + (0, 1, 0),
+                                                            x0 + 6 * d + (1, 2, 0)]))
+        recs += [CurveRecord(f"a{k}", None, "bspline", a), CurveRecord(f"b{k}", None, "bspline", b)]
+        before.append(pair_angle_deg(-end_directions(a)[1], end_directions(b)[0]))
+    out = tmp_path / "g1.step"
+    write_step(Wireframe(tuple(recs), unit="mm", unit_mm=1.0), out)
+    got = [c.geometry for c in read_step(out).curves]
+    after = [pair_angle_deg(-end_directions(got[2 * k])[1], end_directions(got[2 * k + 1])[0]) for k in range(20)]
+    assert max(before) < 1e-7 and max(after) < 1e-7
 
 
 @pytest.mark.parametrize("unit,unit_mm,needle", [

@@ -1,14 +1,14 @@
 """``write_step``: a wireframe to a STEP file, verified before it replaces the target.
 
-1. every curve's exact NURBS is written through ``STEPCAFControl_Writer`` (XCAF
+1. every curve's exact NURBS is transferred by ``STEPCAFControl_Writer`` (XCAF
    document: names, colours, layers, one product per part) into a temporary file in the
    output directory;
 2. the written text is checked (:func:`precheck`: finite reals -- the writer writes the
    text ``NAN``/``INF`` and still reports success);
 3. the temporary file is re-read with :func:`read_step` (child process) and compared:
    same curve count, names, colours, layers and unit, geometry within
-   ``TOL.verify`` x model diagonal at dense samples (re-read control points agree to
-   about 13 digits, ../shared/docs/step-io.md);
+   ``TOL.verify`` x model diagonal at dense samples (reals are written with 16
+   significant digits, ``_ocp_write.REAL_FORMAT``; docs/step-io.md);
 4. only then ``os.replace`` onto the target. On any failure the temporary file is
    removed, an existing target is untouched, and :class:`WriteFailed` is raised.
 
