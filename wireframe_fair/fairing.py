@@ -359,7 +359,7 @@ class _Run:
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
             for u, target in p.fixed:
                 rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
-            self._length_row(rows, c, p)
+            self._length_row(rows, c, p, exact)
         return rows
 
     def _tangent_rows(self, rows, pos, i, e, end, nb, exact, done):
@@ -406,7 +406,7 @@ class _Run:
         band = self.band if self.mode == "band" else 1e-9
         return self.mode == "free" or abs(L - L_in) <= band * L_in
 
-    def _length_row(self, rows, c, p):
+    def _length_row(self, rows, c, p, exact: bool = False):
         if self.mode == "free" or p.index in self.length_released or p.index in self.noisy_length_released:
             return
         target = p.length_in
@@ -416,7 +416,7 @@ class _Run:
             if lo <= L <= hi:
                 return
             target = min(max(L, lo), hi)
-        rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"))
+        rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"), precise=exact)
 
     # ----------------------------------------------------------------- stepping
     def _step(self, active, tau):

@@ -120,10 +120,13 @@ class Rows:
             ent += [(cb, eb, k, -e[k] / scale_b) for k in range(3)]
             self.add(ent, 0.0, label)
 
-    def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None):
-        """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``."""
+    def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None,
+               precise: bool = True):
+        """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``; the length
+        by :func:`precise_length` (``precise``, the exact rows of a final projection) or by
+        its first rule alone (a flow step: the linearisation is redone every step)."""
         g = length_gradient(curve, quad_data(curve, basis))
-        L = precise_length(curve)  # the length itself to ~1e-15 (the bound is 1e-9)
+        L = precise_length(curve) if precise else _rule_length(curve, 12, 1)
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
