@@ -187,11 +187,11 @@ def test_a_micro_hook_makes_a_join_a_corner_not_a_smooth_one():
     assert h is not None and np.allclose(h[1], (1, 0, 0), atol=1e-4)   # the body's direction
     assert np.allclose(h[0], (1, 0, 0))                                 # start: no hook
     (join,) = build_graph(wf([a, b]), merge_tol=tol).joins
-    assert not join.smooth and join.angle_deg == pytest.approx(90.0, abs=0.1)
+    assert not join.smooth and join.hooked and join.angle_deg == pytest.approx(90.0, abs=0.1)
     # the exact tangents alone (a straight end, no hook) meet smoothly
     straight = NurbsData(1, [0, 0, 1, 1], np.array([end - (0, 1, 0), end]))
     (join,) = build_graph(wf([straight, b]), merge_tol=tol).joins
-    assert join.smooth
+    assert join.smooth and not join.hooked
     assert hooked_directions(straight, tol) is None
     # an arc of radius 10 merge distances turns 5.7 deg within the first: not a hook
     th = np.linspace(0, np.pi / 2, 40)

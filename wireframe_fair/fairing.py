@@ -35,7 +35,7 @@ from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .fit import fit_curve
 from .flows import get_flow
-from .graph import build_graph, end_directions, exact_shape, pair_angle_deg
+from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
 from .nurbs import NurbsData
 from .options import FairOptions
@@ -959,8 +959,18 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     same sense, position error of the curve ends to the vertex."""
     from .metrics import tangent_angle_deg
 
-    def outdir(wf, c, e):
-        return end_directions(wf.curves[c].geometry)[e] * (1.0 if e == 0 else -1.0)
+    def outdir(wf, c, e, past_hook=False):
+        g = wf.curves[c].geometry
+        h = hooked_directions(g, graph.merge_tol) if past_hook else None
+        return (end_directions(g) if h is None else h)[e] * (1.0 if e == 0 else -1.0)
+
+    def pair_angle(wf, a, ea, b, eb, hooked):
+        """A corner at a micro-hook shows the larger of its exact angle and the one past
+        the hook (the one its classification saw); G1 is about the exact tangents."""
+        ang = tangent_angle_deg(outdir(wf, a, ea), -outdir(wf, b, eb))
+        if hooked:
+            ang = max(ang, tangent_angle_deg(outdir(wf, a, ea, True), -outdir(wf, b, eb, True)))
+        return ang
 
     out = []
     for j in graph.joins:
@@ -970,19 +980,21 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
                                            - (targets[j.vertex] if targets else v))) for c, e in ends)
         if j.is_pair:
             (a, ea), (b, eb) = ends
-            ang_in = tangent_angle_deg(outdir(before, a, ea), -outdir(before, b, eb))
-            ang_out = tangent_angle_deg(outdir(after, a, ea), -outdir(after, b, eb))
             g1 = (a, ea) in partner
             kind = "g1" if g1 else "corner"
+            hooked = j.hooked and not g1
+            ang_in = pair_angle(before, a, ea, b, eb, hooked)
+            ang_out = pair_angle(after, a, ea, b, eb, hooked)
         else:
             others = graph.incident(j.vertex)
 
             def corner_angle(wf):
-                angs = [tangent_angle_deg(outdir(wf, c, e), -outdir(wf, d, g))
+                angs = [pair_angle(wf, c, e, d, g, j.hooked)
                         for c, e in ends for d, g in others if (d, g) != (c, e)]
                 return min(angs) if angs else float("nan")
             ang_in, ang_out, kind = corner_angle(before), corner_angle(after), "corner"
         out.append(dict(vertex=[float(x) for x in v], ends=[list(x) for x in ends], kind=kind,
+                        hooked=bool(j.hooked),
                         angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
                         position_error=pos_err, same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
     return out
@@ -1049,7 +1061,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
                             f"tolerance {tol:.6g}; no output written", path=input_path)
     faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}
     joins = [dict(vertex=j["vertex"], curves=[wf.curves[c].label for c, _ in j["ends"]], kind=j["kind"],
-                  faired=any(c in faired for c, _ in j["ends"]),
+                  faired=any(c in faired for c, _ in j["ends"]), hooked=j["hooked"],
                   angle_in_deg=j["angle_in_deg"], angle_out_deg=j["angle_out_deg"],
                   position_error=j["position_error"], same_sense=j["same_sense"]) for j in res.joins]
     run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)

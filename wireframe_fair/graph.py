@@ -41,7 +41,9 @@ class Join:
     1 = end); angle_deg : tangent angle of the pair (for a corner set: the smallest angle
     between one of its ends and any other end at the vertex, ``nan`` if there is none);
     smooth : the pair continues below the angle threshold (G1); corner_set : the
-    leftover ends of a vertex of valence >= 3 (G0 to the vertex).
+    leftover ends of a vertex of valence >= 3 (G0 to the vertex); hooked : one of its
+    ends is a micro-hook (:func:`hooked_directions`), so ``angle_deg`` is the larger of
+    the exact angle and the one past the hook.
     """
 
     vertex: int
@@ -50,6 +52,7 @@ class Join:
     smooth: bool
 
     corner_set: bool = False
+    hooked: bool = False
 
     @property
     def is_pair(self) -> bool:
@@ -281,24 +284,25 @@ def _vertex_joins(v: int, ends, dirs, angle_deg: float, hooks=None) -> list[Join
         return []
     out_dir = [dirs[c, e] for c, e in ends]
     res_dir = [hooks[c][e] if hooks and c in hooks else dirs[c, e] for c, e in ends]
+    hook = [bool(np.any(r != o)) for r, o in zip(res_dir, out_dir)]
 
     def angle(i, j):
         return max(pair_angle_deg(out_dir[i], out_dir[j]), pair_angle_deg(res_dir[i], res_dir[j]))
 
     if len(ends) == 2:
         ang = angle(0, 1)
-        return [Join(v, tuple(ends), ang, bool(ang < angle_deg))]
+        return [Join(v, tuple(ends), ang, bool(ang < angle_deg), False, hook[0] or hook[1])]
     cand = sorted((angle(i, j), i, j) for i in range(len(ends)) for j in range(i + 1, len(ends)))
     used, joins = set(), []
     for ang, i, j in cand:
         if ang < angle_deg and i not in used and j not in used:
             used.update((i, j))
-            joins.append(Join(v, (ends[i], ends[j]), ang, True))
+            joins.append(Join(v, (ends[i], ends[j]), ang, True, False, hook[i] or hook[j]))
     rest = [i for i in range(len(ends)) if i not in used]
     if rest:
         angs = [a for a, i, j in cand if (i in rest or j in rest) and np.isfinite(a)]
         joins.append(Join(v, tuple(ends[i] for i in rest),
-                          min(angs) if angs else float("nan"), False, True))
+                          min(angs) if angs else float("nan"), False, True, any(hook[i] for i in rest)))
     return joins
 
 

@@ -39,8 +39,8 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "lengt
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair")
 #: Keys of ``report["joins"][i]``.
-JOIN_KEYS = ("vertex", "curves", "kind", "faired", "angle_in_deg", "angle_out_deg", "same_sense",
-             "position_error")
+JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "angle_out_deg",
+             "same_sense", "position_error")
 #: Keys of ``report["summary"]``.
 SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins",
                 "max_g1_angle_deg", "max_g1_angle_unfaired_deg",
@@ -142,7 +142,7 @@ def join_entry(j: dict, index: int = 0) -> dict:
     vertex = [float(v) for v in np.asarray(j["vertex"], float).reshape(3)]
     return to_json_value({"vertex": vertex, "curves": [str(n) for n in j["curves"]],
                           "kind": j["kind"], "faired": bool(j.get("faired", True)),
-                          "angle_in_deg": a_in, "angle_out_deg": a_out,
+                          "hooked": bool(j.get("hooked", False)), "angle_in_deg": a_in, "angle_out_deg": a_out,
                           "same_sense": same, "position_error": _num(j["position_error"])})
 
 
