@@ -328,6 +328,8 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
     verts, curve_ends, degenerate = _isolate_slivers(wireframe, ends, verts, curve_ends, tol)
     hooks = {}
     for i, rec in enumerate(wireframe.curves):
+        if rec.geometry.degree < 2:
+            continue  # a line's tangent does not turn
         h = hooked_directions(rec.geometry, tol)
         if h is not None:
             hooks[i] = h * np.array([[1.0], [-1.0]])
