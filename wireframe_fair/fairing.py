@@ -373,8 +373,7 @@ class _Run:
             return  # a free end keeps only its position (natural end condition)
         j, f = mate
         if j not in pos:  # fixed or frozen partner: continue its tangent exactly
-            other = self.plans[j].curve if j in self.plans and not self.plans[j].kept else None
-            o = _outgoing(other, f) if other is not None else self._fixed_outgoing(j, f)
+            o = self._fixed_outgoing(j, f) if self._boundary(j) else _outgoing(self.plans[j].curve, f)
             rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
             return
         if self.opt.tangent == "fixed" or exact:
@@ -392,6 +391,10 @@ class _Run:
         sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
         sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])
         rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
+
+    def _boundary(self, j) -> bool:
+        """Curve ``j`` is exact boundary data: not faired, or kept as its input."""
+        return j not in self.plans or self.plans[j].kept
 
     def _fixed_outgoing(self, j, f):
         """Outgoing unit direction of input curve ``j`` at end ``f`` (cached: inputs do
@@ -751,11 +754,9 @@ class _Run:
             if mate is None:
                 continue
             j, f = mate
-            if j in self.plans and not self.plans[j].kept:
+            if not self._boundary(j):
                 continue
-            other = self._fixed_outgoing(j, f) if (j not in self.plans or self.plans[j].kept) \
-                else _outgoing(self.plans[j].curve, f)
-            if pair_angle_deg(dirs[e], other) > KEEP_G1_DEG:
+            if pair_angle_deg(dirs[e], self._fixed_outgoing(j, f)) > KEEP_G1_DEG:
                 return False
         verts = [int(self.graph.curve_ends[i, e]) for e in (0, 1)]
         for e, v in enumerate(verts):
@@ -784,7 +785,7 @@ class _Run:
             for e in (0, 1):
                 v = int(self.graph.curve_ends[i, e])
                 mate = self.partner.get((i, e))
-                if mate is not None and (mate[0] not in self.plans or self.plans[mate[0]].kept):
+                if mate is not None and self._boundary(mate[0]):
                     # the partner is exact boundary data: continue its tangent, not the
                     # final state's (whose G1 row may not have closed: trj4_pm2's #7891,
                     # a micro-hooked edge, ended 0.003 deg off a curve kept as its input)

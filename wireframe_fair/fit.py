@@ -561,8 +561,7 @@ class Fitter:
         returned as ``max_deviation`` and the measurement skipped (on the denoising
         benchmark's 28 reductions no screened count had a measured deviation above the
         tolerance); else, when the fit's own samples are already farther than the
-        tolerance from the input, that one-sided distance (a lower bound) is returned.
-        :meth:`measured` gives the measurement."""
+        tolerance from the input, that one-sided distance (a lower bound) is returned."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
@@ -577,16 +576,11 @@ class Fitter:
             raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met with "
                                 f"n_control={n_control}")
         if screen:
-            bound = float(pool.span_errors(t, BSplineCurve.construct_fast(t, sol[0], degree, False)).max())
-            if bound <= self.tolerance:
-                return _result(pb, t, sol[0], self.tolerance, bound)
-            curve = BSplineCurve(t, sol[0], degree, closed=False)
-            return _result(pb, t, sol[0], self.tolerance, _fit_deviation(curve, pb, self.tolerance))
+            curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
+            bound = float(pool.span_errors(t, curve).max())
+            dev = bound if bound <= self.tolerance else _fit_deviation(curve, pb, self.tolerance)
+            return _result(pb, t, sol[0], self.tolerance, dev)
         return _result(pb, t, sol[0], self.tolerance)
-
-    def measured(self, r: FitResult) -> FitResult:
-        """``r`` with its deviation measured (:func:`deviation`), e.g. after a screen."""
-        return _result(self.pb, r.curve.knots, r.curve.control, self.tolerance)
 
 
 def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:

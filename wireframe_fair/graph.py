@@ -208,10 +208,10 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
         return None
     a, b = geometry.domain
     f = np.geomspace(1e-13, 1.0, 79)
-    out, hooked = end_directions(geometry), False
+    out, hooked, ends = end_directions(geometry), False, geometry.end_points()
     for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
         x, d1 = geometry.derivatives(u, 1)
-        dist = np.linalg.norm(x - geometry(np.array([a, b][e]))[0], axis=1)
+        dist = np.linalg.norm(x - ends[e], axis=1)
         k1 = int(np.argmax(dist >= reach))
         k10 = int(np.argmax(dist >= 10 * reach))
         if dist[k1] < reach or dist[k10] < 10 * reach:

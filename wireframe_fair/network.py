@@ -30,6 +30,7 @@ import scipy.sparse.linalg as spla
 from .assembly import quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError
+from .metrics import quadrature
 
 __all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient"]
 
@@ -164,23 +165,10 @@ def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
     if rule is None:
         if len(_LENGTH_RULES) > 4096:
             _LENGTH_RULES.clear()
-        u, w = curve.quadrature(n_gauss) if pieces == 1 else _split_rule(curve, n_gauss, pieces)
+        u, w = quadrature(curve, n_gauss, pieces)
         rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
     D, w = rule
     return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
-
-
-def _split_rule(curve: BSplineCurve, n_gauss: int, pieces: int):
-    """Gauss points and weights of ``curve.quadrature(n_gauss)`` on every span cut into
-    ``pieces`` equal parts."""
-    from .bspline import gauss_legendre
-
-    x, wx = gauss_legendre(n_gauss)  # on [0, 1]
-    br = curve.breakpoints
-    h = np.diff(br) / pieces
-    starts = (br[:-1, None] + h[:, None] * np.arange(pieces)[None, :]).ravel()
-    hh = np.repeat(h, pieces)
-    return (starts[:, None] + hh[:, None] * x[None, :]).ravel(), (hh[:, None] * wx[None, :]).ravel()
 
 
 def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
