@@ -8,8 +8,8 @@ in the same sense; every faired end within 1e-9 of the diagonal of its target; e
 curve's length kept to 1e-9 (except curves the run released and named because their
 joins make the length impossible); deviation from the
 input within the tolerance at dense sampling; every curve that was not faired unchanged.
-The number of curves left less fair than their input is recorded in docs (it is not
-zero on every part: see docs/fairing.md, "Already fair inputs").
+A curve may be left less fair than its input only at a join that had to be made G1 (how
+many, and why: docs/performance.md and docs/fairing.md, "Already fair inputs").
 """
 
 from __future__ import annotations
@@ -49,6 +49,11 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     assert m["max_deviation"] is None or m["max_deviation"] <= m["tolerance"] * (1 + 1e-9)
     assert m["max_untouched_rel"] <= BOUNDS["untouched_rel"], m["max_untouched_rel"]
     assert m["max_length_change_rel"] is None or m["max_length_change_rel"] <= BOUNDS["length_rel"]
+    # a curve may end less fair only where a join had to be made G1 (its new end
+    # directions cost curvature variation); elsewhere it can always stay as its input
+    loose = [(c["name"] or c["index"], c["less_fair_reason"]) for c in m["curves"]
+             if c.get("less_fair")]
+    assert m["less_fair"] == m["less_fair_at_imposed_g1"], loose
     released = [c for c in m["curves"] if c.get("length_released")]
     assert len(released) == len(m["length_released"])  # each released curve is named
     if m["length_released"]:

@@ -742,7 +742,7 @@ class _Run:
         G1 join its partner is still faired (it will continue this curve's tangent) or
         the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
         or can become it: a vertex pinned by another curve kept as it is accepts this one
-        within the merge distance (the input's own gap, which the graph already counts as
+        within the input's own gap there (:meth:`_input_gap`, which the graph already counts as
         meeting: Zylkopf.stp's corners have gaps of 3e-9 to 7e-8 of the diagonal between
         circles and B-splines; the faired curves there still meet the pinned end
         exactly). On success the targets of unpinned vertices move to this curve's exact
@@ -760,12 +760,22 @@ class _Run:
                 return False
         verts = [int(self.graph.curve_ends[i, e]) for e in (0, 1)]
         for e, v in enumerate(verts):
-            if v in self._pinned and np.linalg.norm(ends[e] - self._targets[v]) > self.graph.merge_tol:
+            if v in self._pinned and np.linalg.norm(ends[e] - self._targets[v]) > self._input_gap(v):
                 return False
         for e, v in enumerate(verts):
             if v not in self._pinned:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
         return True
+
+    def _input_gap(self, v) -> float:
+        """The largest distance between two input ends the graph merged into vertex
+        ``v`` (at least the merge distance): the merge is transitive, so wing_fuselage's
+        #1242 ends 1.1e-6 from the curve that pins its vertex, with a third end
+        in between, against a merge distance of 1e-6."""
+        c, e = np.nonzero(self.graph.curve_ends == v)
+        pts = np.array([self.wf.curves[a].geometry.end_points()[b] for a, b in zip(c, e)])
+        spread = float(np.linalg.norm(pts[:, None] - pts[None], axis=2).max()) if len(pts) > 1 else 0.0
+        return max(self.graph.merge_tol, spread)
 
     def _retouch_less_fair(self):
         """A curve still less fair than its input after all of the above: its input
@@ -885,8 +895,11 @@ DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
 REFINE_MAX_GROWTH = 0.03
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
-#: a G1 join of the input this close to straight lets a curve be kept as it is
-KEEP_G1_DEG = 1e-7
+#: a G1 join of the input this close to straight lets a curve be kept as it is: the
+#: acceptance bound itself (:data:`.acceptance.BOUNDS`), since a kept curve is written
+#: back to 16 digits and reads back at its input angle (ec_turbine-A's #7610 meets a kept
+#: curve at 7.2e-7 deg: with 1e-7 here it was faired, 3000x the input's curvature variation)
+KEEP_G1_DEG = 1e-6
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
 
