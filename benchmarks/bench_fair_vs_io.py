@@ -9,8 +9,9 @@ includes the safe child-process read, write includes verification). Target: medi
 A file that fails or times out is listed with its reason, not dropped. For every file
 with faired curves the child also measures acceptance from the written STEP
 (:mod:`wireframe_fair.acceptance`): largest G1 angle, deviation / tolerance, curves less
-fair than their input (and how many of them sit at joins that had to be made G1),
-released lengths, and any bound not met.
+fair than their input (how many of them sit at joins that had to be made G1, and why
+they are: :func:`wireframe_fair.fairness_bound.why_less_fair`), released lengths, and
+any bound not met.
 
 ``--write`` replaces ``## Fairing vs STEP I/O`` in ``docs/performance.md``.
 
@@ -55,6 +56,7 @@ if __name__ == "__main__":
             out.update(acc_g1=m["max_g1_angle_deg"], acc_dev=m["max_deviation"], acc_tol=m["tolerance"],
                        acc_pos=m["max_position_rel"], acc_len=m["max_length_change_rel"],
                        less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
+                       why=m["less_fair_reasons"],
                        released=len(m["length_released"]),
                        bounds=[v for v in violations(m) if "less fair" not in v])
     except WireframeFairError as exc:
@@ -139,6 +141,16 @@ def table(results) -> list[str]:
                           f"{max(ff):.2f}); files with only lines and circles fair in no time."]
     else:
         lines += ["", f"No file was faired ({len(results)} tried): no ratio to report."]
+    why = {}
+    for _, r in results:
+        for k, n in (r.get("why") or {}).items():
+            why[k] = why.get(k, 0) + n
+    if why:
+        from wireframe_fair.fairness_bound import REASONS
+        total = sum(why.values())
+        lines += ["", f"Why the {total} curves left less fair are (`fairness_bound.why_less_fair`, "
+                      "docs/fairing.md \"Already fair inputs\"): "
+                      + "; ".join(f"{k} {why[k]}" for k in REASONS if k in why) + "."]
     return lines
 
 

@@ -15,7 +15,9 @@ fairing driver and of its report:
   samples per control point, each projected onto the input), its
   relative length change (the maximum leaves out curves whose length the run released
   and named, ``length_released``) and whether it is less fair than its input
-  (:func:`~wireframe_fair.metrics.less_fair`);
+  (:func:`~wireframe_fair.metrics.less_fair`), and if so why
+  (:func:`~wireframe_fair.fairness_bound.why_less_fair`: e.g. every planar curve meeting
+  its joins would be);
 * every curve that was not faired (lines, circles, conics, exact lines and arcs written
   as B-splines): the largest distance between input and output at the same parameters.
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import metrics
+from .fairness_bound import REASONS, why_less_fair
 from .graph import build_graph, end_directions, pair_angle_deg
 
 __all__ = ["measure", "violations", "BOUNDS"]
@@ -86,6 +89,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
                                                          samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,
                          less_fair=metrics.less_fair(mo, mi),
+                         less_fair_reason=(why_less_fair(a.geometry, b.geometry, mi, mo)
+                                           if metrics.less_fair(mo, mi) else None),
                          curvature_variation=(mi.curvature_variation, mo.curvature_variation),
                          curvature_extrema=(mi.curvature_extrema, mo.curvature_extrema))
         else:
@@ -115,6 +120,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
         faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
+        less_fair_reasons={r: n for r in REASONS
+                           if (n := sum(c["less_fair_reason"] == r for c in fc))},
     )
 
 

@@ -1,0 +1,100 @@
+"""fairness_bound.py: the fairest planar curve with given ends, length and end
+directions, against exact curves (circle, ellipse) and its discretisation order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from wireframe_fair.fairness_bound import fairest_planar, planar_frame
+from wireframe_fair.graph import end_directions
+from wireframe_fair.nurbs import NurbsData
+
+W = np.sqrt(0.5)
+
+
+def quarter_ellipse(a, b):
+    """Exact rational quadratic x = a cos t, y = b sin t, t in [0, pi/2], in z = 0.5."""
+    P = np.array([[a, 0, .5], [a, b, .5], [0, b, .5]])
+    return NurbsData(2, np.array([0, 0, 0, 1, 1, 1.]), P, np.array([1, W, 1]))
+
+
+def exact_curvature_variation(a, b):
+    """int (dk/ds)^2 ds of the quarter ellipse, by quadrature in t."""
+    D = lambda t: a**2 * np.sin(t) ** 2 + b**2 * np.cos(t) ** 2
+    dk_ds = lambda t: -3.0 * a * b * (a**2 - b**2) * np.sin(t) * np.cos(t) / D(t) ** 3
+    return quad(lambda t: dk_ds(t) ** 2 * np.sqrt(D(t)), 0, np.pi / 2, epsabs=0, epsrel=1e-13)[0]
+
+
+def rotated(d, deg, axis=(0.0, 0.0, 1.0)):
+    th, k = np.radians(deg), np.asarray(axis, float)
+    return d * np.cos(th) + np.cross(k, d) * np.sin(th) + k * np.dot(k, d) * (1 - np.cos(th))
+
+
+def test_a_circular_arc_is_the_fairest_curve_with_its_own_ends_and_directions():
+    arc = quarter_ellipse(2.0, 2.0)
+    d = end_directions(arc)
+    bound, own = fairest_planar(arc, d[0], d[1])
+    # (dk/ds)^2 of radius 2 scales as 1 / 2^3: both zero to round-off
+    assert 0 <= bound < 1e-12 and 0 <= own < 1e-12
+
+
+def test_the_input_costs_its_own_curvature_variation_to_second_order():
+    a, b = 3.0, 1.0
+    g, exact = quarter_ellipse(a, b), exact_curvature_variation(a, b)
+    d = end_directions(g)
+    errs = [abs(fairest_planar(g, d[0], d[1], m=m)[1] - exact) / exact for m in (128, 256)]
+    assert errs[1] < 2e-3, errs
+    assert errs[0] / errs[1] > 3.0, errs  # second order: 4x per halving
+    bound, own = fairest_planar(g, d[0], d[1])
+    assert 0 < bound < own  # an ellipse is not the fairest curve with its ends and directions
+
+
+def test_turning_an_end_costs_quadratically_and_only_in_the_plane():
+    arc = quarter_ellipse(2.0, 2.0)
+    d = end_directions(arc)
+    cost = [fairest_planar(arc, rotated(d[0], deg), d[1])[0] for deg in (0.25, 0.5, 1.0)]
+    assert cost[0] > 1e-9
+    assert cost[1] / cost[0] == pytest.approx(4.0, rel=0.02)
+    assert cost[2] / cost[1] == pytest.approx(4.0, rel=0.02)
+    # a direction turned out of the plane is measured by its component in the plane only
+    out_of_plane = rotated(d[0], 1.0, axis=np.cross(d[0], (0.0, 0.0, 1.0)))
+    assert fairest_planar(arc, out_of_plane, d[1])[0] < 1e-6 * cost[2]
+
+
+def test_a_curve_out_of_its_plane_has_no_frame():
+    t = np.linspace(0, 3 * np.pi, 60)
+    from wireframe_fair.bspline import BSplineCurve
+    helix = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(t), np.sin(t), 0.2 * t]))
+    assert planar_frame(helix) is None
+    assert fairest_planar(helix, *end_directions(helix)) is None
+    assert planar_frame(quarter_ellipse(3.0, 1.0)) is not None
+
+
+def _bezier_with_directions(p0, d0, p1, d1, leg):
+    P = np.array([p0, p0 + leg * d0, p1 - leg * d1, p1], float)
+    return NurbsData(3, np.r_[[0.0] * 4, [1.0] * 4], P, None, (0.0, 1.0))
+
+
+def test_why_a_curve_is_less_fair():
+    from wireframe_fair.fairness_bound import why_less_fair
+    from wireframe_fair.metrics import curve_metrics
+
+    arc = quarter_ellipse(2.0, 2.0)
+    (p0, p1), d = arc.end_points(), end_directions(arc)
+    mi = curve_metrics(arc)
+    turned = _bezier_with_directions(p0, rotated(d[0], 2.0), p1, d[1], 1.1)
+    assert why_less_fair(arc, turned, mi, curve_metrics(turned)) == "forced in the plane"
+    tilted = _bezier_with_directions(p0, rotated(d[0], 2.0, axis=np.cross(d[0], (0, 0, 1.0))), p1, d[1], 1.1)
+    assert why_less_fair(arc, tilted, mi, curve_metrics(tilted)) == "joins leave the plane"
+    # the same directions as the input: a fairer planar curve (the arc itself) exists
+    same = _bezier_with_directions(p0, d[0], p1, d[1], 1.1)
+    assert why_less_fair(arc, same, mi, curve_metrics(same)) == "not forced"
+    assert why_less_fair(arc, arc, mi, mi) == "extrema only"
+    t = np.linspace(0, 3 * np.pi, 60)
+    from wireframe_fair.bspline import BSplineCurve
+    helix = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(t), np.sin(t), 0.2 * t]))
+    mh = curve_metrics(helix)
+    worse = mh.__class__(mh.length, mh.bending_energy, 10 * mh.curvature_variation, mh.curvature_extrema)
+    assert why_less_fair(helix, helix, mh, worse) == "not planar"

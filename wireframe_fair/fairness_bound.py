@@ -1,0 +1,184 @@
+"""How fair a curve can be at all, given what its joins impose.
+
+The acceptance asks that no faired curve be less fair than its input (``int (dk/ds)^2
+ds`` does not grow). At a join that must be made G1 the end directions are imposed, and
+a curve that is already as fair as it gets (a near-straight edge or a near-arc, with
+``int (dk/ds)^2 ds`` at round-off) cannot meet new end directions for free. This module
+measures the lower bound, so a report can tell a curve that *had to* get less fair
+from one the driver could have done better on.
+
+For a **planar** curve of length ``L`` with tangent angle ``phi(s)`` in its plane
+(arc length ``s``), ``k = phi'`` and ``dk/ds = phi''``. Every curve of that plane with
+the same end points, the same length and end directions ``phi(0) = alpha``,
+``phi(L) = beta`` has
+
+    int (dk/ds)^2 ds  >=  min  int_0^L phi''^2 ds
+                          s.t. phi(0) = alpha, phi(L) = beta,
+                               int_0^L (cos phi, sin phi) ds = end point - start point
+
+(the length is fixed by the arc length parametrisation itself). :func:`fairest_planar`
+solves this problem on ``m + 1`` nodes uniform in ``s``: second differences for
+``phi''`` (one-sided at the ends), the trapezoidal rule for its square and for the
+end-point conditions, with the *input's own* trapezoidal chord as the target, so that
+the input with its own end directions is feasible and costs its own discretised
+``int (dk/ds)^2 ds``; Newton on the Karush-Kuhn-Tucker system (two multipliers), from
+the input's angle with the end changes blended in linearly. The discretisation is
+second order (``tests/test_fairness_bound.py`` checks the order on an exact ellipse, a
+zero bound on an exact arc, and the quadratic growth of the bound with the turn of an
+end). The minimiser found is a local one, the one nearest the input.
+
+The bound is over curvature-continuous curves: ``int (dk/ds)^2 ds`` of the metrics
+leaves out the curvature jumps at knots, and with jumps allowed anywhere arcs joined
+with G1 (biarcs) would meet any ends and directions at zero cost. Inputs with such
+breaks are therefore not classified.
+
+Curves leaving their plane are not covered: with torsion, a curve of constant curvature
+(``dk/ds = 0``) can meet any end directions, but it is no longer the planar edge the
+designer drew.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import metrics as M
+
+__all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", "REASONS", "NODES",
+           "PLANAR_RTOL"]
+
+#: nodes uniform in arc length (second-order discretisation: ~1e-5 relative at 256)
+NODES = 256
+#: a curve is planar when no sample is farther than this x its length from its plane
+PLANAR_RTOL = 1e-8
+
+
+def planar_frame(curve, rtol: float = PLANAR_RTOL, samples: int = 401):
+    """``(origin, e1, e2)`` of the plane of ``curve`` (least squares through ``samples``
+    points uniform in the parameter), or ``None`` when a sample is farther than ``rtol``
+    x the length from it or the curve is straight (no plane to speak of)."""
+    p = curve(np.linspace(*curve.domain, samples))
+    c = p.mean(axis=0)
+    _, sv, vt = np.linalg.svd(p - c, full_matrices=False)
+    L = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    if L <= 0 or sv[1] <= 1e-12 * L * np.sqrt(samples):
+        return None
+    if float(np.max(np.abs((p - c) @ vt[2]))) > rtol * L:
+        return None
+    return c, vt[0], vt[1]
+
+
+def tangent_angles(curve, frame, m: int = NODES):
+    """``(phi, L)``: the unwrapped tangent angle at ``m + 1`` nodes uniform in arc length
+    (in the basis ``frame[1], frame[2]``) and the length."""
+    u, s = M.arc_length_params(curve, m + 1)
+    d = M.derivatives3(curve, u, 1)[1]
+    _, e1, e2 = frame
+    return np.unwrap(np.arctan2(d @ e2, d @ e1)), float(s[-1])
+
+
+def _angle_near(direction, frame, near: float) -> float:
+    _, e1, e2 = frame
+    a = float(np.arctan2(np.dot(direction, e2), np.dot(direction, e1)))
+    return a + 2.0 * np.pi * np.round((near - a) / (2.0 * np.pi))
+
+
+def _second_differences(m: int) -> np.ndarray:
+    """``(m + 1, m + 1)``: ``h^2 phi''`` at every node, central inside and one-sided
+    (second order) at the two ends."""
+    D = np.zeros((m + 1, m + 1))
+    i = np.arange(1, m)
+    D[i, i - 1], D[i, i], D[i, i + 1] = 1.0, -2.0, 1.0
+    D[0, :4] = D[-1, ::-1][:4] = (2.0, -5.0, 4.0, -1.0)
+    return D
+
+
+def _cost(phi, D, w, h):
+    """Trapezoidal ``int phi''^2 ds``."""
+    return float(w @ (D @ phi) ** 2 / h ** 4)
+
+
+def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None):
+    """Lower bound of ``int (dk/ds)^2 ds`` over the curves in the plane of ``curve``
+    with its end points and length and the directions ``start_dir`` at the start and
+    ``end_dir`` at the end (unit 3-vectors along the curve; their components out of the
+    plane are dropped): ``(bound, own)`` where ``own`` is the same discretisation of the
+    input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
+    Newton does not converge."""
+    frame = planar_frame(curve) if frame is None else frame
+    if frame is None:
+        return None
+    phi0, L = tangent_angles(curve, frame, m)
+    h = 1.0 / m                                  # unit length: costs scale as 1 / L^3
+    w = np.full(m + 1, h)
+    w[[0, -1]] = 0.5 * h
+    target = np.array([w @ np.cos(phi0), w @ np.sin(phi0)])
+    a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
+    t = np.linspace(0.0, 1.0, m + 1)
+    phi = phi0 + (a - phi0[0]) * (1.0 - t) + (b - phi0[-1]) * t
+    D = _second_differences(m)
+    Q = 2.0 * D.T @ (w[:, None] * D) / h ** 4
+    A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]]  # Hessian of the cost in the free angles
+    wi = w[1:-1]
+    lam = np.zeros(2)
+    n = m - 1
+    K = np.zeros((n + 2, n + 2))
+    for _ in range(40):
+        x = phi[1:-1]
+        c, s = np.cos(x), np.sin(x)
+        g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
+        J = np.vstack([-wi * s, wi * c])
+        grad = A @ x + Ab @ phi[[0, -1]]
+        K[:n, :n] = A + np.diag(-lam[0] * wi * c - lam[1] * wi * s)
+        K[:n, n:], K[n:, :n], K[n:, n:] = J.T, J, 0.0
+        step = np.linalg.solve(K, -np.concatenate([grad + J.T @ lam, g]))
+        phi[1:-1] += step[:n]
+        lam += step[n:]
+        if np.max(np.abs(step[:n])) < 1e-9 and np.max(np.abs(g)) < 1e-13:
+            break
+    else:
+        return None
+    return _cost(phi, D, w, h) / L ** 3, _cost(phi0, D, w, h) / L ** 3
+
+
+#: the classes of :func:`why_less_fair`
+REASONS = ("extrema only", "curvature breaks", "not planar", "joins leave the plane",
+           "no planar solution", "forced in the plane", "not forced")
+
+
+def why_less_fair(before, after, metrics_before, metrics_after) -> str:
+    """Why faired curve ``after`` (NurbsData) is less fair than its input ``before``
+    (:func:`.metrics.less_fair` true), one of :data:`REASONS`:
+
+    * ``extrema only``: its ``int (dk/ds)^2 ds`` did not grow, its extrema count did;
+    * ``curvature breaks``: the input has interior knots of multiplicity >= degree - 1
+      (its measure leaves out the curvature jumps there, this bound does not);
+    * ``not planar`` / ``joins leave the plane``: the input is not planar, or the end
+      directions ``after`` meets are out of the input's plane by more than 1e-8 rad;
+    * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions is
+      above what :func:`.metrics.less_fair` allows the input, so *every* curve of the
+      plane with those ends, directions and length is less fair than the input;
+    * ``not forced``: it is not, so a fairer planar curve exists (the driver fell short);
+    * ``no planar solution``: the bound did not converge (a near-straight curve whose
+      length leaves almost no room to turn an end).
+    """
+    from .graph import end_directions
+    from .metrics import CV_FLOOR, LESS_FAIR_RTOL
+
+    allowed = (metrics_before.curvature_variation * (1 + LESS_FAIR_RTOL)
+               + CV_FLOOR / max(metrics_before.length, 1e-300) ** 3)
+    if metrics_after.curvature_variation <= allowed:
+        return "extrema only"
+    k, t, n = before.degree, np.asarray(before.knots, float), before.n_poles
+    inner = t[k + 1:n]
+    if inner.size and np.max(np.unique(inner, return_counts=True)[1]) >= max(k - 1, 1):
+        return "curvature breaks"
+    frame = planar_frame(before)
+    if frame is None:
+        return "not planar"
+    d = end_directions(after)
+    if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > 1e-8:
+        return "joins leave the plane"
+    res = fairest_planar(before, d[0], d[1], frame=frame)
+    if res is None:
+        return "no planar solution"
+    return "forced in the plane" if res[0] > allowed else "not forced"
