@@ -145,13 +145,20 @@ REASONS = ("extrema only", "curvature breaks", "not planar", "joins leave the pl
            "no planar solution", "forced in the plane", "not forced")
 
 
+def _has_breaks(curve) -> bool:
+    """Interior knots where the curvature may jump (multiplicity >= degree - 1)."""
+    k, t, n = curve.degree, np.asarray(curve.knots, float), curve.n_poles
+    inner = t[k + 1:n]
+    return bool(inner.size) and int(np.max(np.unique(inner, return_counts=True)[1])) >= max(k - 1, 1)
+
+
 def why_less_fair(before, after, metrics_before, metrics_after) -> str:
     """Why faired curve ``after`` (NurbsData) is less fair than its input ``before``
     (:func:`.metrics.less_fair` true), one of :data:`REASONS`:
 
     * ``extrema only``: its ``int (dk/ds)^2 ds`` did not grow, its extrema count did;
-    * ``curvature breaks``: the input has interior knots of multiplicity >= degree - 1
-      (its measure leaves out the curvature jumps there, this bound does not);
+    * ``curvature breaks``: the input or the output has interior knots of multiplicity
+      >= degree - 1 (the measure leaves out the curvature jumps there, the bound does not);
     * ``not planar`` / ``joins leave the plane``: the input is not planar, or the end
       directions ``after`` meets are out of the input's plane by more than 1e-8 rad;
     * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions is
@@ -168,9 +175,7 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
                + CV_FLOOR / max(metrics_before.length, 1e-300) ** 3)
     if metrics_after.curvature_variation <= allowed:
         return "extrema only"
-    k, t, n = before.degree, np.asarray(before.knots, float), before.n_poles
-    inner = t[k + 1:n]
-    if inner.size and np.max(np.unique(inner, return_counts=True)[1]) >= max(k - 1, 1):
+    if _has_breaks(before) or _has_breaks(after):
         return "curvature breaks"
     frame = planar_frame(before)
     if frame is None:
