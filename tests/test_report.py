@@ -134,6 +134,9 @@ def test_less_fair_curves_are_counted(inputs):
     rep = R.make_report(swapped, joins, run, timings)
     assert rep["summary"]["curves_less_fair"] == 3
     assert [c["less_fair"] for c in rep["curves"]] == [True, True, True, False]
+    from wireframe_fair.fairness_bound import REASONS
+    reasons = [c["less_fair_reason"] for c in rep["curves"]]
+    assert all(r in REASONS for r in reasons[:3]) and reasons[3] is None, reasons
 
 
 def test_same_sense_and_nulls_instead_of_nan(inputs):

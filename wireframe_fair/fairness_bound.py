@@ -153,7 +153,8 @@ def _has_breaks(curve) -> bool:
 
 
 def why_less_fair(before, after, metrics_before, metrics_after) -> str:
-    """Why faired curve ``after`` (NurbsData) is less fair than its input ``before``
+    """Why faired curve ``after`` is less fair than its input ``before`` (NurbsData or
+    BSplineCurve each)
     (:func:`.metrics.less_fair` true), one of :data:`REASONS`:
 
     * ``extrema only``: its ``int (dk/ds)^2 ds`` did not grow, its extrema count did;
@@ -170,6 +171,10 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
     """
     from .graph import end_directions
     from .metrics import CV_FLOOR, LESS_FAIR_RTOL
+    from .nurbs import NurbsData
+
+    before, after = (c if isinstance(c, NurbsData) else NurbsData.from_bspline(c)
+                     for c in (before, after))
 
     allowed = (metrics_before.curvature_variation * (1 + LESS_FAIR_RTOL)
                + CV_FLOOR / max(metrics_before.length, 1e-300) ** 3)

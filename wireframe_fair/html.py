@@ -123,7 +123,7 @@ def _summary_section(report: dict) -> str:
 _CURVE_COLS = ["name", "kind", "entity_id", "faired", "length_in", "length_out",
                "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
                "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
-               "curvature_extrema_out", "control_points", "fixed_point_error"]
+               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair_reason"]
 
 
 def _curve_row(c: dict, tol) -> str:
@@ -134,14 +134,19 @@ def _curve_row(c: dict, tol) -> str:
             cls = "pass" if c[k] <= tol else "fail"
         if k in ("curvature_variation_out", "curvature_extrema_out") and c.get("less_fair"):
             cls = "warn"
-        cells.append(_cell(c[k], cls, text=k in ("name", "kind")))
+        if k == "less_fair_reason" and c.get(k):
+            cls = "warn"
+        cells.append(_cell(c.get(k), cls, text=k in ("name", "kind", "less_fair_reason")))
     return "<tr>" + "".join(cells) + "</tr>"
 
 
 def _curves_section(report: dict) -> str:
     tol = report.get("run", {}).get("tolerance")
     rows = [_curve_row(c, tol) for c in report["curves"]]
-    note = "<p>Amber: curvature variation or number of curvature extrema grew.</p>"
+    note = ("<p>Amber: curvature variation or number of curvature extrema grew; "
+            "<code>less_fair_reason</code> says why (\"forced in the plane\": no curve in "
+            "the input's plane with the same ends, end directions and length is as fair "
+            "as the input).</p>")
     return "<h2>Curves</h2>\n" + note + _table(_CURVE_COLS, rows)
 
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from . import metrics
 from .errors import InvalidInput, UnreadableInput, WriteFailed
+from .fairness_bound import why_less_fair
 
 __all__ = ["SCHEMA", "CURVE_KEYS", "JOIN_KEYS", "SUMMARY_KEYS", "RUN_KEYS", "make_report",
            "curve_entry", "join_entry", "summarise", "write_report", "load_report",
@@ -37,7 +38,8 @@ SCHEMA = "wireframe_fair.report/1"
 CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "length_in", "length_out",
               "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
-              "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair")
+              "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair",
+              "less_fair_reason")
 #: Keys of ``report["joins"][i]``.
 JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "angle_out_deg",
              "same_sense", "position_error")
@@ -122,6 +124,7 @@ def curve_entry(c: dict, index: int = 0) -> dict:
         "curvature_extrema_in": mi.curvature_extrema, "curvature_extrema_out": mo.curvature_extrema,
         "control_points": int(c["control_points"]), "fixed_point_error": _num(c["fixed_point_error"]),
         "less_fair": bool(grew),
+        "less_fair_reason": why_less_fair(c["before"], c["after"], mi, mo) if grew else None,
     })
 
 
