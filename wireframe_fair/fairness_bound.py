@@ -27,10 +27,10 @@ second order (``tests/test_fairness_bound.py`` checks the order on an exact elli
 zero bound on an exact arc, and the quadratic growth of the bound with the turn of an
 end). The minimiser found is a local one, the one nearest the input.
 
-The bound is over curvature-continuous curves: ``int (dk/ds)^2 ds`` of the metrics
-leaves out the curvature jumps at knots, and with jumps allowed anywhere arcs joined
-with G1 (biarcs) would meet any ends and directions at zero cost. Inputs with such
-breaks are therefore not classified.
+The measure ``int (dk/ds)^2 ds`` leaves out the curvature jumps at knots, and with jumps
+allowed anywhere, arcs joined with G1 (biarcs) would meet any ends and directions at
+zero cost. So the bound lets the curvature jump only where the curve it is compared
+with (the faired output) has knots that allow it (``breaks``).
 
 Curves leaving their plane are not covered: with torsion, a curve of constant curvature
 (``dk/ds = 0``) can meet any end directions, but it is no longer the planar edge the
@@ -50,6 +50,8 @@ __all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", 
 NODES = 256
 #: a curve is planar when no sample is farther than this x its length from its plane
 PLANAR_RTOL = 1e-8
+#: stages in which the end directions are turned when Newton fails to turn them at once
+HOMOTOPY = 16
 
 
 def planar_frame(curve, rtol: float = PLANAR_RTOL, samples: int = 401):
@@ -97,13 +99,17 @@ def _cost(phi, D, w, h):
     return float(w @ (D @ phi) ** 2 / h ** 4)
 
 
-def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None):
+def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks=(),
+                   length: float | None = None):
     """Lower bound of ``int (dk/ds)^2 ds`` over the curves in the plane of ``curve``
-    with its end points and length and the directions ``start_dir`` at the start and
+    with its end points, its length (or ``length``: a faired curve whose length the run
+    released) and the directions ``start_dir`` at the start and
     ``end_dir`` at the end (unit 3-vectors along the curve; their components out of the
-    plane are dropped): ``(bound, own)`` where ``own`` is the same discretisation of the
-    input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
-    Newton does not converge."""
+    plane are dropped), curvature-continuous except at the arc-length fractions
+    ``breaks`` (the second differences across them are left out, as the measure leaves
+    out the jumps at knots): ``(bound, own)`` where ``own`` is the same discretisation of
+    the input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
+    Newton does not converge, even turning the ends in :data:`HOMOTOPY` stages."""
     frame = planar_frame(curve) if frame is None else frame
     if frame is None:
         return None
@@ -111,45 +117,76 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None):
     h = 1.0 / m                                  # unit length: costs scale as 1 / L^3
     w = np.full(m + 1, h)
     w[[0, -1]] = 0.5 * h
-    target = np.array([w @ np.cos(phi0), w @ np.sin(phi0)])
-    a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
-    t = np.linspace(0.0, 1.0, m + 1)
-    phi = phi0 + (a - phi0[0]) * (1.0 - t) + (b - phi0[-1]) * t
     D = _second_differences(m)
-    Q = 2.0 * D.T @ (w[:, None] * D) / h ** 4
-    A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]]  # Hessian of the cost in the free angles
-    wi = w[1:-1]
+    for f in breaks:  # rows whose stencil straddles a break
+        D[np.abs(np.arange(m + 1) * h - f) < h] = 0.0
+    a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
+    Lb = L if length is None else float(length)
+    # the chord in units of the length: the input's own (trapezoidal) one, so that the
+    # input is feasible with its own directions, scaled to the length asked for
+    target = np.array([w @ np.cos(phi0), w @ np.sin(phi0)]) * (L / Lb)
+    for stages in (1, HOMOTOPY):
+        phi = _newton(phi0, a, b, target, D, w, h, stages)
+        if phi is not None:
+            return _cost(phi, D, w, h) / Lb ** 3, _cost(phi0, D, w, h) / L ** 3
+    return None
+
+
+def _newton(phi0, a, b, target, D, w, h, stages):
+    """The stationary point of the discrete problem, the end angles moved from the
+    input's to ``a``, ``b`` in ``stages`` equal steps (each from the last solution);
+    the chord moves to ``target`` in the first."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    m = phi0.size - 1
+    t = np.linspace(0.0, 1.0, m + 1)
+    Ds = sp.csr_matrix(D)
+    Q = (2.0 / h ** 4) * (Ds.T @ sp.diags(w) @ Ds).tocsr()
+    A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]].toarray()  # Hessian in the free angles
+    wi, n = w[1:-1], m - 1
     lam = np.zeros(2)
-    n = m - 1
-    K = np.zeros((n + 2, n + 2))
-    for _ in range(40):
-        x = phi[1:-1]
-        c, s = np.cos(x), np.sin(x)
-        g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
-        J = np.vstack([-wi * s, wi * c])
-        grad = A @ x + Ab @ phi[[0, -1]]
-        K[:n, :n] = A + np.diag(-lam[0] * wi * c - lam[1] * wi * s)
-        K[:n, n:], K[n:, :n], K[n:, n:] = J.T, J, 0.0
-        step = np.linalg.solve(K, -np.concatenate([grad + J.T @ lam, g]))
-        phi[1:-1] += step[:n]
-        lam += step[n:]
-        if np.max(np.abs(step[:n])) < 1e-9 and np.max(np.abs(g)) < 1e-13:
-            break
-    else:
-        return None
-    return _cost(phi, D, w, h) / L ** 3, _cost(phi0, D, w, h) / L ** 3
+    phi = phi0.copy()
+    for k in range(1, stages + 1):
+        ends = phi0[[0, -1]] + (k / stages) * (np.array([a, b]) - phi0[[0, -1]])
+        phi = phi + (ends[0] - phi[0]) * (1.0 - t) + (ends[1] - phi[-1]) * t
+        for _ in range(40):
+            x = phi[1:-1]
+            c, s = np.cos(x), np.sin(x)
+            g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
+            J = np.vstack([-wi * s, wi * c])
+            grad = A @ x + Ab @ phi[[0, -1]]
+            K = sp.bmat([[A + sp.diags(-lam[0] * wi * c - lam[1] * wi * s), sp.csr_matrix(J.T)],
+                         [sp.csr_matrix(J), None]], format="csc")
+            with np.errstate(all="ignore"):
+                step = spla.spsolve(K, -np.concatenate([grad + J.T @ lam, g]))
+            if not np.all(np.isfinite(step)):
+                return None
+            phi[1:-1] += step[:n]
+            lam += step[n:]
+            if np.max(np.abs(step[:n])) < 1e-9 and np.max(np.abs(g)) < 1e-13:
+                break
+        else:
+            return None
+    return phi
 
 
 #: the classes of :func:`why_less_fair`
-REASONS = ("extrema only", "curvature breaks", "not planar", "joins leave the plane",
+REASONS = ("extrema only", "tangent breaks", "not planar", "joins leave the plane",
            "no planar solution", "forced in the plane", "not forced")
 
 
-def _has_breaks(curve) -> bool:
-    """Interior knots where the curvature may jump (multiplicity >= degree - 1)."""
+def _breaks(curve, multiplicity: int):
+    """Arc-length fractions of the interior knots of ``curve`` with at least
+    ``multiplicity``."""
     k, t, n = curve.degree, np.asarray(curve.knots, float), curve.n_poles
-    inner = t[k + 1:n]
-    return bool(inner.size) and int(np.max(np.unique(inner, return_counts=True)[1])) >= max(k - 1, 1)
+    knots, counts = np.unique(t[k + 1:n], return_counts=True)
+    knots = knots[counts >= multiplicity]
+    if not knots.size:
+        return np.zeros(0)
+    grid = np.union1d(M._pieces(curve, 2), knots)
+    S = M._cumulative_length(curve, grid)
+    return S[np.searchsorted(grid, knots)] / S[-1]
 
 
 def why_less_fair(before, after, metrics_before, metrics_after) -> str:
@@ -158,13 +195,15 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
     (:func:`.metrics.less_fair` true), one of :data:`REASONS`:
 
     * ``extrema only``: its ``int (dk/ds)^2 ds`` did not grow, its extrema count did;
-    * ``curvature breaks``: the input or the output has interior knots of multiplicity
-      >= degree - 1 (the measure leaves out the curvature jumps there, the bound does not);
+    * ``tangent breaks``: the output has interior knots of full multiplicity (its
+      tangent may jump there; the bound is over tangent-continuous curves);
     * ``not planar`` / ``joins leave the plane``: the input is not planar, or the end
       directions ``after`` meets are out of the input's plane by more than 1e-8 rad;
-    * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions is
-      above what :func:`.metrics.less_fair` allows the input, so *every* curve of the
-      plane with those ends, directions and length is less fair than the input;
+    * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions
+      and length (and its curvature free to jump where ``after`` has knots of multiplicity >=
+      degree - 1, as the measure leaves those jumps out) is above what
+      :func:`.metrics.less_fair` allows the input, so *every* such curve of the plane with
+      those ends, directions and length is less fair than the input;
     * ``not forced``: it is not, so a fairer planar curve exists (the driver fell short);
     * ``no planar solution``: the bound did not converge (a near-straight curve whose
       length leaves almost no room to turn an end).
@@ -180,15 +219,16 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
                + CV_FLOOR / max(metrics_before.length, 1e-300) ** 3)
     if metrics_after.curvature_variation <= allowed:
         return "extrema only"
-    if _has_breaks(before) or _has_breaks(after):
-        return "curvature breaks"
+    if _breaks(after, after.degree).size:
+        return "tangent breaks"
     frame = planar_frame(before)
     if frame is None:
         return "not planar"
     d = end_directions(after)
     if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > 1e-8:
         return "joins leave the plane"
-    res = fairest_planar(before, d[0], d[1], frame=frame)
+    res = fairest_planar(before, d[0], d[1], frame=frame, length=metrics_after.length,
+                         breaks=_breaks(after, max(after.degree - 1, 1)))
     if res is None:
         return "no planar solution"
     return "forced in the plane" if res[0] > allowed else "not forced"
