@@ -88,9 +88,11 @@ def test_why_a_curve_is_less_fair():
     assert why_less_fair(arc, turned, mi, curve_metrics(turned)) == "forced in the plane"
     tilted = _bezier_with_directions(p0, rotated(d[0], 2.0, axis=np.cross(d[0], (0, 0, 1.0))), p1, d[1], 1.1)
     assert why_less_fair(arc, tilted, mi, curve_metrics(tilted)) == "joins leave the plane"
-    # the same directions as the input: a fairer planar curve (the arc itself) exists
-    same = _bezier_with_directions(p0, d[0], p1, d[1], 1.1)
-    assert why_less_fair(arc, same, mi, curve_metrics(same)) == "not forced"
+    # the ellipse's own ends, directions and length: a fairer planar curve exists
+    ell = quarter_ellipse(3.0, 1.0)
+    me = curve_metrics(ell)
+    worse = me.__class__(me.length, me.bending_energy, 10 * me.curvature_variation, me.curvature_extrema)
+    assert why_less_fair(ell, ell, me, worse) == "not forced"
     assert why_less_fair(arc, arc, mi, mi) == "extrema only"
     t = np.linspace(0, 3 * np.pi, 60)
     from wireframe_fair.bspline import BSplineCurve
