@@ -58,3 +58,22 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     assert len(released) == len(m["length_released"])  # each released curve is named
     if m["length_released"]:
         assert "could not be held" in report["run"]["message"]
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("options", [{"g1": "none"}, {"tangent": "fixed"}])
+def test_other_options_on_a_part_with_micro_hooked_edges(options, tmp_path):
+    """t4mec.stp's degree-13 Beziers turn 91 deg within 4e-7 mm of their ends; their fits
+    carry that on spans 1e-5 of the curve, whose step matrix is singular at large
+    pseudo-time steps. Both runs used to stop with "a curve's step matrix is singular";
+    the driver now retries such a step smaller. Measured from the written file."""
+    from wireframe_fair.fairing import fair_file
+
+    src, out = corpus_dir() / "occt/t4mec.stp", tmp_path / "out.step"
+    report = fair_file(src, out, options)
+    m = measure(src, out, report)
+    assert m["max_deviation"] <= m["tolerance"] * (1 + 1e-9)
+    assert m["max_position_rel"] is None or m["max_position_rel"] <= BOUNDS["position_rel"]
+    assert m["max_length_change_rel"] is None or m["max_length_change_rel"] <= BOUNDS["length_rel"]
+    if options.get("g1") != "none":
+        assert m["max_g1_angle_deg"] is None or m["max_g1_angle_deg"] <= BOUNDS["g1_angle_deg"]

@@ -168,3 +168,23 @@ def test_blow_up_is_an_error_not_a_nan_curve():
     c = wf.BSplineCurve.circle(1.0, 16)
     with pytest.raises(wf.FlowBlowUp):  # the curvature flow shrinks a circle to a point at t=1/2
         wf.evolve(c, "3.1", 0.6, rtol=1e-6)
+
+
+def test_a_singular_step_block_names_its_curve():
+    """network.solve_network: a curve whose own step matrix cannot be factored raises
+    SingularStep (a ConstraintError) naming that curve; the others solve as usual."""
+    import scipy.sparse as sp
+
+    from wireframe_fair.errors import ConstraintError
+    from wireframe_fair.network import Layout, SingularStep, solve_network
+
+    layout = Layout((4, 4), (0, 0))
+    good = sp.identity(12, format="csr")
+    bad = sp.csr_matrix((12, 12))  # all zero: exactly singular
+    S = sp.block_diag([good, bad], format="csr")
+    with pytest.raises(SingularStep, match="#42") as info:
+        solve_network(S, np.ones(24), sp.csr_matrix((0, 24)), np.zeros(0), layout, names=["#7", "#42"])
+    assert isinstance(info.value, ConstraintError) and info.value.curve == "#42"
+    out = solve_network(sp.block_diag([good, good], format="csr"), np.ones(24), sp.csr_matrix((0, 24)),
+                        np.zeros(0), layout, names=["#7", "#42"])
+    assert all(np.allclose(P, 1.0) for P in out)

@@ -437,7 +437,8 @@ class _Run:
         S, rhs = net.block_system(systems, curves, layout)
         rows = self._rows(active, layout, exact=False)
         C, d = rows.matrix()
-        return net.solve_network(S, rhs, C, d, layout, rows.labels)
+        return net.solve_network(S, rhs, C, d, layout, rows.labels,
+                                 [self.wf.curves[i].label for i in active])
 
     def _advance(self, active, tau):
         """Extrapolated step (as in :mod:`.stepping`): new controls and error estimate."""
@@ -497,7 +498,13 @@ class _Run:
             active = [i for i in active if not self.plans[i].frozen]
             if not active:
                 return steps, t, tau, True
-            new = self._step(active, tau)
+            try:
+                new = self._step(active, tau)
+            except net.SingularStep:  # spans lost below round-off at this step: smaller
+                if tau < 4e-14:
+                    raise  # singular at any step: the curve itself is degenerate (named)
+                tau *= 0.25
+                continue
             if not all(np.all(np.isfinite(P)) for P in new):
                 tau = _shrink(tau, 0.25, 1.0)
                 continue
@@ -538,7 +545,13 @@ class _Run:
             if t >= t_end * (1 - 1e-12):
                 break
             tau = min(tau, t_end - t)
-            new, err = self._advance(active, tau)
+            try:
+                new, err = self._advance(active, tau)
+            except net.SingularStep:
+                if tau < 4e-14 * t_end:
+                    raise
+                tau *= 0.25
+                continue
             if self._flipped(active, new):
                 err = np.inf  # a cusp would form: a smaller step
             if not (err <= opt.rtol) or not all(np.all(np.isfinite(P)) for P in new):

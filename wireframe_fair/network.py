@@ -209,11 +209,23 @@ def extras_of(systems, curves) -> tuple[int, ...]:
     return tuple(out)
 
 
-def solve_network(S, rhs, C, d, layout: Layout, labels=None):
+class SingularStep(ConstraintError):
+    """A curve's own step matrix is numerically singular (``curve``: its label): at a
+    large pseudo-time step, spans far shorter than the curve (a fit carrying a
+    micro-hook) lose the mass matrix below round-off of the stiffness. The driver retries
+    smaller."""
+
+    def __init__(self, message, curve=None):
+        super().__init__(message)
+        self.curve = curve
+
+
+def solve_network(S, rhs, C, d, layout: Layout, labels=None, names=None):
     """Solve ``S z = rhs - C^T y``, ``C z = d`` by the Schur complement on the
     constraints: ``S`` is block diagonal (one banded block per curve), so each block is
     factored alone and only the small constraint system ``C S^{-1} C^T`` couples curves.
-    Returns the list of ``(n, 3)`` control arrays."""
+    Returns the list of ``(n, 3)`` control arrays; raises :class:`SingularStep` naming
+    the curve (``names``: labels in layout order) whose block cannot be factored."""
     m = C.shape[0]
     off = layout.offsets
     S = sp.csr_matrix(S)
@@ -221,19 +233,21 @@ def solve_network(S, rhs, C, d, layout: Layout, labels=None):
     w = np.empty(layout.size)
     parts = []
     schur = sp.lil_matrix((m, m)) if m else None
-    try:
-        for c in range(len(layout.ns)):
-            a, b = off[c], off[c + 1]
+    for c in range(len(layout.ns)):
+        a, b = off[c], off[c + 1]
+        try:
             lu = spla.splu(sp.csc_matrix(S[a:b, a:b]))
-            w[a:b] = lu.solve(rhs[a:b])
-            Cc = C[:, a:b].tocsr()
-            rows = np.unique(Cc.nonzero()[0])
-            if rows.size:
-                Y = lu.solve(Cc[rows].T.toarray())
-                parts.append((a, b, rows, Y))
-                schur[np.ix_(rows, rows)] = schur[np.ix_(rows, rows)].toarray() + Cc[rows] @ Y
-    except RuntimeError as exc:
-        raise ConstraintError("a curve's step matrix is singular (degenerate curve?)") from exc
+        except RuntimeError as exc:
+            name = names[c] if names else f"curve {c}"
+            raise SingularStep(f"the step matrix of {name} is singular (degenerate curve, or "
+                               "spans far shorter than the curve)", name) from exc
+        w[a:b] = lu.solve(rhs[a:b])
+        Cc = C[:, a:b].tocsr()
+        rows = np.unique(Cc.nonzero()[0])
+        if rows.size:
+            Y = lu.solve(Cc[rows].T.toarray())
+            parts.append((a, b, rows, Y))
+            schur[np.ix_(rows, rows)] = schur[np.ix_(rows, rows)].toarray() + Cc[rows] @ Y
     if m:
         r = C @ w - d
         schur = sp.csc_matrix(schur)
