@@ -40,9 +40,10 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
 A curve that is not fair enough in its own space with few poles gets a second try with
 every span split into ``REFINE`` (exact knot insertion: the same curve, more poles).
 Measured on the corpus (docs/fairing.md "Already fair inputs"): curves less fair than
-their input 895 -> 194 over the 54 faired files (component4.stp 10 -> 0,
-trj3_s1-ct-203.stp 33 -> 0, nist_ctc_04 210 -> 1), with G1 and positions exact; most of
-those left sit at joins 0.1-3 degrees off G1.
+their input 895 -> 188 over the 54 faired files (component4.stp 10 -> 0,
+trj3_s1-ct-203.stp 33 -> 0, nist_ctc_04 210 -> 1), with G1 and positions exact; all of
+those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
+:mod:`.fairness_bound`).
 """
 
 from __future__ import annotations
