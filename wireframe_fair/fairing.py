@@ -986,9 +986,15 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     same sense, position error of the curve ends to the vertex."""
     from .metrics import tangent_angle_deg
 
+    hooks = {}  # (wireframe, curve) -> hooked directions: a corner set asks per pair
+
     def outdir(wf, c, e, past_hook=False):
         g = wf.curves[c].geometry
-        h = hooked_directions(g, graph.merge_tol) if past_hook else None
+        h = None
+        if past_hook:
+            if (id(wf), c) not in hooks:
+                hooks[id(wf), c] = hooked_directions(g, graph.merge_tol)
+            h = hooks[id(wf), c]
         return (end_directions(g) if h is None else h)[e] * (1.0 if e == 0 else -1.0)
 
     def pair_angle(wf, a, ea, b, eb, hooked):
