@@ -21,11 +21,14 @@ solves this problem on ``m + 1`` nodes uniform in ``s``: second differences for
 ``phi''`` (one-sided at the ends), the trapezoidal rule for its square and for the
 end-point conditions, with the *input's own* trapezoidal chord as the target, so that
 the input with its own end directions is feasible and costs its own discretised
-``int (dk/ds)^2 ds``; Newton on the Karush-Kuhn-Tucker system (two multipliers), from
-the input's angle with the end changes blended in linearly. The discretisation is
-second order (``tests/test_fairness_bound.py`` checks the order on an exact ellipse, a
-zero bound on an exact arc, and the quadratic growth of the bound with the turn of an
-end). The minimiser found is a local one, the one nearest the input.
+``int (dk/ds)^2 ds``; Newton on the Karush-Kuhn-Tucker system (two multipliers, sparse),
+from the input's angle with the end changes blended in linearly (in :data:`HOMOTOPY`
+stages when one step does not converge). The discretisation is second order
+(``tests/test_fairness_bound.py`` checks the order on an exact ellipse, a zero bound on
+an exact arc, and the quadratic growth of the bound with the turn of an end). The
+minimiser found is the one nearest the input; for turns of a few degrees the problem is
+close to its linearisation (a quadratic cost under linear conditions: convex, one
+minimum).
 
 The measure ``int (dk/ds)^2 ds`` leaves out the curvature jumps at knots, and with jumps
 allowed anywhere, arcs joined with G1 (biarcs) would meet any ends and directions at
@@ -46,7 +49,7 @@ from . import metrics as M
 __all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", "REASONS", "NODES",
            "PLANAR_RTOL"]
 
-#: nodes uniform in arc length (second-order discretisation: ~1e-5 relative at 256)
+#: nodes uniform in arc length (second order: 1.1e-3 relative at 256 on a 3:1 ellipse)
 NODES = 256
 #: a curve is planar when no sample is farther than this x its length from its plane
 PLANAR_RTOL = 1e-8
