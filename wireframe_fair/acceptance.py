@@ -85,12 +85,12 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
         if faired[i]:
             mi, mo = metrics.curve_metrics(a.geometry), metrics.curve_metrics(b.geometry)
+            grew = metrics.less_fair(mo, mi)
             entry.update(deviation=metrics.max_deviation(b.geometry, a.geometry,
                                                          samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,
-                         less_fair=metrics.less_fair(mo, mi),
-                         less_fair_reason=(why_less_fair(a.geometry, b.geometry, mi, mo)
-                                           if metrics.less_fair(mo, mi) else None),
+                         less_fair=grew,
+                         less_fair_reason=why_less_fair(a.geometry, b.geometry, mi, mo) if grew else None,
                          curvature_variation=(mi.curvature_variation, mo.curvature_variation),
                          curvature_extrema=(mi.curvature_extrema, mo.curvature_extrema))
         else:

@@ -500,10 +500,8 @@ class _Run:
                 return steps, t, tau, True
             try:
                 new = self._step(active, tau)
-            except net.SingularStep:  # spans lost below round-off at this step: smaller
-                if tau < 4e-14:
-                    raise  # singular at any step: the curve itself is degenerate (named)
-                tau *= 0.25
+            except net.SingularStep as exc:  # spans lost below round-off at this step
+                tau = _shrink(tau, 0.25, 1.0, exc)
                 continue
             if not all(np.all(np.isfinite(P)) for P in new):
                 tau = _shrink(tau, 0.25, 1.0)
@@ -547,10 +545,8 @@ class _Run:
             tau = min(tau, t_end - t)
             try:
                 new, err = self._advance(active, tau)
-            except net.SingularStep:
-                if tau < 4e-14 * t_end:
-                    raise
-                tau *= 0.25
+            except net.SingularStep as exc:
+                tau = _shrink(tau, 0.25, t_end, exc)
                 continue
             if self._flipped(active, new):
                 err = np.inf  # a cusp would form: a smaller step
@@ -964,10 +960,14 @@ def _less_fair(curve, ref) -> bool:
     return less_fair(m, ref)
 
 
-def _shrink(tau, factor, scale):
-    """A rejected step: the smaller step, or FlowBlowUp when it collapses."""
+def _shrink(tau, factor, scale, cause=None):
+    """A rejected step: the smaller step; when it collapses, ``cause`` (the error that
+    made every step fail, e.g. a :class:`.network.SingularStep` naming its curve) or
+    FlowBlowUp."""
     tau *= factor
     if tau < 1e-14 * scale:
+        if cause is not None:
+            raise cause
         raise FlowBlowUp("the step size collapsed; the flow cannot proceed from this network "
                          "(check for degenerate curves)")
     return tau

@@ -212,14 +212,12 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
       length leaves almost no room to turn an end).
     """
     from .graph import end_directions
-    from .metrics import CV_FLOOR, LESS_FAIR_RTOL
     from .nurbs import NurbsData
 
     before, after = (c if isinstance(c, NurbsData) else NurbsData.from_bspline(c)
                      for c in (before, after))
 
-    allowed = (metrics_before.curvature_variation * (1 + LESS_FAIR_RTOL)
-               + CV_FLOOR / max(metrics_before.length, 1e-300) ** 3)
+    allowed = M.allowed_curvature_variation(metrics_before)
     if metrics_after.curvature_variation <= allowed:
         return "extrema only"
     if _breaks(after, after.degree).size:

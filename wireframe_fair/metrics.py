@@ -256,12 +256,18 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
 LESS_FAIR_RTOL, CV_FLOOR = 1e-9, RTOL
 
 
+def allowed_curvature_variation(before: CurveMetrics) -> float:
+    """The most ``int (dk/ds)^2 ds`` a curve may have and still be no less fair than
+    ``before``: ``LESS_FAIR_RTOL`` relative above it, plus the ``CV_FLOOR`` of round-off."""
+    return (before.curvature_variation * (1 + LESS_FAIR_RTOL)
+            + CV_FLOOR / max(before.length, 1e-300) ** 3)
+
+
 def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
-    """``after`` is less fair than ``before``: more curvature variation (beyond
-    ``LESS_FAIR_RTOL`` relative and the ``CV_FLOOR`` of round-off) or more curvature
-    extrema. The report's ``less_fair`` and the fairing driver's revert use this."""
-    floor = CV_FLOOR / max(before.length, 1e-300) ** 3
-    return (after.curvature_variation > before.curvature_variation * (1 + LESS_FAIR_RTOL) + floor
+    """``after`` is less fair than ``before``: more curvature variation (above
+    :func:`allowed_curvature_variation`) or more curvature extrema. The report's
+    ``less_fair`` and the fairing driver's revert use this."""
+    return (after.curvature_variation > allowed_curvature_variation(before)
             or after.curvature_extrema > before.curvature_extrema)
 
 
