@@ -19,7 +19,7 @@ import scipy.sparse as sp
 
 from .bspline import BSplineCurve
 
-__all__ = ["Basis", "QuadData", "basis_at_gauss", "quad_data", "bilinear", "linear"]
+__all__ = ["Basis", "QuadData", "basis_at_gauss", "quad_data", "quad_from_basis", "bilinear", "linear"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,8 +97,14 @@ def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
     Pass the run's :class:`Basis` to skip recomputing the basis."""
     if basis is None or not basis.matches(curve):
         basis = basis_at_gauss(curve)
+    return quad_from_basis(basis, curve.control)
+
+
+def quad_from_basis(basis: Basis, control: np.ndarray) -> QuadData:
+    """:class:`QuadData` of the control points ``control (n, 3)`` on ``basis`` (one curve's,
+    or a network's stacked one: :mod:`.stack`)."""
     ders, index, w = basis.ders, basis.index, basis.w
-    cp = curve.control[index]
+    cp = control[index]
     x, d1, d2, d3 = (np.einsum("qj,qjc->qc", ders[:, i], cp) for i in range(4))
     s2 = np.einsum("qc,qc->q", d1, d1)
     speed = np.sqrt(s2)
@@ -107,10 +113,10 @@ def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
     dsN = dN / speed[:, None]
     lapN = d2N / s2[:, None] - dN * (dot / s2**2)[:, None]
     kvec = (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
-    return QuadData(n=curve.n_control, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2, d3=d3,
+    return QuadData(n=basis.n, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2, d3=d3,
                     speed=speed, ds=w * speed, t=d1 / speed[:, None], kvec=kvec,
                     k=np.linalg.norm(kvec, axis=1), basis=basis,
-                    basis_control=curve.control)
+                    basis_control=control)
 
 
 def bilinear(q: QuadData, a: np.ndarray, b: np.ndarray, weight=None) -> sp.csr_matrix:

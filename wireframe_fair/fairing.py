@@ -28,9 +28,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
-from . import denoise, retouch
+from . import denoise, retouch, stack
 from . import network as net
-from .assembly import quad_data
+from .assembly import basis_at_gauss, quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .fit import fit_curve
@@ -272,6 +272,7 @@ class _Run:
         self.length_released = set()  # curves whose length could not be held (see _project)
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self._fixed_dirs = {}  # input end directions of curves kept as they are
+        self._stack_cache = {}  # active curves -> their stack (:meth:`_stacked`)
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
         for i in self.faired:
@@ -343,7 +344,9 @@ class _Run:
             p.anchor = P
 
     # ----------------------------------------------------------------- constraints
-    def _rows(self, active, layout, exact: bool):
+    def _rows(self, active, layout, exact: bool, lengths=None):
+        """Constraint rows of the ``active`` curves; ``lengths``: their length gradients
+        and current lengths when already computed for the whole network (a stacked step)."""
         rows = net.Rows(layout)
         pos = {i: k for k, i in enumerate(active)}
         done = set()
@@ -359,7 +362,8 @@ class _Run:
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
             for u, target in p.fixed:
                 rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
-            self._length_row(rows, c, p, exact)
+            self._length_row(rows, c, p, exact, None if lengths is None else
+                             (lengths[0][c], float(lengths[1][c])))
         return rows
 
     def _tangent_rows(self, rows, pos, i, e, end, nb, exact, done):
@@ -409,7 +413,7 @@ class _Run:
         band = self.band if self.mode == "band" else 1e-9
         return self.mode == "free" or abs(L - L_in) <= band * L_in
 
-    def _length_row(self, rows, c, p, exact: bool = False):
+    def _length_row(self, rows, c, p, exact: bool = False, known=None):
         if self.mode == "free" or p.index in self.length_released or p.index in self.noisy_length_released:
             return
         target = p.length_in
@@ -419,10 +423,58 @@ class _Run:
             if lo <= L <= hi:
                 return
             target = min(max(L, lo), hi)
-        rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"), precise=exact)
+        g, L = known if known is not None else (None, None)
+        rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"), precise=exact,
+                    gradient=g, current=L)
 
     # ----------------------------------------------------------------- stepping
+    def _stacked(self, active):
+        """The :class:`.stack.Stack` of the ``active`` curves (their knots do not change
+        during a run, so one per active set), or None where the flow or the curves'
+        degrees do not allow one."""
+        if self.flow.paper_id not in stack.BATCHED_FLOWS or self.flow.eps_relative:
+            return None
+        key = tuple(active)
+        hit = self._stack_cache.get(key)
+        if hit is None:
+            curves = [self.plans[i].curve for i in active]
+            if len({c.degree for c in curves}) != 1:
+                return None
+            bases = []
+            for i, c in zip(active, curves):
+                b = self.plans[i].ctx.get("basis")
+                if b is None or not b.matches(c):
+                    b = self.plans[i].ctx["basis"] = basis_at_gauss(c)
+                bases.append(b)
+            samples = [c.basis_matrix(np.linspace(*c.domain, max(200, 6 * c.n_control))) for c in curves]
+            st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
+            T = np.array([self.plans[i].T for i in active])
+            hit = (st, T[st.row_curve], stack.Tube([self.plans[i].ref for i in active]))
+            self._stack_cache = {key: hit}  # the active set only shrinks
+        return hit
+
     def _step(self, active, tau):
+        """New control points of the ``active`` curves after one step of size ``tau``
+        (each curve's own pseudo-time scale ``T`` applied): stacked where the flow allows
+        (:mod:`.stack`), else curve by curve; a stacked system that cannot be solved is
+        redone curve by curve, which names the singular curve (:class:`.network.SingularStep`)."""
+        hit = self._stacked(active)
+        if hit is not None:
+            st, T_rows, _ = hit
+            P = st.control([self.plans[i].curve for i in active])
+            q = st.quad(P)
+            anchor = np.vstack([self.plans[i].anchor for i in active]) if self.mu else None
+            L, rhs = stack.step_system(self.flow, st, q, P, tau * T_rows, tau * self.mu, anchor)
+            rows = self._rows(active, st.layout, exact=False,
+                              lengths=(st.split(st.length_gradients(q)), st.lengths(P)))
+            C, d = rows.matrix()
+            try:
+                return [x.copy() for x in st.split(stack.solve_kkt(L, rhs, C, d))]
+            except ConstraintError:
+                pass
+        return self._step_curves(active, tau)
+
+    def _step_curves(self, active, tau):
         curves = [self.plans[i].curve for i in active]
         systems = []
         for i in active:
@@ -567,8 +619,12 @@ class _Run:
         """Deviation of each candidate; True when one leaves the tube far (beyond
         ``OVERSHOOT`` x tolerance): a step too large for the lagged linearisation (noisy
         input at the first steps), to be retried smaller rather than stopped on the tube."""
-        devs = [_deviation(self.plans[i].curve.with_control(P), self.plans[i].ref)
-                for i, P in zip(active, new)]
+        hit = self._stacked(active)
+        if hit is not None:
+            devs = list(hit[2].deviations(hit[0], np.vstack(new)))
+        else:
+            devs = [_deviation(self.plans[i].curve.with_control(P), self.plans[i].ref)
+                    for i, P in zip(active, new)]
         return any(d > OVERSHOOT * self.tol for d in devs), devs
 
     def _accept(self, active, new, tau, devs=None):
@@ -719,7 +775,7 @@ class _Run:
             try:
                 y = spla.splu(CC + ridge * sp.identity(CC.shape[0], format="csc")).solve(r)
             except RuntimeError as exc:
-                raise ConstraintError(net._singular_message(C, rows.labels)) from exc
+                raise ConstraintError(net.singular_message(C, rows.labels)) from exc
             z = z + CW.T @ y
             for k, i in enumerate(active):
                 o, n = layout.offsets[k], layout.ns[k]

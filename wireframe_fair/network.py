@@ -32,7 +32,8 @@ from .bspline import BSplineCurve
 from .errors import ConstraintError
 from .metrics import quadrature
 
-__all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient"]
+__all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient", "length_rule",
+           "singular_message"]
 
 
 def perp_basis(d):
@@ -51,13 +52,17 @@ def perp_basis(d):
 
 
 class Layout:
-    """Where each curve's unknowns sit in the global vector."""
+    """Where each curve's unknowns sit in the global vector: curve after curve, each
+    blocked ``[x, y, z, extras]``; column of control point ``i``, coordinate ``k`` of curve
+    ``c`` is ``base[c] + k stride[c] + i``."""
 
     def __init__(self, ns, extras):
         self.ns, self.extras = tuple(ns), tuple(extras)
         sizes = np.array([3 * n + e for n, e in zip(self.ns, self.extras)], dtype=np.int64)
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.size = int(self.offsets[-1])
+        self.base = [int(o) for o in self.offsets[:-1]]
+        self.stride = list(self.ns)
 
     def index(self, c: int, i, k):
         """Global index of control point ``i`` coordinate ``k`` of curve ``c``."""
@@ -67,20 +72,20 @@ class Layout:
 class Rows:
     """Accumulates constraint rows ``sum_j C[r, j] z_j = d_r`` (with a label each)."""
 
-    def __init__(self, layout: Layout):
+    def __init__(self, layout):
+        """``layout``: a :class:`Layout` or a :class:`.stack.StackLayout`."""
         self.layout = layout
-        self._off = [int(o) for o in layout.offsets]
         self.rows, self.cols, self.vals, self.rhs, self.labels = [], [], [], [], []
 
     def add(self, entries, rhs: float, label: str):
         """``entries``: iterable of ``(curve, control index, coord, value)``."""
         r = len(self.rhs)
-        off, ns = self._off, self.layout.ns
+        base, stride = self.layout.base, self.layout.stride
         rows, cols, vals = self.rows, self.cols, self.vals
         for c, i, k, v in entries:
             if v != 0.0:
                 rows.append(r)
-                cols.append(off[c] + k * ns[c] + int(i))
+                cols.append(base[c] + k * stride[c] + int(i))
                 vals.append(float(v))
         self.rhs.append(float(rhs))
         self.labels.append(label)
@@ -89,7 +94,7 @@ class Rows:
         """One row with ``values (n, 3)`` on all control points of curve ``c``."""
         r = len(self.rhs)
         n = self.layout.ns[c]
-        cols = self.layout.offsets[c] + np.arange(3 * n)
+        cols = (self.layout.base[c] + self.layout.stride[c] * np.arange(3)[:, None] + np.arange(n)).ravel()
         self.rows.extend([r] * (3 * n))
         self.cols.extend(cols.tolist())
         self.vals.extend(np.asarray(values, float).T.ravel().tolist())
@@ -122,12 +127,17 @@ class Rows:
             self.add(ent, 0.0, label)
 
     def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None,
-               precise: bool = True):
+               precise: bool = True, gradient=None, current=None):
         """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``; the length
         by :func:`precise_length` (``precise``, the exact rows of a final projection) or by
-        its first rule alone (a flow step: the linearisation is redone every step)."""
-        g = length_gradient(curve, quad_data(curve, basis))
-        L = precise_length(curve) if precise else _rule_length(curve, 12, 1)
+        its first rule alone (a flow step: the linearisation is redone every step).
+        ``gradient`` and ``current`` (the length) are given when already computed for the
+        whole network (:class:`.stack.Stack`)."""
+        g = length_gradient(curve, quad_data(curve, basis)) if gradient is None else gradient
+        if current is not None:
+            L = current
+        else:
+            L = precise_length(curve) if precise else _rule_length(curve, 12, 1)
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -159,7 +169,10 @@ def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
     return prev
 
 
-def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
+def length_rule(curve: BSplineCurve, n_gauss: int = 12, pieces: int = 1):
+    """``(D, w)``: first-derivative basis matrix and weights of ``n_gauss``-point Gauss on
+    every span cut into ``pieces``, so that the length is ``sum w |D P|`` (cached per knot
+    vector: a run evaluates the same knots thousands of times)."""
     key = (curve.degree, curve.closed, curve.n_control, n_gauss, pieces, curve.knots.tobytes())
     rule = _LENGTH_RULES.get(key)
     if rule is None:
@@ -167,7 +180,11 @@ def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
             _LENGTH_RULES.clear()
         u, w = quadrature(curve, n_gauss, pieces)
         rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
-    D, w = rule
+    return rule
+
+
+def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
+    D, w = length_rule(curve, n_gauss, pieces)
     return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
 
 
@@ -257,15 +274,16 @@ def solve_network(S, rhs, C, d, layout: Layout, labels=None, names=None):
         try:
             y = spla.splu(schur + ridge * sp.identity(m, format="csc")).solve(r)
         except RuntimeError as exc:
-            raise ConstraintError(_singular_message(C, labels)) from exc
+            raise ConstraintError(singular_message(C, labels)) from exc
         for a, b, rows, Y in parts:
             w[a:b] -= Y @ y[rows]
     if not np.all(np.isfinite(w)):
-        raise ConstraintError(_singular_message(C, labels))
+        raise ConstraintError(singular_message(C, labels))
     return [w[off[c]: off[c] + 3 * n].reshape(3, n).T.copy() for c, n in enumerate(layout.ns)]
 
 
-def _singular_message(C, labels):
+def singular_message(C, labels) -> str:
+    """Why a constraint system is singular, from its rows' labels."""
     if labels:
         counts = {}
         for lab in labels:
