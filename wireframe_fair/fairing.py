@@ -453,18 +453,22 @@ class _Run:
             self._stack_cache = {key: hit}  # the active set only shrinks
         return hit
 
-    def _step(self, active, tau):
+    def _step(self, active, tau, factors=None):
         """New control points of the ``active`` curves after one step of size ``tau``
-        (each curve's own pseudo-time scale ``T`` applied): stacked where the flow allows
-        (:mod:`.stack`), else curve by curve; a stacked system that cannot be solved is
-        redone curve by curve, which names the singular curve (:class:`.network.SingularStep`)."""
+        (each curve's own pseudo-time scale ``T`` applied, and its local ``factors``):
+        stacked where the flow allows (:mod:`.stack`), else curve by curve; a stacked
+        system that cannot be solved is redone curve by curve, which names the singular
+        curve (:class:`.network.SingularStep`)."""
+        f = np.ones(len(active)) if factors is None else np.asarray(factors, float)
         hit = self._stacked(active)
         if hit is not None:
             st, T_rows, _ = hit
             P = st.control([self.plans[i].curve for i in active])
             q = st.quad(P)
             anchor = np.vstack([self.plans[i].anchor for i in active]) if self.mu else None
-            L, rhs = stack.step_system(self.flow, st, q, P, tau * T_rows, tau * self.mu, anchor)
+            f_rows = f[st.row_curve]
+            L, rhs = stack.step_system(self.flow, st, q, P, tau * T_rows * f_rows,
+                                       tau * self.mu * f_rows, anchor)
             rows = self._rows(active, st.layout, exact=False,
                               lengths=(st.split(st.length_gradients(q)), st.lengths(P)))
             C, d = rows.matrix()
@@ -472,18 +476,18 @@ class _Run:
                 return [x.copy() for x in st.split(stack.solve_kkt(L, rhs, C, d))]
             except ConstraintError:
                 pass
-        return self._step_curves(active, tau)
+        return self._step_curves(active, tau, f)
 
-    def _step_curves(self, active, tau):
+    def _step_curves(self, active, tau, factors):
         curves = [self.plans[i].curve for i in active]
         systems = []
-        for i in active:
+        for i, f in zip(active, factors):
             p = self.plans[i]
             q = quad_data(p.curve, p.ctx.get("basis"))
             p.ctx["basis"] = q.basis
-            s = self.flow.system(q, p.curve.control, tau * p.T, p.ctx)
+            s = self.flow.system(q, p.curve.control, tau * f * p.T, p.ctx)
             if self.mu:
-                s = _with_fidelity(s, q, tau * self.mu, p.anchor)
+                s = _with_fidelity(s, q, tau * f * self.mu, p.anchor)
             systems.append(s)
         layout = net.Layout(tuple(c.n_control for c in curves), net.extras_of(systems, curves))
         S, rhs = net.block_system(systems, curves, layout)
@@ -519,6 +523,7 @@ class _Run:
             return self._run_time(progress)
         steps, t, tau = 0, 0.0, TAU0
         message = ""
+        self.stage_steps = []
         for mu in FIDELITY_STAGES if self.opt.fidelity else (0.0,):
             active = self._flowing()
             if not active:
@@ -526,6 +531,7 @@ class _Run:
             saved = {i: self.plans[i].curve for i in active}
             self.mu = mu
             n, dt, tau, done = self._stage(active, tau, progress, steps)
+            self.stage_steps.append(n)
             steps, t = steps + n, t + dt
             if not done:
                 message = f"stopped after max_steps={self.opt.max_steps} steps"
@@ -542,16 +548,23 @@ class _Run:
         return self._finish(steps, t, not message.startswith("stopped"), message)
 
     def _stage(self, active, tau, progress, steps0):
-        """Euler steps (growing) to the steady state of the current stage. A step that
-        would turn a curve's end tangent over at a G1 join (a cusp) is retried smaller;
-        if it keeps doing so the curve stops at its last state."""
-        steps, t, retries = 0, 0.0, 0
+        """Euler steps (growing) to the steady state of the current stage, in local
+        pseudo-time: a curve whose step would leave the tube far (beyond ``OVERSHOOT``)
+        or turn an end tangent over at a G1 join (a cusp) retries with its own step
+        smaller (its ``factor``) while the others go on. A curve whose overshoot does not
+        shrink with its step (the jump comes from its constraints, e.g. a G1 partner just
+        stopped on the tube) is taken as it is and stops on the tube; one that keeps
+        flipping stops at its last state. (With one global step, each such curve pulled
+        the whole network's step down to ``TAU_MIN`` in turn: a cascade along G1 chains.)"""
+        steps, t = 0, 0.0
+        factor, flips, far_dev = {}, {}, {}
         while steps0 + steps < self.opt.max_steps:
             active = [i for i in active if not self.plans[i].frozen]
             if not active:
                 return steps, t, tau, True
+            f = np.array([factor.get(i, 1.0) for i in active])
             try:
-                new = self._step(active, tau)
+                new = self._step(active, tau, f)
             except net.SingularStep as exc:  # spans lost below round-off at this step
                 tau = _shrink(tau, 0.25, 1.0, exc)
                 continue
@@ -560,20 +573,23 @@ class _Run:
                 continue
             flipped = self._flipped(active, new)
             if flipped:
-                retries += 1
-                if retries <= MAX_FLIP_RETRIES:
-                    tau = _shrink(tau, 0.25, 1.0)
-                    continue
-                for i in flipped:  # stays at its last state (an admissible one)
-                    self.plans[i].frozen = True
-                retries = 0
+                for i in flipped:
+                    flips[i] = flips.get(i, 0) + 1
+                    if flips[i] > MAX_FLIP_RETRIES:
+                        self.plans[i].frozen = True  # stays at its last (admissible) state
+                    else:
+                        factor[i] = factor.get(i, 1.0) * 0.25
                 continue
-            far, devs = self._overshoots(active, new)
-            if far and tau > TAU_MIN:
-                tau = _shrink(tau, 0.25, 1.0)
+            _, devs = self._overshoots(active, new)
+            retry = [(i, d) for i, d, fi in zip(active, devs, f) if d > OVERSHOOT * self.tol
+                     and fi * tau > TAU_MIN and d < 0.8 * far_dev.get(i, np.inf)]
+            if retry:
+                for i, d in retry:
+                    far_dev[i], factor[i] = d, factor.get(i, 1.0) * 0.25
                 continue
-            retries = 0
-            vel = self._accept(active, new, tau, devs)
+            flips.clear()
+            far_dev.clear()
+            vel = self._accept(active, new, tau, devs, f)
             steps, t = steps + 1, t + tau
             if progress is not None:
                 progress(steps0 + steps, t, vel)
@@ -627,8 +643,11 @@ class _Run:
                     for i, P in zip(active, new)]
         return any(d > OVERSHOOT * self.tol for d in devs), devs
 
-    def _accept(self, active, new, tau, devs=None):
+    def _accept(self, active, new, tau, devs=None, factors=None):
+        """Take the step (a curve leaving the tube is blended back onto it and stops);
+        the largest velocity, relative to each curve's size and own step."""
         vel = 0.0
+        f = np.ones(len(active)) if factors is None else factors
         for k, (i, P) in enumerate(zip(active, new)):
             p = self.plans[i]
             old = p.curve
@@ -637,7 +656,7 @@ class _Run:
             if dev > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
                 p.frozen = True
-            vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * _size(old)))
+            vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * f[k] * _size(old)))
             p.curve = cand
         return vel
 
@@ -929,6 +948,7 @@ class _Run:
                         f"with their joins ({self._names(self.length_released)}): "
                         "tangents at both ends that do not line up bend a nearly straight curve")
         run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
+                   stage_steps=list(getattr(self, "stage_steps", [])),
                    steady=bool(steady), message=message, tolerance=self.tol,
                    fit_tolerance=self.fit_tol, unit=self.wf.unit,
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
@@ -1042,16 +1062,20 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     same sense, position error of the curve ends to the vertex."""
     from .metrics import tangent_angle_deg
 
-    hooks = {}  # (wireframe, curve) -> hooked directions: a corner set asks per pair
+    hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
 
     def outdir(wf, c, e, past_hook=False):
         g = wf.curves[c].geometry
-        h = None
+        key = (id(wf), c)
         if past_hook:
-            if (id(wf), c) not in hooks:
-                hooks[id(wf), c] = hooked_directions(g, graph.merge_tol)
-            h = hooks[id(wf), c]
-        return (end_directions(g) if h is None else h)[e] * (1.0 if e == 0 else -1.0)
+            if key not in hooks:
+                hooks[key] = hooked_directions(g, graph.merge_tol)
+            h = hooks[key]
+            if h is not None:
+                return h[e] * (1.0 if e == 0 else -1.0)
+        if key not in dirs:
+            dirs[key] = end_directions(g)
+        return dirs[key][e] * (1.0 if e == 0 else -1.0)
 
     def pair_angle(wf, a, ea, b, eb, hooked):
         """A corner at a micro-hook shows the larger of its exact angle and the one past

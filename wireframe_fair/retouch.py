@@ -269,7 +269,9 @@ class _Rows:
 
 
 def _step(F, rows, P, lam):
-    """The constrained, damped Gauss-Newton step from ``P`` (``None`` if singular)."""
+    """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
+    in turn (a generator: the caller usually takes the first), or ``None`` if the
+    residual is not finite."""
     n = F.n
     with np.errstate(all="ignore"):
         r, J = F.residual(P), F.jacobian(P)
@@ -285,14 +287,15 @@ def _step(F, rows, P, lam):
     KZ = Z.T @ F.Kfull @ Z
     Kd0 = Z.T @ (F.Kfull @ d0)
     scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
-    out = []
-    for lam_k in lam:
-        try:
-            y = np.linalg.solve(H + lam_k * scale * KZ, -g - lam_k * scale * Kd0)
-        except np.linalg.LinAlgError:
-            continue
-        out.append((lam_k, P + (d0 + Z @ y).reshape(3, n).T))
-    return out
+
+    def damped():
+        for lam_k in lam:
+            try:
+                y = np.linalg.solve(H + lam_k * scale * KZ, -g - lam_k * scale * Kd0)
+            except np.linalg.LinAlgError:
+                continue
+            yield lam_k, P + (d0 + Z @ y).reshape(3, n).T
+    return damped()
 
 
 def _in_tube(curve: NurbsData, distance, tol) -> bool:

@@ -158,11 +158,11 @@ class Tube:
 
 
 def step_system(flow, st: Stack, q: QuadData, P: np.ndarray, tau_rows: np.ndarray,
-                fidelity: float = 0.0, anchor: np.ndarray | None = None):
+                fidelity=0.0, anchor: np.ndarray | None = None):
     """Scalar step matrix ``L (N, N)`` and right-hand side ``(N, 3)`` of ``flow`` on the
     stack: each curve's ``(M + tau_c A) P = M P^m + tau_c F`` (``tau_rows``: its step on
-    every one of its control points), plus ``fidelity (x - x_anchor)`` as a pull towards
-    ``anchor`` (:func:`.fairing` steady-mode continuation)."""
+    every one of its control points), plus ``fidelity (x - x_anchor)`` (a number, or one
+    per control point) as a pull towards ``anchor`` (the steady mode's continuation)."""
     M = forms.mass(q)
     one = flow.system(q, P, 1.0, {})
     MP = M @ P
@@ -171,9 +171,10 @@ def step_system(flow, st: Stack, q: QuadData, P: np.ndarray, tau_rows: np.ndarra
     D = sp.diags(tau_rows)
     L = M + D @ A
     rhs = MP + tau_rows[:, None] * F
-    if fidelity:
-        L = L + fidelity * M
-        rhs = rhs + fidelity * (M @ anchor)
+    if np.any(fidelity):
+        w = np.broadcast_to(np.asarray(fidelity, float), tau_rows.shape)
+        L = L + sp.diags(w) @ M
+        rhs = rhs + w[:, None] * (M @ anchor)
     return L.tocsr(), rhs
 
 
