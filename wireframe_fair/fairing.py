@@ -523,7 +523,7 @@ class _Run:
             return self._run_time(progress)
         steps, t, tau = 0, 0.0, TAU0
         message = ""
-        self.stage_steps = []
+        self.stage_steps, self.smallest_step = [], np.inf
         for mu in FIDELITY_STAGES if self.opt.fidelity else (0.0,):
             active = self._flowing()
             if not active:
@@ -590,6 +590,7 @@ class _Run:
             flips.clear()
             far_dev.clear()
             vel = self._accept(active, new, tau, devs, f)
+            self.smallest_step = min(self.smallest_step, tau * float(f.min()))
             steps, t = steps + 1, t + tau
             if progress is not None:
                 progress(steps0 + steps, t, vel)
@@ -949,6 +950,7 @@ class _Run:
                         "tangents at both ends that do not line up bend a nearly straight curve")
         run = dict(flow=self.flow.paper_id, flow_name=self.flow.name, time=t, steps=steps,
                    stage_steps=list(getattr(self, "stage_steps", [])),
+                   smallest_step=float(getattr(self, "smallest_step", np.inf)),
                    steady=bool(steady), message=message, tolerance=self.tol,
                    fit_tolerance=self.fit_tol, unit=self.wf.unit,
                    frozen=sum(1 for p in self.plans.values() if p.frozen),
