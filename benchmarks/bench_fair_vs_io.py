@@ -56,7 +56,8 @@ if __name__ == "__main__":
             out.update(acc_g1=m["max_g1_angle_deg"], acc_dev=m["max_deviation"], acc_tol=m["tolerance"],
                        acc_pos=m["max_position_rel"], acc_len=m["max_length_change_rel"],
                        less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
-                       why=m["less_fair_reasons"],
+                       why=m["less_fair_reasons"], forced_ratios=m["fairness_ratios"],
+                       stage_steps=rep["run"].get("stage_steps"),
                        released=len(m["length_released"]),
                        bounds=[v for v in violations(m) if "less fair" not in v])
     except WireframeFairError as exc:
@@ -148,9 +149,19 @@ def table(results) -> list[str]:
     if why:
         from wireframe_fair.fairness_bound import REASONS
         total = sum(why.values())
-        lines += ["", f"Why the {total} curves left less fair are (`fairness_bound.why_less_fair`, "
+        lines += ["", f"Why the {total} curves left less fair are (`fairness_bound.assess`, "
                       "docs/fairing.md \"Already fair inputs\"): "
                       + "; ".join(f"{k} {why[k]}" for k in REASONS if k in why) + "."]
+    forced = sorted(x for _, r in results for x in (r.get("forced_ratios") or []))
+    if forced:
+        q = np.percentile(forced, [25, 50, 75])
+        lines += ["", f"The {len(forced)} curves forced in the plane end at their planar bound times "
+                      f"{q[0]:.2f} / **{q[1]:.2f}** / {q[2]:.2f} (quartiles of `fairness_ratio`)."]
+    stages = [r["stage_steps"] for _, r in results if r.get("stage_steps")]
+    if stages:
+        lines += ["", f"Steps per file: median {np.median([sum(s) for s in stages]):.0f}, max "
+                      f"{max(sum(s) for s in stages)}; largest fidelity stage {max(max(s) for s in stages)} "
+                      "steps (no file ends at max_steps unless listed as out of bounds)."]
     return lines
 
 

@@ -100,3 +100,27 @@ def test_why_a_curve_is_less_fair():
     mh = curve_metrics(helix)
     worse = mh.__class__(mh.length, mh.bending_energy, 10 * mh.curvature_variation, mh.curvature_extrema)
     assert why_less_fair(helix, helix, mh, worse) == "not planar"
+
+
+def test_planarity_is_judged_against_the_tolerance_and_the_ratio_is_to_the_bound():
+    """An arc 1e-5 of its length out of its plane, with a turned end: not planar to
+    round-off, but planar against a tolerance 1000x that (``plane_tol``); then it gets a
+    bound, and its ratio to it is at least 1 (the bound is a lower bound) and equals
+    its own curvature variation over the bound."""
+    from wireframe_fair.fairness_bound import assess
+    from wireframe_fair.metrics import curve_metrics
+
+    arc = quarter_ellipse(2.0, 2.0)
+    P = arc.poles.copy()
+    P[1, 2] += 3e-5  # the middle pole out of the plane: the arc bows by ~1e-5 x its length
+    bowed = NurbsData(2, arc.knots, P, arc.weights)
+    (p0, p1), d = bowed.end_points(), end_directions(bowed)
+    turned = _bezier_with_directions(p0, rotated(d[0], 2.0), p1, d[1], 1.1)
+    mi, mo = curve_metrics(bowed), curve_metrics(turned)
+    assert assess(bowed, turned, mi, mo).reason in ("not planar", "joins leave the plane")
+    v = assess(bowed, turned, mi, mo, plane_tol=1e-3)
+    assert v.reason == "forced in the plane"
+    bound = mo.curvature_variation / v.ratio
+    assert v.ratio >= 1.0 and bound > 0
+    planar = assess(arc, turned, curve_metrics(arc), mo, plane_tol=1e-3)
+    assert planar.ratio == pytest.approx(v.ratio, rel=1e-2)  # the same bound, 1e-5 off plane

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import metrics
-from .fairness_bound import REASONS, why_less_fair
+from .fairness_bound import PLANE_FRACTION, REASONS, assess
 from .graph import build_graph, end_directions, pair_angle_deg
 
 __all__ = ["measure", "violations", "BOUNDS"]
@@ -86,11 +86,14 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         if faired[i]:
             mi, mo = metrics.curve_metrics(a.geometry), metrics.curve_metrics(b.geometry)
             grew = metrics.less_fair(mo, mi)
+            verdict = assess(a.geometry, b.geometry, mi, mo,
+                             PLANE_FRACTION * report["run"]["tolerance"]) if grew else None
             entry.update(deviation=metrics.max_deviation(b.geometry, a.geometry,
                                                          samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,
                          less_fair=grew,
-                         less_fair_reason=why_less_fair(a.geometry, b.geometry, mi, mo) if grew else None,
+                         less_fair_reason=verdict.reason if verdict else None,
+                         fairness_ratio=verdict.ratio if verdict else None,
                          curvature_variation=(mi.curvature_variation, mo.curvature_variation),
                          curvature_extrema=(mi.curvature_extrema, mo.curvature_extrema))
         else:
@@ -122,6 +125,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
         less_fair_reasons={r: n for r in REASONS
                            if (n := sum(c["less_fair_reason"] == r for c in fc))},
+        fairness_ratios=sorted(c["fairness_ratio"] for c in fc
+                               if c["less_fair_reason"] == "forced in the plane" and c["fairness_ratio"]),
     )
 
 

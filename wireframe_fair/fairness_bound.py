@@ -42,12 +42,14 @@ designer drew.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import metrics as M
 
-__all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", "REASONS", "NODES",
-           "PLANAR_RTOL"]
+__all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", "assess", "Verdict",
+           "REASONS", "NODES", "PLANAR_RTOL", "PLANE_FRACTION"]
 
 #: nodes uniform in arc length (second order: 1.1e-3 relative at 256 on a 3:1 ellipse)
 NODES = 256
@@ -55,19 +57,22 @@ NODES = 256
 PLANAR_RTOL = 1e-8
 #: stages in which the end directions are turned when Newton fails to turn them at once
 HOMOTOPY = 16
+#: with a deviation tolerance, a curve and its end directions within this fraction of it
+#: from one plane count as planar (the designer cannot tell them from planar ones)
+PLANE_FRACTION = 0.01
 
 
-def planar_frame(curve, rtol: float = PLANAR_RTOL, samples: int = 401):
+def planar_frame(curve, rtol: float = PLANAR_RTOL, samples: int = 401, atol: float = 0.0):
     """``(origin, e1, e2)`` of the plane of ``curve`` (least squares through ``samples``
-    points uniform in the parameter), or ``None`` when a sample is farther than ``rtol``
-    x the length from it or the curve is straight (no plane to speak of)."""
+    points uniform in the parameter), or ``None`` when a sample is farther than
+    ``max(rtol x length, atol)`` from it or the curve is straight (no plane to speak of)."""
     p = curve(np.linspace(*curve.domain, samples))
     c = p.mean(axis=0)
     _, sv, vt = np.linalg.svd(p - c, full_matrices=False)
     L = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
     if L <= 0 or sv[1] <= 1e-12 * L * np.sqrt(samples):
         return None
-    if float(np.max(np.abs((p - c) @ vt[2]))) > rtol * L:
+    if float(np.max(np.abs((p - c) @ vt[2]))) > max(rtol * L, atol):
         return None
     return c, vt[0], vt[1]
 
@@ -192,21 +197,37 @@ def _breaks(curve, multiplicity: int):
     return S[np.searchsorted(grid, knots)] / S[-1]
 
 
-def why_less_fair(before, after, metrics_before, metrics_after) -> str:
+@dataclass(frozen=True)
+class Verdict:
+    """Why a curve is less fair (one of :data:`REASONS`) and, where the planar bound was
+    computed, ``ratio``: its ``int (dk/ds)^2 ds`` over the bound (1 = as fair as any
+    curve meeting the same constraints in its plane)."""
+
+    reason: str
+    ratio: float | None = None
+
+
+def why_less_fair(before, after, metrics_before, metrics_after, plane_tol: float = 0.0) -> str:
+    """The reason of :func:`assess` alone."""
+    return assess(before, after, metrics_before, metrics_after, plane_tol).reason
+
+
+def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0) -> Verdict:
     """Why faired curve ``after`` is less fair than its input ``before`` (NurbsData or
-    BSplineCurve each)
-    (:func:`.metrics.less_fair` true), one of :data:`REASONS`:
+    BSplineCurve each; :func:`.metrics.less_fair` true), and its ratio to the bound:
 
     * ``extrema only``: its ``int (dk/ds)^2 ds`` did not grow, its extrema count did;
     * ``tangent breaks``: the output has interior knots of full multiplicity (its
       tangent may jump there; the bound is over tangent-continuous curves);
-    * ``not planar`` / ``joins leave the plane``: the input is not planar, or the end
-      directions ``after`` meets are out of the input's plane by more than 1e-8 rad;
+    * ``not planar`` / ``joins leave the plane``: the input is farther from its plane
+      than ``max(1e-8 x length, plane_tol)``, or the end directions ``after`` meets
+      leave that plane by more than ``max(1e-8, plane_tol / length)`` rad (``plane_tol``:
+      :data:`PLANE_FRACTION` of the deviation tolerance where the caller knows it);
     * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions
-      and length (and its curvature free to jump where ``after`` has knots of multiplicity >=
-      degree - 1, as the measure leaves those jumps out) is above what
-      :func:`.metrics.less_fair` allows the input, so *every* such curve of the plane with
-      those ends, directions and length is less fair than the input;
+      (projected into the plane) and length (and its curvature free to jump where
+      ``after`` has knots of multiplicity >= degree - 1, as the measure leaves those
+      jumps out) is above what :func:`.metrics.less_fair` allows the input, so *every*
+      such curve of the plane with those ends, directions and length is less fair;
     * ``not forced``: it is not, so a fairer planar curve exists (the driver fell short);
     * ``no planar solution``: the bound did not converge (a near-straight curve whose
       length leaves almost no room to turn an end).
@@ -219,17 +240,19 @@ def why_less_fair(before, after, metrics_before, metrics_after) -> str:
 
     allowed = M.allowed_curvature_variation(metrics_before)
     if metrics_after.curvature_variation <= allowed:
-        return "extrema only"
+        return Verdict("extrema only")
     if _breaks(after, after.degree).size:
-        return "tangent breaks"
-    frame = planar_frame(before)
+        return Verdict("tangent breaks")
+    frame = planar_frame(before, atol=plane_tol)
     if frame is None:
-        return "not planar"
+        return Verdict("not planar")
     d = end_directions(after)
-    if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > 1e-8:
-        return "joins leave the plane"
+    tilt = max(1e-8, plane_tol / max(metrics_after.length, 1e-300))
+    if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > tilt:
+        return Verdict("joins leave the plane")
     res = fairest_planar(before, d[0], d[1], frame=frame, length=metrics_after.length,
                          breaks=_breaks(after, max(after.degree - 1, 1)))
     if res is None:
-        return "no planar solution"
-    return "forced in the plane" if res[0] > allowed else "not forced"
+        return Verdict("no planar solution")
+    ratio = metrics_after.curvature_variation / res[0] if res[0] > 0 else None
+    return Verdict("forced in the plane" if res[0] > allowed else "not forced", ratio)

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import metrics
 from .errors import InvalidInput, UnreadableInput, WriteFailed
-from .fairness_bound import why_less_fair
+from .fairness_bound import PLANE_FRACTION, assess
 
 __all__ = ["SCHEMA", "CURVE_KEYS", "JOIN_KEYS", "SUMMARY_KEYS", "RUN_KEYS", "make_report",
            "curve_entry", "join_entry", "summarise", "write_report", "load_report",
@@ -104,14 +104,17 @@ def _require(d: dict, keys, what: str):
 # --------------------------------------------------------------------------- entries
 
 
-def curve_entry(c: dict, index: int = 0) -> dict:
-    """One ``report["curves"]`` entry from a caller's curve dict (see module doc)."""
+def curve_entry(c: dict, index: int = 0, tolerance: float | None = None) -> dict:
+    """One ``report["curves"]`` entry from a caller's curve dict (see module doc);
+    ``tolerance``: the run's deviation tolerance (planarity of a less-fair curve is
+    judged against it: :func:`.fairness_bound.assess`)."""
     _require(c, _IN_CURVE, f"curve {index} ({c.get('name', '?')!r})" if isinstance(c, dict)
              else f"curve {index}")
     mi = metrics.curve_metrics(c["before"])
     mo = mi if c["after"] is c["before"] else metrics.curve_metrics(c["after"])
     rel = (mo.length - mi.length) / mi.length if mi.length > 0 else None
     grew = metrics.less_fair(mo, mi)
+    verdict = assess(c["before"], c["after"], mi, mo, PLANE_FRACTION * (tolerance or 0.0)) if grew else None
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
         "faired": bool(c["faired"]), "kept": bool(c.get("kept", False)),
@@ -124,7 +127,8 @@ def curve_entry(c: dict, index: int = 0) -> dict:
         "curvature_extrema_in": mi.curvature_extrema, "curvature_extrema_out": mo.curvature_extrema,
         "control_points": int(c["control_points"]), "fixed_point_error": _num(c["fixed_point_error"]),
         "less_fair": bool(grew),
-        "less_fair_reason": why_less_fair(c["before"], c["after"], mi, mo) if grew else None,
+        "less_fair_reason": verdict.reason if verdict else None,
+        "fairness_ratio": verdict.ratio if verdict else None,
     })
 
 
@@ -203,7 +207,8 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
     if not isinstance(run, dict):
         raise TypeError(f"run must be a dict, got {type(run).__name__}")
     _require(timings, _TIMINGS, "timings")
-    ce = [curve_entry(c, i) for i, c in enumerate(curves)]
+    tol = run.get("tolerance")
+    ce = [curve_entry(c, i, tol) for i, c in enumerate(curves)]
     je = [join_entry(j, i) for i, j in enumerate(joins)]
     r = to_json_value({**{k: run.get(k) for k in RUN_KEYS}, **run})
     return {"schema": SCHEMA, "run": r, "curves": ce, "joins": je,
