@@ -39,7 +39,7 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "lengt
               "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair",
-              "less_fair_reason")
+              "less_fair_reason", "fairness_ratio")
 #: Keys of ``report["joins"][i]``.
 JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "angle_out_deg",
              "same_sense", "position_error")
