@@ -33,9 +33,9 @@ FILES = ("gmsh/Zylkopf.stp", "analysissitus/repatch-hpdc.stp", "gmsh/tough_secon
 def _median(fn, repeat):
     out = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()  # CPU time: the machine may be shared
         fn()
-        out.append(time.perf_counter() - t)
+        out.append(time.process_time() - t)
     return float(np.median(out))
 
 
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
                        f"{m['per_curve'] / m['stacked']:.1f}x", f"{1e3 * m['floor']:.1f}"])
     lines = [f"On {machine_line()}; 1-minute load average at start / end: "
              f"{load0[0]:.2f} / {loadavg()[0]:.2f}. One steady step (first stage, all curves active); "
-             "median of the repeats, ms.", ""]
+             "median CPU time of the repeats, ms.", ""]
     lines += md_table(["file", "curves", "unknowns", "constraint rows", "quadrature", "forms", "rows",
                        "solve", "tube", "stacked step + tube", "per-curve step", "per-curve / stacked",
                        "floor: splu alone"], rows)
