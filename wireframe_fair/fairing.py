@@ -127,14 +127,7 @@ def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
     tree, pts = ref
     p = curve(u)
     d, i = tree.query(p)
-    best = d
-    for j in (np.maximum(i - 1, 0), np.minimum(i + 1, len(pts) - 1)):
-        seg = pts[j] - pts[i]
-        ss = np.einsum("qc,qc->q", seg, seg)
-        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
-                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
-        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
-    return best
+    return stack.refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
 
 
 def _fit(rec, options: FairOptions, fit_tol: float, fix_points):

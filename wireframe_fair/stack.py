@@ -23,7 +23,8 @@ from . import forms
 from .assembly import Basis, QuadData, quad_from_basis
 from .errors import ConstraintError
 
-__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "Tube", "stack", "step_system", "solve_kkt"]
+__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "Tube", "stack", "step_system", "solve_kkt",
+           "refine_to_segments"]
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
 #: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
@@ -116,6 +117,20 @@ def stack(bases, length_rules, samples) -> Stack:
     return Stack(layout, basis, point_curve, row_curve, D, w, lc, B, sc)
 
 
+def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
+    """Distances of points ``p`` to a polyline ``pts`` whose nearest vertex to each is
+    ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
+    segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
+    polyline)."""
+    for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
+        seg = pts[j] - pts[i]
+        ss = np.einsum("qc,qc->q", seg, seg)
+        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
+                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
+        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+    return best
+
+
 class Tube:
     """The tolerance tubes of a stack's curves: distances of sample points to each
     curve's own dense input polyline (its KD-tree, refined to the two neighbouring
@@ -136,17 +151,8 @@ class Tube:
             a, b = bounds[c], bounds[c + 1]
             if b > a:
                 best[a:b], i[a:b] = tree.query(p[a:b])
-        off = self.offsets
-        lo, hi = off[point_curve], off[point_curve + 1] - 1
-        i = i + lo
-        pts = self.points
-        for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
-            seg = pts[j] - pts[i]
-            ss = np.einsum("qc,qc->q", seg, seg)
-            s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
-                                  out=np.zeros_like(ss), where=ss > 0), 0, 1)
-            best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
-        return best
+        lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
+        return refine_to_segments(p, self.points, i + lo, best, lo, hi)
 
     def deviations(self, st: Stack, P: np.ndarray) -> np.ndarray:
         """Largest distance of each curve of ``st`` (control points ``P (N, 3)``) to its
