@@ -15,8 +15,8 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
 
 * residual ``r_q = sqrt(w_q |x'_q|) dk/ds (u_q)`` at Gauss points (``F = |r|^2``); its
   Jacobian is exact: ``dk/ds`` depends on the poles only through ``x', x'', x'''``,
-  whose partial derivatives are taken by complex step (nine evaluations, vectorised
-  over the points) and chained with the basis matrices;
+  whose partial derivatives are taken in forward mode (:func:`_dk_ds_gradient`; the
+  jump terms at knots by complex step) and chained with the basis matrices;
 * the step ``min |r + J d|^2 + lam s d^T K d`` subject to ``A d = b`` (``A`` the
   linear(ised) constraint rows, ``b`` their residuals: the first step makes them exact;
   ``K`` the smooth metric of the driver's final projection, ``int |x''|^2 du`` plus a
@@ -87,6 +87,58 @@ def _dk_ds(d1, d2, d3):
     d12 = np.sum(d1 * d2, axis=1)
     dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
     return dk_du / sp, sp
+
+
+def _skew_rows(v):
+    """``(m, 3, 3)`` with row ``k`` the cross product ``e_k x v`` of each ``v (m, 3)``."""
+    out = np.zeros(v.shape[:1] + (3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
+def _dk_ds_gradient(d1, d2, d3, sw):
+    """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
+    with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
+    g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
+    quadrature weights). With ``c = d1 x d2``, ``e = d1 x d3``:
+    ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
+    m = d1.shape[0]
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = np.cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    e = np.cross(d1, d3)
+    cdot = np.sum(c * e, axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    X1, X2, X3 = _skew_rows(d1), _skew_rows(d2), _skew_rows(d3)
+    # partials (m, 3) of c.e, |c|, d1.d2 and |d1| by d1, d2, d3 (rows: e_k x v = X(v)[k])
+    dc = (X2, -X1, None)          # d c / d(d_j)_k, as rows k
+    de = (X3, None, -X1)          # d e / d(d_j)_k
+    zero = np.zeros((m, 3))
+    dcdot, dcn = [], []
+    for j in range(3):
+        t = zero.copy()
+        if dc[j] is not None:
+            t += np.einsum("mkc,mc->mk", dc[j], e)
+            dcn.append(np.einsum("mkc,mc->mk", dc[j], c) / cn[:, None])
+        else:
+            dcn.append(zero)
+        if de[j] is not None:
+            t += np.einsum("mkc,mc->mk", de[j], c)
+        dcdot.append(t)
+    dd12 = (d2, d1, zero)
+    dsp = (d1 / sp[:, None], zero, zero)
+    sp3, sp5 = sp**3, sp**5
+    dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
+    a = (cdot / (cn * sp3))[:, None]
+    g = np.empty((m, 3, 3))
+    for j in range(3):
+        ddk = (dcdot[j] / (cn * sp3)[:, None] - a * (dcn[j] / cn[:, None] + 3.0 * dsp[j] / sp[:, None])
+               - 3.0 * (dcn[j] * d12[:, None] + cn[:, None] * dd12[j]) / sp5[:, None]
+               + (15.0 * cn * d12 / sp**6)[:, None] * dsp[j])
+        g[:, j, :] = sw[:, None] * (ddk / np.sqrt(sp)[:, None] - (0.5 * dk_du / sp**1.5)[:, None] * dsp[j])
+    return sw * dk_du / np.sqrt(sp), g
 
 
 def _jump_terms(dL, dR, h):
@@ -178,13 +230,9 @@ class _Variation:
         d = self._d(P)
         h, n = 1e-30, self.n
         J = np.zeros((self.u.size, 3 * n))
-        for j in range(3):
-            for c in range(3):
-                dd = [x.astype(complex) for x in d]
-                dd[j][:, c] += 1j * h
-                dk, sp = _dk_ds(*dd)
-                g = (np.sqrt(self.w * sp) * dk).imag / h
-                J[:, c * n:(c + 1) * n] += g[:, None] * self.R[j + 1]
+        _, g = _dk_ds_gradient(*d, np.sqrt(self.w))
+        for c in range(3):
+            J[:, c * n:(c + 1) * n] = sum(g[:, j, c][:, None] * self.R[j + 1] for j in range(3))
         if not self.h.size:
             return J
         L, R = self._sides(P)
