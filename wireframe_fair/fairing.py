@@ -1056,8 +1056,10 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None)
 
 
 def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
-              report_path=None, plots_dir=None, html_path=None, progress=None) -> dict:
+              report_path=None, plots_dir=None, html_path=None, glb_path=None,
+              progress=None) -> dict:
     """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
+    ``glb_path`` (default ``options.glb``) also writes the 3-D scene as binary glTF.
 
     The reported deviation of every curve is measured by dense sampling of the curve as
     re-read from the WRITTEN file against the input curve; a curve outside the tolerance
@@ -1114,8 +1116,18 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         pdir.mkdir(parents=True, exist_ok=True)
         data = [dict(name=c["name"], before=c["before"], after=c["after"]) for c in curves]
         paths = plot_all(data, chains(res.graph), pdir, unit=wf.unit)
+    glb_path = glb_path if glb_path is not None else opt.glb
+    scene = None
+    if html_path is not None or glb_path is not None:
+        from .scene import fair_scene
+
+        scene = fair_scene(curves, report)
+    if glb_path is not None:
+        from .gltf import write_glb
+
+        write_glb(scene, glb_path)
     if html_path is not None:
         from .html import write_html
 
-        write_html(report, paths, html_path)
+        write_html(report, paths, html_path, scene=scene)
     return report

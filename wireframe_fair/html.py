@@ -1,9 +1,13 @@
 """One self-contained HTML page of a fairing report, for designers.
 
-:func:`write_html` renders a report (:mod:`wireframe_fair.report`) with the run
-description, a summary table coloured pass/fail against the run's tolerances, one row
-per curve and per join, and the plots embedded as base64 PNG (the page needs no other
-file). Every text from the model (curve names, paths, messages) is HTML-escaped.
+:func:`write_html` renders a report (:mod:`wireframe_fair.report`) top-down the way a
+designer checks work: the verdict (each bound pass / fail, :func:`verdict`) with the
+summary table, the interactive 3-D view of a :class:`wireframe_fair.scene.Scene`
+(:mod:`wireframe_fair.viewer`, when one is given), the joins and curves tables
+(sortable; a row selects its curve in the view), the static plots embedded as base64
+PNG, and the run options collapsed at the bottom. :func:`write_inspect_html` is the
+same view of an input (``inspect --html``). The page needs no other file and no
+network. Every text from the model (curve names, paths, messages) is HTML-escaped.
 Numbers are shown with 6 significant digits (``format_value``); ``null`` shows as "n/a".
 
 Bounds (from ``report["run"]``, all optional): ``g1_angle_tol_deg`` (default 1e-6 deg)
@@ -20,7 +24,8 @@ from pathlib import Path
 
 from .report import write_text_atomic
 
-__all__ = ["write_html", "render_html", "format_value", "summary_checks", "G1_ANGLE_TOL_DEG"]
+__all__ = ["write_html", "render_html", "format_value", "summary_checks", "verdict",
+           "render_inspect_html", "write_inspect_html", "G1_ANGLE_TOL_DEG"]
 
 #: Default bound on the G1 join angle after fairing (degrees).
 G1_ANGLE_TOL_DEG = 1e-6
@@ -33,6 +38,15 @@ th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f0f0f0}td.t{text-align:left}
 .pass{background:#d8f3d8}.fail{background:#f8d0d0}.warn{background:#fbecc0}
 img{max-width:100%;border:1px solid #ddd;margin:.5em 0}
+ul.verdict{list-style:none;padding:0}ul.verdict li{margin:.2em 0;padding:.25em .6em}
+.overall{font-size:1.1em;font-weight:bold;padding:.4em .8em;display:inline-block}
+details{margin:1em 0}summary{cursor:pointer;font-weight:bold}
+table.wf-sortable th{cursor:pointer}th[data-sort=asc]::after{content:" \\25B2"}
+th[data-sort=desc]::after{content:" \\25BC"}tr[data-curve],tr[data-join]{cursor:pointer}
+tr.wf-sel td{outline:2px solid #ff00ff}.hint{color:#555;font-size:.85em}
+#wf-main{display:flex;gap:1em;flex-wrap:wrap}#wf-view{flex:3 1 640px;height:620px;
+border:1px solid #ddd}#wf-side{flex:1 1 300px;font-size:.85em}#wf-info h3{font-size:1em;
+margin:.2em 0;word-break:break-all}#wf-controls label{margin-right:.8em}
 """
 
 
@@ -56,12 +70,15 @@ def format_value(v) -> str:
 def _cell(v, cls: str = "", text: bool = False) -> str:
     classes = " ".join(c for c in (cls, "t" if text else "") if c)
     attr = f' class="{classes}"' if classes else ""
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        attr += f' data-v="{v!r}"'  # the exact value, for sorting
     return f"<td{attr}>{escape(format_value(v))}</td>"
 
 
-def _table(header, rows) -> str:
+def _table(header, rows, sortable: bool = False) -> str:
     head = "".join(f"<th>{escape(h)}</th>" for h in header)
-    return f"<table><tr>{head}</tr>\n" + "\n".join(rows) + "\n</table>"
+    cls = ' class="wf-sortable"' if sortable else ""
+    return f"<table{cls}><tr>{head}</tr>\n" + "\n".join(rows) + "\n</table>"
 
 
 # --------------------------------------------------------------------------- checks
@@ -107,7 +124,8 @@ def _run_section(run: dict) -> str:
              for k, v in opts.items()]
     extra = [k for k in run if k not in keys and k != "options"]
     rows += [f"<tr><th>{escape(k)}</th>{_cell(run[k], text=True)}</tr>" for k in extra]
-    return "<h2>Run</h2>\n" + "<table>\n" + "\n".join(rows) + "\n</table>"
+    return ('<details id="wf-run"><summary>Run: options and how it ended</summary>\n<h2>Run</h2>\n'
+            "<table>\n" + "\n".join(rows) + "\n</table></details>")
 
 
 def _summary_section(report: dict) -> str:
@@ -117,7 +135,71 @@ def _summary_section(report: dict) -> str:
         bound = "" if b is None else escape(format_value(b))
         rows.append(f'<tr><td class="t">{escape(k)}</td>{_cell(v, cls)}<td>{bound}</td>'
                     f'{_cell(st, cls, text=True)}</tr>')
-    return "<h2>Summary</h2>\n" + _table(["metric", "value", "bound", "status"], rows)
+    return ("<details><summary>All summary numbers</summary>\n<h2>Summary</h2>\n"
+            + _table(["metric", "value", "bound", "status"], rows) + "</details>")
+
+
+def _length_bound(run: dict):
+    """The bound on ``abs(length_change_rel)`` the run asked for (``--length P%``)."""
+    s = str((run.get("options") or {}).get("length", "")).strip()
+    if s.endswith("%"):
+        try:
+            return float(s[:-1]) / 100.0
+        except ValueError:
+            return None
+    return None
+
+
+def verdict(report: dict) -> list[tuple[str, str, str]]:
+    """``(check, sentence, status)`` for the numbers a designer looks at first: G1
+    angle, deviation against tolerance, fixed points, length change, curves less fair
+    and why, time; status ``pass`` / ``fail`` / ``warn`` / ``info`` as
+    :func:`summary_checks`."""
+    s, run = report["summary"], report.get("run", {})
+    checks = {k: (v, b, st) for k, v, b, st in summary_checks(report)}
+    unit = s.get("unit") or ""
+    f = format_value
+    out = []
+    v, b, st = checks.get("max_g1_angle_deg", (None, None, "info"))
+    out.append(("G1", f"{s.get('g1_joins')} G1 joins: largest angle after fairing {f(v)} deg "
+                f"(bound {f(b)} deg)" + (f"; joins between exact curves keep their input angle "
+                f"up to {f(s['max_g1_angle_unfaired_deg'])} deg"
+                if s.get("max_g1_angle_unfaired_deg") is not None else ""), st))
+    v, b, st = checks.get("max_deviation", (None, None, "info"))
+    out.append(("deviation", f"largest distance from the input {f(v)} {unit} (tolerance {f(b)} {unit})", st))
+    if s.get("max_fixed_point_error") and s.get("max_fixed_point_error") > 0:
+        v, b, st = checks["max_fixed_point_error"]
+        out.append(("fixed points", f"largest fixed-point error {f(v)} {unit} (bound {f(b)} {unit})", st))
+    lb, lv = _length_bound(run), s.get("max_length_change_rel")
+    lst = "info" if lb is None or lv is None else ("pass" if lv <= lb * (1 + 1e-9) else "fail")
+    mode = (run.get("options") or {}).get("length", "keep")
+    released = run.get("length_released") or []
+    out.append(("length", f"largest relative length change {f(lv)} (--length {mode}"
+                + (f", bound {f(lb)}" if lb is not None else "") + ")"
+                + (f"; {len(released)} curve(s) released from the length" if released else ""), lst))
+    n_less = s.get("curves_less_fair") or 0
+    reasons: dict[str, int] = {}
+    for c in report["curves"]:
+        if c.get("less_fair"):
+            reasons[c.get("less_fair_reason") or "unknown"] = reasons.get(c.get("less_fair_reason") or "unknown", 0) + 1
+    why = ", ".join(f"{n} {r}" for r, n in sorted(reasons.items(), key=lambda x: -x[1]))
+    out.append(("less fair", f"{n_less} of {s.get('curves')} curves less fair than their input"
+                + (f": {why}" if why else ""), "warn" if n_less else "pass"))
+    out.append(("time", f"total {f(s.get('total_seconds'))} s (read {f(s.get('read_seconds'))}, "
+                f"fair {f(s.get('fair_seconds'))}, write {f(s.get('write_seconds'))})", "info"))
+    return out
+
+
+def _verdict_section(report: dict) -> str:
+    items = verdict(report)
+    worst = ("fail" if any(st == "fail" for *_, st in items)
+             else "warn" if any(st == "warn" for *_, st in items) else "pass")
+    word = {"fail": "FAIL: a bound is not met", "warn": "PASS, with warnings",
+            "pass": "PASS: every bound is met"}[worst]
+    lis = "".join(f'<li class="{st if st != "info" else ""}" data-check="{escape(k)}"><b>'
+                  f"{escape(k)}</b> ({escape(st)}): {escape(text)}</li>" for k, text, st in items)
+    return (f'<section id="wf-verdict"><h2>Verdict</h2><p class="overall {worst}">{escape(word)}</p>'
+            f'<ul class="verdict">{lis}</ul></section>')
 
 
 _CURVE_COLS = ["name", "kind", "entity_id", "faired", "length_in", "length_out",
@@ -126,7 +208,7 @@ _CURVE_COLS = ["name", "kind", "entity_id", "faired", "length_in", "length_out",
                "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair_reason"]
 
 
-def _curve_row(c: dict, tol) -> str:
+def _curve_row(i: int, c: dict, tol) -> str:
     cells = []
     for k in _CURVE_COLS:
         cls = ""
@@ -137,35 +219,35 @@ def _curve_row(c: dict, tol) -> str:
         if k == "less_fair_reason" and c.get(k):
             cls = "warn"
         cells.append(_cell(c.get(k), cls, text=k in ("name", "kind", "less_fair_reason")))
-    return "<tr>" + "".join(cells) + "</tr>"
+    return f'<tr data-curve="{i}">' + "".join(cells) + "</tr>"
 
 
 def _curves_section(report: dict) -> str:
     tol = report.get("run", {}).get("tolerance")
-    rows = [_curve_row(c, tol) for c in report["curves"]]
+    rows = [_curve_row(i, c, tol) for i, c in enumerate(report["curves"])]
     note = ("<p>Amber: curvature variation or number of curvature extrema grew; "
             "<code>less_fair_reason</code> says why (\"forced in the plane\": no curve in "
             "the input's plane with the same ends, end directions and length is as fair "
-            "as the input).</p>")
-    return "<h2>Curves</h2>\n" + note + _table(_CURVE_COLS, rows)
+            "as the input). Click a header to sort, a row to show the curve.</p>")
+    return "<h2>Curves</h2>\n" + note + _table(_CURVE_COLS, rows, sortable=True)
 
 
-def _join_row(j: dict, g1_tol) -> str:
+def _join_row(k: int, j: dict, g1_tol) -> str:
     angle_cls = ""
     if j["kind"] == "g1" and j["angle_out_deg"] is not None:
         angle_cls = "pass" if j["angle_out_deg"] <= g1_tol else "fail"
     sense_cls = "" if j["same_sense"] is None else ("pass" if j["same_sense"] else "fail")
-    return ("<tr>" + _cell(" / ".join(j["curves"]), text=True) + _cell(j["kind"], text=True)
+    return (f'<tr data-join="{k}">' + _cell(" / ".join(j["curves"]), text=True) + _cell(j["kind"], text=True)
             + _cell(j["vertex"]) + _cell(j["angle_in_deg"]) + _cell(j["angle_out_deg"], angle_cls)
             + _cell(j["same_sense"], sense_cls) + _cell(j["position_error"]) + "</tr>")
 
 
 def _joins_section(report: dict) -> str:
     g1_tol = report.get("run", {}).get("g1_angle_tol_deg", G1_ANGLE_TOL_DEG)
-    rows = [_join_row(j, g1_tol) for j in report["joins"]]
+    rows = [_join_row(k, j, g1_tol) for k, j in enumerate(report["joins"])]
     header = ["curves", "kind", "vertex", "angle_in_deg", "angle_out_deg", "same_sense",
               "position_error"]
-    return "<h2>Joins</h2>\n" + _table(header, rows)
+    return "<h2>Joins</h2>\n" + _table(header, rows, sortable=True)
 
 
 def _plots_section(plot_paths) -> str:
@@ -178,21 +260,70 @@ def _plots_section(plot_paths) -> str:
     return "<h2>Plots</h2>\n" + "\n".join(parts) if parts else ""
 
 
-def render_html(report: dict, plot_paths=()) -> str:
-    """The page as a string (see module doc)."""
+def _page(title: str, body: list[str]) -> str:
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{escape(title)}</title><style>{_CSS}</style></head><body>\n"
+            + "\n".join(b for b in body if b) + "\n</body></html>\n")
+
+
+def render_html(report: dict, plot_paths=(), scene=None) -> str:
+    """The page as a string (see module doc); ``scene`` adds the 3-D view."""
     run = report.get("run", {})
     title = f"wireframe_fair report: {Path(str(run.get('input') or 'run')).name}"
     unit = report["summary"].get("unit")
+    view = ""
+    if scene is not None:
+        from .viewer import view_section
+
+        view = view_section(scene, report["curves"], "3-D view: before and after")
     body = [f"<h1>{escape(title)}</h1>",
             f"<p>Schema {escape(str(report.get('schema')))}; lengths in "
             f"{escape(str(unit or 'model units'))}, angles in degrees, times in seconds.</p>",
-            _run_section(run), _summary_section(report), _joins_section(report),
-            _curves_section(report), _plots_section(plot_paths)]
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{escape(title)}</title><style>{_CSS}</style></head><body>\n"
-            + "\n".join(body) + "\n</body></html>\n")
+            _verdict_section(report), _summary_section(report), view, _joins_section(report),
+            _curves_section(report), _plots_section(plot_paths), _run_section(run)]
+    return _page(title, body)
 
 
-def write_html(report: dict, plot_paths, path) -> Path:
+def write_html(report: dict, plot_paths, path, scene=None) -> Path:
     """Write the self-contained page to ``path`` atomically (temp file + os.replace)."""
-    return write_text_atomic(render_html(report, list(plot_paths)), path)
+    return write_text_atomic(render_html(report, list(plot_paths), scene), path)
+
+
+# --------------------------------------------------------------------------- inspect
+
+
+def render_inspect_html(doc: dict, scene) -> str:
+    """The page of ``inspect --html``: the input's curves and joins with their angles
+    (``doc`` is the inspect command's JSON document) and the 3-D view of ``scene``."""
+    from .viewer import view_section
+
+    title = f"wireframe_fair inspect: {Path(str(doc.get('file') or 'input')).name}"
+    g, u = doc["graph"], doc.get("unit") or ""
+    facts = (f"<p>{len(doc['curves'])} curves, unit {escape(str(u))}, schema "
+             f"{escape(str(doc.get('schema')))}; {g['joins']} joins at {g['vertices']} vertices "
+             f"({g['smooth']} smooth, {g['corners']} corner), {g['free_ends']} free ends, merge "
+             f"tolerance {escape(format_value(g['merge_tol']))} {escape(str(u))}.</p>")
+    problems = "".join(f"<li>{escape(str(p))}</li>" for p in doc.get("problems") or [])
+    names = [c["name"] or (f"#{c['entity_id']}" if c.get("entity_id") is not None else "")
+             for c in doc["curves"]]
+    jrows = [f'<tr data-join="{k}">' + _cell(" / ".join(names[c] for c in j["curves"]), text=True)
+             + _cell(j["type"], text=True) + _cell(j["valence"]) + _cell(j["angle_deg"]) + "</tr>"
+             for k, j in enumerate(doc["joins"])]
+    ccols = ["index", "name", "kind", "length", "degree", "control_points", "rational", "part",
+             "layer", "entity_id"]
+    crows = [f'<tr data-curve="{c["index"]}">' + "".join(
+        _cell(c.get(k), text=k in ("name", "kind", "part", "layer")) for k in ccols) + "</tr>"
+        for c in doc["curves"]]
+    body = [f"<h1>{escape(title)}</h1>", facts,
+            f"<ul>{problems}</ul>" if problems else "",
+            view_section(scene, None, "3-D view of the input, joins by their angle"),
+            "<h2>Joins</h2>\n<p>Angles between the end tangents; below --angle a join is smooth "
+            "(made G1 by fairing), above it a corner.</p>"
+            + _table(["curves", "type", "valence", "angle_deg"], jrows, sortable=True),
+            "<h2>Curves</h2>\n" + _table(ccols, crows, sortable=True)]
+    return _page(title, body)
+
+
+def write_inspect_html(doc: dict, scene, path) -> Path:
+    """Write the inspect page to ``path`` atomically."""
+    return write_text_atomic(render_inspect_html(doc, scene), path)

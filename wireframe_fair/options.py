@@ -14,6 +14,7 @@ with the same names (dashes or underscores), e.g.::
     only = "freeform"      # freeform | all
     angle = 3.0            # degrees: joins below are smooth (G1)
     denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
+    glb = "faired.glb"     # also write the 3-D scene as binary glTF (fair only, not batch)
 """
 
 from __future__ import annotations
@@ -54,6 +55,8 @@ class FairOptions:
     fit_tolerance: float | None = None
     fidelity: bool = True
     keep_going: bool = False
+    #: an output, not a fairing setting: where ``fair`` writes the glTF scene (None: none)
+    glb: str | None = None
 
     def __post_init__(self):
         from .flows import get_flow
@@ -86,6 +89,10 @@ class FairOptions:
         if any(len(p) != 3 for p in pts):
             raise UsageError("--fix-point needs three coordinates x,y,z")
         object.__setattr__(self, "fix_points", pts)
+        if self.glb is not None:
+            if not isinstance(self.glb, (str, Path)) or not str(self.glb).strip():
+                raise UsageError(f"--glb must be a file name, got {self.glb!r}")
+            object.__setattr__(self, "glb", str(self.glb))
 
     def length_mode(self) -> tuple[str, float | None]:
         """``("keep", None)``, ``("free", None)`` or ``("band", fraction)``."""
@@ -103,8 +110,12 @@ class FairOptions:
 
     # ------------------------------------------------------------------ conversion
     def to_dict(self) -> dict:
+        """Plain dict; ``glb`` only when set (an output path is no fairing setting, so
+        default runs keep the keys, and batch option hashes, they had)."""
         d = dataclasses.asdict(self)
         d["fix_points"] = [list(p) for p in self.fix_points]
+        if d["glb"] is None:
+            del d["glb"]
         return d
 
     @classmethod

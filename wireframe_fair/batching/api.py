@@ -96,16 +96,23 @@ def normalize_options(job: str, options) -> dict:
     if options is None:
         options = {}
     if hasattr(options, "to_dict"):
-        return dict(options.to_dict())
+        return _no_glb(dict(options.to_dict()))
     if not isinstance(options, dict):
         raise UsageError(f"options must be a dict or FairOptions, got {type(options).__name__}")
     if job == "fair":
         try:
             from ..options import FairOptions
         except ImportError:
-            return dict(options)
-        return dict(FairOptions.from_dict(dict(options)).to_dict())
-    return dict(options)
+            return _no_glb(dict(options))
+        return _no_glb(dict(FairOptions.from_dict(dict(options)).to_dict()))
+    return _no_glb(dict(options))
+
+
+def _no_glb(options: dict) -> dict:
+    """``glb`` names one output file: every job of a batch would overwrite it."""
+    if options.get("glb") is not None:
+        raise UsageError("glb (a glTF output file) applies to one 'fair' run, not to a batch")
+    return options
 
 
 def _header(job, opts, ohash, outdir, jobs, executor, scheduler, timeout, memory_mb,

@@ -79,6 +79,9 @@ def add_parser(sub):
     out.add_argument("--report", metavar="FILE.json", help="write the JSON report (docs/report.md)")
     out.add_argument("--plots", metavar="DIR", help="write curvature and comb plots (PNG)")
     out.add_argument("--html", metavar="FILE.html", help="write an HTML page with report and plots")
+    out.add_argument("--glb", metavar="FILE.glb",
+                     help="write the curves before and after, combs and joins as binary glTF "
+                          "(also the TOML key glb)")
     out.add_argument("--json", action="store_true", help="print the report summary as JSON")
     out.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     return p
@@ -95,7 +98,8 @@ def run(args) -> int:
                          path=args.output)
     progress = None if args.quiet or args.json or not sys.stderr.isatty() else _progress
     report = fair_file(args.input, args.output, opts, report_path=args.report,
-                       plots_dir=args.plots, html_path=args.html, progress=progress)
+                       plots_dir=args.plots, html_path=args.html, glb_path=args.glb,
+                       progress=progress)
     if progress:
         print(file=sys.stderr)
     if args.json:

@@ -5,7 +5,9 @@ and schema, curve entities counted in the file against the curves read (and why 
 differ), the problems found, the CAx-IF validation properties, and the joins between
 curves (valence, tangent angle, smooth or corner) from :func:`wireframe_fair.graph.
 build_graph`. Lengths are in the file's unit, which is named. ``--json`` prints the same
-as one JSON document.
+as one JSON document; ``--html FILE`` writes a page with the same lists and an
+interactive 3-D view of the curves and their joins (angles on hover), to choose
+``--angle`` and ``--tolerance`` before fairing.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ def add_parser(subparsers):
                               "of a STEP file", description=__doc__)
     p.add_argument("input", metavar="FILE.step")
     p.add_argument("--json", action="store_true", help="print a JSON document")
+    p.add_argument("--html", metavar="FILE.html",
+                   help="write a page with the curves, joins and their angles in a 3-D view")
     p.add_argument("--keep-going", action="store_true",
                    help="list what could be read when curves were lost or invalid")
     p.add_argument("--angle", type=float, default=None, metavar="DEG",
@@ -37,10 +41,8 @@ def _curve_row(i, c) -> dict:
             "color": None if c.color is None else list(c.color)}
 
 
-def _joins(wireframe, angle):
-    """Joins from graph.build_graph: (summary, rows)."""
-    from ..graph import build_graph
-    graph = build_graph(wireframe, angle_deg=angle)
+def _joins(graph):
+    """Joins of a graph.build_graph result: (summary, rows)."""
     valence = graph.valence
     rows = [{"vertex": j.vertex, "valence": int(valence[j.vertex]),
              "curves": [int(c) for c, _ in j.ends], "angle_deg": float(j.angle_deg),
@@ -53,10 +55,10 @@ def _joins(wireframe, angle):
     return summary, rows
 
 
-def _document(wf, angle) -> dict:
+def _document(wf, graph) -> dict:
     from ..validation import properties
     props = properties(wf)
-    summary, joins = _joins(wf, angle)
+    summary, joins = _joins(graph)
     return {"file": wf.source, "unit": wf.unit, "unit_mm": wf.unit_mm, "schema": wf.schema,
             "curves": [_curve_row(i, c) for i, c in enumerate(wf.curves)],
             "entity_counts": wf.entity_counts, "problems": list(wf.problems),
@@ -95,8 +97,14 @@ def run(args) -> int:
     from ..step import read_step
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
+    from ..graph import build_graph
     wf = read_step(args.input, keep_going=args.keep_going)
-    doc = _document(wf, args.angle)
+    graph = build_graph(wf, angle_deg=args.angle)
+    doc = _document(wf, graph)
+    if args.html:
+        from ..html import write_inspect_html
+        from ..scene import input_scene
+        write_inspect_html(doc, input_scene(wf, graph), args.html)
     if args.json:
         print(json.dumps(doc, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist")
                          else str(o)))
