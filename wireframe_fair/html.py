@@ -229,7 +229,8 @@ def _curves_section(report: dict) -> str:
             "<code>less_fair_reason</code> says why (\"forced in the plane\": no curve in "
             "the input's plane with the same ends, end directions and length is as fair "
             "as the input). Click a header to sort, a row to show the curve.</p>")
-    return "<h2>Curves</h2>\n" + note + _table(_CURVE_COLS, rows, sortable=True)
+    return ('<section id="wf-curves"><h2>Curves</h2>\n' + note
+            + _table(_CURVE_COLS, rows, sortable=True) + "</section>")
 
 
 def _join_row(k: int, j: dict, g1_tol) -> str:
@@ -247,7 +248,8 @@ def _joins_section(report: dict) -> str:
     rows = [_join_row(k, j, g1_tol) for k, j in enumerate(report["joins"])]
     header = ["curves", "kind", "vertex", "angle_in_deg", "angle_out_deg", "same_sense",
               "position_error"]
-    return "<h2>Joins</h2>\n" + _table(header, rows, sortable=True)
+    return ('<section id="wf-joins"><h2>Joins</h2>\n' + _table(header, rows, sortable=True)
+            + "</section>")
 
 
 def _plots_section(plot_paths) -> str:
@@ -317,10 +319,11 @@ def render_inspect_html(doc: dict, scene) -> str:
     body = [f"<h1>{escape(title)}</h1>", facts,
             f"<ul>{problems}</ul>" if problems else "",
             view_section(scene, None, "3-D view of the input, joins by their angle"),
-            "<h2>Joins</h2>\n<p>Angles between the end tangents; below --angle a join is smooth "
+            '<section id="wf-joins"><h2>Joins</h2>\n<p>Angles between the end tangents; below --angle a join is smooth '
             "(made G1 by fairing), above it a corner.</p>"
-            + _table(["curves", "type", "valence", "angle_deg"], jrows, sortable=True),
-            "<h2>Curves</h2>\n" + _table(ccols, crows, sortable=True)]
+            + _table(["curves", "type", "valence", "angle_deg"], jrows, sortable=True) + "</section>",
+            '<section id="wf-curves"><h2>Curves</h2>\n' + _table(ccols, crows, sortable=True)
+            + "</section>"]
     return _page(title, body)
 
 

@@ -188,8 +188,11 @@
     gd.on("plotly_click", function (ev) {
       var o = picked(ev);
       if (o === null || o === undefined || o === -1) return;
-      if (o <= -2) { var j = D.joins[-2 - o]; if (j.curves.length && j.curves[0] >= 0) select(j.curves[0]); showJoin(-2 - o); }
-      else select(o);
+      // restyling inside plotly's own click handler re-enters it: select afterwards
+      setTimeout(function () {
+        if (o <= -2) { var j = D.joins[-2 - o]; if (j.curves.length && j.curves[0] >= 0) select(j.curves[0]); showJoin(-2 - o); }
+        else select(o);
+      }, 0);
     });
     document.body.dataset.viewReady = "1";
   });
