@@ -299,13 +299,15 @@ def test_html_shows_summary_escapes_names_and_colours_failures(rep, inputs, tmp_
 
 
 def test_metrics_report_and_html_stay_light():
-    """matplotlib belongs to plots.py only; OCP to the STEP layer (style rule 7)."""
+    """matplotlib belongs to plots.py only, plotly and trimesh are imported when a page or
+    glb is written; OCP belongs to the STEP layer (style rule 7)."""
     import subprocess
     import sys
 
-    code = ("import sys, wireframe_fair.metrics, wireframe_fair.report, wireframe_fair.html; "
-            "print(sorted(m for m in ('matplotlib', 'OCP', 'build123d', 'cadquery') "
-            "if m in sys.modules))")
+    code = ("import sys, wireframe_fair.metrics, wireframe_fair.report, wireframe_fair.html, "
+            "wireframe_fair.scene, wireframe_fair.viewer, wireframe_fair.gltf; "
+            "print(sorted(m for m in ('matplotlib', 'OCP', 'build123d', 'cadquery', 'plotly', "
+            "'trimesh') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 

@@ -8,6 +8,7 @@
   if (document.readyState === "loading") document.addEventListener("DOMContentLoaded", main);
   else main();
   function main() {
+  var T = window.wfTimings = {start: performance.now()};  // ms since navigation, for benchmarks
   var D = JSON.parse(document.getElementById("wf-data").textContent);
   var gd = document.getElementById("wf-view");
   var COLORS = {"less fair": "#e6550d", "denoised": "#17becf", "retouched": "#9467bd",
@@ -37,6 +38,7 @@
     G[s] = {lines: unpack(D[s + "Lines"], 3), roots: unpack(D[s + "CombRoots"], 3),
       vecs: unpack(D[s + "CombVectors"], 3), prof: unpack(D[s + "Profiles"], 2)};
   });
+  T.data = performance.now();
 
   function polylines(state, indices) {  // x, y, z with null breaks, owner per vertex
     var x = [], y = [], z = [], own = [];
@@ -109,6 +111,7 @@
   var axis = function (t) { return {title: {text: t + u}, showspikes: false}; };
   var layout = {margin: {l: 0, r: 0, t: 0, b: 0}, showlegend: true, legend: {x: 0, y: 1},
     uirevision: "keep", scene: {aspectmode: "data", xaxis: axis("x"), yaxis: axis("y"), zaxis: axis("z")}};
+  T.traces = performance.now();
   var ready = Plotly.newPlot(gd, traces, layout, {displaylogo: false, responsive: true});
 
   // ------------------------------------------------------------------ info and selection
@@ -161,11 +164,14 @@
       document.body.dataset.selected = "";
       return;
     }
+    var t0 = performance.now();
     var p = polylines(D.hasAfter ? "after" : "before", [i]);
     Plotly.restyle(gd, {x: [p.x], y: [p.y], z: [p.z]}, [hl]);
     owners[hl] = p.own;
+    T.highlight = performance.now() - t0;
     showCurve(i);
     profile(i);
+    T.select = performance.now() - t0;
     rows(i).forEach(function (r, n) {
       r.classList.add("wf-sel");
       if (!fromTable && n === 0) r.scrollIntoView({block: "nearest"});
@@ -194,6 +200,7 @@
         else select(o);
       }, 0);
     });
+    T.drawn = performance.now();
     document.body.dataset.viewReady = "1";
   });
 

@@ -1,0 +1,89 @@
+"""Size and time to open of report pages in headless Chromium, with screenshots.
+
+``python benchmarks/report_page.py PAGE.html [PAGE.html ...] [--shots DIR]`` opens each
+page (a fresh tab, the Debian chromium through playwright, the flags of
+tests/test_viewer.py), and prints one Markdown row per page: size, curves, the time
+until the 3-D view has drawn (``body[data-view-ready]``, i.e. plotly's first frame),
+the time to select a curve from its table row (restyle + curvature plot), console
+errors and network requests. ``--shots`` writes a PNG of the view (before/after) and
+one with a curve selected, palette-reduced so they stay small (docs/report.md).
+Not run by ``make bench``: it needs the pages of a real run first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def _small_png(png: bytes, path: Path, width: int = 900) -> None:
+    from PIL import Image
+
+    im = Image.open(BytesIO(png)).convert("RGB")
+    if im.width > width:
+        im = im.resize((width, round(im.height * width / im.width)), Image.LANCZOS)
+    im.quantize(colors=64).save(path, optimize=True)
+
+
+def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
+    page = ctx.new_page()
+    errors, requests = [], []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    uri = path.resolve().as_uri()
+    t0 = time.perf_counter()
+    page.goto(uri)
+    page.wait_for_selector("body[data-view-ready='1']", timeout=120_000)
+    opened = time.perf_counter() - t0
+    data = json.loads(page.evaluate("document.getElementById('wf-data').textContent"))
+    n = len(data["curves"])
+    if shots:
+        _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}.png")
+    i = min(select or 0, n - 1)
+    t1 = time.perf_counter()
+    page.locator(f"tr[data-curve='{i}']").click()
+    page.wait_for_function(f"document.body.dataset.selected === '{i}'")
+    selected = time.perf_counter() - t1
+    if shots:
+        page.wait_for_timeout(300)
+        _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}_selected.png")
+    page.close()
+    net = [u for u in requests if u != uri and not u.startswith(("data:", "blob:"))]
+    return {"page": path.name, "MB": path.stat().st_size / 1e6, "curves": n, "open_s": opened,
+            "select_s": selected, "errors": len(errors), "requests": len(net)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("pages", nargs="+", type=Path)
+    ap.add_argument("--shots", type=Path, help="write PNG screenshots into this folder")
+    ap.add_argument("--select", type=int, help="curve index to select (default 0)")
+    args = ap.parse_args(argv)
+    from playwright.sync_api import sync_playwright
+
+    if args.shots:
+        args.shots.mkdir(parents=True, exist_ok=True)
+    print("| page | size [MB] | curves | open [s] | select a curve [s] | console errors | requests |")
+    print("|---|---|---|---|---|---|---|")
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            tempfile.mkdtemp(prefix="wf-bench-"), executable_path="/usr/bin/chromium",
+            headless=True, args=FLAGS, viewport={"width": 1400, "height": 1000})
+        for path in args.pages:
+            r = measure(ctx, path, args.shots, args.select if args.select is not None else 0)
+            print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['open_s']:.1f} | "
+                  f"{r['select_s']:.2f} | {r['errors']} | {r['requests']} |", flush=True)
+        ctx.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
