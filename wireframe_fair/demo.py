@@ -1,6 +1,6 @@
 """``python -m wireframe_fair.demo [OUTDIR]`` (``make demo``): fair the bundled sample
-wireframe ``cases/noisy_network`` and write the faired STEP, the JSON report, the plots
-and the HTML page into OUTDIR (default ``demo-out``)."""
+wireframe ``cases/noisy_network`` and write the faired STEP, the JSON report, the plots,
+the HTML page and the glTF scene into OUTDIR (default ``demo-out``)."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def main(argv=None) -> int:
     try:
         report = fair_file(case.input, out / "faired.step", case.options,
                            report_path=out / "report.json", plots_dir=out / "plots",
-                           html_path=out / "report.html")
+                           html_path=out / "report.html", glb_path=out / "faired.glb")
     except WireframeFairError as exc:
         print(f"demo: error: {exc.one_line()}", file=sys.stderr)
         return exc.exit_code
@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     print(f"faired {s['curves']} curves of {case.input.name}: {s['g1_joins']} G1 joins "
           f"(max angle {s['max_g1_angle_deg']:.2g} deg), max deviation {s['max_deviation']:.3g} "
           f"{s['unit']}, fair {s['fair_seconds']:.2f} s")
-    for name in ("faired.step", "report.json", "report.html", "plots"):
+    for name in ("faired.step", "report.json", "report.html", "faired.glb", "plots"):
         print(f"  {out / name}")
     return 0
 

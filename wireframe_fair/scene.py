@@ -90,10 +90,13 @@ class Scene:
 # --------------------------------------------------------------------------- sampling
 
 
+def _spans(curve) -> int:
+    bp = curve.breakpoints  # a property of BSplineCurve, a method of NurbsData
+    return max(len(bp() if callable(bp) else bp) - 1, 1)
+
+
 def _dense(curve, per_span: int = DENSE_PER_SPAN):
-    u = metrics.span_params(curve, 2)
-    nspan = max(u.size - 1, 1)
-    u = metrics.span_params(curve, per_span * nspan)
+    u = metrics.span_params(curve, per_span * _spans(curve))
     return u, metrics.derivatives3(curve, u, 1)
 
 
@@ -119,23 +122,26 @@ def polyline_params(curve, diagonal: float, turn_deg: float = TURN_DEG,
 
 
 def _teeth(curve) -> int:
-    nspan = max(metrics.span_params(curve, 2).size // 2, 1)
-    return int(min(MAX_TEETH, max(MIN_TEETH, TEETH_PER_SPAN * nspan)))
+    return int(min(MAX_TEETH, max(MIN_TEETH, TEETH_PER_SPAN * _spans(curve))))
 
 
-def _straight(curve, diagonal) -> bool:
+def _straight(curve, diagonal) -> float | None:
+    """The length of a straight curve (its points within 1e-9 of the diagonal from the
+    chord), else None: straight curves get no comb and a flat profile."""
     u, (p, _) = _dense(curve, 4)
     a, b = p[0], p[-1]
     ab = b - a
     L = float(np.linalg.norm(ab))
     if L == 0:
-        return False
+        return None
     off = np.linalg.norm(np.cross(p - a, ab / L), axis=1)
-    return float(off.max()) <= 1e-9 * max(diagonal, L)
+    if float(off.max()) > 1e-9 * max(diagonal, L):
+        return None
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 
 def _comb(curve, teeth, straight):
-    if straight:
+    if straight is not None:
         return np.zeros((0, 3)), np.zeros((0, 3))
     u = metrics.span_params(curve, teeth)
     kvec = np.nan_to_num(metrics.curvature_vectors(curve, u), nan=0.0, posinf=0.0, neginf=0.0)
@@ -143,9 +149,8 @@ def _comb(curve, teeth, straight):
 
 
 def _profile(curve, m, straight):
-    if straight:
-        L = metrics.length(curve)
-        return np.array([0.0, L]), np.zeros(2)
+    if straight is not None:
+        return np.array([0.0, straight]), np.zeros(2)
     s, k = metrics.curvature_profile(curve, m, newton=0)
     return s, np.nan_to_num(k, nan=0.0)
 
@@ -202,14 +207,14 @@ def _view(i, name, status, before, after, diagonal):
     straight_b = _straight(before, diagonal)
     nb = _teeth(before)
     cb, pb = _comb(before, nb, straight_b), _profile(before, nb, straight_b)
+    points = _points(before, diagonal)
     if after is None:
-        return CurveView(i, name, status, _points(before, diagonal), None, cb, None, pb, None)
+        return CurveView(i, name, status, points, None, cb, None, pb, None)
     if after is before:
-        return CurveView(i, name, status, _points(before, diagonal), _points(before, diagonal),
-                         cb, cb, pb, pb)
+        return CurveView(i, name, status, points, points, cb, cb, pb, pb)
     straight_a = _straight(after, diagonal)
     na = _teeth(after)
-    return CurveView(i, name, status, _points(before, diagonal), _points(after, diagonal), cb,
+    return CurveView(i, name, status, points, _points(after, diagonal), cb,
                      _comb(after, na, straight_a), pb, _profile(after, na, straight_a))
 
 
