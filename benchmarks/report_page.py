@@ -5,7 +5,9 @@ page (a fresh tab, the Debian chromium through playwright, the flags of
 tests/test_viewer.py), and prints one Markdown row per page: size, curves, the time
 until the 3-D view has drawn (``body[data-view-ready]``, i.e. plotly's first frame),
 the time to select a curve from its table row (restyle + curvature plot), console
-errors and network requests. ``--shots`` writes a PNG of the view (before/after) and
+errors and network requests; "parsed" is when the page's script starts (HTML and
+plotly.js parsed), "view drawn" when plotly's first frame is done, both from the
+navigation start (``window.wfTimings``). ``--shots`` writes a PNG of the view (before/after) and
 one with a curve selected, palette-reduced so they stay small (docs/report.md).
 Not run by ``make bench``: it needs the pages of a real run first.
 """
@@ -14,11 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from io import BytesIO
 from pathlib import Path
 
+CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
@@ -45,6 +49,11 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     opened = time.perf_counter() - t0
     data = json.loads(page.evaluate("document.getElementById('wf-data').textContent"))
     n = len(data["curves"])
+    timings = page.evaluate("window.wfTimings")
+    segments = page.evaluate(
+        "document.getElementById('wf-view').data.filter(t => t.mode === 'lines' && t.visible !== false)"
+        ".reduce((n, t) => { for (let i = 1; i < t.x.length; i++) if (t.x[i] !== null && "
+        "t.x[i - 1] !== null) n++; return n; }, 0)")
     if shots:
         _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}.png")
     i = min(select or 0, n - 1)
@@ -58,7 +67,9 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     page.close()
     net = [u for u in requests if u != uri and not u.startswith(("data:", "blob:"))]
     return {"page": path.name, "MB": path.stat().st_size / 1e6, "curves": n, "open_s": opened,
-            "select_s": selected, "errors": len(errors), "requests": len(net)}
+            "select_s": selected, "errors": len(errors), "requests": len(net),
+            "parsed_s": timings["start"] / 1e3, "drawn_s": timings["drawn"] / 1e3,
+            "segments": segments}
 
 
 def main(argv=None) -> int:
@@ -71,15 +82,18 @@ def main(argv=None) -> int:
 
     if args.shots:
         args.shots.mkdir(parents=True, exist_ok=True)
-    print("| page | size [MB] | curves | open [s] | select a curve [s] | console errors | requests |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; Chromium {CHROMIUM}")
+    print("| page | size [MB] | curves | segments drawn | parsed [s] | view drawn [s] | "
+          "open (driver) [s] | select a curve [s] | console errors | requests |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
-            tempfile.mkdtemp(prefix="wf-bench-"), executable_path="/usr/bin/chromium",
+            tempfile.mkdtemp(prefix="wf-bench-"), executable_path=CHROMIUM,
             headless=True, args=FLAGS, viewport={"width": 1400, "height": 1000})
         for path in args.pages:
             r = measure(ctx, path, args.shots, args.select if args.select is not None else 0)
-            print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['open_s']:.1f} | "
+            print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['segments']} | "
+                  f"{r['parsed_s']:.1f} | {r['drawn_s']:.1f} | {r['open_s']:.1f} | "
                   f"{r['select_s']:.2f} | {r['errors']} | {r['requests']} |", flush=True)
         ctx.close()
     return 0

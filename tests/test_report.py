@@ -319,3 +319,22 @@ def test_documented_bounds_example_runs(rep):
     v = R.check_bounds(rep, expected)
     assert "summary.curves = 4 differs from eq 12" in v
     assert all(isinstance(x, str) and " = " in x or "cannot meet" in x for x in v)
+
+
+def test_verdict_comes_first_and_says_which_bound_fails(rep):
+    from wireframe_fair.html import verdict
+
+    status = {k: st for k, _, st in verdict(rep)}
+    assert status["deviation"] == "pass" and status["G1"] == "fail"  # as summary_checks
+    assert status["length"] == "info"  # --length keep: no band to pass or fail
+    assert status["less fair"] == ("warn" if rep["summary"]["curves_less_fair"] else "pass")
+    page = render_html(rep)
+    assert page.index('id="wf-verdict"') < page.index("<h2>Summary</h2>") \
+        < page.index("<h2>Joins</h2>") < page.index("<h2>Curves</h2>") < page.index('id="wf-run"')
+    assert "FAIL: a bound is not met" in page
+    change = rep["summary"]["max_length_change_rel"]
+    for pct, want in ((100 * change * 2, "pass"), (100 * change / 2, "fail")):
+        band = dict(rep, run=dict(rep["run"], options={"length": f"{pct}%"}))
+        assert {k: st for k, _, st in verdict(band)}["length"] == want
+    ok = dict(rep, run=dict(rep["run"], g1_angle_tol_deg=90.0))
+    assert "FAIL" not in render_html(ok).split('id="wf-verdict"')[1].split("</section>")[0]
