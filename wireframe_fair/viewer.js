@@ -100,7 +100,8 @@
     add({type: "scatter3d", mode: "markers", name: "joins: " + st, hoverinfo: "none",
       x: ks.map(function (k) { return D.joins[k].p[0]; }), y: ks.map(function (k) { return D.joins[k].p[1]; }),
       z: ks.map(function (k) { return D.joins[k].p[2]; }),
-      marker: {size: 3, color: sty[0], symbol: sty[1]}}, "joins", ks.map(function (k) { return -2 - k; }));
+      marker: {size: D.joins.length > 300 ? 2 : 3, color: sty[0], symbol: sty[1]}},
+      "joins", ks.map(function (k) { return -2 - k; }));
   });
   var hl = traces.length;
   traces.push({type: "scatter3d", mode: "lines", name: "selected", x: [], y: [], z: [], showlegend: false,
