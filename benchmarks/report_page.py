@@ -5,7 +5,9 @@ page (a fresh tab, the Debian chromium through playwright, the flags of
 tests/test_viewer.py), and prints one Markdown row per page: size, curves, the time
 until the 3-D view has drawn (``body[data-view-ready]``, i.e. plotly's first frame),
 the time to select a curve from its table row (restyle + curvature plot), console
-errors and network requests; "parsed" is when the page's script starts (HTML and
+errors and network requests, and the CPU seconds the browser's processes spent to open
+the page (all of them: renderer, software GL, ...; on a shared machine the wall times
+grow with the load, the CPU time much less); "parsed" is when the page's script starts (HTML and
 plotly.js parsed), "view drawn" when plotly's first frame is done, both from the
 navigation start (``window.wfTimings``). ``--shots`` writes a PNG of the view (before/after) and
 one with a curve selected, palette-reduced so they stay small (docs/report.md).
@@ -36,6 +38,20 @@ def _small_png(png: bytes, path: Path, width: int = 900) -> None:
     im.quantize(colors=64).save(path, optimize=True)
 
 
+def _browser_cpu() -> float:
+    """CPU seconds used so far by the browser's processes (children of this one)."""
+    import psutil
+
+    total = 0.0
+    for p in psutil.Process().children(recursive=True):
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:
+            pass
+    return total
+
+
 def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     page = ctx.new_page()
     errors, requests = [], []
@@ -43,10 +59,10 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("request", lambda r: requests.append(r.url))
     uri = path.resolve().as_uri()
-    t0 = time.perf_counter()
-    page.goto(uri)
-    page.wait_for_selector("body[data-view-ready='1']", timeout=120_000)
-    opened = time.perf_counter() - t0
+    c0, t0 = _browser_cpu(), time.perf_counter()
+    page.goto(uri, wait_until="commit", timeout=600_000)
+    page.wait_for_selector("body[data-view-ready='1']", timeout=600_000)
+    opened, cpu = time.perf_counter() - t0, _browser_cpu() - c0
     data = json.loads(page.evaluate("document.getElementById('wf-data').textContent"))
     n = len(data["curves"])
     timings = page.evaluate("window.wfTimings")
@@ -59,7 +75,7 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     i = min(select or 0, n - 1)
     t1 = time.perf_counter()
     page.locator(f"tr[data-curve='{i}']").click()
-    page.wait_for_function(f"document.body.dataset.selected === '{i}'")
+    page.wait_for_function(f"document.body.dataset.selected === '{i}'", timeout=600_000)
     selected = time.perf_counter() - t1
     if shots:
         page.wait_for_timeout(300)
@@ -69,7 +85,7 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
     return {"page": path.name, "MB": path.stat().st_size / 1e6, "curves": n, "open_s": opened,
             "select_s": selected, "errors": len(errors), "requests": len(net),
             "parsed_s": timings["start"] / 1e3, "drawn_s": timings["drawn"] / 1e3,
-            "segments": segments}
+            "segments": segments, "cpu_s": cpu}
 
 
 def main(argv=None) -> int:
@@ -84,8 +100,8 @@ def main(argv=None) -> int:
         args.shots.mkdir(parents=True, exist_ok=True)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; Chromium {CHROMIUM}")
     print("| page | size [MB] | curves | segments drawn | parsed [s] | view drawn [s] | "
-          "open (driver) [s] | select a curve [s] | console errors | requests |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "open (driver) [s] | browser CPU to open [s] | select a curve [s] | console errors | requests |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
             tempfile.mkdtemp(prefix="wf-bench-"), executable_path=CHROMIUM,
@@ -93,7 +109,7 @@ def main(argv=None) -> int:
         for path in args.pages:
             r = measure(ctx, path, args.shots, args.select if args.select is not None else 0)
             print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['segments']} | "
-                  f"{r['parsed_s']:.1f} | {r['drawn_s']:.1f} | {r['open_s']:.1f} | "
+                  f"{r['parsed_s']:.1f} | {r['drawn_s']:.1f} | {r['open_s']:.1f} | {r['cpu_s']:.1f} | "
                   f"{r['select_s']:.2f} | {r['errors']} | {r['requests']} |", flush=True)
         ctx.close()
     return 0

@@ -24,6 +24,8 @@ CHROMIUM = Path("/usr/bin/chromium")
 EVIL_SCRIPT = "</script><script>window.__pwned=1</script>"
 EVIL_IMG = "<img src=x onerror=window.__pwned2=1>"
 SAMPLE = ROOT / "cases" / "noisy_network"
+#: Seconds to draw a page above which a test fails (see the sample test).
+SLOW = 60.0
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
@@ -140,7 +142,7 @@ def browser():
 class Opened:
     """A page opened from a file, with what it logged and requested."""
 
-    def __init__(self, ctx, path: Path, timeout_s: float = 60.0):
+    def __init__(self, ctx, path: Path, timeout_s: float = 120.0):
         self.page = ctx.new_page()
         self.errors, self.requests = [], []
         self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
@@ -148,7 +150,7 @@ class Opened:
         self.page.on("request", lambda r: self.requests.append(r.url))
         self.uri = path.resolve().as_uri()
         t0 = time.perf_counter()
-        self.page.goto(self.uri)
+        self.page.goto(self.uri, wait_until="commit", timeout=timeout_s * 1000)
         self.page.wait_for_selector("body[data-view-ready='1']", timeout=timeout_s * 1000)
         self.seconds = time.perf_counter() - t0
 
@@ -172,7 +174,9 @@ def test_sample_page_in_chromium(run, browser):
     d, report = run
     o = Opened(browser, d / "report.html")
     page = o.page
-    assert o.seconds < 20, f"page took {o.seconds:.1f} s to draw"
+    # a guard against a page grown out of bounds, not the measurement (docs/report.md):
+    # a shared CI machine with software WebGL takes seconds where a designer's takes < 1
+    assert o.seconds < SLOW, f"page took {o.seconds:.1f} s to draw"
     # the 3-D view draws: not blank, the faired (blue) curves and the orange combs there
     img = o.view_png()
     ink = np.mean(np.any(img < 0.9, axis=2))
@@ -264,7 +268,7 @@ def test_corpus_pages_in_chromium(browser, tmp_path):
     page = tmp_path / "inspect.html"
     assert main(["inspect", str(corpus / "occt" / "trj4_s1-tu-214.stp"), "--html", str(page)]) == 0
     o = Opened(browser, page)
-    assert o.seconds < 30, f"{page.name} took {o.seconds:.1f} s"
+    assert o.seconds < SLOW, f"{page.name} took {o.seconds:.1f} s"
     img = o.view_png()
     assert np.mean(np.any(img < 0.9, axis=2)) > 0.01
     n = o.page.evaluate("JSON.parse(document.getElementById('wf-data').textContent).curves.length")
