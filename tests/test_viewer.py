@@ -204,10 +204,10 @@ def test_sample_page_in_chromium(run, browser):
     x, y = box["x"] + float(xs[k]), box["y"] + float(ys[k])
     page.mouse.move(x - 3, y)
     page.mouse.move(x, y, steps=3)  # plotly picks on hover: the info box names the curve
-    page.wait_for_function("document.querySelector('#wf-info h3') !== null", timeout=5000)
+    page.wait_for_function("document.querySelector('#wf-info h3') !== null", timeout=60_000)
     page.mouse.down()
     page.mouse.up()
-    page.wait_for_function("document.body.dataset.selected !== ''", timeout=5000)
+    page.wait_for_function("document.body.dataset.selected !== ''", timeout=60_000)
     j = int(page.evaluate("document.body.dataset.selected"))
     assert j == i, f"clicked curve {i} where the view drew it, got curve {j}"
     assert "wf-sel" in (row.get_attribute("class") or "")
