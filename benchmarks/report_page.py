@@ -4,7 +4,8 @@
 page (a fresh tab, the Debian chromium through playwright, the flags of
 tests/test_viewer.py), and prints one Markdown row per page: size, curves, the time
 until the 3-D view has drawn (``body[data-view-ready]``, i.e. plotly's first frame),
-the time to select a curve from its table row (restyle + curvature plot), console
+the time to select a curve from its table row until the page says so, and the part of
+it in the page's script (highlight restyle + curvature plot; the rest is drawing), console
 errors and network requests, and the CPU seconds the browser's processes spent to open
 the page (all of them: renderer, software GL, ...; on a shared machine the wall times
 grow with the load, the CPU time much less); "parsed" is when the page's script starts (HTML and
@@ -52,7 +53,7 @@ def _browser_cpu() -> float:
     return total
 
 
-def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
+def measure(ctx, path: Path, shots: Path | None, select: int | None, show=()) -> dict:
     page = ctx.new_page()
     errors, requests = [], []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -70,22 +71,26 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None) -> dict:
         "document.getElementById('wf-view').data.filter(t => t.mode === 'lines' && t.visible !== false)"
         ".reduce((n, t) => { for (let i = 1; i < t.x.length; i++) if (t.x[i] !== null && "
         "t.x[i - 1] !== null) n++; return n; }, 0)")
+    for box in show:
+        page.locator(f"input[data-show='{box}']").check()
     if shots:
+        page.wait_for_timeout(1500)
         _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}.png")
     i = min(select or 0, n - 1)
     t1 = time.perf_counter()
     page.locator(f"tr[data-curve='{i}']").click()
     page.wait_for_function(f"document.body.dataset.selected === '{i}'", timeout=600_000)
     selected = time.perf_counter() - t1
+    select_js = page.evaluate("window.wfTimings.select") / 1e3
     if shots:
-        page.wait_for_timeout(300)
+        page.wait_for_timeout(2000)
         _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}_selected.png")
     page.close()
     net = [u for u in requests if u != uri and not u.startswith(("data:", "blob:"))]
     return {"page": path.name, "MB": path.stat().st_size / 1e6, "curves": n, "open_s": opened,
             "select_s": selected, "errors": len(errors), "requests": len(net),
             "parsed_s": timings["start"] / 1e3, "drawn_s": timings["drawn"] / 1e3,
-            "segments": segments, "cpu_s": cpu}
+            "segments": segments, "cpu_s": cpu, "select_js_s": select_js}
 
 
 def main(argv=None) -> int:
@@ -93,6 +98,8 @@ def main(argv=None) -> int:
     ap.add_argument("pages", nargs="+", type=Path)
     ap.add_argument("--shots", type=Path, help="write PNG screenshots into this folder")
     ap.add_argument("--select", type=int, help="curve index to select (default 0)")
+    ap.add_argument("--show", action="append", default=[],
+                    help="check this box before the shots (before, after, combsBefore, ...)")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -100,17 +107,20 @@ def main(argv=None) -> int:
         args.shots.mkdir(parents=True, exist_ok=True)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; Chromium {CHROMIUM}")
     print("| page | size [MB] | curves | segments drawn | parsed [s] | view drawn [s] | "
-          "open (driver) [s] | browser CPU to open [s] | select a curve [s] | console errors | requests |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "open (driver) [s] | browser CPU to open [s] | select a curve [s] | of which script [s] | "
+          "console errors | requests |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
             tempfile.mkdtemp(prefix="wf-bench-"), executable_path=CHROMIUM,
             headless=True, args=FLAGS, viewport={"width": 1400, "height": 1000})
         for path in args.pages:
-            r = measure(ctx, path, args.shots, args.select if args.select is not None else 0)
+            r = measure(ctx, path, args.shots, args.select if args.select is not None else 0,
+                        args.show)
             print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['segments']} | "
                   f"{r['parsed_s']:.1f} | {r['drawn_s']:.1f} | {r['open_s']:.1f} | {r['cpu_s']:.1f} | "
-                  f"{r['select_s']:.2f} | {r['errors']} | {r['requests']} |", flush=True)
+                  f"{r['select_s']:.2f} | {r['select_js_s']:.2f} | {r['errors']} | {r['requests']} |",
+                  flush=True)
         ctx.close()
     return 0
 
