@@ -11,7 +11,7 @@ the page (all of them: renderer, software GL, ...; on a shared machine the wall 
 grow with the load, the CPU time much less); "parsed" is when the page's script starts (HTML and
 plotly.js parsed), "view drawn" when plotly's first frame is done, both from the
 navigation start (``window.wfTimings``). ``--shots`` writes a PNG of the view (before/after) and
-one with a curve selected, palette-reduced so they stay small (docs/report.md).
+one with a curve selected, 900 pixels wide (docs/report.md).
 Not run by ``make bench``: it needs the pages of a real run first.
 """
 
@@ -36,7 +36,7 @@ def _small_png(png: bytes, path: Path, width: int = 900) -> None:
     im = Image.open(BytesIO(png)).convert("RGB")
     if im.width > width:
         im = im.resize((width, round(im.height * width / im.width)), Image.LANCZOS)
-    im.quantize(colors=64).save(path, optimize=True)
+    im.save(path, optimize=True)  # no palette: it would drop the few magenta pixels
 
 
 def _browser_cpu() -> float:

@@ -3,7 +3,7 @@
 One node per curve and state (``before/0003 name``, ``after/0003 name``), a polyline
 (GL_LINES) of the samples of :mod:`wireframe_fair.scene`; one node per comb
 (``combs/before``, ``combs/after``: teeth and their tip line at the page's default
-scale) and one point set per join status (``joins/made G1``, ...). Any glTF viewer
+scale, teeth clipped as there) and one point set per join status (``joins/made G1``, ...). Any glTF viewer
 opens it next to the part; names are stored as JSON strings, so nothing in them is
 interpreted.
 
@@ -58,14 +58,16 @@ def _segments_path(a: np.ndarray, b: np.ndarray, metadata: dict):
     return Path3D(entities=ents, vertices=verts, metadata=metadata, process=False)
 
 
-def _comb_segments(views, which: str, scale: float):
+def _comb_segments(views, which: str, scale: float, cap: float):
     roots, tips = [], []
     for v in views:
         comb = v.comb_before if which == "before" else v.comb_after
         if comb is None or len(comb[0]) == 0:
             continue
         p, k = comb
-        t = p - scale * k  # the comb points away from the centre of curvature
+        d = -scale * k  # the comb points away from the centre of curvature
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        t = p + np.where(n > cap, d * cap / np.maximum(n, 1e-300), d)
         roots += [p, t[:-1]]
         tips += [t, t[1:]]
     if not roots:
@@ -91,7 +93,7 @@ def scene_to_trimesh(scene):
             meta = {"curve": v.index, "name": v.name, "state": state, "status": v.status}
             out.add_geometry(_line_path(pts, meta, centre), geom_name=name, node_name=name,
                              transform=T)
-        segs = _comb_segments(scene.curves, state, scene.comb_scale)
+        segs = _comb_segments(scene.curves, state, scene.comb_scale, scene.comb_cap)
         if segs is not None:
             name = f"combs/{state}"
             out.add_geometry(_segments_path(*segs, {"comb": state, "scale": scene.comb_scale}),

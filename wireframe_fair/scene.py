@@ -77,13 +77,15 @@ class JoinView:
 @dataclass(frozen=True)
 class Scene:
     """Everything the views draw; ``diagonal`` is the bounding-box diagonal of the
-    points, ``comb_scale`` the default comb length per unit curvature (model units^2)."""
+    points, ``comb_scale`` the default comb length per unit curvature (model units^2),
+    ``comb_cap`` the longest tooth at that scale (model units; the cap scales with it)."""
 
     curves: tuple
     joins: tuple
     unit: str
     diagonal: float
     comb_scale: float
+    comb_cap: float
     has_after: bool
 
 
@@ -165,15 +167,17 @@ def _diagonal(curves) -> float:
     return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) or 1.0
 
 
-def _default_scale(combs, diagonal, n_curves) -> float:
-    """Comb length per unit curvature: the 95th percentile of ``k`` draws
-    ``0.08 min(1, sqrt(20 / curves))`` of the diagonal (as the static comb plot)."""
+def _default_scale(combs, diagonal, n_curves) -> tuple[float, float]:
+    """``(scale, cap)``: comb length per unit curvature, so that the 95th percentile of
+    ``k`` draws ``0.08 min(1, sqrt(20 / curves))`` of the diagonal (as the static comb
+    plot), and the longest tooth drawn at that scale, twice that (spikes of a noisy
+    input would otherwise hide the model)."""
     k = [np.linalg.norm(v, axis=1) for _, v in combs if len(v)]
     k = np.concatenate(k) if k else np.zeros(0)
     k = k[k > 0]
     ref = float(np.percentile(k, 95)) if k.size else 0.0
     frac = 0.08 * min(1.0, float(np.sqrt(20.0 / max(n_curves, 1))))
-    return frac * diagonal / ref if ref > 0 else 0.0
+    return (frac * diagonal / ref if ref > 0 else 0.0), 2.0 * frac * diagonal
 
 
 # --------------------------------------------------------------------------- statuses
@@ -242,9 +246,10 @@ def fair_scene(curves, report: dict) -> Scene:
                       j.get("angle_out_deg")) for j in report["joins"]]
     for p in ((run.get("options") or {}).get("fix_points") or []):
         joins.append(JoinView(np.asarray(p, float).reshape(3), "fixed point", (), None, None))
-    combs = [v.comb_after for v in views] or [v.comb_before for v in views]
-    return Scene(tuple(views), tuple(joins), str(run.get("unit") or ""), diagonal,
-                 _default_scale(combs, diagonal, len(views)), True)
+    scale = _default_scale([v.comb_after for v in views], diagonal, len(views))
+    if scale[0] == 0:  # every faired curve straight: scale by the input
+        scale = _default_scale([v.comb_before for v in views], diagonal, len(views))
+    return Scene(tuple(views), tuple(joins), str(run.get("unit") or ""), diagonal, *scale, True)
 
 
 def input_scene(wireframe, graph) -> Scene:
@@ -262,4 +267,4 @@ def input_scene(wireframe, graph) -> Scene:
                               tuple(int(c) for c, _ in j.ends),
                               float(j.angle_deg) if np.isfinite(j.angle_deg) else None, None))
     return Scene(views, tuple(joins), str(wireframe.unit or ""), diagonal,
-                 _default_scale([v.comb_before for v in views], diagonal, len(views)), False)
+                 *_default_scale([v.comb_before for v in views], diagonal, len(views)), False)

@@ -49,13 +49,14 @@
     });
     return {x: x, y: y, z: z, own: own};
   }
-  function combs(state, factor) {
-    var x = [], y = [], z = [], s = D.combScale * factor;
+  function combs(state, factor) {  // teeth -k N, clipped at the cap (noisy inputs spike)
+    var x = [], y = [], z = [], s = D.combScale * factor, cap = D.combCap * factor;
     G[state].roots.forEach(function (r, i) {
       var v = G[state].vecs[i], n = r.length / 3, tips = [];
       if (!n) return;
       for (var j = 0; j < n; j++) {
-        var t = [r[3 * j] - s * v[3 * j], r[3 * j + 1] - s * v[3 * j + 1], r[3 * j + 2] - s * v[3 * j + 2]];
+        var len = s * Math.hypot(v[3 * j], v[3 * j + 1], v[3 * j + 2]), c = len > cap ? s * cap / len : s;
+        var t = [r[3 * j] - c * v[3 * j], r[3 * j + 1] - c * v[3 * j + 1], r[3 * j + 2] - c * v[3 * j + 2]];
         tips.push(t);
         x.push(r[3 * j], t[0], null); y.push(r[3 * j + 1], t[1], null); z.push(r[3 * j + 2], t[2], null);
       }

@@ -82,6 +82,7 @@ def scene_data(scene, entries=None) -> dict:
             c["reason"] = e.get("less_fair_reason")
         curves.append(c)
     d = {"unit": scene.unit, "diagonal": scene.diagonal, "combScale": scene.comb_scale,
+         "combCap": scene.comb_cap,
          "hasAfter": scene.has_after, "centre": [float(x) for x in centre], "curves": curves,
          "joins": [{"p": [float(x) for x in (j.position - centre)], "status": j.status,
                     "curves": [int(c) for c in j.curves], "in": _num(j.angle_in_deg),
