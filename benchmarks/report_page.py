@@ -36,7 +36,8 @@ def _small_png(png: bytes, path: Path, width: int = 900) -> None:
     im = Image.open(BytesIO(png)).convert("RGB")
     if im.width > width:
         im = im.resize((width, round(im.height * width / im.width)), Image.LANCZOS)
-    im.save(path, optimize=True)  # no palette: it would drop the few magenta pixels
+    # an octree palette keeps the few magenta (selected) pixels that median cut drops
+    im.quantize(colors=128, method=Image.Quantize.FASTOCTREE).save(path, optimize=True)
 
 
 def _browser_cpu() -> float:
