@@ -7,7 +7,7 @@ interactive page (:mod:`wireframe_fair.viewer`) and of the glTF file
 
 Decimation follows the geometry, not a fixed count: a polyline gets one point per
 :data:`TURN_DEG` of tangent turning plus one per :data:`LENGTH_SHARE` of the model
-diagonal (a straight line is 2 points, a full circle about 100), placed where the curve
+diagonal (a straight line is 2 points, a full circle 120 or more), placed where the curve
 turns; combs get :data:`TEETH_PER_SPAN` teeth per knot span between :data:`MIN_TEETH`
 and :data:`MAX_TEETH` (none on straight curves); curvature profiles the same count,
 uniform in arc length. Every point lies on the exact curve (it is an evaluation, not a
