@@ -277,3 +277,29 @@ def test_corpus_pages_in_chromium(browser, tmp_path):
     assert o.page.evaluate("document.getElementById('wf-profile').data.length") == 1
     assert o.errors == [] and o.network() == []
     o.page.close()
+
+
+def test_polylines_follow_the_turning_of_the_curve():
+    """A straight B-spline is 2 points; an exact circle gets a point per 3 degrees, all
+    on the circle; the points gather where a curve bends."""
+    from wireframe_fair.bspline import BSplineCurve
+    from wireframe_fair.nurbs import NurbsData
+    from wireframe_fair.scene import TURN_DEG, polyline_params
+
+    line = BSplineCurve.interpolate(np.c_[np.linspace(0, 10, 9), np.zeros(9), np.zeros(9)])
+    assert polyline_params(line, 10.0).size == 2
+    w = np.sqrt(0.5)
+    P = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [1, 0]], float)
+    circle = NurbsData(2, [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4], np.c_[P, np.zeros(9)],
+                       [1, w, 1, w, 1, w, 1, w, 1])
+    u = polyline_params(circle, 2.0)
+    assert u.size >= 360 / TURN_DEG
+    pts = metrics.derivatives3(circle, u, 0)[0]
+    assert np.abs(np.linalg.norm(pts, axis=1) - 1).max() < 1e-12
+    turn = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(pts[:, 1], pts[:, 0])))))
+    assert turn.max() <= 1.5 * TURN_DEG
+    t = np.linspace(0, 1, 40)  # a hook: straight, then a tight bend at the end
+    hook = BSplineCurve.interpolate(np.c_[10 * t, np.where(t > 0.9, (t - 0.9) ** 2 * 100, 0), 0 * t])
+    u = polyline_params(hook, 10.0)
+    x = metrics.derivatives3(hook, u, 0)[0][:, 0]
+    assert np.sum(x > 9) > np.sum(x < 5)

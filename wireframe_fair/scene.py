@@ -36,7 +36,7 @@ MAX_POINTS = 600
 TEETH_PER_SPAN = 4
 MIN_TEETH = 24
 MAX_TEETH = 160
-#: Dense samples per knot span from which the polyline points are chosen.
+#: Dense samples per knot span (x 4 when rational) from which polyline points are chosen.
 DENSE_PER_SPAN = 24
 
 #: What happened to a curve, in the order a designer looks for them.
@@ -98,7 +98,8 @@ def _spans(curve) -> int:
 
 
 def _dense(curve, per_span: int = DENSE_PER_SPAN):
-    u = metrics.span_params(curve, per_span * _spans(curve))
+    rational = bool(getattr(curve, "is_rational", False))  # a rational span turns more
+    u = metrics.span_params(curve, per_span * (4 if rational else 1) * _spans(curve))
     return u, metrics.derivatives3(curve, u, 1)
 
 
@@ -107,11 +108,13 @@ def polyline_params(curve, diagonal: float, turn_deg: float = TURN_DEG,
     """Parameters of the decimated polyline of ``curve`` (ends included, sorted): the
     dense samples are weighted by their tangent turning (per ``turn_deg``) and chord
     length (per ``length_share`` of ``diagonal``), and points are placed evenly in that
-    measure, so points gather where the curve bends."""
+    measure, so points gather where the curve bends; a straight curve is its two ends."""
     u, (p, d1) = _dense(curve)
     t = d1 / np.maximum(np.linalg.norm(d1, axis=1, keepdims=True), 1e-300)
     dots = np.clip(np.einsum("ij,ij->i", t[:-1], t[1:]), -1.0, 1.0)
     turn = np.degrees(np.arccos(dots))
+    if float(turn.sum()) <= 1e-6:  # straight: its ends are the polyline
+        return u[[0, -1]]
     chord = np.linalg.norm(np.diff(p, axis=0), axis=1)
     w = turn / turn_deg + chord / max(length_share * diagonal, 1e-300)
     total = float(w.sum())
