@@ -33,7 +33,7 @@ from . import network as net
 from .assembly import quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
-from .fit import fit_curve
+from .fit import ArcLength, fit_curve
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
@@ -96,8 +96,15 @@ class FairResult:
 # --------------------------------------------------------------------------- setup
 
 
-def _reference(geometry: NurbsData, m: int = 4000):
-    pts = geometry.sample(m)
+def _reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
+    """The dense input polyline the tube is measured against: at least ``m`` points
+    uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
+    Uniform in the parameter, a digitised curve's interpolant (parametric speed 0.17 to
+    16 on one curve) had chords whose sagitta put its own fit 0.15 outside a 0.05 tube."""
+    arc = ArcLength(geometry)
+    if tol is not None and arc.length > 0:
+        m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
+    pts = geometry(arc.u_of_s(np.linspace(0.0, arc.length, m)))
     return cKDTree(pts), pts
 
 
@@ -137,13 +144,19 @@ def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
     return best
 
 
-def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
+def _fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
+    """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
+    curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
+    the curve exactly as read unless ``strict``)."""
     g = rec.geometry
     try:
         r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
                       fixed_points=fix_points if len(fix_points) else None)
-    except FairingFailed as exc:
+    except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
+    if not r.max_deviation <= tol:
+        raise FairingFailed(f"curve {rec.label}: no fit within the tolerance {tol:.3g} (the best, "
+                            f"with {r.n_control} control points, deviates {r.max_deviation:.3g})")
     curve = r.curve
     need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
@@ -274,14 +287,22 @@ class _Run:
         self._fixed_dirs = {}  # input end directions of curves kept as they are
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
+        #: curve index -> why no fit matched it: kept exactly as read, as boundary data
+        self.kept_exact = {}
         for i in self.faired:
             rec = wf.curves[i]
             fix = fixes.get(i, np.zeros((0, 3)))
-            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles))
+            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
             noisy = None
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
                 noisy = _denoised(rec, options, self.tol, fix, ref)
-            curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
+            try:
+                curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
+            except FairingFailed as exc:
+                if options.strict:
+                    raise FairingFailed(f"{exc.message} (--strict)") from exc
+                self.kept_exact[i] = exc.message.split(": ", 1)[-1]
+                continue
             # the input's metrics (adaptive: the length the report measures); a denoised
             # curve is not compared with its noise (_no_less_fair), so it needs them only
             # when its length is held: else the fixed 8-point rule per span (the exact
@@ -300,6 +321,7 @@ class _Run:
             p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
+        self.faired = [i for i in self.faired if i not in self.kept_exact]
         self._targets = self._vertex_targets()
         self._o0 = {(i, e): _outgoing(p.curve, e) for i, p in self.plans.items() for e in (0, 1)}
         self._snap_ends()
@@ -845,7 +867,8 @@ class _Run:
                 outcome.append(dict(faired=p is not None, kept=p is not None, retouched=False,
                                     before=rec.geometry,
                                     after=rec.geometry, fixed_point_error=0.0, frozen=False,
-                                    control_points=rec.geometry.n_poles))
+                                    control_points=rec.geometry.n_poles,
+                                    kept_exact=self.kept_exact.get(i)))
                 continue
             if p.retouched is not None:
                 after, fixed = p.retouched, p.fixed_in
@@ -868,6 +891,9 @@ class _Run:
                         f"({self._names(self.noisy_length_released)}): their input length is "
                         "mostly noise and a smooth curve within the tolerance is shorter "
                         "(--length free, or a band that allows it, says so explicitly)")
+        if self.kept_exact:
+            message += (f"; {len(self.kept_exact)} curve(s) kept exactly as read, no fit within "
+                        f"the tolerance ({self._names(self.kept_exact)})")
         if self.length_released:
             message += (f"; the length of {len(self.length_released)} curve(s) could not be held "
                         f"with their joins ({self._names(self.length_released)}): "
@@ -881,7 +907,9 @@ class _Run:
                    retouched=sum(1 for p in self.plans.values() if p.retouched is not None),
                    length_released=sorted(self.wf.curves[i].label
                                           for i in self.length_released | self.noisy_length_released),
-                   denoised=sorted(noisy))
+                   denoised=sorted(noisy),
+                   kept_exact=[dict(curve=self.wf.curves[i].label, reason=r)
+                               for i, r in sorted(self.kept_exact.items())])
         return out, tuple(outcome), run
 
 
@@ -902,6 +930,8 @@ DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
 #: the single-curve benchmark's refinements -0.1 to +2.0 %, where they help (rms 0.28 ->
 #: 0.19 sigma against the reduction alone)
 REFINE_MAX_GROWTH = 0.03
+#: most points of the dense input polyline of the tolerance tube (:func:`_reference`)
+REFERENCE_MAX = 100000
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is: the

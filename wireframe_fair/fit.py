@@ -34,8 +34,8 @@ from .nurbs import NurbsData
 from .tolerances import TOL
 from .wireframe import Wireframe
 
-__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "deviation", "ArcLength",
-           "clamp_to_domain"]
+__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact", "deviation",
+           "ArcLength", "clamp_to_domain"]
 
 #: Tangent jump (rad) above which an input break is a kink (C0 knot + fixed point).
 KINK_RAD = 1e-6
@@ -49,6 +49,9 @@ MAX_SPANS = 4000
 #: the tolerance although every span's sampled error is within it, and the cap on the
 #: least-squares samples per span that each tightening doubles.
 MAX_RETRIES, MAX_PER_SPAN = 6, 48
+#: Breaks and fixed points closer than this (normalised arc length) to an end or to each
+#: other are one.
+END_GAP = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,10 +63,12 @@ class FitResult:
     within_tolerance : ``max_deviation <= tolerance``; fixed_params : (F,) parameters on
     ``curve`` of every fixed point, ends included, increasing; fixed_points : (F, 3)
     their targets; fixed_error : ``max_j |curve(s_j) - p_j|``; n_control : control points;
-    kept_knots : the input's own degree, knots and poles were returned.
+    kept_knots : the input's own degree, knots and poles were returned; kept_exact :
+    no fit met the tolerance (``reason`` says why) and :func:`fit_wireframe` kept the
+    input exactly as read (``curve`` is then ``None``: the input may be rational).
     """
 
-    curve: BSplineCurve
+    curve: BSplineCurve | None
     max_deviation: float
     tolerance: float
     within_tolerance: bool
@@ -72,6 +77,8 @@ class FitResult:
     fixed_error: float
     n_control: int
     kept_knots: bool = False
+    kept_exact: bool = False
+    reason: str | None = None
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -308,14 +315,31 @@ def _breaks(g: NurbsData, arc: ArcLength) -> tuple[np.ndarray, np.ndarray]:
     left = np.searchsorted(t, cand, side="left") - 1
     _, r1, r2 = _derivs_on_span(g, cand, right, 2)
     _, l1, l2 = _derivs_on_span(g, cand, left, 2)
-    tl = l1 / np.linalg.norm(l1, axis=1)[:, None]
-    tr = r1 / np.linalg.norm(r1, axis=1)[:, None]
-    ang = np.arccos(np.clip(np.einsum("qc,qc->q", tl, tr), -1, 1))
+    with np.errstate(all="ignore"):  # a zero-length span: no tangent there (a kink)
+        tl = l1 / np.linalg.norm(l1, axis=1)[:, None]
+        tr = r1 / np.linalg.norm(r1, axis=1)[:, None]
+        ang = np.arccos(np.clip(np.einsum("qc,qc->q", tl, tr), -1, 1))
+        jump = np.linalg.norm(_curvature_vector(l1, l2) - _curvature_vector(r1, r2), axis=1)
     kink = ~(ang <= KINK_RAD)
-    jump = np.linalg.norm(_curvature_vector(l1, l2) - _curvature_vector(r1, r2), axis=1)
     keep = kink | ~(jump * arc.length <= CURVATURE_JUMP)
-    s = arc.s_of_u(cand[keep]) / arc.length
-    return s, kink[keep], cand[keep]
+    return _distinct_breaks(arc.s_of_u(cand[keep]) / arc.length, kink[keep], cand[keep])
+
+
+def _distinct_breaks(s, kink, u):
+    """Breaks at distinct arc lengths, away from the ends: input knots a zero-length span
+    apart (its poles coincide: the closed degree-6 curve of issue 15 has one between two
+    C0 knots) are one break of the curve, a kink if either is; a break within
+    :data:`END_GAP` of an end is the end itself. Two fitted breaks at one ``s`` would give
+    a knot of multiplicity up to ``2 degree``, where no fit exists at any count."""
+    inside = (s > END_GAP) & (s < 1.0 - END_GAP)
+    s, kink, u = s[inside], kink[inside], u[inside]
+    if s.size < 2:
+        return s, kink, u
+    group = np.concatenate([[0], np.cumsum(np.diff(s) > END_GAP)])
+    first = np.concatenate([[True], group[1:] != group[:-1]])
+    merged = np.zeros(int(group[-1]) + 1, bool)
+    np.logical_or.at(merged, group, kink)
+    return s[first], merged, u[first]
 
 
 def _fit_knots(n_spans: int, breaks: np.ndarray, kinks: np.ndarray, k: int) -> np.ndarray:
@@ -664,7 +688,7 @@ def _problem(g, degree, fixed_every, fixed_params, fixed_points) -> _Problem:
                                              fixed_points), ub[kinks]])
     fs = arc.s_of_u(fu) / arc.length
     fp = g(fu) if fu.size else np.zeros((0, 3))
-    keep = (fs > 1e-9) & (fs < 1 - 1e-9)
+    keep = (fs > END_GAP) & (fs < 1 - END_GAP)
     fs, idx = np.unique(fs[keep], return_index=True)
     box = g.sample(64)
     center = 0.5 * (box.min(0) + box.max(0))
@@ -724,22 +748,42 @@ def _keep(g: NurbsData, tol, fixed_every, fixed_params, fixed_points) -> FitResu
 def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degree: int = 3,
                   keep_knots: bool = False, n_control: int | None = None,
                   fixed_every: int | None = None, fixed_params: dict | None = None,
-                  fixed_points: dict | None = None) -> tuple[Wireframe, list[FitResult]]:
+                  fixed_points: dict | None = None,
+                  strict: bool = False) -> tuple[Wireframe, list[FitResult]]:
     """Fit every curve (see :func:`fit_curve`); identity and attributes of the input kept.
 
     tolerance : model units, default ``TOL.fit x diagonal``; fixed_params /
-    fixed_points : ``{curve index: params or (F, 3) points}``.
+    fixed_points : ``{curve index: params or (F, 3) points}``. A curve no fit matches
+    (the fit fails, or without ``n_control`` its best fit is outside the tolerance) is
+    kept exactly as read (its own degree, knots, poles and weights; ``kept_exact`` and
+    ``reason`` in its result), unless ``strict``: then that is an error naming the curve.
     """
     tol = TOL.fit * wireframe.diagonal() if tolerance is None else float(tolerance)
     results, curves = [], []
     for i, rec in enumerate(wireframe.curves):
+        reason, cls = None, FairingFailed
         try:
             r = fit_curve(rec.geometry, tolerance=tol, degree=degree, n_control=n_control,
                           keep_knots=keep_knots, fixed_every=fixed_every,
                           fixed_params=(fixed_params or {}).get(i),
                           fixed_points=(fixed_points or {}).get(i))
+            if n_control is None and not r.within_tolerance:
+                reason = (f"no fit within the tolerance {tol:.3g} (the best, with "
+                          f"{r.n_control} control points, deviates {r.max_deviation:.3g})")
         except (UsageError, FairingFailed) as exc:
-            raise type(exc)(f"curve {rec.label}: {exc.message}", wireframe.source) from exc
+            reason, cls = exc.message, type(exc)
+        if reason is not None:
+            if strict:
+                raise cls(f"curve {rec.label}: {reason} (--strict)", wireframe.source)
+            results.append(kept_exact(rec.geometry, tol, reason))
+            curves.append(rec)
+            continue
         results.append(r)
         curves.append(rec.with_geometry(NurbsData.from_bspline(r.curve)))
     return wireframe.with_curves(curves), results
+
+
+def kept_exact(g: NurbsData, tol: float, reason: str) -> FitResult:
+    """The result of a curve kept exactly as read (no fit; deviation 0)."""
+    return FitResult(None, 0.0, float(tol), True, np.array(g.domain, float), g.end_points(),
+                     0.0, g.n_poles, kept_exact=True, reason=reason)

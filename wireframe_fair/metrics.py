@@ -487,6 +487,33 @@ def _seed(points, ref_pts):
 
 #: uniform parameter samples added to the per-span seeds of :func:`project`
 SEEDS = 2000
+#: seeds of :func:`project` are at most 1/ARC_SEEDS of the curve's length apart (in
+#: space), at most MAX_SEEDS in all
+ARC_SEEDS, MAX_SEEDS = 20000, 400000
+
+
+def _arc_dense(curve, u) -> np.ndarray:
+    """``u`` with every cell whose chord is longer than ``1 / ARC_SEEDS`` of the polygon
+    length cut evenly: seeds uniform in the parameter are sparse where the parametric
+    speed is high (a digitised curve's interpolant: speed 0.17 to 16 on one curve), and
+    a point there was seeded on a wrong branch of a noise loop and measured 0.116 from a
+    curve it lies 3e-4 from."""
+    x = derivatives3(curve, u)[0]
+    chord = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    total = float(chord.sum())
+    if not total > 0:
+        return u
+    cuts = np.ceil(chord / (total / ARC_SEEDS)).astype(np.int64)
+    if int(cuts.sum()) > MAX_SEEDS:
+        cuts = np.ceil(cuts * (MAX_SEEDS / cuts.sum())).astype(np.int64)
+    many = np.nonzero(cuts > 1)[0]
+    if not many.size:
+        return u
+    k = cuts[many]
+    cell = np.repeat(many, k - 1)
+    first = np.repeat(np.cumsum(k - 1) - (k - 1), k - 1)
+    frac = (np.arange(cell.size) - first + 1) / np.repeat(k, k - 1)
+    return np.unique(np.concatenate([u, u[cell] + (u[cell + 1] - u[cell]) * frac]))
 
 
 def project(points, reference, iterations: int = 12) -> np.ndarray:
@@ -504,7 +531,8 @@ def project(points, reference, iterations: int = 12) -> np.ndarray:
     lo, hi = reference.domain
     # per-span samples starve long spans when a few spans are tiny (knots refined at one
     # place): uniform samples in the parameter as well
-    ug = np.unique(np.concatenate([ug, _pieces(reference, 8), np.linspace(lo, hi, SEEDS)]))
+    ug = _arc_dense(reference, np.unique(np.concatenate([ug, _pieces(reference, 8),
+                                                         np.linspace(lo, hi, SEEDS)])))
     u = ug[_seed(p, derivatives3(reference, ug)[0])]
     cell = float(np.max(np.diff(ug)))
     d = _dist(reference, p, u)

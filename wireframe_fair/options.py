@@ -14,6 +14,7 @@ with the same names (dashes or underscores), e.g.::
     only = "freeform"      # freeform | all
     angle = 3.0            # degrees: joins below are smooth (G1)
     denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
+    strict = false         # true: a curve no fit matches is an error, not kept exactly
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class FairOptions:
     fit_tolerance: float | None = None
     fidelity: bool = True
     keep_going: bool = False
+    strict: bool = False
 
     def __post_init__(self):
         from .flows import get_flow

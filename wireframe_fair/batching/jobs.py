@@ -46,9 +46,10 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     """Read, fit every curve as a B-spline, write; the report times each stage.
 
     ``options`` may hold ``tolerance`` (model units; default ``TOL.fit`` x diagonal),
-    ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, passed to
+    ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, ``strict``, passed to
     :func:`wireframe_fair.fit.fit_wireframe`, and ``keep_going`` for the reader;
-    ``max_deviation`` is the largest measured fit deviation over all curves.
+    ``max_deviation`` is the largest measured fit deviation over all curves,
+    ``kept_exact`` the number of curves written exactly as read (no fit matched them).
     """
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
@@ -57,13 +58,15 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     wire = read_step(input_path, keep_going=bool(options.get("keep_going", False)))
     t1 = time.perf_counter()
     fitted, fits = fit_wireframe(wire, **_fit_kwargs(options))
-    _check_fits(wire, fits, options, input_path)
     deviation = max((float(f.max_deviation) for f in fits), default=None)
     t2 = time.perf_counter()
     write_step(fitted, output_path)
     t3 = time.perf_counter()
     summary = {"curves": len(fitted.curves), **join_metrics(fitted),
-               "max_deviation": deviation, "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
+               "max_deviation": deviation, "kept_exact": sum(f.kept_exact for f in fits),
+               "kept_exact_curves": [{"curve": c.label, "reason": f.reason}
+                                     for c, f in zip(wire.curves, fits) if f.kept_exact],
+               "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
                "write_seconds": t3 - t2}
     report = {"job": "convert", "input": str(input_path), "output": str(output_path),
               "options": dict(options), "summary": summary}
@@ -86,20 +89,8 @@ def join_metrics(wire) -> dict:
 
 
 def _fit_kwargs(options) -> dict:
-    keys = ("tolerance", "degree", "keep_knots", "n_control", "fixed_every")
+    keys = ("tolerance", "degree", "keep_knots", "n_control", "fixed_every", "strict")
     return {k: options[k] for k in keys if k in options}
-
-
-def _check_fits(wire, fits, options, input_path) -> None:
-    """As ``wireframe-fair convert``: a curve beyond the fit tolerance fails the file
-    (unless a fixed ``n_control`` was asked for)."""
-    from ..errors import FairingFailed
-
-    over = [c.label for c, f in zip(wire.curves, fits) if not f.within_tolerance]
-    if over and options.get("n_control") is None:
-        raise FairingFailed(f"{len(over)} curve(s) exceed the fit tolerance "
-                            f"{fits[0].tolerance:.3g} {wire.unit}: {', '.join(over[:5])}",
-                            str(input_path))
 
 
 def _ensure_report(report: dict, report_path) -> None:

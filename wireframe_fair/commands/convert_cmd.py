@@ -4,7 +4,9 @@ within a tolerance and write a verified STEP file.
 Prints one line per curve (kind, control points, measured max deviation and the
 tolerance, in the file's unit) and the geometric validation properties (CAx-IF style:
 curve count, total length, centroid, bounding box) of input and output; ``--json``
-prints the same as one JSON document.
+prints the same as one JSON document. A curve no fit matches within the tolerance is
+written exactly as read (its own degree, knots, poles and weights) and counted as
+``kept_exact`` with the reason; ``--strict`` makes it an error (exit 6).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import json
 
 import numpy as np
 
-from ..errors import FairingFailed, UsageError
+from ..errors import UsageError
 
 SCHEMAS = {"as-read": None, "AP214": "AP214", "AP242": "AP242"}
 
@@ -36,6 +38,9 @@ def add_parser(subparsers):
     p.add_argument("--schema", choices=sorted(SCHEMAS), default="as-read")
     p.add_argument("--keep-going", action="store_true",
                    help="write what could be read when curves were lost")
+    p.add_argument("--strict", action="store_true",
+                   help="fail (exit 6) on a curve no fit matches, instead of keeping it "
+                        "exactly as read")
     p.add_argument("--json", action="store_true", help="print a JSON document")
     return p
 
@@ -99,23 +104,20 @@ def convert(args) -> dict:
     wf = read_step(args.input, keep_going=args.keep_going)
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,
                               keep_knots=args.keep_degree, n_control=args.control,
-                              fixed_every=args.fix_every)
-    over = [c.label for c, f in zip(wf.curves, fits) if not f.within_tolerance]
-    if over and args.control is None:
-        raise FairingFailed(f"{len(over)} curve(s) exceed the tolerance "
-                            f"{fits[0].tolerance:.3g} {wf.unit}: {', '.join(over[:5])}",
-                            args.input)
+                              fixed_every=args.fix_every, strict=getattr(args, "strict", False))
     write_step(out, args.output, schema=SCHEMAS[args.schema], verify=True)
     return _summary(args, wf, out, fits)
 
 
 def _summary(args, wf, out, fits) -> dict:
     curves = [{"label": c.label, "kind": c.kind, "n_control": f.n_control,
-               "max_deviation": f.max_deviation, "within_tolerance": f.within_tolerance}
+               "max_deviation": f.max_deviation, "within_tolerance": f.within_tolerance,
+               "kept_exact": f.kept_exact, "reason": f.reason}
               for c, f in zip(wf.curves, fits)]
     tol = fits[0].tolerance if fits else (args.tolerance or 0.0)
     return {"input": str(args.input), "output": str(args.output), "unit": wf.unit,
             "tolerance": tol, "curves": curves,
+            "kept_exact": sum(f.kept_exact for f in fits),
             "max_deviation": max((f.max_deviation for f in fits), default=0.0),
             "properties": {"input": properties(wf), "output": properties(out)},
             "problems": list(wf.problems)}
@@ -126,10 +128,14 @@ def _print_text(s: dict):
     print(f"{s['input']} -> {s['output']}: {len(s['curves'])} curves, tolerance "
           f"{s['tolerance']:.3g} {u}")
     for c in s["curves"]:
+        if c["kept_exact"]:
+            print(f"  {c['label']}: {c['kind']}, kept exact ({c['n_control']} poles as read): "
+                  f"{c['reason']}")
+            continue
         flag = "" if c["within_tolerance"] else "  EXCEEDS TOLERANCE"
         print(f"  {c['label']}: {c['kind']}, {c['n_control']} control points, max deviation "
               f"{c['max_deviation']:.3g} {u} (tolerance {s['tolerance']:.3g} {u}){flag}")
-    print(f"max deviation {s['max_deviation']:.3g} {u}")
+    print(f"max deviation {s['max_deviation']:.3g} {u}; {s['kept_exact']} curve(s) kept exact")
     for side in ("input", "output"):
         print(f"properties {side}: {json.dumps(s['properties'][side], ensure_ascii=False)}")
     for p in s["problems"]:

@@ -52,6 +52,9 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-steps", type=int, metavar="N", help="step limit (default 2000)")
     g.add_argument("--keep-going", action="store_true", default=None,
                    help="fair what could be read when the input lost curves")
+    g.add_argument("--strict", action="store_true", default=None,
+                   help="fail (exit 6) on a curve no fit matches within the tolerance, "
+                        "instead of keeping it exactly as read")
 
 
 def options_from_args(args) -> FairOptions:
@@ -59,7 +62,7 @@ def options_from_args(args) -> FairOptions:
     base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
     given = {}
     for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
-                 "denoise", "angle", "max_steps", "keep_going"):
+                 "denoise", "angle", "max_steps", "keep_going", "strict"):
         v = getattr(args, name, None)
         if v is not None:
             given[name] = v
