@@ -7,7 +7,9 @@ Asserted per file: every G1 join with a faired curve within 1e-6 deg after fairi
 in the same sense; every faired end within 1e-9 of the diagonal of its target; every
 curve's length kept to 1e-9 (except curves the run released and named because their
 joins make the length impossible); deviation from the
-input within the tolerance at dense sampling; every curve that was not faired unchanged.
+input within the tolerance at dense sampling; every curve that was not faired unchanged;
+no pair of curve ends at one vertex farther apart than in the input (or than 1e-9 of the
+diagonal): a join never opens.
 A curve may be left less fair than its input only at a join that had to be made G1 (how
 many, and why: docs/performance.md and docs/fairing.md, "Already fair inputs").
 """
@@ -48,6 +50,9 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     assert m["max_position_rel"] is None or m["max_position_rel"] <= BOUNDS["position_rel"], m["max_position_rel"]
     assert m["max_deviation"] is None or m["max_deviation"] <= m["tolerance"] * (1 + 1e-9)
     assert m["max_untouched_rel"] <= BOUNDS["untouched_rel"], m["max_untouched_rel"]
+    # a join never opens: no pair of ends at one vertex farther apart than in the input
+    # (or than 1e-9 of the diagonal), measured on the written file
+    assert m["join_openings"] == 0, (m["join_openings"], m["join_pairs"], m["max_join_opening_rel"])
     assert m["max_length_change_rel"] is None or m["max_length_change_rel"] <= BOUNDS["length_rel"]
     # a curve may end less fair only where a join had to be made G1 (its new end
     # directions cost curvature variation); elsewhere it can always stay as its input

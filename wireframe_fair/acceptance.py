@@ -19,7 +19,10 @@ fairing driver and of its report:
   (:func:`~wireframe_fair.fairness_bound.why_less_fair`: e.g. every planar curve meeting
   its joins would be);
 * every curve that was not faired (lines, circles, conics, exact lines and arcs written
-  as B-splines): the largest distance between input and output at the same parameters.
+  as B-splines): the largest distance between input and output at the same parameters;
+* every pair of curve ends the graph joins at one vertex: how much farther apart they
+  are in the output than in the input (a join must never open: ``join_openings`` counts
+  the pairs farther apart than in the input and than ``position_rel`` of the diagonal).
 
 The result is plain data (``dict``) with per-item lists and maxima, in model units and
 degrees; :func:`violations` compares it with the issue's acceptance bounds.
@@ -80,6 +83,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         else:  # faired curves only: they must meet each other
             d = np.linalg.norm(moved[:, None] - moved[None], axis=2)
         positions.append(float(d.max()))
+    openings = _join_openings(graph, np.array([c.geometry.end_points() for c in wf_in.curves]),
+                              out_ends, BOUNDS["position_rel"] * diag)
     curves = []
     for i, (a, b) in enumerate(zip(wf_in.curves, wf_out.curves)):
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
@@ -118,11 +123,30 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         max_deviation=mx([c["deviation"] for c in fc]),
         max_length_change_rel=mx([c["length_change_rel"] for c in fc if not c["length_released"]]),
         max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
+        join_pairs=openings[0], join_openings=openings[1], max_join_opening_rel=openings[2] / diag,
         faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
         less_fair_reasons={r: n for r in REASONS
                            if (n := sum(c["less_fair_reason"] == r for c in fc))},
     )
+
+
+def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: float):
+    """``(pairs, opened, largest growth)`` over every pair of ends at one vertex:
+    opened when farther apart in the output than in the input and than ``slack``."""
+    pairs = opened = 0
+    grew = 0.0
+    for v in range(graph.n_vertices):
+        c, e = np.nonzero(graph.curve_ends == v)
+        if c.size < 2:
+            continue
+        a, b = np.triu_indices(c.size, 1)
+        d_in = np.linalg.norm(ends_in[c[a], e[a]] - ends_in[c[b], e[b]], axis=1)
+        d_out = np.linalg.norm(ends_out[c[a], e[a]] - ends_out[c[b], e[b]], axis=1)
+        pairs += int(a.size)
+        opened += int(np.count_nonzero(d_out > np.maximum(d_in, slack)))
+        grew = max(grew, float(np.max(d_out - d_in)))
+    return pairs, opened, grew
 
 
 def _label(entry: dict) -> str:
@@ -146,6 +170,9 @@ def violations(m: dict) -> list[str]:
     if (m["length_mode"] == "keep" and m["max_length_change_rel"] is not None
             and m["max_length_change_rel"] > BOUNDS["length_rel"]):
         out.append(f"length change {m['max_length_change_rel']:.3g} > {BOUNDS['length_rel']:g}")
+    if m.get("join_openings"):
+        out.append(f"{m['join_openings']} pair(s) of joined ends farther apart than in the input "
+                   f"(up to {m['max_join_opening_rel']:.3g} of the diagonal more)")
     if m["max_untouched_rel"] > BOUNDS["untouched_rel"]:
         out.append(f"a curve that is not faired moved by {m['max_untouched_rel']:.3g} of the diagonal")
     if m["less_fair"]:

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
-from . import denoise, retouch
+from . import denoise, join_targets, retouch
 from . import network as net
 from .assembly import quad_data
 from .bspline import BSplineCurve
@@ -262,8 +262,11 @@ def _outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
 
 
 class _Run:
-    def __init__(self, wf: Wireframe, options: FairOptions):
+    def __init__(self, wf: Wireframe, options: FairOptions, held: dict | None = None):
+        """``held``: curve index -> why it is kept as its input (boundary data), for
+        curves whose faired state left the tolerance tube in an earlier run."""
         self.wf, self.opt = wf, options
+        self.held = dict(held or {})
         self.flow = get_flow(options.flow)
         self.graph = build_graph(wf, angle_deg=options.angle)
         self.diag = wf.diagonal()
@@ -290,6 +293,8 @@ class _Run:
         #: curve index -> why no fit matched it: kept exactly as read, as boundary data
         self.kept_exact = {}
         for i in self.faired:
+            if i in self.held:
+                continue
             rec = wf.curves[i]
             fix = fixes.get(i, np.zeros((0, 3)))
             ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
@@ -321,8 +326,9 @@ class _Run:
             p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
-        self.faired = [i for i in self.faired if i not in self.kept_exact]
+        self.faired = [i for i in self.faired if i not in self.kept_exact and i not in self.held]
         self._targets = self._vertex_targets()
+        self._assign_end_targets()
         self._o0 = {(i, e): _outgoing(p.curve, e) for i, p in self.plans.items() for e in (0, 1)}
         self._snap_ends()
 
@@ -350,6 +356,26 @@ class _Run:
                 self._pinned.add(v)
         return targets
 
+    def _assign_end_targets(self, vertices=None):
+        """Per faired end at ``vertices`` (default all), where it goes
+        (:func:`.join_targets.end_targets`): no pair of ends that met in the input is
+        farther apart in the output."""
+        if vertices is None:
+            self._end_targets = {}
+            self._ends_in = [c.geometry.end_points() for c in self.wf.curves]
+            vertices = range(self.graph.n_vertices)
+        for v in vertices:
+            cs, es = np.nonzero(self.graph.curve_ends == v)
+            ends = {(int(c), int(e)): self._ends_in[c][e] for c, e in zip(cs, es)}
+            for k in ends:
+                self._end_targets.pop(k, None)
+            fixed = {k for k in ends if self._boundary(k[0])}
+            self._end_targets.update(join_targets.end_targets(
+                ends, fixed, self._targets[v], self.diag, self.partner))
+
+    def _end_target(self, i, e):
+        return self._end_targets.get((i, e), self._targets[int(self.graph.curve_ends[i, e])])
+
     mu = 0.0
 
     def _snap_ends(self):
@@ -358,7 +384,7 @@ class _Run:
         for i, p in self.plans.items():
             P = p.curve.control.copy()
             for e, (end, nb) in enumerate(_ends(p)):
-                shift = self._targets[int(self.graph.curve_ends[i, e])] - P[end]
+                shift = self._end_target(i, e) - P[end]
                 P[end] += shift
                 P[nb] += shift
             p.curve = p.curve.with_control(P)
@@ -375,7 +401,7 @@ class _Run:
                 continue
             for e, (end, nb) in enumerate(_ends(p)):
                 v = int(self.graph.curve_ends[i, e])
-                rows.hold(c, end, self._targets[v], f"position:{i}:{e}")
+                rows.hold(c, end, self._end_target(i, e), f"position:{i}:{e}")
                 if self.flow.order == 2:
                     continue
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
@@ -796,6 +822,8 @@ class _Run:
         for e, v in enumerate(verts):
             if v not in self._pinned:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
+        self.plans[i].kept = True  # boundary from here: the ends at its vertices follow it
+        self._assign_end_targets(set(verts))
         return True
 
     def _input_gap(self, v) -> float:
@@ -868,7 +896,8 @@ class _Run:
                                     before=rec.geometry,
                                     after=rec.geometry, fixed_point_error=0.0, frozen=False,
                                     control_points=rec.geometry.n_poles,
-                                    kept_exact=self.kept_exact.get(i)))
+                                    kept_exact=self.kept_exact.get(i),
+                                    held_by_tube=self.held.get(i)))
                 continue
             if p.retouched is not None:
                 after, fixed = p.retouched, p.fixed_in
@@ -880,7 +909,8 @@ class _Run:
             err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
             outcome.append(dict(faired=True, before=rec.geometry, after=after,
                                 fixed_point_error=err, frozen=p.frozen, control_points=after.n_poles,
-                                kept=False, retouched=p.retouched is not None, deviation_solver=dev))
+                                kept=False, retouched=p.retouched is not None, deviation_solver=dev,
+                                held_by_tube="stopped on the tube's boundary" if p.frozen else None))
         out = self.wf.with_curves(curves)
         noisy = [self.wf.curves[i].label for i, p in self.plans.items() if p.noise and not p.kept]
         if noisy:
@@ -891,6 +921,9 @@ class _Run:
                         f"({self._names(self.noisy_length_released)}): their input length is "
                         "mostly noise and a smooth curve within the tolerance is shorter "
                         "(--length free, or a band that allows it, says so explicitly)")
+        if self.held:
+            message += (f"; {len(self.held)} curve(s) held by the tube as their input: their "
+                        f"faired state left the tolerance ({self._names(self.held)})")
         if self.kept_exact:
             message += (f"; {len(self.kept_exact)} curve(s) kept exactly as read, no fit within "
                         f"the tolerance ({self._names(self.kept_exact)})")
@@ -909,7 +942,9 @@ class _Run:
                                           for i in self.length_released | self.noisy_length_released),
                    denoised=sorted(noisy),
                    kept_exact=[dict(curve=self.wf.curves[i].label, reason=r)
-                               for i, r in sorted(self.kept_exact.items())])
+                               for i, r in sorted(self.kept_exact.items())],
+                   held_by_tube=[dict(curve=self.wf.curves[i].label, reason=r)
+                                 for i, r in sorted(self.held.items())])
         return out, tuple(outcome), run
 
 
@@ -1011,9 +1046,11 @@ def _size(curve):
 # --------------------------------------------------------------------------- joins report
 
 
-def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None):
+def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None,
+                  end_targets=None):
     """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
-    same sense, position error of the curve ends to the vertex."""
+    same sense, position error of the curve ends to their targets (``end_targets``
+    per end, else ``targets`` per vertex, else the vertex)."""
     from .metrics import tangent_angle_deg
 
     hooks = {}  # (wireframe, curve) -> hooked directions: a corner set asks per pair
@@ -1039,8 +1076,12 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     for j in graph.joins:
         v = graph.vertices[j.vertex]
         ends = j.ends
-        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
-                                           - (targets[j.vertex] if targets else v))) for c, e in ends)
+        def target(c, e):
+            if end_targets and (c, e) in end_targets:
+                return end_targets[(c, e)]
+            return targets[j.vertex] if targets else v
+        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e] - target(c, e)))
+                      for c, e in ends)
         if j.is_pair:
             (a, ea), (b, eb) = ends
             g1 = (a, ea) in partner
@@ -1066,9 +1107,12 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
 # --------------------------------------------------------------------------- public API
 
 
-def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None) -> FairResult:
+def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
+         held: dict | None = None) -> FairResult:
     """Fair ``wireframe`` (a :class:`Wireframe`, or build123d / cadquery shapes).
 
+    ``held``: curve index -> reason, curves kept as their input (their joins made exact
+    to them), as :func:`fair_file` does with a curve whose faired state left the tube.
     Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
     (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
     if not isinstance(wireframe, Wireframe):
@@ -1078,32 +1122,18 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None)
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
     with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
-        run = _Run(wireframe, opt)
+        run = _Run(wireframe, opt, held)
         out, curves, info = run.run(progress)
-    joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets)
+    joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets, run._end_targets)
     info["options"] = opt.to_dict()
     return FairResult(out, run.graph, curves, tuple(joins), info, _time.perf_counter() - t0)
 
 
-def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
-              report_path=None, plots_dir=None, html_path=None, progress=None) -> dict:
-    """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
-
-    The reported deviation of every curve is measured by dense sampling of the curve as
-    re-read from the WRITTEN file against the input curve; a curve outside the tolerance
-    is an error and no output is kept."""
+def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
+    """Per input curve, the report's curve dict with its deviation measured on the curve
+    as re-read from the WRITTEN file."""
     from .metrics import max_deviation
-    from .report import make_report, write_report
-    from .step import read_step, write_step
 
-    opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
-    t0 = _time.perf_counter()
-    wf = read_step(input_path, keep_going=opt.keep_going)
-    t1 = _time.perf_counter()
-    res = fair(wf, opt, progress=progress)
-    t2 = _time.perf_counter()
-    vr = write_step(res.wireframe, output_path)
-    t3 = _time.perf_counter()
     written = vr.reread if vr.reread is not None else res.wireframe
     curves = []
     for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
@@ -1113,13 +1143,52 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
                            after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
                            control_points=oc["control_points"], faired=oc["faired"],
                            kept=bool(oc.get("kept", False)),
-                           retouched=bool(oc.get("retouched", False))))
-    tol = res.run["tolerance"]
-    worst = max([c["deviation"] for c in curves] + [0.0])
-    if worst > tol * (1 + 1e-6):
+                           retouched=bool(oc.get("retouched", False)),
+                           kept_exact=oc.get("kept_exact"), held_by_tube=oc.get("held_by_tube")))
+    return curves
+
+
+#: runs of :func:`fair_file` that hold more curves as their input before it gives up
+HELD_ROUNDS = 3
+
+
+def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
+              report_path=None, plots_dir=None, html_path=None, progress=None) -> dict:
+    """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
+
+    The reported deviation of every curve is measured by dense sampling of the curve as
+    re-read from the WRITTEN file against the input curve; a curve outside the tolerance
+    is kept as its input and the run repeats with its joins made exact to it (the
+    report's ``held_by_tube``); only when that does not converge in :data:`HELD_ROUNDS`
+    runs is it an error, and no output is kept."""
+    from .report import make_report, write_report
+    from .step import read_step, write_step
+
+    opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
+    t0 = _time.perf_counter()
+    wf = read_step(input_path, keep_going=opt.keep_going)
+    t1 = _time.perf_counter()
+    held: dict = {}
+    for _ in range(HELD_ROUNDS):
+        res = fair(wf, opt, progress=progress, held=held)
+        t2 = _time.perf_counter()
+        vr = write_step(res.wireframe, output_path)
+        t3 = _time.perf_counter()
+        curves = _written_curves(wf, res, vr)
+        tol = res.run["tolerance"]
+        over = {i: c["deviation"] for i, c in enumerate(curves) if c["deviation"] > tol * (1 + 1e-6)}
+        if not over:
+            break
+        # the tolerance is a bound, not a reason to fail: a curve whose faired state
+        # left the tube (measured on the written file) is kept as its input, and the
+        # run repeats with its joins made exact to it
+        held.update({i: f"its faired state deviated {d:.3g} (tolerance {tol:.3g}): kept as "
+                        "its input" for i, d in over.items()})
+    else:
         import os
 
         os.unlink(output_path)
+        worst = max(over.values())
         raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
                             f"tolerance {tol:.6g}; no output written", path=input_path)
     faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}

@@ -39,7 +39,7 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "lengt
               "length_change_rel", "max_deviation", "bending_energy_in", "bending_energy_out",
               "curvature_variation_in", "curvature_variation_out", "curvature_extrema_in",
               "curvature_extrema_out", "control_points", "fixed_point_error", "less_fair",
-              "less_fair_reason")
+              "less_fair_reason", "kept_exact", "held_by_tube")
 #: Keys of ``report["joins"][i]``.
 JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "angle_out_deg",
              "same_sense", "position_error")
@@ -47,7 +47,8 @@ JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "an
 SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins",
                 "max_g1_angle_deg", "max_g1_angle_unfaired_deg",
                 "max_corner_angle_change_deg", "max_position_error", "max_fixed_point_error",
-                "max_length_change_rel", "max_deviation", "curves_less_fair", "read_seconds",
+                "max_length_change_rel", "max_deviation", "curves_less_fair",
+                "curves_kept_exact", "curves_held_by_tube", "read_seconds",
                 "fair_seconds", "write_seconds", "total_seconds", "fair_to_io_ratio", "unit")
 #: Keys of ``report["run"]`` (missing ones are null; extra ones are kept).
 RUN_KEYS = ("flow", "flow_name", "options", "time", "steps", "steady", "message", "unit",
@@ -125,6 +126,9 @@ def curve_entry(c: dict, index: int = 0) -> dict:
         "control_points": int(c["control_points"]), "fixed_point_error": _num(c["fixed_point_error"]),
         "less_fair": bool(grew),
         "less_fair_reason": why_less_fair(c["before"], c["after"], mi, mo) if grew else None,
+        # why the curve is written exactly as read (no fit matched it), or was held by the
+        # tolerance tube (stopped on it, or kept as its input): null when neither
+        "kept_exact": c.get("kept_exact"), "held_by_tube": c.get("held_by_tube"),
     })
 
 
@@ -180,6 +184,8 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
                                       else abs(c["length_change_rel"]) for c in curves),
         "max_deviation": _max(c["max_deviation"] for c in curves),
         "curves_less_fair": sum(1 for c in curves if c["less_fair"]),
+        "curves_kept_exact": sum(1 for c in curves if c.get("kept_exact")),
+        "curves_held_by_tube": sum(1 for c in curves if c.get("held_by_tube")),
         **t, "total_seconds": sum(t.values()) if known else None,
         "fair_to_io_ratio": t["fair_seconds"] / io if io > 0 else None,
         "unit": unit,

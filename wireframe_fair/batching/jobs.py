@@ -49,7 +49,7 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, ``strict``, passed to
     :func:`wireframe_fair.fit.fit_wireframe`, and ``keep_going`` for the reader;
     ``max_deviation`` is the largest measured fit deviation over all curves,
-    ``kept_exact`` the number of curves written exactly as read (no fit matched them).
+    ``curves_kept_exact`` the number of curves written exactly as read (no fit matched them).
     """
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
@@ -63,7 +63,7 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     write_step(fitted, output_path)
     t3 = time.perf_counter()
     summary = {"curves": len(fitted.curves), **join_metrics(fitted),
-               "max_deviation": deviation, "kept_exact": sum(f.kept_exact for f in fits),
+               "max_deviation": deviation, "curves_kept_exact": sum(f.kept_exact for f in fits),
                "kept_exact_curves": [{"curve": c.label, "reason": f.reason}
                                      for c, f in zip(wire.curves, fits) if f.kept_exact],
                "read_seconds": t1 - t0, "fair_seconds": t2 - t1,

@@ -27,7 +27,7 @@ __all__ = ["ENTRY_KEYS", "METRIC_KEYS", "new_entry", "sha256_file", "options_has
 
 #: Metrics copied from a job report's ``summary`` into the entry.
 METRIC_KEYS = ("curves", "g1_joins", "joins", "max_g1_angle_deg", "max_deviation",
-               "read_seconds", "fair_seconds", "write_seconds")
+               "curves_kept_exact", "read_seconds", "fair_seconds", "write_seconds")
 
 ENTRY_KEYS = ("index", "input", "relative", "status", "error", "reason", "exit_code",
               "output", "report", *METRIC_KEYS, "seconds", "peak_rss_mb", "peak_vm_mb",
