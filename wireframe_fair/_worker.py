@@ -11,7 +11,9 @@ Parent side, :func:`run_isolated` (runs in a batch thread or on a Dask worker):
    memory limit the reason says the limit may be the cause);
 5. on success moves the staged outputs into place with ``os.replace`` (atomic on one file
    system), writes the resume sidecar, and removes the staging folder -- so an
-   interrupted or failed file leaves nothing partial behind.
+   interrupted or failed file leaves nothing partial behind; a publication that fails
+   (the disk filled up, the folder became read-only) removes what it moved and fails
+   that file (``cannot publish the outputs: ...``, exit code 5).
 
 Child side, :func:`main`: asks the kernel to kill it if its parent dies
 (``PR_SET_PDEATHSIG``), caps its address space with ``RLIMIT_AS = memory_mb`` MiB, runs the
@@ -83,15 +85,28 @@ def run_isolated(spec: dict, registry: ProcessRegistry | None = None) -> dict:
     started = time.perf_counter()
     base = {k: spec[k] for k in ("input_sha256", "options_hash")}
     base.update(output=spec["output"], report=spec["report"])
-    stage = _make_stage(spec)
+    try:
+        stage = _make_stage(spec)
+    except OSError as exc:  # the output folder is read-only or full
+        return new_entry(spec["index"], spec["input"], spec["relative"], status="failed",
+                         exit_code=5, seconds=round(time.perf_counter() - started, 3),
+                         error=f"{spec['output']}: cannot stage the outputs: "
+                               f"{exc.strerror or exc}", **{k: spec[k] for k in
+                                                            ("input_sha256", "options_hash")})
     try:
         outcome = _run_child(spec, stage, registry)
         secs = round(time.perf_counter() - started, 3)
         entry = new_entry(spec["index"], spec["input"], spec["relative"], seconds=secs,
                           **base, **outcome)
         if entry["status"] == "ok":
-            _publish(spec, stage)
-            write_sidecar(entry)
+            try:
+                _publish(spec, stage)
+                write_sidecar(entry)
+            except OSError as exc:  # the disk filled up or the folder became read-only
+                _unpublish(spec)
+                entry.update(status="failed", exit_code=5, output=None, report=None,
+                             error=f"{spec['output']}: cannot publish the outputs: "
+                                   f"{exc.strerror or exc}")
         else:
             entry.update(output=None, report=None, error=_unstage(entry["error"], spec, stage))
         return entry
@@ -217,6 +232,18 @@ def _descendants(pid: int) -> list[int]:
         return [c.pid for c in psutil.Process(pid).children(recursive=True)]
     except Exception:  # psutil missing or the process already gone
         return []
+
+
+def _unpublish(spec: dict) -> None:
+    """Remove what a failed publication may have moved into place (no partial output:
+    a file is complete with its report and sidecar, or absent)."""
+    from .batching.records import sidecar_path
+
+    for path in (spec["output"], spec["report"], sidecar_path(spec["output"])):
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
 
 
 def _publish(spec: dict, stage: str) -> None:

@@ -29,7 +29,7 @@ from . import records
 from .discover import InputFile, find_inputs
 from .executors import EXECUTORS, run_dask, run_local
 from .jobs import JOBS
-from ..errors import UsageError
+from ..errors import UsageError, WriteFailed
 from ..progress import ProgressEvent
 
 __all__ = ["batch", "BatchInterrupted", "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB",
@@ -197,9 +197,13 @@ def _finish(head, entries, specs, clock, interrupted: bool) -> dict:
     summary = {**head, "interrupted": interrupted, "wall_seconds": round(clock.elapsed(), 3),
                "totals": records.totals(files), "files": files}
     outdir = head["outdir"]
-    records.write_json_atomic(os.path.join(outdir, "summary.json"), summary)
-    records.write_text_atomic(os.path.join(outdir, "summary.csv"), records.summary_csv(files))
     _clean_staging(outdir, specs)
+    try:
+        records.write_json_atomic(os.path.join(outdir, "summary.json"), summary)
+        records.write_text_atomic(os.path.join(outdir, "summary.csv"), records.summary_csv(files))
+    except OSError as exc:  # each finished file has its outputs and sidecar already
+        raise WriteFailed(f"cannot write the batch summary: {exc.strerror or exc} "
+                          "(--resume skips the files that finished)", path=outdir) from exc
     return summary
 
 

@@ -14,9 +14,13 @@ and may crash without harming the batch.
 * ``selftest-fault`` -- **test only**, refused unless ``WIREFRAME_FAIR_SELFTEST=1``:
   injects a real fault (``segv``: the worker process kills itself with SIGSEGV;
   ``abort``: SIGABRT; ``hang``: sleeps forever; ``memory``: allocates until the memory
-  limit; ``exit``: ``os._exit(3)``) for inputs whose file name is a key of
-  ``options["faults"]`` and runs ``options.get("then", "convert")`` (with
-  ``options.get("options", {})``) on all others.
+  limit; ``exit``: ``os._exit(3)``; ``disk-full``: the worker may write files of at
+  most 16 kB (``RLIMIT_FSIZE``, ``SIGXFSZ`` ignored, so a write fails with ``EFBIG`` as
+  on a full disk) and then runs the ``then`` job; ``slow``: sleeps
+  ``options.get("sleep", 3)`` seconds, then runs it) for inputs whose file name is a
+  key of ``options["faults"]`` and runs ``options.get("then", "convert")`` (with
+  ``options.get("options", {})``) on all others. Faults may also be given as JSON in
+  the environment variable ``WIREFRAME_FAIR_FAULTS`` (outside the options hash).
 """
 
 from __future__ import annotations
@@ -110,13 +114,42 @@ def selftest_fault_job(input_path, output_path, options, *, report_path=None,
     if os.environ.get("WIREFRAME_FAIR_SELFTEST") != "1":
         raise UsageError("job 'selftest-fault' is for the test suite only "
                          "(set WIREFRAME_FAIR_SELFTEST=1)")
-    fault = dict(options.get("faults", {})).get(os.path.basename(str(input_path)))
+    faults = {**dict(options.get("faults", {})), **json.loads(os.environ.get(FAULTS_ENV) or "{}")}
+    fault = faults.get(os.path.basename(str(input_path)))
+    if fault in _BEFORE:
+        _BEFORE[fault](options)
+        fault = None
     if fault is None:
         job = get_job(options.get("then", "convert"))
         return job(input_path, output_path, dict(options.get("options", {})),
                    report_path=report_path, plots_dir=plots_dir)
     _inject(fault)
-    raise UsageError(f"unknown fault {fault!r}; expected one of {_FAULTS}")
+    raise UsageError(f"unknown fault {fault!r}; expected one of {_FAULTS + tuple(_BEFORE)}")
+
+
+#: faults also named in this environment variable (JSON), outside the options, so a
+#: ``--resume`` run without it has the same options hash and skips the files that finished
+FAULTS_ENV = "WIREFRAME_FAIR_FAULTS"
+#: the largest file a ``disk-full`` worker may write (bytes)
+DISK_FULL_BYTES = 16384
+
+
+def _disk_full(options) -> None:
+    """Files of this process and its children are limited to DISK_FULL_BYTES; the
+    signal that would kill the writer is ignored, so its write fails (EFBIG) as it
+    would on a full disk (ENOSPC)."""
+    import resource
+
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (DISK_FULL_BYTES, resource.RLIM_INFINITY))
+
+
+def _slow(options) -> None:
+    time.sleep(float(options.get("sleep", 3.0)))
+
+
+#: faults that change the worker, then run the ``then`` job
+_BEFORE = {"disk-full": _disk_full, "slow": _slow}
 
 
 def _inject(fault: str) -> None:

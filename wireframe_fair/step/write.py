@@ -183,6 +183,8 @@ def write_step(wireframe: Wireframe, path, *, schema: str | None = None,
                         STEP_SCHEMA[key])
         except (RuntimeError, ValueError) as exc:
             raise WriteFailed(f"STEP writer failed: {exc}", path=path) from exc
+        except OSError as exc:  # a full disk (ENOSPC), a file size limit (EFBIG), EROFS...
+            raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=path) from exc
         worst, reread = _verify(tmp, wireframe, unit_name, scale) if verify else (_text_only(tmp), None)
         os.replace(tmp, path)
     except WriteFailed as exc:

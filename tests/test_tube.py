@@ -1,0 +1,72 @@
+"""The tolerance is a bound, never a reason to fail (issue 15).
+
+A file of digitised curves whose noise is 0.5 to 3 times the tolerance (interpolants
+through noisy samples of a smooth surface grid, joined in a 2x2 network), faired with
+``--length free --tolerance T``: exit 0, every curve of the WRITTEN file within T of its
+input, and the report names the curves the tube held. It used to stop with exit 6
+("a faired curve deviates 0.167 from its input, more than the tolerance 0.05"): the
+tube and the acceptance measure sampled the input uniformly in its parameter, and a
+digitised interpolant's speed varies 100-fold, so both measured its own fit 0.1-0.15
+away where it lies within 0.01 (docs/fairing.md "The tolerance is a bound").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+TOL = 0.05
+FACTORS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.0, 0.5)
+
+
+def digitised_network():
+    """Eight digitised curves on z = 20 sin(x/60) cos(y/80): the lines x = 0, 100 and
+    y = 0, 100 in two halves each, 40 samples with Gaussian noise FACTORS x TOL."""
+    sys.path.insert(0, str(ROOT / "cases"))
+    from make_cases import Spec, segment, wireframe_of
+
+    rng = np.random.default_rng(15)
+
+    def surf(x, y):
+        return (x, y, 20 * math.sin(x / 60) * math.cos(y / 80))
+
+    edges, names = [], []
+    for c in (0.0, 100.0):
+        for dirname, f in (("u", lambda s, c=c: surf(c, s)), ("v", lambda s, c=c: surf(s, c))):
+            for half, (a, b) in (("a", (0.0, 50.0)), ("b", (50.0, 100.0))):
+                k = FACTORS[len(edges)]
+                edges.append(segment(f, a, b, 40, noise=(rng, k * TOL)))
+                names.append(f"scan_{dirname}{int(c)}_{half}_noise{k}")
+    spec = Spec("digitised", edges, names, [(0.4, 0.4, 0.4)] * len(edges),
+                ["Scan"] * len(edges), "Scan", {}, "")
+    return wireframe_of(spec)
+
+
+@pytest.mark.slow
+def test_noise_beyond_the_tolerance_is_held_by_the_tube_not_fatal(tmp_path):
+    from wireframe_fair.acceptance import measure
+    from wireframe_fair.metrics import max_deviation
+    from wireframe_fair.step import read_step, write_step
+
+    src, out, rep = tmp_path / "scan.step", tmp_path / "out.step", tmp_path / "r.json"
+    write_step(digitised_network(), src)
+    proc = subprocess.run([sys.executable, "-m", "wireframe_fair.cli", "fair", str(src), "-o", str(out),
+                           "--length", "free", "--tolerance", str(TOL), "--report", str(rep), "-q"],
+                          capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(rep.read_text())
+    a, b = read_step(src), read_step(out)
+    devs = [max_deviation(y.geometry, x.geometry, samples=4000) for x, y in zip(a.curves, b.curves)]
+    assert max(devs) <= TOL * (1 + 1e-9), devs
+    m = measure(src, out, report)
+    assert m["max_deviation"] <= TOL * (1 + 1e-9)
+    assert m["join_openings"] == 0
+    held = [c["name"] for c in report["curves"] if c["held_by_tube"]]
+    assert held and report["summary"]["curves_held_by_tube"] == len(held)
+    assert all(c["held_by_tube"] is None or isinstance(c["held_by_tube"], str) for c in report["curves"])
