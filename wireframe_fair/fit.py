@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.interpolate import CubicHermiteSpline
+from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
 from .errors import FairingFailed, UsageError
@@ -112,6 +112,18 @@ def _curvature_vector(d1, d2):
 # --------------------------------------------------------------------------- arc length
 
 
+def _hermite(x, y, d0, d1) -> PPoly:
+    """Piecewise cubic Hermite interpolant with values ``y`` at ``x`` and, per cell, the
+    slope ``d0`` at its start and ``d1`` at its end (a slope may jump at a node)."""
+    h = np.diff(x)
+    dy = np.diff(y) / h
+    c = np.empty((4, h.size))
+    c[0] = (d0 + d1 - 2.0 * dy) / h ** 2
+    c[1] = (3.0 * dy - 2.0 * d0 - d1) / h
+    c[2], c[3] = d0, y[:-1]
+    return PPoly(c, x, extrapolate=True)
+
+
 class ArcLength:
     """Arc length ``S(u) = int_a^u |C'|`` of a NURBS curve, and an inverse.
 
@@ -132,14 +144,25 @@ class ArcLength:
         xg, wg = gauss_legendre(6)
         h = np.diff(self.grid)
         uq = (self.grid[:-1, None] + h[:, None] * xg).ravel()
-        both = np.linalg.norm(g(np.concatenate([uq, self.grid]), 1), axis=1)
-        cell = (both[: uq.size].reshape(h.size, -1) * wg).sum(axis=1) * h
-        self.speed = both[uq.size:]
+        cell = (np.linalg.norm(g(uq, 1), axis=1).reshape(h.size, -1) * wg).sum(axis=1) * h
+        # one-sided speeds at the cell ends: at a knot of continuity <= C1 the speed may
+        # jump (to 0 next to a zero-length span), and one value per node made S(u) wrong
+        # by whole cells next to it (the closed degree-6 curve of issue 15)
+        start, end = self._end_speeds(g)
+        self.speed = np.append(start, end[-1])
         self.table = np.concatenate([[0.0], np.cumsum(cell)])
         self.length = float(self.table[-1])
-        self._fwd = CubicHermiteSpline(self.grid, self.table, self.speed)
+        self._fwd = _hermite(self.grid, self.table, start, end)
         inc = np.all(np.diff(self.table) > 0) and np.all(self.speed > 1e-12 * self.length)
         self._inv = CubicHermiteSpline(self.table, self.grid, 1.0 / self.speed) if inc else None
+
+    def _end_speeds(self, g: NurbsData):
+        """``|C'|`` at each cell's start (right limit) and end (left limit)."""
+        a, b = self.grid[:-1], self.grid[1:]
+        right = find_spans(g.knots, g.degree, g.n_poles, a)
+        left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
+        return (np.linalg.norm(_derivs_on_span(g, a, right, 1)[1], axis=1),
+                np.linalg.norm(_derivs_on_span(g, b, left, 1)[1], axis=1))
 
     def s_of_u(self, u) -> np.ndarray:
         """Arc length from the start at parameters ``u``."""
