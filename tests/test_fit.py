@@ -159,7 +159,8 @@ def test_g1_join_of_two_inputs_stays_g1():
     b = NurbsData(g.degree, g.knots, g.poles, g.weights, (0.3, 1.0))
     ra, rb = fit_curve(a, tolerance=1e-6), fit_curve(b, tolerance=1e-6)
     ta, tb = ra.curve.tangent(np.array([1.0]))[0], rb.curve.tangent(np.array([0.0]))[0]
-    assert np.arccos(np.clip(ta @ tb, -1, 1)) <= 1e-10
+    # atan2: arccos of a dot one ulp below 1 is already 1.5e-8 rad
+    assert np.arctan2(np.linalg.norm(np.cross(ta, tb)), ta @ tb) <= 1e-10
     assert np.linalg.norm(ra.curve(np.array([1.0])) - rb.curve(np.array([0.0]))) <= 1e-14
 
 

@@ -9,7 +9,9 @@ fairing driver and of its report:
   kept (the curves continue rather than fold back);
 * every join with a faired curve: the largest distance of a faired curve's end from its
   target (the exact end of a curve kept as it is at that vertex, else the other faired
-  ends there); gaps between two curves that were not faired are the input's own;
+  ends there); gaps between two curves that were not faired are the input's own; a
+  vertex whose kept ends are themselves apart (``spread_vertices``) has no single
+  target and is held to the next bound instead;
 * every faired curve: the largest distance of its points from its input curve (what
   ``--tolerance`` bounds; :func:`~wireframe_fair.metrics.max_deviation` at ``per_span``
   samples per control point, each projected onto the input), its
@@ -71,12 +73,18 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         angle = pair_angle_deg(oi, oj)
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0)))
-    positions = []
+    positions, spread = [], 0
     for v in range(graph.n_vertices):
         ends = list(zip(*np.nonzero(graph.curve_ends == v)))
         moved = np.array([out_ends[c, e] for c, e in ends if faired[c]]).reshape(-1, 3)
         fixed = np.array([out_ends[c, e] for c, e in ends if not faired[c]]).reshape(-1, 3)
         if not moved.size or len(ends) < 2:
+            continue
+        if fixed.size and _spread(fixed) > BOUNDS["position_rel"] * diag:
+            # ends of curves kept as they are, apart in the input: a faired end there
+            # cannot meet all of them, and meeting one may open another pair; these
+            # vertices are held to "a join never opens" (join_openings) instead
+            spread += 1
             continue
         if fixed.size:  # a faired end's target: the exact end of a curve kept as it is
             d = np.linalg.norm(moved[:, None] - fixed[None], axis=2).min(axis=1)
@@ -123,12 +131,17 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         max_deviation=mx([c["deviation"] for c in fc]),
         max_length_change_rel=mx([c["length_change_rel"] for c in fc if not c["length_released"]]),
         max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
-        join_pairs=openings[0], join_openings=openings[1], max_join_opening_rel=openings[2] / diag,
+        spread_vertices=spread, join_pairs=openings[0], join_openings=openings[1], max_join_opening_rel=openings[2] / diag,
         faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
         less_fair_reasons={r: n for r in REASONS
                            if (n := sum(c["less_fair_reason"] == r for c in fc))},
     )
+
+
+def _spread(points: np.ndarray) -> float:
+    """Largest distance between two of ``points`` ``(m, 3)``."""
+    return float(np.linalg.norm(points[:, None] - points[None], axis=2).max()) if len(points) > 1 else 0.0
 
 
 def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: float):
