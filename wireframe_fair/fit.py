@@ -779,12 +779,13 @@ def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degre
     fixed_points : ``{curve index: params or (F, 3) points}``. A curve no fit matches
     (the fit fails, or without ``n_control`` its best fit is outside the tolerance) is
     kept exactly as read (its own degree, knots, poles and weights; ``kept_exact`` and
-    ``reason`` in its result), unless ``strict``: then that is an error naming the curve.
+    ``reason`` in its result), unless ``strict``: then that is a :class:`FairingFailed`
+    (exit 6) naming the curve.
     """
     tol = TOL.fit * wireframe.diagonal() if tolerance is None else float(tolerance)
     results, curves = [], []
     for i, rec in enumerate(wireframe.curves):
-        reason, cls = None, FairingFailed
+        reason = None
         try:
             r = fit_curve(rec.geometry, tolerance=tol, degree=degree, n_control=n_control,
                           keep_knots=keep_knots, fixed_every=fixed_every,
@@ -794,10 +795,10 @@ def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degre
                 reason = (f"no fit within the tolerance {tol:.3g} (the best, with "
                           f"{r.n_control} control points, deviates {r.max_deviation:.3g})")
         except (UsageError, FairingFailed) as exc:
-            reason, cls = exc.message, type(exc)
+            reason = exc.message
         if reason is not None:
             if strict:
-                raise cls(f"curve {rec.label}: {reason} (--strict)", wireframe.source)
+                raise FairingFailed(f"curve {rec.label}: {reason} (--strict)", wireframe.source)
             results.append(kept_exact(rec.geometry, tol, reason))
             curves.append(rec)
             continue
