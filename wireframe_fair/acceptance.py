@@ -46,6 +46,12 @@ BOUNDS = {"g1_angle_deg": 1e-6, "position_rel": 1e-9, "untouched_rel": 1e-9,
           "length_rel": 1e-9}
 
 
+#: growth of a gap between two ends (fraction of the diagonal) that is round-off of the
+#: written coordinates, not an opening: wing_fuselage.step's untouched gaps of 1.1e-6
+#: read back up to 6.2e-17 of the diagonal wider
+ROUND_OFF_REL = 1e-12
+
+
 def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dict:
     """Measured acceptance quantities of a run (see the module docstring); ``report`` is
     the run's JSON report (which curves were faired, the options, the tolerance)."""
@@ -92,7 +98,7 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
             d = np.linalg.norm(moved[:, None] - moved[None], axis=2)
         positions.append(float(d.max()))
     openings = _join_openings(graph, np.array([c.geometry.end_points() for c in wf_in.curves]),
-                              out_ends, BOUNDS["position_rel"] * diag)
+                              out_ends, BOUNDS["position_rel"] * diag, ROUND_OFF_REL * diag)
     curves = []
     for i, (a, b) in enumerate(zip(wf_in.curves, wf_out.curves)):
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
@@ -144,9 +150,11 @@ def _spread(points: np.ndarray) -> float:
     return float(np.linalg.norm(points[:, None] - points[None], axis=2).max()) if len(points) > 1 else 0.0
 
 
-def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: float):
+def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: float,
+                   round_off: float):
     """``(pairs, opened, largest growth)`` over every pair of ends at one vertex:
-    opened when farther apart in the output than in the input and than ``slack``."""
+    opened when farther apart in the output than in the input (by more than
+    ``round_off``: coordinates are written with 16 digits) and than ``slack``."""
     pairs = opened = 0
     grew = 0.0
     for v in range(graph.n_vertices):
@@ -157,7 +165,7 @@ def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: floa
         d_in = np.linalg.norm(ends_in[c[a], e[a]] - ends_in[c[b], e[b]], axis=1)
         d_out = np.linalg.norm(ends_out[c[a], e[a]] - ends_out[c[b], e[b]], axis=1)
         pairs += int(a.size)
-        opened += int(np.count_nonzero(d_out > np.maximum(d_in, slack)))
+        opened += int(np.count_nonzero(d_out > np.maximum(d_in + round_off, slack)))
         grew = max(grew, float(np.max(d_out - d_in)))
     return pairs, opened, grew
 
