@@ -9,7 +9,9 @@ fairing driver and of its report:
   kept (the curves continue rather than fold back);
 * every join with a faired curve: the largest distance of a faired curve's end from its
   target (the exact end of a curve kept as it is at that vertex, else the other faired
-  ends there); gaps between two curves that were not faired are the input's own;
+  ends there); gaps between two curves that were not faired are the input's own; a
+  vertex whose kept ends are themselves apart (``spread_vertices``) has no single
+  target and is held to the next bound instead;
 * every faired curve: the largest distance of its points from its input curve (what
   ``--tolerance`` bounds; :func:`~wireframe_fair.metrics.max_deviation` at ``per_span``
   samples per control point, each projected onto the input), its
@@ -19,7 +21,10 @@ fairing driver and of its report:
   (:func:`~wireframe_fair.fairness_bound.why_less_fair`: e.g. every planar curve meeting
   its joins would be);
 * every curve that was not faired (lines, circles, conics, exact lines and arcs written
-  as B-splines): the largest distance between input and output at the same parameters.
+  as B-splines): the largest distance between input and output at the same parameters;
+* every pair of curve ends the graph joins at one vertex: how much farther apart they
+  are in the output than in the input (a join must never open: ``join_openings`` counts
+  the pairs farther apart than in the input and than ``position_rel`` of the diagonal).
 
 The result is plain data (``dict``) with per-item lists and maxima, in model units and
 degrees; :func:`violations` compares it with the issue's acceptance bounds.
@@ -39,6 +44,12 @@ __all__ = ["measure", "violations", "BOUNDS"]
 #: (fraction of the model diagonal), relative length change under length = keep
 BOUNDS = {"g1_angle_deg": 1e-6, "position_rel": 1e-9, "untouched_rel": 1e-9,
           "length_rel": 1e-9}
+
+
+#: growth of a gap between two ends (fraction of the diagonal) that is round-off of the
+#: written coordinates, not an opening: wing_fuselage.step's untouched gaps of 1.1e-6
+#: read back up to 6.2e-17 of the diagonal wider
+ROUND_OFF_REL = 1e-12
 
 
 def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dict:
@@ -68,18 +79,26 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         angle = pair_angle_deg(oi, oj)
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0)))
-    positions = []
+    positions, spread = [], 0
     for v in range(graph.n_vertices):
         ends = list(zip(*np.nonzero(graph.curve_ends == v)))
         moved = np.array([out_ends[c, e] for c, e in ends if faired[c]]).reshape(-1, 3)
         fixed = np.array([out_ends[c, e] for c, e in ends if not faired[c]]).reshape(-1, 3)
         if not moved.size or len(ends) < 2:
             continue
+        if fixed.size and _spread(fixed) > BOUNDS["position_rel"] * diag:
+            # ends of curves kept as they are, apart in the input: a faired end there
+            # cannot meet all of them, and meeting one may open another pair; these
+            # vertices are held to "a join never opens" (join_openings) instead
+            spread += 1
+            continue
         if fixed.size:  # a faired end's target: the exact end of a curve kept as it is
             d = np.linalg.norm(moved[:, None] - fixed[None], axis=2).min(axis=1)
         else:  # faired curves only: they must meet each other
             d = np.linalg.norm(moved[:, None] - moved[None], axis=2)
         positions.append(float(d.max()))
+    openings = _join_openings(graph, np.array([c.geometry.end_points() for c in wf_in.curves]),
+                              out_ends, BOUNDS["position_rel"] * diag, ROUND_OFF_REL * diag)
     curves = []
     for i, (a, b) in enumerate(zip(wf_in.curves, wf_out.curves)):
         entry = dict(index=i, name=a.name, kind=a.kind, faired=faired[i])
@@ -121,6 +140,7 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         max_deviation=mx([c["deviation"] for c in fc]),
         max_length_change_rel=mx([c["length_change_rel"] for c in fc if not c["length_released"]]),
         max_untouched_rel=(mx([c["untouched_error"] for c in curves if not c["faired"]]) or 0.0) / diag,
+        spread_vertices=spread, join_pairs=openings[0], join_openings=openings[1], max_join_opening_rel=openings[2] / diag,
         faired=len(fc), less_fair=sum(c["less_fair"] for c in fc),
         less_fair_at_imposed_g1=sum(c["less_fair"] for c in fc if c["index"] in imposed),
         less_fair_reasons={r: n for r in REASONS
@@ -128,6 +148,31 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         fairness_ratios=sorted(c["fairness_ratio"] for c in fc
                                if c["less_fair_reason"] == "forced in the plane" and c["fairness_ratio"]),
     )
+
+
+def _spread(points: np.ndarray) -> float:
+    """Largest distance between two of ``points`` ``(m, 3)``."""
+    return float(np.linalg.norm(points[:, None] - points[None], axis=2).max()) if len(points) > 1 else 0.0
+
+
+def _join_openings(graph, ends_in: np.ndarray, ends_out: np.ndarray, slack: float,
+                   round_off: float):
+    """``(pairs, opened, largest growth)`` over every pair of ends at one vertex:
+    opened when farther apart in the output than in the input (by more than
+    ``round_off``: coordinates are written with 16 digits) and than ``slack``."""
+    pairs = opened = 0
+    grew = 0.0
+    for v in range(graph.n_vertices):
+        c, e = np.nonzero(graph.curve_ends == v)
+        if c.size < 2:
+            continue
+        a, b = np.triu_indices(c.size, 1)
+        d_in = np.linalg.norm(ends_in[c[a], e[a]] - ends_in[c[b], e[b]], axis=1)
+        d_out = np.linalg.norm(ends_out[c[a], e[a]] - ends_out[c[b], e[b]], axis=1)
+        pairs += int(a.size)
+        opened += int(np.count_nonzero(d_out > np.maximum(d_in + round_off, slack)))
+        grew = max(grew, float(np.max(d_out - d_in)))
+    return pairs, opened, grew
 
 
 def _label(entry: dict) -> str:
@@ -151,6 +196,9 @@ def violations(m: dict) -> list[str]:
     if (m["length_mode"] == "keep" and m["max_length_change_rel"] is not None
             and m["max_length_change_rel"] > BOUNDS["length_rel"]):
         out.append(f"length change {m['max_length_change_rel']:.3g} > {BOUNDS['length_rel']:g}")
+    if m.get("join_openings"):
+        out.append(f"{m['join_openings']} pair(s) of joined ends farther apart than in the input "
+                   f"(up to {m['max_join_opening_rel']:.3g} of the diagonal more)")
     if m["max_untouched_rel"] > BOUNDS["untouched_rel"]:
         out.append(f"a curve that is not faired moved by {m['max_untouched_rel']:.3g} of the diagonal")
     if m["less_fair"]:

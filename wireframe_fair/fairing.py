@@ -28,12 +28,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
-from . import denoise, retouch, stack
+from . import denoise, join_targets, retouch, stack
 from . import network as net
 from .assembly import basis_at_gauss, quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
-from .fit import fit_curve
+from .fit import ArcLength, fit_curve
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
@@ -96,8 +96,15 @@ class FairResult:
 # --------------------------------------------------------------------------- setup
 
 
-def _reference(geometry: NurbsData, m: int = 4000):
-    pts = geometry.sample(m)
+def _reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
+    """The dense input polyline the tube is measured against: at least ``m`` points
+    uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
+    Uniform in the parameter, a digitised curve's interpolant (parametric speed 0.17 to
+    16 on one curve) had chords whose sagitta put its own fit 0.15 outside a 0.05 tube."""
+    arc = ArcLength(geometry)
+    if tol is not None and arc.length > 0:
+        m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
+    pts = geometry(arc.u_of_s(np.linspace(0.0, arc.length, m)))
     return cKDTree(pts), pts
 
 
@@ -130,13 +137,19 @@ def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
     return stack.refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
 
 
-def _fit(rec, options: FairOptions, fit_tol: float, fix_points):
+def _fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
+    """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
+    curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
+    the curve exactly as read unless ``strict``)."""
     g = rec.geometry
     try:
         r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
                       fixed_points=fix_points if len(fix_points) else None)
-    except FairingFailed as exc:
+    except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
+    if not r.max_deviation <= tol:
+        raise FairingFailed(f"curve {rec.label}: no fit within the tolerance {tol:.3g} (the best, "
+                            f"with {r.n_control} control points, deviates {r.max_deviation:.3g})")
     curve = r.curve
     need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
@@ -242,8 +255,11 @@ def _outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
 
 
 class _Run:
-    def __init__(self, wf: Wireframe, options: FairOptions):
+    def __init__(self, wf: Wireframe, options: FairOptions, held: dict | None = None):
+        """``held``: curve index -> why it is kept as its input (boundary data), for
+        curves whose faired state left the tolerance tube in an earlier run."""
         self.wf, self.opt = wf, options
+        self.held = dict(held or {})
         self.flow = get_flow(options.flow)
         self.graph = build_graph(wf, angle_deg=options.angle)
         self.diag = wf.diagonal()
@@ -268,14 +284,24 @@ class _Run:
         self._stack_cache = {}  # active curves -> their stack (:meth:`_stacked`)
         fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
+        #: curve index -> why no fit matched it: kept exactly as read, as boundary data
+        self.kept_exact = {}
         for i in self.faired:
+            if i in self.held:
+                continue
             rec = wf.curves[i]
             fix = fixes.get(i, np.zeros((0, 3)))
-            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles))
+            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
             noisy = None
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
                 noisy = _denoised(rec, options, self.tol, fix, ref)
-            curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix), 0.0)
+            try:
+                curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
+            except FairingFailed as exc:
+                if options.strict:
+                    raise FairingFailed(f"{exc.message} (--strict)") from exc
+                self.kept_exact[i] = exc.message.split(": ", 1)[-1]
+                continue
             # the input's metrics (adaptive: the length the report measures); a denoised
             # curve is not compared with its noise (_no_less_fair), so it needs them only
             # when its length is held: else the fixed 8-point rule per span (the exact
@@ -294,7 +320,9 @@ class _Run:
             p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
+        self.faired = [i for i in self.faired if i not in self.kept_exact and i not in self.held]
         self._targets = self._vertex_targets()
+        self._assign_end_targets()
         self._o0 = {(i, e): _outgoing(p.curve, e) for i, p in self.plans.items() for e in (0, 1)}
         self._snap_ends()
 
@@ -322,6 +350,26 @@ class _Run:
                 self._pinned.add(v)
         return targets
 
+    def _assign_end_targets(self, vertices=None):
+        """Per faired end at ``vertices`` (default all), where it goes
+        (:func:`.join_targets.end_targets`): no pair of ends that met in the input is
+        farther apart in the output."""
+        if vertices is None:
+            self._end_targets = {}
+            self._ends_in = [c.geometry.end_points() for c in self.wf.curves]
+            vertices = range(self.graph.n_vertices)
+        for v in vertices:
+            cs, es = np.nonzero(self.graph.curve_ends == v)
+            ends = {(int(c), int(e)): self._ends_in[c][e] for c, e in zip(cs, es)}
+            for k in ends:
+                self._end_targets.pop(k, None)
+            fixed = {k for k in ends if self._boundary(k[0])}
+            self._end_targets.update(join_targets.end_targets(
+                ends, fixed, self._targets[v], self.diag, self.partner))
+
+    def _end_target(self, i, e):
+        return self._end_targets.get((i, e), self._targets[int(self.graph.curve_ends[i, e])])
+
     mu = 0.0
 
     def _snap_ends(self):
@@ -330,7 +378,7 @@ class _Run:
         for i, p in self.plans.items():
             P = p.curve.control.copy()
             for e, (end, nb) in enumerate(_ends(p)):
-                shift = self._targets[int(self.graph.curve_ends[i, e])] - P[end]
+                shift = self._end_target(i, e) - P[end]
                 P[end] += shift
                 P[nb] += shift
             p.curve = p.curve.with_control(P)
@@ -349,7 +397,7 @@ class _Run:
                 continue
             for e, (end, nb) in enumerate(_ends(p)):
                 v = int(self.graph.curve_ends[i, e])
-                rows.hold(c, end, self._targets[v], f"position:{i}:{e}")
+                rows.hold(c, end, self._end_target(i, e), f"position:{i}:{e}")
                 if self.flow.order == 2:
                     continue
                 self._tangent_rows(rows, pos, i, e, end, nb, exact, done)
@@ -843,6 +891,8 @@ class _Run:
         for e, v in enumerate(verts):
             if v not in self._pinned:
                 self._targets[v], self._pinned = ends[e].copy(), self._pinned | {v}
+        self.plans[i].kept = True  # boundary from here: the ends at its vertices follow it
+        self._assign_end_targets(set(verts))
         return True
 
     def _input_gap(self, v) -> float:
@@ -914,7 +964,9 @@ class _Run:
                 outcome.append(dict(faired=p is not None, kept=p is not None, retouched=False,
                                     before=rec.geometry,
                                     after=rec.geometry, fixed_point_error=0.0, frozen=False,
-                                    control_points=rec.geometry.n_poles))
+                                    control_points=rec.geometry.n_poles,
+                                    kept_exact=self.kept_exact.get(i),
+                                    held_by_tube=self.held.get(i)))
                 continue
             if p.retouched is not None:
                 after, fixed = p.retouched, p.fixed_in
@@ -926,7 +978,8 @@ class _Run:
             err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
             outcome.append(dict(faired=True, before=rec.geometry, after=after,
                                 fixed_point_error=err, frozen=p.frozen, control_points=after.n_poles,
-                                kept=False, retouched=p.retouched is not None, deviation_solver=dev))
+                                kept=False, retouched=p.retouched is not None, deviation_solver=dev,
+                                held_by_tube="stopped on the tube's boundary" if p.frozen else None))
         out = self.wf.with_curves(curves)
         noisy = [self.wf.curves[i].label for i, p in self.plans.items() if p.noise and not p.kept]
         if noisy:
@@ -937,6 +990,12 @@ class _Run:
                         f"({self._names(self.noisy_length_released)}): their input length is "
                         "mostly noise and a smooth curve within the tolerance is shorter "
                         "(--length free, or a band that allows it, says so explicitly)")
+        if self.held:
+            message += (f"; {len(self.held)} curve(s) held by the tube as their input: their "
+                        f"faired state left the tolerance ({self._names(self.held)})")
+        if self.kept_exact:
+            message += (f"; {len(self.kept_exact)} curve(s) kept exactly as read, no fit within "
+                        f"the tolerance ({self._names(self.kept_exact)})")
         if self.length_released:
             message += (f"; the length of {len(self.length_released)} curve(s) could not be held "
                         f"with their joins ({self._names(self.length_released)}): "
@@ -952,7 +1011,11 @@ class _Run:
                    retouched=sum(1 for p in self.plans.values() if p.retouched is not None),
                    length_released=sorted(self.wf.curves[i].label
                                           for i in self.length_released | self.noisy_length_released),
-                   denoised=sorted(noisy))
+                   denoised=sorted(noisy),
+                   kept_exact=[dict(curve=self.wf.curves[i].label, reason=r)
+                               for i, r in sorted(self.kept_exact.items())],
+                   held_by_tube=[dict(curve=self.wf.curves[i].label, reason=r)
+                                 for i, r in sorted(self.held.items())])
         return out, tuple(outcome), run
 
 
@@ -973,6 +1036,8 @@ DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
 #: the single-curve benchmark's refinements -0.1 to +2.0 %, where they help (rms 0.28 ->
 #: 0.19 sigma against the reduction alone)
 REFINE_MAX_GROWTH = 0.03
+#: most points of the dense input polyline of the tolerance tube (:func:`_reference`)
+REFERENCE_MAX = 100000
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is: the
@@ -1052,9 +1117,11 @@ def _size(curve):
 # --------------------------------------------------------------------------- joins report
 
 
-def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None):
+def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None,
+                  end_targets=None):
     """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
-    same sense, position error of the curve ends to the vertex."""
+    same sense, position error of the curve ends to their targets (``end_targets``
+    per end, else ``targets`` per vertex, else the vertex)."""
     from .metrics import tangent_angle_deg
 
     hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
@@ -1084,8 +1151,12 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     for j in graph.joins:
         v = graph.vertices[j.vertex]
         ends = j.ends
-        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
-                                           - (targets[j.vertex] if targets else v))) for c, e in ends)
+        def target(c, e):
+            if end_targets and (c, e) in end_targets:
+                return end_targets[(c, e)]
+            return targets[j.vertex] if targets else v
+        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e] - target(c, e)))
+                      for c, e in ends)
         if j.is_pair:
             (a, ea), (b, eb) = ends
             g1 = (a, ea) in partner
@@ -1111,9 +1182,12 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
 # --------------------------------------------------------------------------- public API
 
 
-def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None) -> FairResult:
+def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
+         held: dict | None = None) -> FairResult:
     """Fair ``wireframe`` (a :class:`Wireframe`, or build123d / cadquery shapes).
 
+    ``held``: curve index -> reason, curves kept as their input (their joins made exact
+    to them), as :func:`fair_file` does with a curve whose faired state left the tube.
     Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
     (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
     if not isinstance(wireframe, Wireframe):
@@ -1123,11 +1197,34 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None)
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
     with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
-        run = _Run(wireframe, opt)
+        run = _Run(wireframe, opt, held)
         out, curves, info = run.run(progress)
-    joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets)
+    joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets, run._end_targets)
     info["options"] = opt.to_dict()
     return FairResult(out, run.graph, curves, tuple(joins), info, _time.perf_counter() - t0)
+
+
+def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
+    """Per input curve, the report's curve dict with its deviation measured on the curve
+    as re-read from the WRITTEN file."""
+    from .metrics import max_deviation
+
+    written = vr.reread if vr.reread is not None else res.wireframe
+    curves = []
+    for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
+        after = written.curves[i].geometry
+        dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
+        curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
+                           after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
+                           control_points=oc["control_points"], faired=oc["faired"],
+                           kept=bool(oc.get("kept", False)),
+                           retouched=bool(oc.get("retouched", False)),
+                           kept_exact=oc.get("kept_exact"), held_by_tube=oc.get("held_by_tube")))
+    return curves
+
+
+#: runs of :func:`fair_file` that hold more curves as their input before it gives up
+HELD_ROUNDS = 3
 
 
 def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
@@ -1138,8 +1235,9 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
 
     The reported deviation of every curve is measured by dense sampling of the curve as
     re-read from the WRITTEN file against the input curve; a curve outside the tolerance
-    is an error and no output is kept."""
-    from .metrics import max_deviation
+    is kept as its input and the run repeats with its joins made exact to it (the
+    report's ``held_by_tube``); only when that does not converge in :data:`HELD_ROUNDS`
+    runs is it an error, and no output is kept."""
     from .report import make_report, write_report
     from .step import read_step, write_step
 
@@ -1147,26 +1245,27 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
     t0 = _time.perf_counter()
     wf = read_step(input_path, keep_going=opt.keep_going)
     t1 = _time.perf_counter()
-    res = fair(wf, opt, progress=progress)
-    t2 = _time.perf_counter()
-    vr = write_step(res.wireframe, output_path)
-    t3 = _time.perf_counter()
-    written = vr.reread if vr.reread is not None else res.wireframe
-    curves = []
-    for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
-        after = written.curves[i].geometry
-        dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
-        curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
-                           after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
-                           control_points=oc["control_points"], faired=oc["faired"],
-                           kept=bool(oc.get("kept", False)),
-                           retouched=bool(oc.get("retouched", False))))
-    tol = res.run["tolerance"]
-    worst = max([c["deviation"] for c in curves] + [0.0])
-    if worst > tol * (1 + 1e-6):
+    held: dict = {}
+    for _ in range(HELD_ROUNDS):
+        res = fair(wf, opt, progress=progress, held=held)
+        t2 = _time.perf_counter()
+        vr = write_step(res.wireframe, output_path)
+        t3 = _time.perf_counter()
+        curves = _written_curves(wf, res, vr)
+        tol = res.run["tolerance"]
+        over = {i: c["deviation"] for i, c in enumerate(curves) if c["deviation"] > tol * (1 + 1e-6)}
+        if not over:
+            break
+        # the tolerance is a bound, not a reason to fail: a curve whose faired state
+        # left the tube (measured on the written file) is kept as its input, and the
+        # run repeats with its joins made exact to it
+        held.update({i: f"its faired state deviated {d:.3g} (tolerance {tol:.3g}): kept as "
+                        "its input" for i, d in over.items()})
+    else:
         import os
 
         os.unlink(output_path)
+        worst = max(over.values())
         raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
                             f"tolerance {tol:.6g}; no output written", path=input_path)
     faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}

@@ -14,6 +14,7 @@ with the same names (dashes or underscores), e.g.::
     only = "freeform"      # freeform | all
     angle = 3.0            # degrees: joins below are smooth (G1)
     denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
+    strict = false         # true: a curve no fit matches is an error, not kept exactly
     glb = "faired.glb"     # also write the 3-D scene as binary glTF (fair only, not batch)
 """
 
@@ -55,6 +56,7 @@ class FairOptions:
     fit_tolerance: float | None = None
     fidelity: bool = True
     keep_going: bool = False
+    strict: bool = False
     #: an output, not a fairing setting: where ``fair`` writes the glTF scene (None: none)
     glb: str | None = None
 

@@ -14,9 +14,13 @@ and may crash without harming the batch.
 * ``selftest-fault`` -- **test only**, refused unless ``WIREFRAME_FAIR_SELFTEST=1``:
   injects a real fault (``segv``: the worker process kills itself with SIGSEGV;
   ``abort``: SIGABRT; ``hang``: sleeps forever; ``memory``: allocates until the memory
-  limit; ``exit``: ``os._exit(3)``) for inputs whose file name is a key of
-  ``options["faults"]`` and runs ``options.get("then", "convert")`` (with
-  ``options.get("options", {})``) on all others.
+  limit; ``exit``: ``os._exit(3)``; ``disk-full``: the worker may write files of at
+  most 16 kB (``RLIMIT_FSIZE``, ``SIGXFSZ`` ignored, so a write fails with ``EFBIG`` as
+  on a full disk) and then runs the ``then`` job; ``slow``: sleeps
+  ``options.get("sleep", 3)`` seconds, then runs it) for inputs whose file name is a
+  key of ``options["faults"]`` and runs ``options.get("then", "convert")`` (with
+  ``options.get("options", {})``) on all others. Faults may also be given as JSON in
+  the environment variable ``WIREFRAME_FAIR_FAULTS`` (outside the options hash).
 """
 
 from __future__ import annotations
@@ -46,9 +50,10 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     """Read, fit every curve as a B-spline, write; the report times each stage.
 
     ``options`` may hold ``tolerance`` (model units; default ``TOL.fit`` x diagonal),
-    ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, passed to
+    ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, ``strict``, passed to
     :func:`wireframe_fair.fit.fit_wireframe`, and ``keep_going`` for the reader;
-    ``max_deviation`` is the largest measured fit deviation over all curves.
+    ``max_deviation`` is the largest measured fit deviation over all curves,
+    ``curves_kept_exact`` the number of curves written exactly as read (no fit matched them).
     """
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
@@ -57,13 +62,15 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     wire = read_step(input_path, keep_going=bool(options.get("keep_going", False)))
     t1 = time.perf_counter()
     fitted, fits = fit_wireframe(wire, **_fit_kwargs(options))
-    _check_fits(wire, fits, options, input_path)
     deviation = max((float(f.max_deviation) for f in fits), default=None)
     t2 = time.perf_counter()
     write_step(fitted, output_path)
     t3 = time.perf_counter()
     summary = {"curves": len(fitted.curves), **join_metrics(fitted),
-               "max_deviation": deviation, "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
+               "max_deviation": deviation, "curves_kept_exact": sum(f.kept_exact for f in fits),
+               "kept_exact_curves": [{"curve": c.label, "reason": f.reason}
+                                     for c, f in zip(wire.curves, fits) if f.kept_exact],
+               "read_seconds": t1 - t0, "fair_seconds": t2 - t1,
                "write_seconds": t3 - t2}
     report = {"job": "convert", "input": str(input_path), "output": str(output_path),
               "options": dict(options), "summary": summary}
@@ -86,20 +93,8 @@ def join_metrics(wire) -> dict:
 
 
 def _fit_kwargs(options) -> dict:
-    keys = ("tolerance", "degree", "keep_knots", "n_control", "fixed_every")
+    keys = ("tolerance", "degree", "keep_knots", "n_control", "fixed_every", "strict")
     return {k: options[k] for k in keys if k in options}
-
-
-def _check_fits(wire, fits, options, input_path) -> None:
-    """As ``wireframe-fair convert``: a curve beyond the fit tolerance fails the file
-    (unless a fixed ``n_control`` was asked for)."""
-    from ..errors import FairingFailed
-
-    over = [c.label for c, f in zip(wire.curves, fits) if not f.within_tolerance]
-    if over and options.get("n_control") is None:
-        raise FairingFailed(f"{len(over)} curve(s) exceed the fit tolerance "
-                            f"{fits[0].tolerance:.3g} {wire.unit}: {', '.join(over[:5])}",
-                            str(input_path))
 
 
 def _ensure_report(report: dict, report_path) -> None:
@@ -119,13 +114,42 @@ def selftest_fault_job(input_path, output_path, options, *, report_path=None,
     if os.environ.get("WIREFRAME_FAIR_SELFTEST") != "1":
         raise UsageError("job 'selftest-fault' is for the test suite only "
                          "(set WIREFRAME_FAIR_SELFTEST=1)")
-    fault = dict(options.get("faults", {})).get(os.path.basename(str(input_path)))
+    faults = {**dict(options.get("faults", {})), **json.loads(os.environ.get(FAULTS_ENV) or "{}")}
+    fault = faults.get(os.path.basename(str(input_path)))
+    if fault in _BEFORE:
+        _BEFORE[fault](options)
+        fault = None
     if fault is None:
         job = get_job(options.get("then", "convert"))
         return job(input_path, output_path, dict(options.get("options", {})),
                    report_path=report_path, plots_dir=plots_dir)
     _inject(fault)
-    raise UsageError(f"unknown fault {fault!r}; expected one of {_FAULTS}")
+    raise UsageError(f"unknown fault {fault!r}; expected one of {_FAULTS + tuple(_BEFORE)}")
+
+
+#: faults also named in this environment variable (JSON), outside the options, so a
+#: ``--resume`` run without it has the same options hash and skips the files that finished
+FAULTS_ENV = "WIREFRAME_FAIR_FAULTS"
+#: the largest file a ``disk-full`` worker may write (bytes)
+DISK_FULL_BYTES = 16384
+
+
+def _disk_full(options) -> None:
+    """Files of this process and its children are limited to DISK_FULL_BYTES; the
+    signal that would kill the writer is ignored, so its write fails (EFBIG) as it
+    would on a full disk (ENOSPC)."""
+    import resource
+
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (DISK_FULL_BYTES, resource.RLIM_INFINITY))
+
+
+def _slow(options) -> None:
+    time.sleep(float(options.get("sleep", 3.0)))
+
+
+#: faults that change the worker, then run the ``then`` job
+_BEFORE = {"disk-full": _disk_full, "slow": _slow}
 
 
 def _inject(fault: str) -> None:
