@@ -91,8 +91,8 @@ def _variants() -> dict:
                   UnreadableInput, "reference cycle"),
         "overflow": (t.replace("(3.0,2.0,1.0)", "(3.0,1.E400,1.0)"), UnreadableInput,
                      "non-finite real '1.E400' in #12"),
-        "bad_utf8": (t.encode().replace(b"'first'", b"'f\xe9rst'"), UnreadableInput,
-                     "not valid UTF-8"),
+        "eight_bit_syntax": (t.encode().replace(b"#101=B_SPLINE", b"#101=B_\xd1PLINE"),
+                             UnreadableInput, "byte 0xd1 at offset"),
         "bad_escape": (t.replace("'first'", "'\\X2\\00E\\X0\\'"), UnreadableInput,
                        "bad STEP string encoding"),
         "zero_length": (zero, InvalidInput, "#100 'first': degenerate length"),
@@ -238,6 +238,14 @@ def test_unwritable_output_path(tmp_path):
         assert "\n" not in info.value.one_line()
     assert sorted(os.listdir(tmp_path)) == ["a_file"]
     assert blocker.read_text() == "not a directory"
+
+
+def test_an_8_bit_name_is_read_not_refused(tmp_path):
+    """A Latin-1 byte in a name (not UTF-8) is decoded, and the problems say how."""
+    path = _write(tmp_path, "latin1", TEMPLATE.encode().replace(b"'first'", b"'f\xe9rst'"))
+    wf = read_step(path)
+    assert wf.curves[0].name == "f\u00e9rst"
+    assert any("decoded as iso8859-1 (detected" in p for p in wf.problems)
 
 
 def test_x2_escaped_non_ascii_names_decode(tmp_path):

@@ -46,7 +46,9 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
     the run's JSON report (which curves were faired, the options, the tolerance)."""
     from .step import read_step
 
-    wf_in = read_step(input_path, keep_going=bool(report["run"].get("options", {}).get("keep_going")))
+    run_opts = report["run"].get("options", {})
+    wf_in = read_step(input_path, keep_going=bool(run_opts.get("keep_going")),
+                      codepage=run_opts.get("codepage"))
     wf_out = read_step(output_path)
     if len(wf_in.curves) != len(wf_out.curves):
         raise ValueError(f"{output_path}: {len(wf_out.curves)} curves, input has {len(wf_in.curves)}")

@@ -1068,7 +1068,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
 
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
-    wf = read_step(input_path, keep_going=opt.keep_going)
+    wf = read_step(input_path, keep_going=opt.keep_going, codepage=opt.codepage)
     t1 = _time.perf_counter()
     res = fair(wf, opt, progress=progress)
     t2 = _time.perf_counter()

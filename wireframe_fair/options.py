@@ -14,6 +14,7 @@ with the same names (dashes or underscores), e.g.::
     only = "freeform"      # freeform | all
     angle = 3.0            # degrees: joins below are smooth (G1)
     denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
+    codepage = "cp1251"    # names held as raw 8-bit bytes (default: UTF-8, else detected)
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["FairOptions", "DEFAULT_FLOW"]
+__all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage"]
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
@@ -54,6 +55,7 @@ class FairOptions:
     fit_tolerance: float | None = None
     fidelity: bool = True
     keep_going: bool = False
+    codepage: str | None = None
 
     def __post_init__(self):
         from .flows import get_flow
@@ -86,6 +88,8 @@ class FairOptions:
         if any(len(p) != 3 for p in pts):
             raise UsageError("--fix-point needs three coordinates x,y,z")
         object.__setattr__(self, "fix_points", pts)
+        if self.codepage is not None:
+            object.__setattr__(self, "codepage", checked_codepage(self.codepage))
 
     def length_mode(self) -> tuple[str, float | None]:
         """``("keep", None)``, ``("free", None)`` or ``("band", fraction)``."""
@@ -135,6 +139,16 @@ class FairOptions:
         data = data.get("fair", data)  # a [fair] table or top-level keys
         data = {k: v for k, v in data.items() if not isinstance(v, dict)}
         return cls.from_dict(data, base)
+
+
+def checked_codepage(name) -> str:
+    """The Python codec name of ``--codepage NAME``; UsageError when unknown (the STEP
+    reader decodes names held as raw 8-bit bytes with it, docs/step-io.md)."""
+    from .step.encoding import normalize_codepage
+    try:
+        return normalize_codepage(name)
+    except ValueError as exc:
+        raise UsageError(f"--codepage: {exc}") from None
 
 
 def _choice(name, value, allowed):

@@ -54,7 +54,8 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
     from ..step import read_step, write_step
 
     t0 = time.perf_counter()
-    wire = read_step(input_path, keep_going=bool(options.get("keep_going", False)))
+    wire = read_step(input_path, keep_going=bool(options.get("keep_going", False)),
+                     codepage=options.get("codepage"))
     t1 = time.perf_counter()
     fitted, fits = fit_wireframe(wire, **_fit_kwargs(options))
     _check_fits(wire, fits, options, input_path)

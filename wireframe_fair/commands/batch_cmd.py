@@ -95,12 +95,17 @@ def _options(args, job: str) -> dict:
     if job == "fair" and fair is not None:
         return fair.options_from_args(args)
     if not args.config:
-        return {}
-    if job == "fair":
+        options = {}
+    elif job == "fair":
         from ..fairing import FairOptions
 
         return FairOptions.from_toml(args.config).to_dict()
-    return _read_toml(args.config)
+    else:
+        options = _read_toml(args.config)
+    if getattr(args, "codepage", None):  # the convert job reads with it too
+        from ..options import checked_codepage
+        options["codepage"] = checked_codepage(args.codepage)
+    return options
 
 
 def _read_toml(path: str) -> dict:

@@ -14,6 +14,8 @@ import json
 import numpy as np
 
 from ..errors import FairingFailed, UsageError
+from ..options import checked_codepage
+from .fair_cmd import add_codepage_option
 
 SCHEMAS = {"as-read": None, "AP214": "AP214", "AP242": "AP242"}
 
@@ -37,6 +39,7 @@ def add_parser(subparsers):
     p.add_argument("--keep-going", action="store_true",
                    help="write what could be read when curves were lost")
     p.add_argument("--json", action="store_true", help="print a JSON document")
+    add_codepage_option(p)
     return p
 
 
@@ -96,7 +99,8 @@ def convert(args) -> dict:
     _check_args(args)
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
-    wf = read_step(args.input, keep_going=args.keep_going)
+    codepage = checked_codepage(args.codepage) if args.codepage else None
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,
                               keep_knots=args.keep_degree, n_control=args.control,
                               fixed_every=args.fix_every)

@@ -52,6 +52,14 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-steps", type=int, metavar="N", help="step limit (default 2000)")
     g.add_argument("--keep-going", action="store_true", default=None,
                    help="fair what could be read when the input lost curves")
+    add_codepage_option(g)
+
+
+def add_codepage_option(p) -> None:
+    """``--codepage NAME``, shared by every command that reads STEP."""
+    p.add_argument("--codepage", metavar="NAME",
+                   help="code page of names held as raw 8-bit bytes (cp1251, windows-1252, "
+                        "latin-1, shift_jis, gbk, euc-kr, ...; default: UTF-8, else detected)")
 
 
 def options_from_args(args) -> FairOptions:
@@ -59,7 +67,7 @@ def options_from_args(args) -> FairOptions:
     base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
     given = {}
     for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
-                 "denoise", "angle", "max_steps", "keep_going"):
+                 "denoise", "angle", "max_steps", "keep_going", "codepage"):
         v = getattr(args, name, None)
         if v is not None:
             given[name] = v

@@ -15,6 +15,8 @@ import json
 import numpy as np
 
 from ..errors import UsageError
+from ..options import checked_codepage
+from .fair_cmd import add_codepage_option
 
 
 def add_parser(subparsers):
@@ -26,6 +28,7 @@ def add_parser(subparsers):
                    help="list what could be read when curves were lost or invalid")
     p.add_argument("--angle", type=float, default=None, metavar="DEG",
                    help="smooth-join threshold in degrees (default 3)")
+    add_codepage_option(p)
     return p
 
 
@@ -95,7 +98,8 @@ def run(args) -> int:
     from ..step import read_step
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
-    wf = read_step(args.input, keep_going=args.keep_going)
+    codepage = checked_codepage(args.codepage) if args.codepage else None
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     doc = _document(wf, args.angle)
     if args.json:
         print(json.dumps(doc, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist")

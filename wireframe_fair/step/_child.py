@@ -38,7 +38,7 @@ def _operation(job: dict):
     op = job["op"]
     if op == "read":
         from ._ocp_read import read_plain
-        return read_plain(job["path"])
+        return read_plain(job["path"], job.get("codepage", "UTF8"))
     raise ValueError(f"unknown child operation {op!r}")
 
 

@@ -303,13 +303,17 @@ def _file_units(reader) -> list:
     return [lengths.Value(i).ToCString() for i in range(1, lengths.Length() + 1)]
 
 
-def read_plain(path: str) -> dict:
+def read_plain(path: str, codepage="UTF8") -> dict:
     """Read ``path`` (see module doc). Coordinates stay in the file's length unit:
-    the XCAF document's length unit is set to the file's before transfer."""
+    the XCAF document's length unit is set to the file's before transfer. ``codepage`` is
+    ``read.step.codepage``: a name of the static's enumeration, or a ``Resource_FormatType``
+    number where the 7.9 static has no name (GBK)."""
     t0 = time.perf_counter()
     STEPCAFControl_Controller.Init_s()
     reader = STEPCAFControl_Reader()  # creating it loads the static definitions
-    statics = set_statics(READ_STATICS)
+    statics = set_statics({**READ_STATICS, "read.step.codepage": codepage})
+    if not statics["read.step.codepage"]:
+        raise ValueError(f"OCCT does not accept read.step.codepage {codepage!r}")
     for mode in ("SetColorMode", "SetNameMode", "SetLayerMode"):
         getattr(reader, mode)(True)
     for mode in ("SetPropsMode", "SetGDTMode", "SetMatMode", "SetViewMode", "SetSHUOMode"):

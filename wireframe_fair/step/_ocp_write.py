@@ -4,6 +4,7 @@ One free shape (a compound of edges, one STEP product) per part; one edge per cu
 registered as a sub-shape label carrying its name (``TDataStd_Name``), curve colour
 (``XCAFDoc_ColorCurv``) and layer (``XCAFDoc_LayerTool``). The document's length unit
 and ``write.step.unit`` are both the output unit, so coordinates are written as given.
+Non-ASCII names are written in ``\\X2\\``/``\\X4\\`` escapes: the file is pure ASCII.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from OCP.UnitsMethods import UnitsMethods_LengthUnit
 from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
 from ._ocp import ext_string, set_statics
+from .encoding import escape_step_text
 
 __all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS", "REAL_FORMAT"]
 
@@ -145,5 +147,8 @@ def write_plain(parts: list, path: str, unit: str, unit_mm: float, schema: str) 
     buf = io.BytesIO()
     if not out.Print(buf):
         raise RuntimeError("OCCT STEP writer could not print the model")
+    # OCCT writes non-ASCII names as raw UTF-8; STEP's own escapes are readable by any
+    # reader (ISO 10303-21 \X2\...\X0\), so the file is pure ASCII
+    text = escape_step_text(buf.getvalue().decode("utf-8", errors="replace"))
     with open(path, "wb") as fh:
-        fh.write(buf.getvalue())
+        fh.write(text.encode("ascii"))

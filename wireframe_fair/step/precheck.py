@@ -6,8 +6,9 @@ collects the facts the reader needs to account for every curve afterwards:
 
 * envelope: ``ISO-10303-21;`` first (after BOM, whitespace and comments), a ``HEADER``
   and a ``DATA`` section (keywords case-insensitive), ``END-ISO-10303-21;`` last;
-* text: valid UTF-8 (ISO 10303-21 ed. 3), well-formed ``\\X\\``, ``\\X2\\``/``\\X4\\``
-  string escapes;
+* text: no NUL or control bytes, not IGES; UTF-8 (ISO 10303-21 ed. 3), else strings in
+  a code page given or detected (:mod:`.encoding`); well-formed ``\\X\\``,
+  ``\\X2\\``/``\\X4\\`` string escapes;
 * the instance graph of the DATA section: no dangling reference, no reference cycle
   (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``);
 * curve entities counted by type (complex instances by their leading curve type), and
@@ -29,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UnreadableInput
+from .encoding import TextEncoding, TextError, decode_step_bytes
 
 __all__ = ["PrecheckInfo", "precheck", "CURVE_TYPES", "decode_step_string"]
 
@@ -81,6 +83,9 @@ class PrecheckInfo:
     invalid_curves: dict = field(default_factory=dict)
     seconds: float = 0.0
     refs: tuple = ()
+    encoding: TextEncoding = TextEncoding("ascii", "ascii")
+    #: the text as decoded (strings in Python str), for an escaped copy for OCCT
+    text: str = field(default="", repr=False, compare=False)
 
     def reachable(self, seeds) -> set:
         """Ids reachable from ``seeds`` (included) along references."""
@@ -111,25 +116,26 @@ def _ids_text(ids, limit=8) -> str:
     return text + (f" (+{len(ids) - limit} more)" if len(ids) > limit else "")
 
 
-def _read_text(path) -> str:
-    """The file as text; UTF-8 required (ISO 10303-21 ed. 3), BOM dropped."""
+def _read_text(path, codepage=None):
+    """(text, TextEncoding) of the file: UTF-8, ``codepage``, or a detected code page for
+    strings holding 8-bit bytes (:mod:`.encoding`); BOM dropped."""
     if not os.path.exists(path):
         _fail(path, "file not found")
     if os.path.isdir(path):
         _fail(path, "is a directory, not a STEP file")
     if not os.path.isfile(path):
         _fail(path, "not a regular file")
-    with open(path, "rb") as fh:
-        raw = fh.read()
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        _fail(path, f"cannot be read: {exc.strerror}")
     if not raw.strip():
         _fail(path, f"empty file ({len(raw)} bytes)")
     try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        _fail(path, f"not valid UTF-8 text: byte 0x{raw[exc.start]:02x} at offset "
-                    f"{exc.start} (line {line}); not a STEP file or corrupted")
-    return text.lstrip("\ufeff")
+        return decode_step_bytes(raw, codepage)
+    except TextError as exc:
+        _fail(path, str(exc))
 
 
 def _strip_comments(text: str) -> str:
@@ -336,14 +342,16 @@ def _schema(header: str) -> str:
     return " ".join(m.group(1).split()) if m else ""
 
 
-def precheck(path) -> PrecheckInfo:
-    """Check ``path`` cheaply and return what was found (see module doc).
+def precheck(path, codepage: str | None = None) -> PrecheckInfo:
+    """Check ``path`` cheaply and return what was found (see module doc); ``codepage``
+    decodes strings with 8-bit bytes (default: UTF-8, else detected, :mod:`.encoding`).
 
     Raises :class:`UnreadableInput` naming the problem and the entity ids."""
     import time
     t0 = time.perf_counter()
     path = os.fspath(path)
-    text = _read_text(path)
+    full, encoding = _read_text(path, codepage)
+    text = full.lstrip("\ufeff")
     header, data = _envelope(path, text)
     data, strings = _mask(data)
     _check_strings(path, strings)
@@ -353,4 +361,5 @@ def precheck(path) -> PrecheckInfo:
     types = [_leading_type(b) for b in bodies]
     counts, by_type, items, invalid = _curve_facts(ids, types, bodies)
     return PrecheckInfo(path, _schema(header), len(ids), tuple(ids), tuple(types), counts,
-                        by_type, items, invalid, time.perf_counter() - t0, refs)
+                        by_type, items, invalid, time.perf_counter() - t0, refs, encoding,
+                        text if encoding.eight_bit else "")

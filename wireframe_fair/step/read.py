@@ -30,6 +30,7 @@ from ..nurbs import NurbsData
 from ..tolerances import TOL
 from ..wireframe import CurveRecord, Wireframe
 from ._child import run_in_child
+from .encoding import escape_step_text
 from .precheck import CURVE_TYPES, PrecheckInfo, precheck
 
 __all__ = ["read_step", "DEFAULT_TIMEOUT", "DEFAULT_MEMORY_MB", "HUGE_COORDINATE"]
@@ -49,9 +50,22 @@ def _ids_text(ids, limit=8) -> str:
     return text + (f" (+{len(ids) - limit} more)" if len(ids) > limit else "")
 
 
-def _run_reader(path, timeout, memory_mb) -> dict:
-    res = run_in_child({"op": "read", "path": os.path.abspath(path), "memory_mb": memory_mb},
-                       timeout)
+def _run_reader(path, timeout, memory_mb, info: PrecheckInfo | None = None) -> dict:
+    """The child's plain data. A file in a code page OCCT knows is read with that
+    ``read.step.codepage``; one OCCT has no code page for is read from a copy whose
+    strings are already in STEP escapes (same entities in the same order)."""
+    enc = info.encoding if info is not None else None
+    job = {"op": "read", "path": os.path.abspath(path), "memory_mb": memory_mb,
+           "codepage": enc.occt if enc is not None and enc.occt is not None else "UTF8"}
+    if enc is not None and enc.eight_bit and enc.occt is None:
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="wff-escaped-") as tmp:
+            copy = os.path.join(tmp, "escaped.step")
+            with open(copy, "w", encoding="ascii", newline="") as fh:
+                fh.write(escape_step_text(info.text))
+            res = run_in_child({**job, "path": copy, "codepage": "UTF8"}, timeout)
+    else:
+        res = run_in_child(job, timeout)
     if not res["ok"]:
         raise UnreadableInput(res["error"], path=path)
     plain = res["value"]
@@ -235,15 +249,20 @@ def _explain(counts: dict) -> str:
 
 
 def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOUT,
-              memory_mb: int | None = DEFAULT_MEMORY_MB) -> Wireframe:
+              memory_mb: int | None = DEFAULT_MEMORY_MB,
+              codepage: str | None = None) -> Wireframe:
     """Read every curve of a STEP file (see module doc); coordinates in the file's unit.
+    ``codepage`` decodes names held as raw 8-bit bytes (default: UTF-8, else detected;
+    the problems say which code page was used and how sure the detection is).
 
     Raises UnreadableInput (not a readable STEP file, reader crash, time or memory
     limit) or InvalidInput (curves lost or invalid, or no curves at all)."""
     path = os.fspath(path)
-    info = precheck(path)
-    plain = _run_reader(path, timeout, memory_mb)
+    info = precheck(path, codepage)
+    plain = _run_reader(path, timeout, memory_mb, info)
     losses, problems = [], []
+    if info.encoding.note():
+        problems.append(info.encoding.note())
     _model_losses(info, plain, losses, problems)
     curves = _check_curves([_record(info, plain, c) for c in plain.get("curves", [])], losses)
     if plain.get("n_model_entities") != info.n_entities:
@@ -254,7 +273,7 @@ def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOU
         losses.append((eid, f"#{eid} {info.type_of(eid)}: no curve obtained"))
     losses = _dedupe(losses)
     counts["lost"] = len(losses)
-    problems.insert(0, _explain(counts))
+    problems.insert(1 if info.encoding.note() else 0, _explain(counts))
     problems.extend(why for _, why in losses)
     lost_text = (f"{len(losses)} curve(s) lost or invalid: "
                  f"{_ids_text({i for i, _ in losses}) or 'no entity ids'}; "
