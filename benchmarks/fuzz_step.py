@@ -297,9 +297,14 @@ def mutant(seeds: dict, item, seed: int) -> bytes:
 
 # ----------------------------------------------------------------------------- worker
 def _call(argv):
-    """Run the CLI in process with fd-level capture: (exit code, stdout, stderr, s)."""
+    """Run the CLI in process: (exit code, stdout, stderr, seconds). Both Python's
+    ``sys.stdout``/``sys.stderr`` and the file descriptors 1 and 2 (C-level output of
+    OCCT or numpy) are captured."""
+    import contextlib
+    import io
     from wireframe_fair.cli import main
     t0 = time.perf_counter()
+    py_out, py_err = io.StringIO(), io.StringIO()
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         sys.stdout.flush()
         sys.stderr.flush()
@@ -308,12 +313,13 @@ def _call(argv):
         os.dup2(err.fileno(), 2)
         try:
             try:
-                code = main(argv)
+                with contextlib.redirect_stdout(py_out), contextlib.redirect_stderr(py_err):
+                    code = main(argv)
             except SystemExit as exc:  # argparse
                 code = exc.code if isinstance(exc.code, int) else 2
             except BaseException as exc:  # noqa: BLE001 - escaping main() is a finding
                 import traceback
-                traceback.print_exc()
+                py_err.write(traceback.format_exc())
                 code = f"raised {type(exc).__name__}"
             sys.stdout.flush()
             sys.stderr.flush()
@@ -324,7 +330,8 @@ def _call(argv):
             os.close(saved[1])
         out.seek(0)
         err.seek(0)
-        return (code, out.read().decode("utf-8", "replace"), err.read().decode("utf-8", "replace"),
+        return (code, py_out.getvalue() + out.read().decode("utf-8", "replace"),
+                py_err.getvalue() + err.read().decode("utf-8", "replace"),
                 time.perf_counter() - t0)
 
 

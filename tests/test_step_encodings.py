@@ -195,3 +195,29 @@ def test_cli_codepage_option(tmp_path):
     import json
     doc = json.loads(res.stdout)
     assert [c["name"] for c in doc["curves"]] == names
+
+
+@pytest.mark.parametrize("name", ["'" * 1001, "Ж" * 1000, "é'" * 700, "Ж" * 5000],
+                         ids=["quotes", "cyrillic", "mixed", "too-long-to-escape"])
+def test_long_names_round_trip(tmp_path, name):
+    """Found by the fuzzer: OCCT's writer breaks long string literals at byte positions
+    (inside a UTF-8 character, between the quotes of ''), so re-reading gave other names
+    and the write failed. A literal whose escapes would pass OCCT's 16382-byte lexer limit
+    stays UTF-8."""
+    wf = _wireframe("part", [name], "layer")
+    out = tmp_path / "long.step"
+    write_step(wf, out)
+    assert [c.name for c in read_step(out).curves] == [name]
+    assert out.read_bytes().isascii() == (name != "Ж" * 5000)
+
+
+def test_a_string_longer_than_occt_reads_is_one_clear_line(tmp_path):
+    from wireframe_fair.step.encoding import OCCT_MAX_STRING
+    text = open(os.path.join(os.path.dirname(__file__), "..", "cases", "fixed_points",
+                             "input.step"), encoding="utf-8").read()
+    first = re.compile(r"'[^']*'").search(text, text.index("DATA;"))
+    path = tmp_path / "long.step"
+    path.write_text(text[:first.start()] + "'" + "A" * (OCCT_MAX_STRING - 1) + "'"
+                    + text[first.end():], encoding="utf-8")
+    with pytest.raises(UnreadableInput, match=f"a string of {OCCT_MAX_STRING + 1} bytes"):
+        precheck(path)

@@ -10,6 +10,7 @@ Non-ASCII names are written in ``\\X2\\``/``\\X4\\`` escapes: the file is pure A
 from __future__ import annotations
 
 import io
+import re
 
 import numpy as np
 
@@ -31,9 +32,10 @@ from OCP.UnitsMethods import UnitsMethods_LengthUnit
 from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
 from ._ocp import ext_string, set_statics
-from .encoding import escape_step_text
+from .encoding import OCCT_MAX_STRING, escape_step_text
 
-__all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS", "REAL_FORMAT"]
+__all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS", "REAL_FORMAT",
+           "unwrap_strings"]
 
 #: printf format of every real in the written file: 16 significant digits. OCCT's own
 #: writer keeps 12 decimals (13 significant digits; absolute 5e-13 for values in
@@ -116,6 +118,21 @@ def _add_part(doc, name: str, curves: list):
             layers.SetLayer(sub, ext_string(c["layer"]), False)
 
 
+_WRAPPED_STRING = re.compile(rb"'(?:[^']|'[\r\n]+'|'')*'")
+
+
+def unwrap_strings(raw: bytes) -> bytes:
+    """OCCT's writer breaks string literals longer than a line with a bare line break,
+    counting bytes: the break may fall inside a multi-byte UTF-8 character or between
+    the two quotes of an escaped ``''``. Line breaks are not part of a STEP string, so
+    they are removed from every string literal (a quote, line breaks and a quote is a
+    broken ``''``: two string literals are never adjacent in STEP syntax)."""
+    if b"\n'" not in raw and b"'\r" not in raw and b"'\n" not in raw:
+        return raw
+    return _WRAPPED_STRING.sub(lambda m: m.group(0).replace(b"\r", b"").replace(b"\n", b""),
+                               raw)
+
+
 def write_plain(parts: list, path: str, unit: str, unit_mm: float, schema: str) -> None:
     """Write ``parts`` = [(part name, [curve dicts])] to ``path``; raises RuntimeError
     with OCCT's status when the writer does not report RetDone."""
@@ -147,8 +164,13 @@ def write_plain(parts: list, path: str, unit: str, unit_mm: float, schema: str) 
     buf = io.BytesIO()
     if not out.Print(buf):
         raise RuntimeError("OCCT STEP writer could not print the model")
-    # OCCT writes non-ASCII names as raw UTF-8; STEP's own escapes are readable by any
-    # reader (ISO 10303-21 \X2\...\X0\), so the file is pure ASCII
-    text = escape_step_text(buf.getvalue().decode("utf-8", errors="replace"))
+    # OCCT writes non-ASCII names as raw UTF-8, and wraps long strings at byte positions
+    # (inside a UTF-8 character, between the quotes of a '' pair): join them, then write
+    # STEP's own escapes (ISO 10303-21 \X2\...\X0\), so the file is pure ASCII
+    try:
+        text = unwrap_strings(buf.getvalue()).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RuntimeError(f"OCCT wrote a string that is not UTF-8 ({exc.reason})") from None
+    text = escape_step_text(text, max_bytes=OCCT_MAX_STRING)
     with open(path, "wb") as fh:
-        fh.write(text.encode("ascii"))
+        fh.write(text.encode("utf-8"))  # ASCII but for literals escapes make too long

@@ -29,7 +29,8 @@ import unicodedata
 from dataclasses import dataclass
 
 __all__ = ["TextEncoding", "decode_step_bytes", "escape_step_text", "normalize_codepage",
-           "occt_codepage", "DETECT_ORDER", "plausibility", "TextError"]
+           "occt_codepage", "DETECT_ORDER", "plausibility", "TextError", "OCCT_MAX_STRING",
+           "literal_bytes"]
 
 #: candidates tried after UTF-8, in this order (the first wins a tie)
 DETECT_ORDER = ("iso8859-1", "cp1252", "cp1250", "cp1251", "shift_jis", "cp932", "gbk",
@@ -330,22 +331,45 @@ def decode_step_bytes(raw: bytes, codepage: str | None = None) -> tuple[str, Tex
                               occt_codepage(codec))
 
 
+def literal_bytes(literal: str, encoding: TextEncoding) -> int:
+    """Bytes of a decoded string literal as OCCT's lexer will see it: in the file's own
+    code page, or escaped when OCCT reads an escaped copy."""
+    if literal.isascii():
+        return len(literal)
+    if encoding.eight_bit and encoding.occt is None:
+        return len(escape_step_text(literal))
+    codec = encoding.name if encoding.eight_bit else "utf-8"
+    return len(literal.encode(codec, errors="replace"))
+
+
 def _escape_run(run: str) -> str:
     if all(ord(c) <= 0xFFFF for c in run):
         return "\\X2\\" + "".join(f"{ord(c):04X}" for c in run) + "\\X0\\"
     return "\\X4\\" + "".join(f"{ord(c):08X}" for c in run) + "\\X0\\"
 
 
-def escape_step_text(text: str) -> str:
+#: the longest string literal (quotes included, bytes as in the file) OCCT 7.9's STEP
+#: lexer reads; one byte more and ReadFile fails with "DATA NOT AVAILABLE FOR CHECK"
+OCCT_MAX_STRING = 16382
+
+
+def escape_step_text(text: str, max_bytes: int | None = None) -> str:
     """``text`` with every non-ASCII run inside a string literal written as STEP's
     ``\\X2\\hhhh..\\X0\\`` (``\\X4\\`` beyond the BMP) and non-ASCII characters of comments
-    replaced by '?': pure ASCII, valid ISO 10303-21 for any reader."""
+    replaced by '?': pure ASCII, valid ISO 10303-21 for any reader. A literal whose
+    escaped form would be longer than ``max_bytes`` while its UTF-8 form is not stays
+    UTF-8 (escapes take 2-4 times the bytes; OCCT cannot read a longer literal back)."""
     def token(m):
         tok = m.group(0)
         if tok.isascii():
             return tok
         if tok[0] == "'":
-            return _NON_ASCII.sub(lambda r: _escape_run(r.group(0)), tok)
+            out = _NON_ASCII.sub(lambda r: _escape_run(r.group(0)), tok)
+            if max_bytes is not None and len(out) > max_bytes >= len(tok.encode("utf-8")):
+                return tok
+            return out
         return _NON_ASCII.sub(lambda r: "?" * len(r.group(0)), tok)
     out = _STR_OR_COMMENT.sub(token, text)
-    return out if out.isascii() else _NON_ASCII.sub(lambda r: "?" * len(r.group(0)), out)
+    if max_bytes is not None or out.isascii():
+        return out
+    return _NON_ASCII.sub(lambda r: "?" * len(r.group(0)), out)

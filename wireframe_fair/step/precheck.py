@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UnreadableInput
-from .encoding import TextEncoding, TextError, decode_step_bytes
+from .encoding import (OCCT_MAX_STRING, TextEncoding, TextError, decode_step_bytes,
+                       literal_bytes)
 
 __all__ = ["PrecheckInfo", "precheck", "CURVE_TYPES", "decode_step_string"]
 
@@ -185,8 +186,11 @@ def decode_step_string(s: str) -> str:
     return out
 
 
-def _check_strings(path, strings):
+def _check_strings(path, strings, encoding):
     for s in strings:
+        if len(s) > OCCT_MAX_STRING // 4 and literal_bytes(s, encoding) > OCCT_MAX_STRING:
+            _fail(path, f"a string of {literal_bytes(s, encoding)} bytes ({s[:24]!r}...): "
+                        f"OCCT's STEP reader takes at most {OCCT_MAX_STRING}")
         if "\\X" not in s:
             continue
         try:
@@ -354,7 +358,7 @@ def precheck(path, codepage: str | None = None) -> PrecheckInfo:
     text = full.lstrip("\ufeff")
     header, data = _envelope(path, text)
     data, strings = _mask(data)
-    _check_strings(path, strings)
+    _check_strings(path, strings, encoding)
     ids, bodies, starts = _entities(path, data)
     _check_reals(path, data, ids, starts)
     refs = _check_graph(path, ids, bodies)
