@@ -48,7 +48,8 @@ def _wireframe(part, names, layer) -> Wireframe:
 def make_codepage_file(tmp_path, codec: str) -> tuple[str, list]:
     """A real OCCT write of named curves, then its names re-encoded to ``codec`` bytes:
     (path, names). The OCCT file has the names in \\X2\\ escapes; they are decoded and
-    every string literal is written in the code page."""
+    every string literal (and the header's file name, set to the part name) is written
+    in the code page."""
     part, names, layer = FILES[codec]
     utf8 = str(tmp_path / f"utf8_{codec}.step")
     write_step(_wireframe(part, names, layer), utf8)
@@ -58,6 +59,9 @@ def make_codepage_file(tmp_path, codec: str) -> tuple[str, list]:
     def raw(m):
         return "'" + decode_step_string(m.group(0)[1:-1]).replace("'", "''") + "'"
     plain = re.sub(r"'(?:[^']|'')*'", raw, text)
+    # the header's file name too, as the CAD systems that write such files do
+    plain = re.sub(r"FILE_NAME\('[^']*'", f"FILE_NAME('{part}.stp'", plain, count=1)
+    assert f"FILE_NAME('{part}.stp'" in plain
     out = tmp_path / f"raw_{codec}.step"
     out.write_bytes(plain.encode(codec))
     return str(out), names

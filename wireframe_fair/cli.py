@@ -27,7 +27,8 @@ COMMANDS = {
 EPILOG = """exit codes:
   0  success
   2  usage error (bad command line or option value)
-  3  unreadable input (missing, not a file, empty, not STEP, parse failure, reader crash)
+  3  unreadable input (missing, not a file, empty, binary or IGES, not STEP, a string not
+     in --codepage, parse failure, reader crash or limit)
   4  invalid input (curves lost or invalid; use --keep-going to write what was read)
   5  write failed (output not writable or did not verify; no output is left behind)
   6  fairing failed (flow blew up or constraints cannot be met)
