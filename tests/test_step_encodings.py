@@ -225,3 +225,14 @@ def test_a_string_longer_than_occt_reads_is_one_clear_line(tmp_path):
                     + text[first.end():], encoding="utf-8")
     with pytest.raises(UnreadableInput, match=f"a string of {OCCT_MAX_STRING + 1} bytes"):
         precheck(path)
+
+
+def test_names_print_on_an_ascii_terminal(tmp_path):
+    """Found while testing: ``inspect`` of a Cyrillic file with an ASCII stdout ended in
+    an internal error (UnicodeEncodeError, exit 1); names now print as escapes."""
+    path, names = make_codepage_file(tmp_path, "cp1251")
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    res = subprocess.run([sys.executable, "-m", "wireframe_fair.cli", "inspect", path],
+                         capture_output=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert names[0].encode("ascii", "backslashreplace") in res.stdout

@@ -66,7 +66,20 @@ def build_parser():
     return parser
 
 
+def _printable_output():
+    """Names may be in any script: on a terminal or pipe that cannot show a character
+    (``PYTHONIOENCODING=ascii``, a Latin-1 locale) it is printed as an escape rather than
+    ending the command with an encoding error."""
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a detached or closed stream
+                pass
+
+
 def main(argv=None) -> int:
+    _printable_output()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
