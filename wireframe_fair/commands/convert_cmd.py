@@ -99,7 +99,8 @@ def convert(args) -> dict:
     _check_args(args)
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
-    codepage = checked_codepage(args.codepage) if args.codepage else None
+    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
+    codepage = checked_codepage(codepage) if codepage else None
     wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,
                               keep_knots=args.keep_degree, n_control=args.control,

@@ -98,7 +98,8 @@ def run(args) -> int:
     from ..step import read_step
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
-    codepage = checked_codepage(args.codepage) if args.codepage else None
+    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
+    codepage = checked_codepage(codepage) if codepage else None
     wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     doc = _document(wf, args.angle)
     if args.json:
