@@ -93,6 +93,9 @@ def _variants() -> dict:
                      "non-finite real '1.E400' in #12"),
         "eight_bit_syntax": (t.encode().replace(b"#101=B_SPLINE", b"#101=B_\xd1PLINE"),
                              UnreadableInput, "byte 0xd1 at offset"),
+        "long_mantissa": (t.replace("(3.0,2.0,1.0)", "(3.0," + "9" * 400 + ".,1.0)"),
+                          UnreadableInput, "non-finite real '999999999999...(401 characters)' "
+                                           "in #12"),
         "bad_escape": (t.replace("'first'", "'\\X2\\00E\\X0\\'"), UnreadableInput,
                        "bad STEP string encoding"),
         "zero_length": (zero, InvalidInput, "#100 'first': degenerate length"),

@@ -217,14 +217,21 @@ def _looks_like_iges(raw: bytes) -> bool:
     return len(first) == 80 and first[72:73] == b"S" and first[73:].strip().isdigit()
 
 
+_TEXT_BYTES = bytes(range(0x20, 0x7f)) + b"\t\n\r\x0b\x0c"
+_HIGH_BYTES = bytes(range(0x80, 0x100))
+
+
 def check_not_binary(raw: bytes):
     """Raise TextError for what is not text at all: NUL bytes, C0 control bytes, IGES."""
+    if _looks_like_iges(raw):
+        raise TextError("an IGES file (80-column S/G/D/P/T records), not a STEP file")
+    odd = raw.translate(None, _TEXT_BYTES)  # fast: usually empty or 8-bit bytes only
+    if not odd.translate(None, _HIGH_BYTES):
+        return
     nul = raw.find(b"\x00")
     if nul >= 0:
         raise TextError(f"binary data, not STEP text: NUL byte at offset {nul} "
                         f"(line {_line(raw, nul)})")
-    if _looks_like_iges(raw):
-        raise TextError("an IGES file (80-column S/G/D/P/T records), not a STEP file")
     ctl = re.search(rb"[\x01-\x08\x0e-\x1f\x7f]", raw[:-1] if raw.endswith(b"\x1a") else raw)
     if ctl:
         raise TextError(f"binary data, not STEP text: control byte 0x{raw[ctl.start()]:02x} "
@@ -300,7 +307,7 @@ def decode_step_bytes(raw: bytes, codepage: str | None = None) -> tuple[str, Tex
     check_not_binary(raw)
     if raw.startswith(codecs.BOM_UTF8):
         raw = raw[len(codecs.BOM_UTF8):]
-    if not _HIGH.search(raw):
+    if raw.isascii():
         return raw.decode("ascii"), TextEncoding("ascii", "ascii")
     if codepage is None:
         try:

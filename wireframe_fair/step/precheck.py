@@ -52,6 +52,8 @@ _REF = re.compile(r"#(\d+)")
 _TYPE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*\(")
 _BIG_EXP = re.compile(r"[eE]\+?\d{3,}")
 _REAL_BEFORE = re.compile(r"[-+]?[0-9.]*$")
+_DIGITS_TO_0 = str.maketrans("123456789", "000000000")
+_LONG_NUMBER = re.compile(r"[-+]?\d{300,}\.?\d*(?:[eE][-+]?\d+)?")
 _NONFINITE = re.compile(r"(?<![A-Za-z0-9_.'])(?:NAN|INF|INFINITY)(?![A-Za-z0-9_(.])", re.I)
 _NUMLIST = re.compile(r"\(\s*([-+0-9.eE][-+0-9.eE,\s]*)\)")
 _BSPLINE_HEAD = re.compile(r"B_SPLINE_CURVE(?:_WITH_KNOTS)?\s*\(\s*(?:''\s*,\s*)?(\d+)\s*,"
@@ -241,7 +243,8 @@ def _leading_type(body: str) -> str:
 
 
 def _check_reals(path, data, ids, starts):
-    """Reals that overflow (exponents of 3+ digits are parsed) and NAN/INF words."""
+    """Reals that overflow (exponents of 3+ digits and mantissas of 300+ digits are
+    parsed: OCCT turns them into inf and may never return) and NAN/INF words."""
     import bisect
     bad = []
     for m in _BIG_EXP.finditer(data):
@@ -253,6 +256,15 @@ def _check_reals(path, data, ids, starts):
             continue
         if not finite:
             bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], tok))
+    long_runs = "0" * 300 in data.translate(_DIGITS_TO_0)  # fast test before the regex
+    for m in (_LONG_NUMBER.finditer(data) if long_runs else ()):  # 1e309 in digits: inf
+        try:
+            finite = math.isfinite(float(m.group(0)))
+        except ValueError:
+            continue
+        if not finite:
+            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)],
+                        m.group(0)[:12] + f"...({len(m.group(0))} characters)"))
     for m in _NONFINITE.finditer(data):
         bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(0)))
     if bad:
