@@ -556,11 +556,15 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=float, default=None,
                    help="stop handing out mutants after this many seconds")
     p.add_argument("--only", type=int, nargs="*", help="run only these mutant indices")
+    p.add_argument("--start", type=int, default=0,
+                   help="skip the first START mutants of the plan (continue a run)")
     p.add_argument("--keep", metavar="DIR", help="keep failing mutants here")
     p.add_argument("--log", metavar="FILE.jsonl", help="append one JSON line per mutant")
     p.add_argument("--write", action="store_true", help="update docs/step-io.md")
     args = p.parse_args(argv)
-    summary = run(args.count, args.seed, args.jobs, args.limit, args.only, args.keep,
+    only = args.only if args.only is not None else (
+        range(args.start, args.count) if args.start else None)
+    summary = run(args.count, args.seed, args.jobs, args.limit, only, args.keep,
                   args.log, args.budget, progress=True)
     print(json.dumps(summary, indent=1))
     if args.write:
