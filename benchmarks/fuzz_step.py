@@ -526,9 +526,9 @@ def table(summary: dict, command: str) -> str:
                                                for k in codes) + " |")
     v = summary["violations"]
     count = lambda *words: sum(n for k, n in v.items() if any(w in k for w in words))  # noqa: E731
+    took = f", {summary['seconds']:.0f} s wall clock" if summary["seconds"] else ""
     text = [f"`{command}`: {summary['mutants']} mutants (of {summary['planned']} planned), "
-            f"seed {summary['seed']}, {summary['jobs']} workers, {summary['seconds']:.0f} s "
-            f"wall clock.", "", *rows, "",
+            f"seed {summary['seed']}, {summary['jobs']} workers{took}.", "", *rows, "",
             f"Tracebacks: {count('traceback')}; undocumented exit codes: "
             f"{count('undocumented')}; hangs: {count('hang', 'worker died')}; outputs or "
             f"files left behind: {count('left behind', 'without output')}; changed inputs: "
@@ -546,6 +546,22 @@ def _write_doc(summary: dict, command: str):
     replace_section(doc, HEADING, f"{HEADING}\n\n{intro}\n\n{table(summary, command)}\n")
 
 
+def _merge(args, argv) -> int:
+    results = {}
+    for log in args.merge:
+        with open(log) as fh:
+            for line in fh:
+                r = json.loads(line)
+                results[r["index"]] = r
+    summary = summarize(results, 0.0, args.count, args.seed, args.jobs)
+    print(json.dumps(summary, indent=1))
+    if args.write:
+        cmd = "python benchmarks/fuzz_step.py " + " ".join(
+            a for a in (argv if argv is not None else sys.argv[1:]) if a != "--write")
+        _write_doc(summary, cmd)
+    return 0 if not summary["failing"] else 1
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--count", type=int, default=10000)
@@ -561,7 +577,12 @@ def main(argv=None) -> int:
     p.add_argument("--keep", metavar="DIR", help="keep failing mutants here")
     p.add_argument("--log", metavar="FILE.jsonl", help="append one JSON line per mutant")
     p.add_argument("--write", action="store_true", help="update docs/step-io.md")
+    p.add_argument("--merge", metavar="FILE.jsonl", nargs="+",
+                   help="no run: summarize these --log files (a later line of a mutant "
+                        "replaces an earlier one, e.g. a re-run after a fix)")
     args = p.parse_args(argv)
+    if args.merge:
+        return _merge(args, argv)
     only = args.only if args.only is not None else (
         range(args.start, args.count) if args.start else None)
     summary = run(args.count, args.seed, args.jobs, args.limit, only, args.keep,
