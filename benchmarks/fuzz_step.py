@@ -507,7 +507,7 @@ def summarize(results: dict, seconds: float, planned: int, seed: int, jobs: int)
         for c, v in r["commands"].items():
             codes[c][str(v["code"])] = codes[c].get(str(v["code"]), 0) + 1
         for v in r["violations"]:
-            kind = re.sub(r"\d+", "N", v.split(": ", 1)[-1])[:60]
+            kind = re.sub(r"\d+", "N", v)[:60]
             kinds[kind] = kinds.get(kind, 0) + 1
         if r["violations"]:
             failing.append((r["index"], r["seed_file"], r["mutator"], r["violations"]))
