@@ -238,7 +238,7 @@ def check_not_binary(raw: bytes):
                         f"at offset {ctl.start()} (line {_line(raw, ctl.start())})")
 
 
-def _string_spans(raw: bytes, path_hint=""):
+def _string_spans(raw: bytes):
     """(string spans, comment spans) of the raw file; 8-bit bytes elsewhere are an error."""
     strings, comments, starts = [], [], []
     for m in _TOKEN.finditer(raw):
