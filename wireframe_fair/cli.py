@@ -27,7 +27,8 @@ COMMANDS = {
 EPILOG = """exit codes:
   0  success
   2  usage error (bad command line or option value)
-  3  unreadable input (missing, not a file, empty, not STEP, parse failure, reader crash)
+  3  unreadable input (missing, not a file, empty, binary or IGES, not STEP, a string not
+     in --codepage, parse failure, reader crash or limit)
   4  invalid input (curves lost or invalid; use --keep-going to write what was read)
   5  write failed (output not writable or did not verify; no output is left behind)
   6  fairing failed (flow blew up or constraints cannot be met)
@@ -65,7 +66,20 @@ def build_parser():
     return parser
 
 
+def _printable_output():
+    """Names may be in any script: on a terminal or pipe that cannot show a character
+    (``PYTHONIOENCODING=ascii``, a Latin-1 locale) it is printed as an escape rather than
+    ending the command with an encoding error."""
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a detached or closed stream
+                pass
+
+
 def main(argv=None) -> int:
+    _printable_output()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):

@@ -1243,7 +1243,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
 
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
-    wf = read_step(input_path, keep_going=opt.keep_going)
+    wf = read_step(input_path, keep_going=opt.keep_going, codepage=opt.codepage)
     t1 = _time.perf_counter()
     held: dict = {}
     for _ in range(HELD_ROUNDS):

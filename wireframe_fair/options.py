@@ -16,6 +16,7 @@ with the same names (dashes or underscores), e.g.::
     denoise = "auto"       # auto | off: noisy curves start from a smoothing estimate
     strict = false         # true: a curve no fit matches is an error, not kept exactly
     glb = "faired.glb"     # also write the 3-D scene as binary glTF (fair only, not batch)
+    codepage = "cp1251"    # names held as raw 8-bit bytes (default: UTF-8, else detected)
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["FairOptions", "DEFAULT_FLOW"]
+__all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage"]
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
@@ -59,6 +60,7 @@ class FairOptions:
     strict: bool = False
     #: an output, not a fairing setting: where ``fair`` writes the glTF scene (None: none)
     glb: str | None = None
+    codepage: str | None = None
 
     def __post_init__(self):
         from .flows import get_flow
@@ -95,6 +97,8 @@ class FairOptions:
             if not isinstance(self.glb, (str, Path)) or not str(self.glb).strip():
                 raise UsageError(f"--glb must be a file name, got {self.glb!r}")
             object.__setattr__(self, "glb", str(self.glb))
+        if self.codepage is not None:
+            object.__setattr__(self, "codepage", checked_codepage(self.codepage))
 
     def length_mode(self) -> tuple[str, float | None]:
         """``("keep", None)``, ``("free", None)`` or ``("band", fraction)``."""
@@ -148,6 +152,16 @@ class FairOptions:
         data = data.get("fair", data)  # a [fair] table or top-level keys
         data = {k: v for k, v in data.items() if not isinstance(v, dict)}
         return cls.from_dict(data, base)
+
+
+def checked_codepage(name) -> str:
+    """The Python codec name of ``--codepage NAME``; UsageError when unknown (the STEP
+    reader decodes names held as raw 8-bit bytes with it, docs/step-io.md)."""
+    from .step.encoding import normalize_codepage
+    try:
+        return normalize_codepage(name)
+    except ValueError as exc:
+        raise UsageError(f"--codepage: {exc}") from None
 
 
 def _choice(name, value, allowed):

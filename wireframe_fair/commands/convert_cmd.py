@@ -15,7 +15,9 @@ import json
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import FairingFailed, UsageError
+from ..options import checked_codepage
+from .fair_cmd import add_codepage_option
 
 SCHEMAS = {"as-read": None, "AP214": "AP214", "AP242": "AP242"}
 
@@ -42,6 +44,7 @@ def add_parser(subparsers):
                    help="fail (exit 6) on a curve no fit matches, instead of keeping it "
                         "exactly as read")
     p.add_argument("--json", action="store_true", help="print a JSON document")
+    add_codepage_option(p)
     return p
 
 
@@ -101,7 +104,9 @@ def convert(args) -> dict:
     _check_args(args)
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
-    wf = read_step(args.input, keep_going=args.keep_going)
+    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
+    codepage = checked_codepage(codepage) if codepage else None
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,
                               keep_knots=args.keep_degree, n_control=args.control,
                               fixed_every=args.fix_every, strict=getattr(args, "strict", False))

@@ -55,6 +55,14 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--strict", action="store_true", default=None,
                    help="fail (exit 6) on a curve no fit matches within the tolerance, "
                         "instead of keeping it exactly as read")
+    add_codepage_option(g)
+
+
+def add_codepage_option(p) -> None:
+    """``--codepage NAME``, shared by every command that reads STEP."""
+    p.add_argument("--codepage", metavar="NAME",
+                   help="code page of names held as raw 8-bit bytes (cp1251, windows-1252, "
+                        "latin-1, shift_jis, gbk, euc-kr, ...; default: UTF-8, else detected)")
 
 
 def options_from_args(args) -> FairOptions:
@@ -62,7 +70,7 @@ def options_from_args(args) -> FairOptions:
     base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
     given = {}
     for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
-                 "denoise", "angle", "max_steps", "keep_going", "strict"):
+                 "denoise", "angle", "max_steps", "keep_going", "strict", "codepage"):
         v = getattr(args, name, None)
         if v is not None:
             given[name] = v

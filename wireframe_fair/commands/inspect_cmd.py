@@ -17,6 +17,8 @@ import json
 import numpy as np
 
 from ..errors import UsageError
+from ..options import checked_codepage
+from .fair_cmd import add_codepage_option
 
 
 def add_parser(subparsers):
@@ -30,6 +32,7 @@ def add_parser(subparsers):
                    help="list what could be read when curves were lost or invalid")
     p.add_argument("--angle", type=float, default=None, metavar="DEG",
                    help="smooth-join threshold in degrees (default 3)")
+    add_codepage_option(p)
     return p
 
 
@@ -98,7 +101,9 @@ def run(args) -> int:
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
     from ..graph import build_graph
-    wf = read_step(args.input, keep_going=args.keep_going)
+    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
+    codepage = checked_codepage(codepage) if codepage else None
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
     graph = build_graph(wf, angle_deg=args.angle)
     doc = _document(wf, graph)
     if args.html:

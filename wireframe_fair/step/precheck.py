@@ -6,8 +6,9 @@ collects the facts the reader needs to account for every curve afterwards:
 
 * envelope: ``ISO-10303-21;`` first (after BOM, whitespace and comments), a ``HEADER``
   and a ``DATA`` section (keywords case-insensitive), ``END-ISO-10303-21;`` last;
-* text: valid UTF-8 (ISO 10303-21 ed. 3), well-formed ``\\X\\``, ``\\X2\\``/``\\X4\\``
-  string escapes;
+* text: no NUL or control bytes, not IGES; UTF-8 (ISO 10303-21 ed. 3), else strings in
+  a code page given or detected (:mod:`.encoding`); well-formed ``\\X\\``,
+  ``\\X2\\``/``\\X4\\`` string escapes;
 * the instance graph of the DATA section: no dangling reference, no reference cycle
   (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``);
 * curve entities counted by type (complex instances by their leading curve type), and
@@ -29,6 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UnreadableInput
+from .encoding import (OCCT_MAX_STRING, TextEncoding, TextError, decode_step_bytes,
+                       literal_bytes)
 
 __all__ = ["PrecheckInfo", "precheck", "CURVE_TYPES", "decode_step_string"]
 
@@ -49,6 +52,8 @@ _REF = re.compile(r"#(\d+)")
 _TYPE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\s*\(")
 _BIG_EXP = re.compile(r"[eE]\+?\d{3,}")
 _REAL_BEFORE = re.compile(r"[-+]?[0-9.]*$")
+_DIGITS_TO_0 = str.maketrans("123456789", "000000000")
+_LONG_NUMBER = re.compile(r"[-+]?\d{300,}\.?\d*(?:[eE][-+]?\d+)?")
 _NONFINITE = re.compile(r"(?<![A-Za-z0-9_.'])(?:NAN|INF|INFINITY)(?![A-Za-z0-9_(.])", re.I)
 _NUMLIST = re.compile(r"\(\s*([-+0-9.eE][-+0-9.eE,\s]*)\)")
 _BSPLINE_HEAD = re.compile(r"B_SPLINE_CURVE(?:_WITH_KNOTS)?\s*\(\s*(?:''\s*,\s*)?(\d+)\s*,"
@@ -81,6 +86,9 @@ class PrecheckInfo:
     invalid_curves: dict = field(default_factory=dict)
     seconds: float = 0.0
     refs: tuple = ()
+    encoding: TextEncoding = TextEncoding("ascii", "ascii")
+    #: the text as decoded (strings in Python str), for an escaped copy for OCCT
+    text: str = field(default="", repr=False, compare=False)
 
     def reachable(self, seeds) -> set:
         """Ids reachable from ``seeds`` (included) along references."""
@@ -111,25 +119,26 @@ def _ids_text(ids, limit=8) -> str:
     return text + (f" (+{len(ids) - limit} more)" if len(ids) > limit else "")
 
 
-def _read_text(path) -> str:
-    """The file as text; UTF-8 required (ISO 10303-21 ed. 3), BOM dropped."""
+def _read_text(path, codepage=None):
+    """(text, TextEncoding) of the file: UTF-8, ``codepage``, or a detected code page for
+    strings holding 8-bit bytes (:mod:`.encoding`); BOM dropped."""
     if not os.path.exists(path):
         _fail(path, "file not found")
     if os.path.isdir(path):
         _fail(path, "is a directory, not a STEP file")
     if not os.path.isfile(path):
         _fail(path, "not a regular file")
-    with open(path, "rb") as fh:
-        raw = fh.read()
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        _fail(path, f"cannot be read: {exc.strerror}")
     if not raw.strip():
         _fail(path, f"empty file ({len(raw)} bytes)")
     try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        _fail(path, f"not valid UTF-8 text: byte 0x{raw[exc.start]:02x} at offset "
-                    f"{exc.start} (line {line}); not a STEP file or corrupted")
-    return text.lstrip("\ufeff")
+        return decode_step_bytes(raw, codepage)
+    except TextError as exc:
+        _fail(path, str(exc))
 
 
 def _strip_comments(text: str) -> str:
@@ -179,8 +188,11 @@ def decode_step_string(s: str) -> str:
     return out
 
 
-def _check_strings(path, strings):
+def _check_strings(path, strings, encoding):
     for s in strings:
+        if len(s) > OCCT_MAX_STRING // 4 and literal_bytes(s, encoding) > OCCT_MAX_STRING:
+            _fail(path, f"a string of {literal_bytes(s, encoding)} bytes ({s[:24]!r}...): "
+                        f"OCCT's STEP reader takes at most {OCCT_MAX_STRING}")
         if "\\X" not in s:
             continue
         try:
@@ -231,7 +243,8 @@ def _leading_type(body: str) -> str:
 
 
 def _check_reals(path, data, ids, starts):
-    """Reals that overflow (exponents of 3+ digits are parsed) and NAN/INF words."""
+    """Reals that overflow (exponents of 3+ digits and mantissas of 300+ digits are
+    parsed: OCCT turns them into inf and may never return) and NAN/INF words."""
     import bisect
     bad = []
     for m in _BIG_EXP.finditer(data):
@@ -243,6 +256,15 @@ def _check_reals(path, data, ids, starts):
             continue
         if not finite:
             bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], tok))
+    long_runs = "0" * 300 in data.translate(_DIGITS_TO_0)  # fast test before the regex
+    for m in (_LONG_NUMBER.finditer(data) if long_runs else ()):  # 1e309 in digits: inf
+        try:
+            finite = math.isfinite(float(m.group(0)))
+        except ValueError:
+            continue
+        if not finite:
+            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)],
+                        m.group(0)[:12] + f"...({len(m.group(0))} characters)"))
     for m in _NONFINITE.finditer(data):
         bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(0)))
     if bad:
@@ -336,21 +358,24 @@ def _schema(header: str) -> str:
     return " ".join(m.group(1).split()) if m else ""
 
 
-def precheck(path) -> PrecheckInfo:
-    """Check ``path`` cheaply and return what was found (see module doc).
+def precheck(path, codepage: str | None = None) -> PrecheckInfo:
+    """Check ``path`` cheaply and return what was found (see module doc); ``codepage``
+    decodes strings with 8-bit bytes (default: UTF-8, else detected, :mod:`.encoding`).
 
     Raises :class:`UnreadableInput` naming the problem and the entity ids."""
     import time
     t0 = time.perf_counter()
     path = os.fspath(path)
-    text = _read_text(path)
+    full, encoding = _read_text(path, codepage)
+    text = full.lstrip("\ufeff")
     header, data = _envelope(path, text)
     data, strings = _mask(data)
-    _check_strings(path, strings)
+    _check_strings(path, strings, encoding)
     ids, bodies, starts = _entities(path, data)
     _check_reals(path, data, ids, starts)
     refs = _check_graph(path, ids, bodies)
     types = [_leading_type(b) for b in bodies]
     counts, by_type, items, invalid = _curve_facts(ids, types, bodies)
     return PrecheckInfo(path, _schema(header), len(ids), tuple(ids), tuple(types), counts,
-                        by_type, items, invalid, time.perf_counter() - t0, refs)
+                        by_type, items, invalid, time.perf_counter() - t0, refs, encoding,
+                        text if encoding.eight_bit else "")
