@@ -56,7 +56,7 @@ if __name__ == "__main__":
             out.update(acc_g1=m["max_g1_angle_deg"], acc_dev=m["max_deviation"], acc_tol=m["tolerance"],
                        acc_pos=m["max_position_rel"], acc_len=m["max_length_change_rel"],
                        less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
-                       why=m["less_fair_reasons"], forced_ratios=m["fairness_ratios"],
+                       why=m["less_fair_reasons"], forced_ratios=m.get("fairness_ratios"),
                        stage_steps=rep["run"].get("stage_steps"),
                        released=len(m["length_released"]),
                        bounds=[v for v in violations(m) if "less fair" not in v])
