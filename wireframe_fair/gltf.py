@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import WriteFailed
 
 __all__ = ["write_glb", "scene_to_trimesh", "LO_ATTRIBUTE", "node_name"]
 
@@ -110,19 +109,6 @@ def scene_to_trimesh(scene):
 
 def write_glb(scene, path) -> Path:
     """Write ``scene`` as binary glTF to ``path`` (temporary file + ``os.replace``)."""
-    import os
-    import tempfile
+    from .report import write_bytes_atomic
 
-    path = Path(path)
-    data = scene_to_trimesh(scene).export(file_type="glb")
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=path) from exc
-    return path
+    return write_bytes_atomic(scene_to_trimesh(scene).export(file_type="glb"), Path(path))

@@ -224,15 +224,15 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
 # --------------------------------------------------------------------------- files
 
 
-def write_text_atomic(text: str, path) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` via a temporary file and ``os.replace``: the
-    target is either the old file or the complete new one, never a partial file."""
+def write_bytes_atomic(data: bytes, path) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``: the target is
+    either the old file or the complete new one, never a partial file."""
     path = Path(path)
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -241,6 +241,11 @@ def write_text_atomic(text: str, path) -> Path:
             os.unlink(tmp)
         raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=path) from exc
     return path
+
+
+def write_text_atomic(text: str, path) -> Path:
+    """:func:`write_bytes_atomic` of ``text`` in UTF-8."""
+    return write_bytes_atomic(text.encode("utf-8"), path)
 
 
 def write_report(report: dict, path) -> Path:
