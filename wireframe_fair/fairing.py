@@ -111,8 +111,13 @@ def _reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
 def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     """Max distance of ``curve`` samples to the input polyline (dense, refined to the
     two neighbouring segments): the in-loop measure of the tolerance tube."""
-    m = m or max(200, 6 * curve.n_control)
-    return float(_distances(curve, ref, np.linspace(*curve.domain, m)).max())
+    u = tube_params(curve) if m is None else np.linspace(*curve.domain, m)
+    return float(_distances(curve, ref, u).max())
+
+
+def tube_params(curve: BSplineCurve) -> np.ndarray:
+    """Parameters where the flow checks a curve's tube: at least 200, 6 per control point."""
+    return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
 
 
 def _foot(curve: NurbsData, x) -> float:
@@ -487,7 +492,7 @@ class _Run:
                 if b is None or not b.matches(c):
                     b = self.plans[i].ctx["basis"] = basis_at_gauss(c)
                 bases.append(b)
-            samples = [c.basis_matrix(np.linspace(*c.domain, max(200, 6 * c.n_control))) for c in curves]
+            samples = [c.basis_matrix(tube_params(c)) for c in curves]
             st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
             T = np.array([self.plans[i].T for i in active])
             hit = (st, T[st.row_curve], stack.Tube([self.plans[i].ref for i in active]))
@@ -510,8 +515,8 @@ class _Run:
             f_rows = f[st.row_curve]
             L, rhs = stack.step_system(self.flow, st, q, P, tau * T_rows * f_rows,
                                        tau * self.mu * f_rows, anchor)
-            rows = self._rows(active, st.layout, exact=False,
-                              lengths=(st.split(st.length_gradients(q)), st.lengths(P)))
+            lengths = None if self.mode == "free" else (st.split(st.length_gradients(q)), st.lengths(P))
+            rows = self._rows(active, st.layout, exact=False, lengths=lengths)
             C, d = rows.matrix()
             try:
                 return [x.copy() for x in st.split(stack.solve_kkt(L, rhs, C, d))]
