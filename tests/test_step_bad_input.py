@@ -91,6 +91,10 @@ def _variants() -> dict:
                   UnreadableInput, "reference cycle"),
         "overflow": (t.replace("(3.0,2.0,1.0)", "(3.0,1.E400,1.0)"), UnreadableInput,
                      "non-finite real '1.E400' in #12"),
+        # a pcurve's line with this magnitude never returns from the OCCT reader
+        "huge_vector": (t.replace("#9990=", "#30=DIRECTION('',(1.0,0.0));\n"
+                                  "#31=VECTOR('',#30,-1.E200);\n#9990="), UnreadableInput,
+                        "VECTOR magnitude -1.E200 in #31 is beyond OCCT's infinity"),
         "eight_bit_syntax": (t.encode().replace(b"#101=B_SPLINE", b"#101=B_\xd1PLINE"),
                              UnreadableInput, "byte 0xd1 at offset"),
         "long_mantissa": (t.replace("(3.0,2.0,1.0)", "(3.0," + "9" * 400 + ".,1.0)"),

@@ -10,7 +10,7 @@ collects the facts the reader needs to account for every curve afterwards:
   a code page given or detected (:mod:`.encoding`); well-formed ``\\X\\``,
   ``\\X2\\``/``\\X4\\`` string escapes;
 * the instance graph of the DATA section: no dangling reference, no reference cycle
-  (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``);
+  (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``), VECTOR magnitudes within OCCT's infinity;
 * curve entities counted by type (complex instances by their leading curve type), and
   the knots of every ``B_SPLINE_CURVE_WITH_KNOTS`` parsed as written.
 
@@ -54,6 +54,10 @@ _BIG_EXP = re.compile(r"[eE]\+?\d{3,}")
 _REAL_BEFORE = re.compile(r"[-+]?[0-9.]*$")
 _DIGITS_TO_0 = str.maketrans("123456789", "000000000")
 _LONG_NUMBER = re.compile(r"[-+]?\d{300,}\.?\d*(?:[eE][-+]?\d+)?")
+_VECTOR = re.compile(r"VECTOR\s*\(\s*''\s*,\s*#\d+\s*,\s*([-+0-9.eE]+)\s*\)", re.I)
+#: OCCT's Precision::Infinite(): a VECTOR longer than this is no geometry, and on one in a
+#: pcurve's line (a magnitude of 1e200) the OCCT reader never returns.
+OCCT_INFINITE = 2e100
 _NONFINITE = re.compile(r"(?<![A-Za-z0-9_.'])(?:NAN|INF|INFINITY)(?![A-Za-z0-9_(.])", re.I)
 _NUMLIST = re.compile(r"\(\s*([-+0-9.eE][-+0-9.eE,\s]*)\)")
 _BSPLINE_HEAD = re.compile(r"B_SPLINE_CURVE(?:_WITH_KNOTS)?\s*\(\s*(?:''\s*,\s*)?(\d+)\s*,"
@@ -244,7 +248,8 @@ def _leading_type(body: str) -> str:
 
 def _check_reals(path, data, ids, starts):
     """Reals that overflow (exponents of 3+ digits and mantissas of 300+ digits are
-    parsed: OCCT turns them into inf and may never return) and NAN/INF words."""
+    parsed: OCCT turns them into inf and may never return), NAN/INF words, and VECTOR
+    magnitudes beyond OCCT's infinity."""
     import bisect
     bad = []
     for m in _BIG_EXP.finditer(data):
@@ -269,6 +274,16 @@ def _check_reals(path, data, ids, starts):
         bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(0)))
     if bad:
         _fail(path, f"non-finite real {bad[0][1]!r} in {_ids_text([i for i, _ in bad])}")
+    for m in _VECTOR.finditer(data):
+        try:
+            magnitude = abs(float(m.group(1)))
+        except ValueError:
+            continue
+        if magnitude > OCCT_INFINITE:
+            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(1)))
+    if bad:
+        _fail(path, f"VECTOR magnitude {bad[0][1]} in {_ids_text([i for i, _ in bad])} is "
+                    f"beyond OCCT's infinity ({OCCT_INFINITE:g})")
 
 
 def _check_graph(path, ids, bodies):
