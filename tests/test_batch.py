@@ -351,14 +351,17 @@ FULL = REQUIRE or os.environ.get("WIREFRAME_FAIR_FULL_BATCH") == "1"
 @pytest.mark.slow
 @pytest.mark.skipif(not FULL, reason="full-corpus batch runs in CI (or WIREFRAME_FAIR_FULL_BATCH=1)")
 def test_full_corpus_batch_then_resume(tmp_path):
-    """The whole corpus in one ``fair`` batch (read, fair with the default options,
-    verified write, report per file): every file in the summary, readable ones faired,
-    unreadable ones failed with their reason; then ``--resume`` does no work."""
+    """The whole corpus in one ``convert`` batch (read, write, verify per file, each
+    in its worker): every file in the summary, readable ones written, unreadable ones
+    failed with their reason; then ``--resume`` does no work. (The ``fair`` job is the
+    same batch machinery, tested on SMALL above; fairing every corpus file is
+    tests/test_fair_corpus.py and benchmarks/bench_fair_vs_io.py.)"""
     root = corpus_dir()
     rows = {r["file"]: r for r in corpus_manifest()}
     out = tmp_path / "out"
     t0 = time.perf_counter()
-    s = batch([root], out, recursive=True, job="fair", jobs=2, timeout=600)
+    keep = {"keep_knots": True}  # polynomial curves as read: the batch, not the fit, is tested
+    s = batch([root], out, options=keep, recursive=True, job="convert", jobs=2, timeout=600)
     first = time.perf_counter() - t0
     assert sorted(e["relative"] for e in s["files"]) == sorted(rows) and len(rows) == 60
     for e in s["files"]:
@@ -367,13 +370,13 @@ def test_full_corpus_batch_then_resume(tmp_path):
             assert e["error"] and e["exit_code"] in (3, 4, 5, 6), e
         else:
             assert Path(e["output"]).is_file() and e["curves"] > 0
-            assert Path(e["report"]).is_file()  # the fair job writes a report per file
         if rows[e["relative"]]["reads_ok"] == "False":
             assert e["status"] == "failed", e["relative"]
     ok_share = s["totals"]["ok"] / 60
     assert ok_share >= 0.75, [(e["relative"], e["error"]) for e in s["files"] if e["error"]]
     t0 = time.perf_counter()
-    again = batch([root], out, recursive=True, job="fair", jobs=2, timeout=600, resume=True)
+    again = batch([root], out, options=keep, recursive=True, job="convert", jobs=2, timeout=600,
+                  resume=True)
     resumed = time.perf_counter() - t0
     for a, b in zip(s["files"], again["files"]):  # failures are retried, never skipped
         assert b["status"] in (("skipped",) if a["status"] == "ok" else ("ok", "failed")), b

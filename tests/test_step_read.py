@@ -185,7 +185,9 @@ def test_precheck_is_fast_on_the_largest_file():
     assert path.stat().st_size > 5e6
     t0 = time.process_time()  # CPU time: robust when the machine is shared
     info = precheck(path)
-    assert time.process_time() - t0 < 1.0
+    # a guard against a quadratic pass over 5 MB (that took minutes), not the measurement:
+    # about 0.6 s CPU on an idle machine (docs/step-io.md), more under a shared one's load
+    assert time.process_time() - t0 < 5.0
     assert info.curve_counts["EDGE_CURVE"] == 2273
     assert len(info.ids) == info.n_entities == len(info.types)
 
