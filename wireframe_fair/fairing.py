@@ -836,10 +836,15 @@ class _Run:
             CC = (CW @ C.T).tocsc()
             # rows that are dependent up to round-off (a straight curve between joins that
             # are almost in line) must not blow the correction up: a ridge, with the
-            # Newton iterations recovering the exactness of the consistent rows
-            ridge = 1e-10 * max(float(np.abs(CC.diagonal()).max()), 1e-300)
+            # Newton iterations recovering the exactness of the consistent rows. The ridge
+            # is relative to each row's own diagonal: a row whose poles the metric holds
+            # stiffly (the first leg over a micro-span of a hooked fit) is still met
+            dg = np.abs(CC.diagonal())
+            s = 1.0 / np.sqrt(np.where(dg > 1e-300, dg, 1.0))
+            S = sp.diags(s)
             try:
-                y = spla.splu(CC + ridge * sp.identity(CC.shape[0], format="csc")).solve(r)
+                y = s * spla.splu((S @ CC @ S + 1e-10 * sp.identity(CC.shape[0])).tocsc()
+                                  ).solve(s * r)
             except RuntimeError as exc:
                 raise ConstraintError(net.singular_message(C, rows.labels)) from exc
             z = z + CW.T @ y
