@@ -250,3 +250,20 @@ def test_curve_order_is_kept_with_interleaved_parts(tmp_path):
     got = read_step(out)
     assert [c.name for c in got.curves] == [f"c{i}" for i in range(5)]
     assert [c.part for c in got.curves] == ["A", "B", "A", "wireframe", "B"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_outputs_get_the_mode_a_new_file_gets(tmp_path, umask):
+    """Written whole via a temporary file (created 0600), the outputs still end with
+    ``0666 & ~umask`` like any file a program creates, so a team can read them."""
+    from wireframe_fair.report import write_text_atomic
+
+    old = os.umask(umask)
+    try:
+        write_step(_wf(), tmp_path / "out.step")
+        write_text_atomic("{}", tmp_path / "report.json")
+    finally:
+        os.umask(old)
+    for name in ("out.step", "report.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.step", "report.json"]

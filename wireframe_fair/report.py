@@ -19,12 +19,11 @@ import enum
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from . import metrics
+from . import files, metrics
 from .errors import InvalidInput, UnreadableInput, WriteFailed
 from .fairness_bound import PLANE_FRACTION, assess
 
@@ -225,22 +224,12 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
 
 
 def write_bytes_atomic(data: bytes, path) -> Path:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace``: the target is
-    either the old file or the complete new one, never a partial file."""
-    path = Path(path)
-    tmp = None
+    """Write ``data`` to ``path`` whole or not at all (:mod:`.files`); a failure is a
+    :class:`WriteFailed` naming the file."""
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        return files.write_bytes_atomic(data, path)
     except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=path) from exc
-    return path
+        raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=Path(path)) from exc
 
 
 def write_text_atomic(text: str, path) -> Path:

@@ -19,7 +19,8 @@ import hashlib
 import io
 import json
 import os
-import tempfile
+
+from .. import files
 
 __all__ = ["ENTRY_KEYS", "METRIC_KEYS", "new_entry", "sha256_file", "options_hash",
            "sidecar_path", "write_sidecar", "up_to_date", "totals", "write_json_atomic",
@@ -102,18 +103,9 @@ def totals(entries: list[dict]) -> dict:
 
 
 def write_text_atomic(path: str, text: str) -> None:
-    """Write via a temporary file in the same folder and ``os.replace`` (never partial)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``text`` (UTF-8) whole or not at all (:mod:`..files`), creating the folder."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    files.write_bytes_atomic(text.encode("utf-8"), path)
 
 
 def write_json_atomic(path: str, value) -> None:

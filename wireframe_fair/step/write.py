@@ -19,13 +19,13 @@ rescales by ``unit_mm`` ratios).
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import WireframeFairError, WriteFailed
+from ..files import publish, temp_beside
 from ..tolerances import TOL
 from ..wireframe import Wireframe
 
@@ -153,8 +153,7 @@ def _temp_in(directory: str, path: str) -> str:
     if not os.path.isdir(directory):
         raise WriteFailed("output directory does not exist", path=path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
-                                   dir=directory)
+        fd, tmp = temp_beside(path)
     except OSError as exc:
         raise WriteFailed(f"output directory not writable: {exc.strerror}", path=path) from exc
     os.close(fd)
@@ -186,7 +185,7 @@ def write_step(wireframe: Wireframe, path, *, schema: str | None = None,
         except OSError as exc:  # a full disk (ENOSPC), a file size limit (EFBIG), EROFS...
             raise WriteFailed(f"cannot write: {exc.strerror or exc}", path=path) from exc
         worst, reread = _verify(tmp, wireframe, unit_name, scale) if verify else (_text_only(tmp), None)
-        os.replace(tmp, path)
+        publish(tmp, path)
     except WriteFailed as exc:
         exc.path = exc.path or path
         raise
