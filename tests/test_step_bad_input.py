@@ -17,7 +17,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import corpus_dir
+from conftest import ROOT, corpus_dir
 from wireframe_fair import CurveRecord, NurbsData, Wireframe
 from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
 from wireframe_fair.step import read_step, write_step
@@ -308,3 +308,20 @@ def test_a_crash_at_the_memory_limit_is_reported_as_the_limit():
     assert at_limit.startswith("memory limit of 64 MB exceeded") and "SIGSEGV" in at_limit
     below = _died(-signal.SIGSEGV, {"memory_mb": 4096}, peak_mb=850.0)["error"]
     assert below == "OCCT reader crashed (SIGSEGV)"
+
+
+def test_fair_on_a_knot_at_the_largest_double_says_one_line(tmp_path):
+    """A knot at 1.8e308 (the fuzzer's mutant 8847) reads; fairing it either works or
+    ends with one line and a documented exit code, never numpy's floating-point warnings,
+    and leaves no output behind."""
+    src = (ROOT / "cases/fixed_points/input.step").read_text(encoding="utf-8")
+    t = src.replace("283.07406509929,310.59730474907)", "283.07406509929,1.7976931348623157E308)")
+    assert t != src
+    path = _write(tmp_path, "huge_knot", t)
+    out = tmp_path / "out.step"
+    res = _cli("fair", path, "-o", str(out))
+    assert res.returncode in (0, 6), res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == (0 if res.returncode == 0 else 1), res.stderr
+    assert "Warning" not in res.stderr and "Traceback" not in res.stderr
+    assert out.exists() == (res.returncode == 0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from .errors import EXIT_INTERRUPTED, WireframeFairError
 
@@ -87,7 +88,13 @@ def main(argv=None) -> int:
         return 2
     debug = getattr(args, "debug", False)
     try:
-        return int(args._run(args) or 0)
+        if debug:
+            return int(args._run(args) or 0)
+        # floating-point warnings of degenerate input (a zero-length leg, a knot at
+        # 1e308) are not for the user: what went wrong is the one-line error below
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args._run(args) or 0)
     except WireframeFairError as exc:
         if debug:
             raise
