@@ -167,7 +167,7 @@ def test_long_runs_stay_regular_and_finite(fid):
 def test_blow_up_is_an_error_not_a_nan_curve():
     c = wf.BSplineCurve.circle(1.0, 16)
     with pytest.raises(wf.FlowBlowUp):  # the curvature flow shrinks a circle to a point at t=1/2
-        wf.evolve(c, "3.1", 0.6, rtol=1e-6)
+        wf.evolve(c, "3.1", 0.6, rtol=1e-4)
 
 
 def test_a_singular_step_block_names_its_curve():

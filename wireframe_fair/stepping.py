@@ -248,17 +248,17 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     t, k, rejected = 0.0, 0, 0
     yield State(t, curve, 0.0, 0, 0, 0.0, 0.0)
     while k < max_steps:
+        if t_end is not None and t >= t_end * (1 - 1e-14):
+            return
+        if tau < 1e-14 * T:  # shrunk by rejections or by accepted steps alike
+            raise FlowBlowUp(f"the step size collapsed to {tau:.3g} at t={t:.6g} (step {k}); "
+                             "the flow is too stiff or blowing up")
         if t_end is not None:
-            if t >= t_end * (1 - 1e-14):
-                return
             tau = min(tau, t_end - t)
         P_new, err = _advance(flow, curve, tau, cons, ctx, scheme, need_error=rtol is not None and dt is None)
         if dt is None and err > rtol:
             rejected += 1
             tau *= max(0.2, 0.9 * math.sqrt(rtol / err))
-            if tau < 1e-14 * T:
-                raise FlowBlowUp(f"the step size collapsed to {tau:.3g} at t={t:.6g} (step {k}); "
-                                 "the flow is too stiff or blowing up")
             continue
         _check(P_new, size0, t + tau, k + 1, curve)
         vel = float(np.abs(P_new - curve.control).max()) / tau
