@@ -10,7 +10,8 @@ collects the facts the reader needs to account for every curve afterwards:
   a code page given or detected (:mod:`.encoding`); well-formed ``\\X\\``,
   ``\\X2\\``/``\\X4\\`` string escapes;
 * the instance graph of the DATA section: no dangling reference, no reference cycle
-  (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``), VECTOR magnitudes within OCCT's infinity;
+  (a self-referencing entity crashes the OCCT transfer), finite reals (``1.E400``),
+  VECTOR magnitudes within OCCT's infinity;
 * curve entities counted by type (complex instances by their leading curve type), and
   the knots of every ``B_SPLINE_CURVE_WITH_KNOTS`` parsed as written.
 
@@ -251,6 +252,10 @@ def _check_reals(path, data, ids, starts):
     parsed: OCCT turns them into inf and may never return), NAN/INF words, and VECTOR
     magnitudes beyond OCCT's infinity."""
     import bisect
+
+    def owner(pos):  # the id of the entity whose text holds position ``pos``
+        return ids[max(0, bisect.bisect_right(starts, pos) - 1)]
+
     bad = []
     for m in _BIG_EXP.finditer(data):
         mant = _REAL_BEFORE.search(data, max(0, m.start() - 40), m.start()).group(0)
@@ -260,7 +265,7 @@ def _check_reals(path, data, ids, starts):
         except ValueError:
             continue
         if not finite:
-            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], tok))
+            bad.append((owner(m.start()), tok))
     long_runs = "0" * 300 in data.translate(_DIGITS_TO_0)  # fast test before the regex
     for m in (_LONG_NUMBER.finditer(data) if long_runs else ()):  # 1e309 in digits: inf
         try:
@@ -268,10 +273,10 @@ def _check_reals(path, data, ids, starts):
         except ValueError:
             continue
         if not finite:
-            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)],
+            bad.append((owner(m.start()),
                         m.group(0)[:12] + f"...({len(m.group(0))} characters)"))
     for m in _NONFINITE.finditer(data):
-        bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(0)))
+        bad.append((owner(m.start()), m.group(0)))
     if bad:
         _fail(path, f"non-finite real {bad[0][1]!r} in {_ids_text([i for i, _ in bad])}")
     for m in _VECTOR.finditer(data):
@@ -280,7 +285,7 @@ def _check_reals(path, data, ids, starts):
         except ValueError:
             continue
         if magnitude > OCCT_INFINITE:
-            bad.append((ids[max(0, bisect.bisect_right(starts, m.start()) - 1)], m.group(1)))
+            bad.append((owner(m.start()), m.group(1)))
     if bad:
         _fail(path, f"VECTOR magnitude {bad[0][1]} in {_ids_text([i for i, _ in bad])} is "
                     f"beyond OCCT's infinity ({OCCT_INFINITE:g})")

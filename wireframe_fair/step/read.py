@@ -261,8 +261,9 @@ def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOU
     info = precheck(path, codepage)
     plain = _run_reader(path, timeout, memory_mb, info)
     losses, problems = [], []
-    if info.encoding.note():
-        problems.append(info.encoding.note())
+    note = info.encoding.note()
+    if note:
+        problems.append(note)
     _model_losses(info, plain, losses, problems)
     curves = _check_curves([_record(info, plain, c) for c in plain.get("curves", [])], losses)
     if plain.get("n_model_entities") != info.n_entities:
@@ -273,7 +274,7 @@ def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOU
         losses.append((eid, f"#{eid} {info.type_of(eid)}: no curve obtained"))
     losses = _dedupe(losses)
     counts["lost"] = len(losses)
-    problems.insert(1 if info.encoding.note() else 0, _explain(counts))
+    problems.insert(1 if note else 0, _explain(counts))
     problems.extend(why for _, why in losses)
     lost_text = (f"{len(losses)} curve(s) lost or invalid: "
                  f"{_ids_text({i for i, _ in losses}) or 'no entity ids'}; "
