@@ -102,9 +102,11 @@ def _options(args, job: str) -> dict:
         return FairOptions.from_toml(args.config).to_dict()
     else:
         options = _read_toml(args.config)
-    if getattr(args, "codepage", None):  # the convert job reads with it too
-        from ..options import checked_codepage
-        options["codepage"] = checked_codepage(args.codepage)
+    from .fair_cmd import codepage_of
+
+    codepage = codepage_of(args)  # the convert job reads with it too
+    if codepage:
+        options["codepage"] = codepage
     return options
 
 

@@ -16,8 +16,7 @@ import json
 import numpy as np
 
 from ..errors import FairingFailed, UsageError
-from ..options import checked_codepage
-from .fair_cmd import add_codepage_option
+from .fair_cmd import add_codepage_option, codepage_of
 
 SCHEMAS = {"as-read": None, "AP214": "AP214", "AP242": "AP242"}
 
@@ -104,9 +103,7 @@ def convert(args) -> dict:
     _check_args(args)
     from ..fit import fit_wireframe
     from ..step import read_step, write_step
-    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
-    codepage = checked_codepage(codepage) if codepage else None
-    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage_of(args))
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,
                               keep_knots=args.keep_degree, n_control=args.control,
                               fixed_every=args.fix_every, strict=getattr(args, "strict", False))

@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..errors import UsageError
-from ..options import DEFAULT_FLOW, FairOptions
+from ..options import DEFAULT_FLOW, FairOptions, checked_codepage
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
              "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18); "
@@ -63,6 +63,13 @@ def add_codepage_option(p) -> None:
     p.add_argument("--codepage", metavar="NAME",
                    help="code page of names held as raw 8-bit bytes (cp1251, windows-1252, "
                         "latin-1, shift_jis, gbk, euc-kr, ...; default: UTF-8, else detected)")
+
+
+def codepage_of(args) -> str | None:
+    """The checked codec name of ``--codepage`` (None when not given; callers may build
+    their own Namespace without it)."""
+    name = getattr(args, "codepage", None)
+    return checked_codepage(name) if name else None
 
 
 def options_from_args(args) -> FairOptions:

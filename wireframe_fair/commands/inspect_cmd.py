@@ -17,8 +17,7 @@ import json
 import numpy as np
 
 from ..errors import UsageError
-from ..options import checked_codepage
-from .fair_cmd import add_codepage_option
+from .fair_cmd import add_codepage_option, codepage_of
 
 
 def add_parser(subparsers):
@@ -101,9 +100,7 @@ def run(args) -> int:
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
     from ..graph import build_graph
-    codepage = getattr(args, "codepage", None)  # callers may build their own Namespace
-    codepage = checked_codepage(codepage) if codepage else None
-    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage)
+    wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage_of(args))
     graph = build_graph(wf, angle_deg=args.angle)
     doc = _document(wf, graph)
     if args.html:
