@@ -33,7 +33,7 @@ from . import network as net
 from .assembly import basis_at_gauss, quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
-from .fit import ArcLength, fit_curve
+from .fit import ArcLength, fit_curve, outside_tolerance
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
@@ -99,8 +99,9 @@ class FairResult:
 def _reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
     """The dense input polyline the tube is measured against: at least ``m`` points
     uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
-    Uniform in the parameter, a digitised curve's interpolant (parametric speed 0.17 to
-    16 on one curve) had chords whose sagitta put its own fit 0.15 outside a 0.05 tube."""
+    Uniform in arc length, not in the parameter: where the parametric speed varies a lot
+    (a digitised curve's interpolant), parameter-uniform chords cut corners by more than
+    the tolerance (docs/fairing.md "The tolerance is a bound")."""
     arc = ArcLength(geometry)
     if tol is not None and arc.length > 0:
         m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
@@ -153,8 +154,7 @@ def _fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.
     except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     if not r.max_deviation <= tol:
-        raise FairingFailed(f"curve {rec.label}: no fit within the tolerance {tol:.3g} (the best, "
-                            f"with {r.n_control} control points, deviates {r.max_deviation:.3g})")
+        raise FairingFailed(f"curve {rec.label}: {outside_tolerance(r, tol)}")
     curve = r.curve
     need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
@@ -1157,16 +1157,17 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
             ang = max(ang, tangent_angle_deg(outdir(wf, a, ea, True), -outdir(wf, b, eb, True)))
         return ang
 
+    def target(c, e, vertex):
+        if end_targets and (c, e) in end_targets:
+            return end_targets[(c, e)]
+        return targets[vertex] if targets else graph.vertices[vertex]
+
     out = []
     for j in graph.joins:
         v = graph.vertices[j.vertex]
         ends = j.ends
-        def target(c, e):
-            if end_targets and (c, e) in end_targets:
-                return end_targets[(c, e)]
-            return targets[j.vertex] if targets else v
-        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e] - target(c, e)))
-                      for c, e in ends)
+        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
+                                           - target(c, e, j.vertex))) for c, e in ends)
         if j.is_pair:
             (a, ea), (b, eb) = ends
             g1 = (a, ea) in partner

@@ -34,8 +34,8 @@ from .nurbs import NurbsData
 from .tolerances import TOL
 from .wireframe import Wireframe
 
-__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact", "deviation",
-           "ArcLength", "clamp_to_domain"]
+__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact",
+           "outside_tolerance", "deviation", "ArcLength", "clamp_to_domain"]
 
 #: Tangent jump (rad) above which an input break is a kink (C0 knot + fixed point).
 KINK_RAD = 1e-6
@@ -146,8 +146,8 @@ class ArcLength:
         uq = (self.grid[:-1, None] + h[:, None] * xg).ravel()
         cell = (np.linalg.norm(g(uq, 1), axis=1).reshape(h.size, -1) * wg).sum(axis=1) * h
         # one-sided speeds at the cell ends: at a knot of continuity <= C1 the speed may
-        # jump (to 0 next to a zero-length span), and one value per node made S(u) wrong
-        # by whole cells next to it (the closed degree-6 curve of issue 15)
+        # jump (to 0 next to a zero-length span), and one value per node makes S(u)
+        # wrong by whole cells next to it
         start, end = self._end_speeds(g)
         self.speed = np.append(start, end[-1])
         self.table = np.concatenate([[0.0], np.cumsum(cell)])
@@ -350,8 +350,8 @@ def _breaks(g: NurbsData, arc: ArcLength) -> tuple[np.ndarray, np.ndarray]:
 
 def _distinct_breaks(s, kink, u):
     """Breaks at distinct arc lengths, away from the ends: input knots a zero-length span
-    apart (its poles coincide: the closed degree-6 curve of issue 15 has one between two
-    C0 knots) are one break of the curve, a kink if either is; a break within
+    apart (its poles coincide, as at the seam of a closed curve assembled from pieces)
+    are one break of the curve, a kink if either is; a break within
     :data:`END_GAP` of an end is the end itself. Two fitted breaks at one ``s`` would give
     a knot of multiplicity up to ``2 degree``, where no fit exists at any count."""
     inside = (s > END_GAP) & (s < 1.0 - END_GAP)
@@ -792,8 +792,7 @@ def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degre
                           fixed_params=(fixed_params or {}).get(i),
                           fixed_points=(fixed_points or {}).get(i))
             if n_control is None and not r.within_tolerance:
-                reason = (f"no fit within the tolerance {tol:.3g} (the best, with "
-                          f"{r.n_control} control points, deviates {r.max_deviation:.3g})")
+                reason = outside_tolerance(r, tol)
         except (UsageError, FairingFailed) as exc:
             reason = exc.message
         if reason is not None:
@@ -805,6 +804,12 @@ def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degre
         results.append(r)
         curves.append(rec.with_geometry(NurbsData.from_bspline(r.curve)))
     return wireframe.with_curves(curves), results
+
+
+def outside_tolerance(result: FitResult, tol: float) -> str:
+    """Why ``result``, the best fit found, is not used: it deviates more than ``tol``."""
+    return (f"no fit within the tolerance {tol:.3g} (the best, with {result.n_control} "
+            f"control points, deviates {result.max_deviation:.3g})")
 
 
 def kept_exact(g: NurbsData, tol: float, reason: str) -> FitResult:

@@ -35,13 +35,13 @@ def node_name(state: str, index: int, name: str) -> str:
     return f"{state}/{index:04d} {name}"
 
 
-def _line_path(points: np.ndarray, metadata: dict, centre: np.ndarray, lo: bool = True):
+def _line_path(points: np.ndarray, metadata: dict, centre: np.ndarray):
     from trimesh.path import Path3D
     from trimesh.path.entities import Line
 
     local = points - centre
     hi = local.astype(np.float32)
-    attrs = {LO_ATTRIBUTE: (local - hi.astype(np.float64)).astype(np.float32)} if lo else {}
+    attrs = {LO_ATTRIBUTE: (local - hi.astype(np.float64)).astype(np.float32)}
     return Path3D(entities=[Line(np.arange(len(points)))], vertices=hi.astype(np.float64),
                   metadata=metadata, process=False, vertex_attributes=attrs)
 
