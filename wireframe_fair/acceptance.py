@@ -47,8 +47,7 @@ BOUNDS = {"g1_angle_deg": 1e-6, "position_rel": 1e-9, "untouched_rel": 1e-9,
 
 
 #: growth of a gap between two ends (fraction of the diagonal) that is round-off of the
-#: written coordinates, not an opening: wing_fuselage.step's untouched gaps of 1.1e-6
-#: read back up to 6.2e-17 of the diagonal wider
+#: written coordinates (16 significant digits), not an opening
 ROUND_OFF_REL = 1e-12
 
 

@@ -1,11 +1,11 @@
 """Where each faired curve end goes at a vertex, so that no join opens.
 
 The graph merges curve ends transitively (:mod:`.graph`), so one vertex may hold ends
-spread over much more than any two of them are apart: on a 300-curve part eight ends
-met at one vertex spread over 1.7e-4 mm, two of them 1.5e-7 mm apart. Ends of curves
-that are not faired (lines, circles, curves kept as their input) stay where they are; a
-faired end moved to one of them, or to the mean, can leave a partner it met within
-OCCT's confusion distance (1e-7 mm) 1.7e-4 mm away.
+spread over much more than any two of them are apart. Ends of curves that are not
+faired (lines, circles, curves kept as their input) stay where they are; a faired end
+moved to one of them, or to the mean, can end farther from a partner than OCCT's
+confusion distance although it met it in the input (docs/fairing.md "A join never
+opens").
 
 :func:`end_targets` places every faired end of one vertex so that every pair of ends
 there is at most as far apart as in the input (or :data:`SLACK` of the model's

@@ -495,9 +495,8 @@ ARC_SEEDS, MAX_SEEDS = 20000, 400000
 def _arc_dense(curve, u) -> np.ndarray:
     """``u`` with every cell whose chord is longer than ``1 / ARC_SEEDS`` of the polygon
     length cut evenly: seeds uniform in the parameter are sparse where the parametric
-    speed is high (a digitised curve's interpolant: speed 0.17 to 16 on one curve), and
-    a point there was seeded on a wrong branch of a noise loop and measured 0.116 from a
-    curve it lies 3e-4 from."""
+    speed is high, and a point there can be seeded on a wrong branch of a loop and
+    measured far from a curve it lies on (docs/fairing.md "The tolerance is a bound")."""
     x = derivatives3(curve, u)[0]
     chord = np.linalg.norm(np.diff(x, axis=0), axis=1)
     total = float(chord.sum())
