@@ -4,8 +4,9 @@
 page (a fresh tab, the Debian chromium through playwright, the flags of
 tests/test_viewer.py), and prints one Markdown row per page: size, curves, the time
 until the 3-D view has drawn (``body[data-view-ready]``, i.e. plotly's first frame),
-the time to select a curve from its table row until the page says so, and the part of
-it in the page's script (highlight restyle + curvature plot; the rest is drawing), console
+the time from a click on a curve's table row to the next frame drawn, and the part of
+it in the page's script (highlight + curvature plot + table; the rest is drawing), how the
+highlight was drawn (``overlay``: a 2-D canvas over the WebGL view), console
 errors and network requests, and the CPU seconds the browser's processes spent to open
 the page (all of them: renderer, software GL, ...; on a shared machine the wall times
 grow with the load, the CPU time much less); "parsed" is when the page's script starts (HTML and
@@ -54,6 +55,15 @@ def _browser_cpu() -> float:
     return total
 
 
+_SELECT = """(i) => new Promise(done => {
+  const t0 = performance.now();
+  document.querySelector(`tr[data-curve='${i}']`).click();
+  const t1 = performance.now();
+  requestAnimationFrame(() => requestAnimationFrame(() =>
+    done([(performance.now() - t0) / 1e3, (t1 - t0) / 1e3, window.wfTimings.highlightPath || ""])));
+})"""
+
+
 def measure(ctx, path: Path, shots: Path | None, select: int | None, show=()) -> dict:
     page = ctx.new_page()
     errors, requests = [], []
@@ -78,11 +88,9 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None, show=()) ->
         page.wait_for_timeout(1500)
         _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}.png")
     i = min(select or 0, n - 1)
-    t1 = time.perf_counter()
-    page.locator(f"tr[data-curve='{i}']").click()
-    page.wait_for_function(f"document.body.dataset.selected === '{i}'", timeout=600_000)
-    selected = time.perf_counter() - t1
-    select_js = page.evaluate("window.wfTimings.select") / 1e3
+    # a click on the curve's table row, timed in the page until the frame after it is drawn
+    selected, select_js, path_ = page.evaluate(_SELECT, i)
+    assert page.evaluate("document.body.dataset.selected") == str(i)
     if shots:
         page.wait_for_timeout(2000)
         _small_png(page.locator("#wf-view-section").screenshot(), shots / f"{path.stem}_selected.png")
@@ -91,7 +99,7 @@ def measure(ctx, path: Path, shots: Path | None, select: int | None, show=()) ->
     return {"page": path.name, "MB": path.stat().st_size / 1e6, "curves": n, "open_s": opened,
             "select_s": selected, "errors": len(errors), "requests": len(net),
             "parsed_s": timings["start"] / 1e3, "drawn_s": timings["drawn"] / 1e3,
-            "segments": segments, "cpu_s": cpu, "select_js_s": select_js}
+            "segments": segments, "cpu_s": cpu, "select_js_s": select_js, "highlight": path_}
 
 
 def main(argv=None) -> int:
@@ -109,8 +117,8 @@ def main(argv=None) -> int:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; Chromium {CHROMIUM}")
     print("| page | size [MB] | curves | segments drawn | parsed [s] | view drawn [s] | "
           "open (driver) [s] | browser CPU to open [s] | select a curve [s] | of which script [s] | "
-          "console errors | requests |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "highlight | console errors | requests |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
             tempfile.mkdtemp(prefix="wf-bench-"), executable_path=CHROMIUM,
@@ -120,7 +128,8 @@ def main(argv=None) -> int:
                         args.show)
             print(f"| {r['page']} | {r['MB']:.1f} | {r['curves']} | {r['segments']} | "
                   f"{r['parsed_s']:.1f} | {r['drawn_s']:.1f} | {r['open_s']:.1f} | {r['cpu_s']:.1f} | "
-                  f"{r['select_s']:.2f} | {r['select_js_s']:.2f} | {r['errors']} | {r['requests']} |",
+                  f"{r['select_s']:.2f} | {r['select_js_s']:.2f} | {r['highlight']} | {r['errors']} | "
+                  f"{r['requests']} |",
                   flush=True)
         ctx.close()
     return 0

@@ -260,6 +260,56 @@ def test_sample_page_controls_tables_sort_and_comb_scale(run, browser):
     o.page.close()
 
 
+def _near(mask, other, px=3):
+    """Fraction of ``mask``'s pixels within ``px`` pixels of one of ``other``'s."""
+    from scipy.ndimage import distance_transform_edt
+
+    return float(np.mean(distance_transform_edt(~other)[mask] <= px))
+
+
+def test_selected_curve_is_drawn_over_itself_as_the_camera_moves(run, browser):
+    """The selection is drawn on a 2-D canvas over the WebGL view (restyling one trace
+    redraws the whole part): its pixels must lie on the selected curve as WebGL draws
+    it, at the first camera and after an orbit and a zoom."""
+    d, report = run
+    o = Opened(browser, d / "report.html")
+    page = o.page
+    i = next(k for k, c in enumerate(report["curves"]) if c["faired"])
+    # only the selected curve's own trace is drawn by WebGL: before, combs, joins hidden
+    for box in ("before", "combsAfter", "joins"):
+        page.locator(f"input[data-show='{box}']").uncheck()
+    page.locator(f"tr[data-curve='{i}']").click()
+    assert page.evaluate("window.wfTimings.highlightPath") == "overlay"
+    status = page.evaluate(
+        f"JSON.parse(document.getElementById('wf-data').textContent).curves[{i}].status")
+    others = [t for t in page.evaluate("document.getElementById('wf-view').data.map(t => t.name)")
+              if t.startswith("after: ") and t != f"after: {status}"]
+    page.evaluate("(names) => { const gd = document.getElementById('wf-view');"
+                  " const idx = gd.data.map((t, k) => names.includes(t.name) ? k : -1).filter(k => k >= 0);"
+                  " if (idx.length) Plotly.restyle(gd, {visible: false}, idx);"
+                  " return Plotly.relayout(gd, {'scene.xaxis.visible': false, 'scene.yaxis.visible': false,"
+                  " 'scene.zaxis.visible': false, showlegend: false}); }", others)
+    where = []
+    cameras = [None, {"eye": {"x": -1.6, "y": 0.4, "z": 0.9}},
+               {"eye": {"x": 0.5, "y": -0.7, "z": 0.6}}]
+    for cam in cameras:
+        if cam is not None:
+            page.evaluate("(c) => Plotly.relayout('wf-view', {'scene.camera': c})", cam)
+        page.wait_for_timeout(500)
+        sel = _magenta(o.view_png())
+        page.evaluate("document.getElementById('wf-highlight').style.visibility = 'hidden'")
+        img = o.view_png()
+        page.evaluate("document.getElementById('wf-highlight').style.visibility = ''")
+        ink = np.any(img < 0.8, axis=2)
+        assert sel.sum() > 20 and ink.sum() > 20, (cam, status)
+        assert _near(sel, ink) > 0.95, (cam, _near(sel, ink))
+        where.append(sel)
+    # the camera moves did move the drawn selection
+    assert _near(where[1], where[0], 1) < 0.5 and _near(where[2], where[1], 1) < 0.5
+    assert o.errors == [] and o.network() == []
+    o.page.close()
+
+
 @pytest.mark.corpus
 def test_corpus_pages_in_chromium(browser, tmp_path):
     """A faired corpus part, and the inspect page of a part with ~400 free-form curves

@@ -5,6 +5,7 @@
 (function () {
   "use strict";
   // the tables come after this script in the page: start once the document is parsed
+  // (drawing while the tables are parsed makes the page ready later)
   if (document.readyState === "loading") document.addEventListener("DOMContentLoaded", main);
   else main();
   function main() {
@@ -104,7 +105,7 @@
       marker: {size: D.joins.length > 300 ? 2 : 3, color: sty[0], symbol: sty[1]}},
       "joins", ks.map(function (k) { return -2 - k; }));
   });
-  var hl = traces.length;
+  var hl = traces.length, NONE = {x: [], y: [], z: [], own: []};  // restyled where no overlay
   traces.push({type: "scatter3d", mode: "lines", name: "selected", x: [], y: [], z: [], showlegend: false,
     hoverinfo: "none", line: {color: HIGHLIGHT, width: 7}});
   owners.push([]);
@@ -154,12 +155,74 @@
       xaxis: {title: {text: "s" + u}}, yaxis: {title: {text: "k" + (D.unit ? " [1/" + D.unit + "]" : "")}, rangemode: "tozero"}},
       {displaylogo: false, responsive: true});
   }
+  // The selected curve is drawn on a 2-D canvas over the WebGL one, projected with the
+  // scene's own camera each time it moves: restyling a trace makes plotly re-convert and
+  // redraw every segment of the part. Plotly.restyle is the fallback where the scene's
+  // camera is not exposed.
+  var sel = NONE, overlay = null, overlayKey = "";
+  function glScene() {
+    var s = gd._fullLayout && gd._fullLayout.scene && gd._fullLayout.scene._scene;
+    return s && s.glplot && s.glplot.cameraParams && s.dataScale && s.container ? s : null;
+  }
+  function highlight(p) {
+    sel = p;
+    owners[hl] = p.own;
+    if (glScene()) { T.highlightPath = "overlay"; overlayKey = ""; drawOverlay(); return; }
+    gd.data[hl].x = p.x; gd.data[hl].y = p.y; gd.data[hl].z = p.z;
+    Plotly.restyle(gd, {x: [p.x], y: [p.y], z: [p.z]}, [hl]);
+    T.highlightPath = "restyle";
+  }
+  function drawOverlay() {
+    var scene = glScene();
+    if (!scene) return;
+    var cp = scene.glplot.cameraParams, box = scene.container, w = box.clientWidth, h = box.clientHeight;
+    var key = [w, h].concat(Array.from(cp.view), Array.from(cp.projection), Array.from(cp.model)).join();
+    if (key === overlayKey) return;
+    overlayKey = key;
+    if (!overlay || overlay.parentNode !== box) {
+      overlay = document.createElement("canvas");
+      overlay.id = "wf-highlight";
+      overlay.style.cssText = "position:absolute;left:0;top:0;pointer-events:none";
+      box.appendChild(overlay);
+    }
+    var r = window.devicePixelRatio || 1;
+    if (overlay.width !== Math.round(w * r) || overlay.height !== Math.round(h * r)) {
+      overlay.width = Math.round(w * r); overlay.height = Math.round(h * r);
+      overlay.style.width = w + "px"; overlay.style.height = h + "px";
+    }
+    var g = overlay.getContext("2d"), ds = scene.dataScale;
+    g.setTransform(r, 0, 0, r, 0, 0);
+    g.clearRect(0, 0, w, h);
+    var m = mul(cp.projection, mul(cp.view, cp.model)), open = false;
+    g.beginPath();
+    for (var i = 0; i < sel.x.length; i++) {
+      if (sel.x[i] === null) { open = false; continue; }
+      var x = sel.x[i] * ds[0], y = sel.y[i] * ds[1], z = sel.z[i] * ds[2];
+      var cw = m[3] * x + m[7] * y + m[11] * z + m[15];
+      if (!(cw > 0)) { open = false; continue; }  // behind the eye
+      var px = (1 + (m[0] * x + m[4] * y + m[8] * z + m[12]) / cw) * w / 2;
+      var py = (1 - (m[1] * x + m[5] * y + m[9] * z + m[13]) / cw) * h / 2;
+      if (open) g.lineTo(px, py); else g.moveTo(px, py);
+      open = true;
+    }
+    g.lineWidth = 4; g.lineJoin = "round"; g.lineCap = "round"; g.strokeStyle = HIGHLIGHT;
+    g.stroke();
+  }
+  function mul(a, b) {  // 4 x 4, column-major as WebGL takes them
+    var c = new Float64Array(16);
+    for (var i = 0; i < 4; i++) for (var j = 0; j < 4; j++) {
+      var v = 0;
+      for (var k = 0; k < 4; k++) v += a[k * 4 + i] * b[j * 4 + k];
+      c[j * 4 + i] = v;
+    }
+    return c;
+  }
   function rows(i) { return document.querySelectorAll('tr[data-curve="' + i + '"]'); }
   function select(i, fromTable) {
     document.querySelectorAll("tr.wf-sel").forEach(function (r) { r.classList.remove("wf-sel"); });
     selected = i;
     if (i < 0) {
-      Plotly.restyle(gd, {x: [[]], y: [[]], z: [[]]}, [hl]);
+      highlight(NONE);
       info.replaceChildren(); var none = document.createElement("p");
       none.textContent = "No curve selected."; info.appendChild(none);
       Plotly.purge("wf-profile");
@@ -168,8 +231,7 @@
     }
     var t0 = performance.now();
     var p = polylines(D.hasAfter ? "after" : "before", [i]);
-    Plotly.restyle(gd, {x: [p.x], y: [p.y], z: [p.z]}, [hl]);
-    owners[hl] = p.own;
+    highlight(p);
     T.highlight = performance.now() - t0;
     showCurve(i);
     profile(i);
@@ -202,6 +264,7 @@
         else select(o);
       }, 0);
     });
+    (function follow() { drawOverlay(); requestAnimationFrame(follow); })();
     T.drawn = performance.now();
     document.body.dataset.viewReady = "1";
   });
