@@ -263,7 +263,6 @@ def test_metrics_of_a_100_pole_curve_take_milliseconds():
 def _occt_bspline_edges(path, limit):
     """B-spline edges of a real STEP file, read with OCCT directly: ``(Geom_BSplineCurve,
     NurbsData)`` pairs, both over the whole curve (no trimming involved)."""
-    from OCP.BRep import BRep_Tool
     from OCP.GeomAbs import GeomAbs_BSplineCurve
     from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.IFSelect import IFSelect_RetDone

@@ -214,7 +214,7 @@ def test_check_bounds_passes_in_bounds_and_names_violations(rep):
            "curves": {"curvature_extrema_out": {"max": 0}},
            "joins": {"angle_out_deg": {"max": 1e-6, "kind": "corner"}}}
     v = R.check_bounds(rep, bad)
-    assert f"summary.curves = 4 differs from eq 12" in v
+    assert "summary.curves = 4 differs from eq 12" in v
     assert f"summary.max_deviation = {s['max_deviation']!r} exceeds max {s['max_deviation'] / 2!r}" in v
     assert any("no field 'max_deviaton'" in x for x in v)
     bumpy = [c for c in rep["curves"] if c["curvature_extrema_out"] > 0]

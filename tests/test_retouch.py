@@ -14,7 +14,8 @@ import pytest
 
 from wireframe_fair import metrics as M
 from wireframe_fair import retouch as R
-from wireframe_fair.fairing import _distances, _reference, fair
+from wireframe_fair.fairing import fair
+from wireframe_fair.tube import distances, reference
 from wireframe_fair.nurbs import NurbsData, basis_matrices, insert_knots
 from wireframe_fair.wireframe import CurveRecord, Wireframe
 
@@ -97,8 +98,8 @@ def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
     m_in = M.curve_metrics(arc)
     assert m_in.curvature_extrema == 0 and m_in.curvature_variation < 1e-12  # fair, not exact
     ends, dirs = _targets(arc, 5e-5, 1.6e-6)
-    tol, ref = 0.35, _reference(arc)
-    out = R.retouch(arc, ends, dirs, lambda c, u: _distances(c, ref, u), tol,
+    tol, ref = 0.35, reference(arc)
+    out = R.retouch(arc, ends, dirs, lambda c, u: distances(c, ref, u), tol,
                     length=m_in.length, reference=m_in)
     assert out is not None
     assert out.degree == 2 and np.array_equal(out.knots, arc.knots) and np.array_equal(out.weights, arc.weights)
@@ -116,8 +117,8 @@ def test_retouch_refuses_more_rows_than_the_poles_can_take():
     m_in = M.curve_metrics(arc)
     ends, dirs = _targets(arc, 5e-5, 0.0)
     fixed = [(u, arc(np.array([u]))[0]) for u in (0.2, 0.4, 0.6, 0.8)]  # 12 rows on 15 unknowns
-    ref = _reference(arc)
-    assert R.retouch(arc, ends, dirs, lambda c, u: _distances(c, ref, u), 0.35,
+    ref = reference(arc)
+    assert R.retouch(arc, ends, dirs, lambda c, u: distances(c, ref, u), 0.35,
                      length=m_in.length, fixed=fixed) is None
 
 

@@ -117,7 +117,7 @@ def discover(root) -> list[Case]:
     name; ``root`` may itself be a case folder. No case at all is a usage error."""
     root = Path(root)
     if not root.is_dir():
-        raise UsageError(f"cases folder not found", path=root)
+        raise UsageError("cases folder not found", path=root)
     folders = sorted({p.parent for p in root.rglob(CASE_FILE)}, key=lambda p: (p.name, str(p)))
     if not folders:
         raise UsageError(f"no cases (folders with {CASE_FILE}) found", path=root)

@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from . import denoise, join_targets, retouch, stack
@@ -33,47 +32,24 @@ from . import network as net
 from .assembly import basis_at_gauss, quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
-from .fit import ArcLength, fit_curve, outside_tolerance
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
 from .nurbs import NurbsData
 from .options import FairOptions
+from .starting import Plan, assign_fix_points, foot, start_denoised, start_fit
+from .tube import deviation, distances, reference, tube_params
 from .wireframe import Wireframe
 
 __all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
 
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
-MIN_CONTROL = 8
 #: BLAS threads during a run: its dense systems are small (at most a few hundred
 #: unknowns), where OpenBLAS's threads cost more than they give: on 2 cores the noisy
 #: curve's P-spline estimate took 8 ms with two threads and 2.7 ms with one at 200
 #: samples, 24 ms and 12 ms at 2000 (and spikes of 90-110 ms under load). Restored after.
 BLAS_THREADS = 1
-
-
-@dataclass(eq=False)
-class _Plan:
-    """State of one faired curve during a run."""
-
-    index: int
-    curve: BSplineCurve
-    input: NurbsData
-    fixed: list                      # [(u on the fitted curve, target point)]
-    length_in: float
-    ref: tuple                       # (kdtree, dense input points)
-    T: float = 1.0
-    anchor: np.ndarray = None        # control points the fidelity term pulls towards
-    frozen: bool = False
-    kept: bool = False
-    metrics_in: object = None        # curve_metrics of the input
-    history: list = field(default_factory=list)  # stage-end states inside the tube
-    spread: float = 2.0              # reach of the final projection's correction (_smooth_metric)
-    noise: float = 0.0               # estimated noise sigma of a denoised input (:mod:`.denoise`)
-    retouched: NurbsData = None      # the input itself, retouched (:mod:`.retouch`)
-    fixed_in: list = None            # fixed points in the retouched input's parameter
-    ctx: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,159 +69,7 @@ class FairResult:
     seconds: float
 
 
-# --------------------------------------------------------------------------- setup
-
-
-def _reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
-    """The dense input polyline the tube is measured against: at least ``m`` points
-    uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
-    Uniform in arc length, not in the parameter: where the parametric speed varies a lot
-    (a digitised curve's interpolant), parameter-uniform chords cut corners by more than
-    the tolerance (docs/fairing.md "The tolerance is a bound")."""
-    arc = ArcLength(geometry)
-    if tol is not None and arc.length > 0:
-        m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
-    pts = geometry(arc.u_of_s(np.linspace(0.0, arc.length, m)))
-    return cKDTree(pts), pts
-
-
-def _deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
-    """Max distance of ``curve`` samples to the input polyline (dense, refined to the
-    two neighbouring segments): the in-loop measure of the tolerance tube."""
-    u = tube_params(curve) if m is None else np.linspace(*curve.domain, m)
-    return float(_distances(curve, ref, u).max())
-
-
-def tube_params(curve: BSplineCurve) -> np.ndarray:
-    """Parameters where the flow checks a curve's tube: at least 200, 6 per control point."""
-    return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
-
-
-def _foot(curve: NurbsData, x) -> float:
-    """Parameter of the point of ``curve`` nearest to ``x`` (dense samples, then Newton)."""
-    u = np.linspace(*curve.domain, 4001)
-    t = float(u[np.argmin(np.linalg.norm(curve(u) - x, axis=1))])
-    for _ in range(8):
-        d = curve.derivatives(np.array([t]), 2)[:, 0]
-        r = d[0] - x
-        h = float(d[1] @ d[1] + r @ d[2])
-        if h <= 0:
-            break
-        t = float(np.clip(t - (r @ d[1]) / h, *curve.domain))
-    return t
-
-
-def _distances(curve: BSplineCurve, ref, u) -> np.ndarray:
-    """Distance of ``curve(u)`` to the dense input polyline ``ref``."""
-    tree, pts = ref
-    p = curve(u)
-    d, i = tree.query(p)
-    return stack.refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
-
-
-def _fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
-    """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
-    curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
-    the curve exactly as read unless ``strict``)."""
-    g = rec.geometry
-    try:
-        r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
-                      fixed_points=fix_points if len(fix_points) else None)
-    except (FairingFailed, UsageError) as exc:
-        raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
-    if not r.max_deviation <= tol:
-        raise FairingFailed(f"curve {rec.label}: {outside_tolerance(r, tol)}")
-    curve = r.curve
-    need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
-    for n in range(need, need + 8) if curve.n_control < need else ():
-        try:  # the fit places knots at the input's kinks: not every count fits them
-            r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=n,
-                          fixed_every=options.fix_every or None,
-                          fixed_points=fix_points if len(fix_points) else None)
-        except UsageError:
-            continue
-        curve = r.curve
-        break
-    fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
-    return curve, fixed
-
-
-def _denoised(rec, options: FairOptions, tol: float, fix_points, ref):
-    """Start of a noisy curve (:mod:`.denoise`): ``(curve, fixed, sigma)``, or ``None``
-    when no estimate fits the tolerance tube. The estimate of generalised
-    cross-validation, reduced and refined first (:func:`_refined_in_tube`); where that
-    cannot stay in the tube, finer reductions, then weaker smoothing, half a decade at a
-    time (at most :data:`DENOISE_TRIES`)."""
-    try:
-        est = denoise.smooth_estimate(rec.geometry)
-    except np.linalg.LinAlgError:
-        return None  # the ordinary fit takes it
-    X = denoise.samples(rec.geometry)
-    m = max(200, 8 * rec.geometry.n_poles)  # the distance to a zigzag input varies per span
-    for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
-        try:
-            r = denoise.reduce(est.curve(k), max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
-                               fixed_points=fix_points if len(fix_points) else None)
-        except (FairingFailed, UsageError):
-            return None
-        fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
-        if fixed:
-            if _deviation(r.curve, ref, m) <= 0.9 * tol:
-                return r.curve, fixed, max(est.sigma, 1e-300)
-            continue
-        # a coarser space cannot bend locally into the tube: finer reductions next
-        for scale in (1.0, 0.5, 0.25):
-            if scale < 1.0:
-                r = denoise.reduce(est.curve(k), max(scale * est.sigma, 1e-9 * tol))
-            curve = _refined_in_tube(r.curve, X, m, ref, tol)
-            if curve is not None:
-                return curve, [], max(est.sigma, 1e-300)
-    return None
-
-
-def _refined_in_tube(curve, X, m, ref, tol):
-    """:func:`.denoise.refine` of a reduced estimate on the input's samples ``X``, kept
-    inside 0.9 x the tolerance tube (distances at ``m`` points: as densely as the input's
-    poles, since the distance to a zigzag input varies on the scale of its spans): where
-    the refined curve leaves it (a run of same-sign noise: the clean curve itself is up to
-    ~3 sigma from a noisy interpolant), the samples there weigh 4x more, up to
-    :data:`TUBE_REWEIGHTS` times; a refinement longer than :data:`REFINE_MAX_GROWTH`
-    is not used; else the unrefined curve if it is inside, else ``None``."""
-    w = np.ones(X.shape[0])
-    L0 = curve.length()
-    for _ in range(TUBE_REWEIGHTS + 1):
-        c = denoise.refine(curve, X, weights=w)
-        if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
-            break  # the refinement follows the noise: keep the reduced estimate
-        u = np.linspace(*c.domain, m)
-        d = _distances(c, ref, u)
-        if d.max() <= 0.9 * tol:
-            return c
-        out = u[d > 0.85 * tol]
-        fu = denoise.foot_params(c, X)
-        near = np.min(np.abs(fu[:, None] - out[None, :]), axis=1) <= 2.0 * (u[1] - u[0]) * (m / X.shape[0])
-        w[near] *= 4.0
-    return curve if _deviation(curve, ref, m) <= 0.9 * tol else None
-
-
-def _assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
-    """Each user fixed point goes to the nearest faired curve (within ``tol``)."""
-    out = {i: [] for i in faired}
-    for p in points:
-        p = np.asarray(p, float)
-        best, where = np.inf, None
-        for i in faired:
-            d = np.min(np.linalg.norm(wf.curves[i].geometry.sample(2000) - p, axis=1))
-            if d < best:
-                best, where = d, i
-        if where is None or best > tol:
-            raise UsageError(f"fixed point {tuple(p)} is {best:.3g} from the nearest free-form "
-                             f"curve (more than the tolerance {tol:.3g})")
-        out[where].append(p)
-    return {i: np.array(v) for i, v in out.items() if v}
-
-
-def _ends(plan: _Plan):
+def _ends(plan: Plan):
     n = plan.curve.n_control
     return ((0, 1), (n - 1, n - 2))
 
@@ -287,7 +111,7 @@ class _Run:
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self._fixed_dirs = {}  # input end directions of curves kept as they are
         self._stack_cache = {}  # active curves -> their stack (:meth:`_stacked`)
-        fixes = _assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
+        fixes = assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}
         self.plans = {}
         #: curve index -> why no fit matched it: kept exactly as read, as boundary data
         self.kept_exact = {}
@@ -296,12 +120,12 @@ class _Run:
                 continue
             rec = wf.curves[i]
             fix = fixes.get(i, np.zeros((0, 3)))
-            ref = _reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
+            ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
             noisy = None
             if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
-                noisy = _denoised(rec, options, self.tol, fix, ref)
+                noisy = start_denoised(rec, options, self.tol, fix, ref)
             try:
-                curve, fixed, sigma = noisy or (*_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
+                curve, fixed, sigma = noisy or (*start_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
             except FairingFailed as exc:
                 if options.strict:
                     raise FairingFailed(f"{exc.message} (--strict)") from exc
@@ -321,7 +145,7 @@ class _Run:
                 m_in = curve_metrics(rec.geometry)
                 L = m_in.length
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
-            p = _Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
+            p = Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
             p.metrics_in = m_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
@@ -401,7 +225,6 @@ class _Run:
             if p.kept:
                 continue
             for e, (end, nb) in enumerate(_ends(p)):
-                v = int(self.graph.curve_ends[i, e])
                 rows.hold(c, end, self._end_target(i, e), f"position:{i}:{e}")
                 if self.flow.order == 2:
                     continue
@@ -584,7 +407,7 @@ class _Run:
                 break
             for i in active:
                 p = self.plans[i]
-                if not p.frozen and _deviation(p.curve, p.ref) > 0.9 * self.tol:
+                if not p.frozen and deviation(p.curve, p.ref) > 0.9 * self.tol:
                     p.curve, p.frozen = saved[i], True
                 p.history.append(p.curve)  # inside the tube: a candidate to return to
             tau = max(TAU0, tau / 100)
@@ -686,7 +509,7 @@ class _Run:
         if hit is not None:
             devs = list(hit[2].deviations(hit[0], np.vstack(new)))
         else:
-            devs = [_deviation(self.plans[i].curve.with_control(P), self.plans[i].ref)
+            devs = [deviation(self.plans[i].curve.with_control(P), self.plans[i].ref)
                     for i, P in zip(active, new)]
         return any(d > OVERSHOOT * self.tol for d in devs), devs
 
@@ -699,7 +522,7 @@ class _Run:
             p = self.plans[i]
             old = p.curve
             cand = old.with_control(P)
-            dev = devs[k] if devs is not None else _deviation(cand, p.ref)
+            dev = devs[k] if devs is not None else deviation(cand, p.ref)
             if dev > 0.9 * self.tol:
                 cand = self._blend_to_tube(p, old, cand)
                 p.frozen = True
@@ -712,7 +535,7 @@ class _Run:
         for _ in range(8):
             mid = 0.5 * (lo + hi)
             c = old.with_control(old.control + mid * (new.control - old.control))
-            if _deviation(c, p.ref) <= 0.9 * self.tol:
+            if deviation(c, p.ref) <= 0.9 * self.tol:
                 lo = mid
             else:
                 hi = mid
@@ -756,7 +579,7 @@ class _Run:
             # first leg (it carries the tangent): a curve it breaks takes a more local
             # correction (its spread grows) and the projection repeats
             out = [i for i, p in self.plans.items() if not p.kept
-                   and (_deviation(p.curve, p.ref) > 0.95 * self.tol
+                   and (deviation(p.curve, p.ref) > 0.95 * self.tol
                         or _leg_collapsed(start[i], p.curve))]
             if not out:
                 return
@@ -941,10 +764,10 @@ class _Run:
                     continue
                 held = mate is not None or self.graph.valence[v] > 1
                 dirs.append(_outgoing(p.curve, e) if held else None)
-            fixed = [(_foot(g, x), x) for _, x in p.fixed]
+            fixed = [(foot(g, x), x) for _, x in p.fixed]
             hold = self.mode != "free" and i not in self.length_released  # a band: the input length
             out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
-                                  lambda c, u, ref=p.ref: _distances(c, ref, u), self.tol,
+                                  lambda c, u, ref=p.ref: distances(c, ref, u), self.tol,
                                   length=p.length_in if hold else None, fixed=fixed,
                                   reference=p.metrics_in)
             if out is not None:
@@ -980,10 +803,10 @@ class _Run:
                 continue
             if p.retouched is not None:
                 after, fixed = p.retouched, p.fixed_in
-                dev = float(_distances(after, p.ref, retouch.dense_params(after)).max())
+                dev = float(distances(after, p.ref, retouch.dense_params(after)).max())
             else:
                 after, fixed = NurbsData.from_bspline(p.curve), p.fixed
-                dev = _deviation(p.curve, p.ref)
+                dev = deviation(p.curve, p.ref)
             curves[i] = rec.with_geometry(after)
             err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
             outcome.append(dict(faired=True, before=rec.geometry, after=after,
@@ -1037,17 +860,6 @@ TAU0, GROWTH = 1e-2, 8.0
 #: a step taking a curve beyond OVERSHOOT x tolerance from its input is retried 4x
 #: smaller, down to TAU_MIN (then the curve stops on the tube as usual)
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
-#: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
-#: tube, and the reweightings of its refinement that pull it back into the tube
-DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
-#: a refinement of a denoised curve that makes it longer than this (relative) follows
-#: the noise, not the data's shape: measured, the curve-network benchmark at 2 % noise
-#: (noise large against each curve) +1.5 to +22 %, median +10 %, rms 0.15 -> 0.28 sigma;
-#: the single-curve benchmark's refinements -0.1 to +2.0 %, where they help (rms 0.28 ->
-#: 0.19 sigma against the reduction alone)
-REFINE_MAX_GROWTH = 0.03
-#: most points of the dense input polyline of the tolerance tube (:func:`_reference`)
-REFERENCE_MAX = 100000
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
 #: a G1 join of the input this close to straight lets a curve be kept as it is: the

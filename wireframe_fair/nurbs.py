@@ -52,7 +52,7 @@ class NurbsData:
         """Exact flat (unperiodised) form of a :class:`BSplineCurve`."""
         if not curve.closed:
             return cls(curve.degree, curve.knots, curve.control, None, curve.domain)
-        k, n = curve.degree, curve.n_control
+        k = curve.degree
         poles = np.vstack([curve.control, curve.control[:k]])
         return cls(k, curve.knots, poles, None, curve.domain)
 

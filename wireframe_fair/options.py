@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import UsageError
@@ -146,7 +146,7 @@ class FairOptions:
         try:
             data = tomllib.loads(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise UsageError(f"config file not found", path=p) from None
+            raise UsageError("config file not found", path=p) from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise UsageError(f"not valid TOML: {exc}", path=p) from None
         data = data.get("fair", data)  # a [fair] table or top-level keys

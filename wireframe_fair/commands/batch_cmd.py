@@ -8,7 +8,6 @@ errors, 130 when interrupted (the summary then holds what finished).
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 

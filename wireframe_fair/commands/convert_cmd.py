@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from ..errors import FairingFailed, UsageError
+from ..errors import UsageError
 from .fair_cmd import add_codepage_option, codepage_of
 
 SCHEMAS = {"as-read": None, "AP214": "AP214", "AP242": "AP242"}
