@@ -215,17 +215,17 @@ def _ends(curve):
 
 
 class FairingMissing(RuntimeError):
-    """``wireframe_fair.fairing.fair_file`` is not in this checkout yet."""
+    """``wireframe_fair.pipeline.fair_file`` is not in this checkout yet."""
 
 
 def fair_file_function():
     """The tool's ``fair_file`` (raises :class:`FairingMissing` with a clear message)."""
     try:
-        from wireframe_fair.fairing import fair_file
+        from wireframe_fair.pipeline import fair_file
     except ImportError as exc:
         raise FairingMissing(
-            f"wireframe_fair.fairing.fair_file is not available ({exc}); the benchmark needs "
-            "the fairing module (fair_file(input, output, options, report_path=...) -> report "
+            f"wireframe_fair.pipeline.fair_file is not available ({exc}); the benchmark needs "
+            "the pipeline module (fair_file(input, output, options, report_path=...) -> report "
             "dict). Run with --peers-only to measure the peers alone.") from None
     return fair_file
 

@@ -39,7 +39,10 @@ import json, sys, time
 root, src, dst = sys.argv[1:4]
 sys.path.insert(0, root)
 from wireframe_fair.errors import WireframeFairError
-from wireframe_fair.fairing import fair_file
+try:  # the A/B runs this child in older trees too
+    from wireframe_fair.pipeline import fair_file
+except ImportError:
+    from wireframe_fair.fairing import fair_file
 from wireframe_fair.options import FairOptions
 KEEP = ("read_seconds", "fair_seconds", "write_seconds", "curves", "faired_curves",
         "g1_joins", "max_g1_angle_deg", "max_deviation")

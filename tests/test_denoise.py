@@ -13,7 +13,7 @@ from wireframe_fair import denoise
 from wireframe_fair import metrics as M
 from wireframe_fair.acceptance import measure, violations
 from wireframe_fair.bspline import BSplineCurve
-from wireframe_fair.fairing import fair_file
+from wireframe_fair.pipeline import fair_file
 from wireframe_fair.nurbs import NurbsData
 from wireframe_fair.options import FairOptions
 from wireframe_fair.step import read_step, write_step

@@ -37,7 +37,7 @@ def _files():
 @pytest.mark.corpus
 @pytest.mark.parametrize("name", _files() or ["<corpus missing>"])
 def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
-    from wireframe_fair.fairing import fair_file
+    from wireframe_fair.pipeline import fair_file
 
     src, out = corpus_dir() / name, tmp_path / "out.step"
     before = src.read_bytes()
@@ -72,7 +72,7 @@ def test_other_options_on_a_part_with_micro_hooked_edges(options, tmp_path):
     carry that on spans 1e-5 of the curve, whose step matrix is singular at large
     pseudo-time steps. Both runs used to stop with "a curve's step matrix is singular";
     the driver now retries such a step smaller. Measured from the written file."""
-    from wireframe_fair.fairing import fair_file
+    from wireframe_fair.pipeline import fair_file
 
     src, out = corpus_dir() / "occt/t4mec.stp", tmp_path / "out.step"
     report = fair_file(src, out, options)

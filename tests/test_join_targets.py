@@ -64,7 +64,7 @@ def test_end_targets_without_fixed_ends_meet_at_the_vertex():
 
 def test_a_join_never_opens_on_the_written_file(tmp_path):
     from wireframe_fair.acceptance import BOUNDS, measure
-    from wireframe_fair.fairing import fair_file
+    from wireframe_fair.pipeline import fair_file
     from wireframe_fair.step import read_step, write_step
 
     src, out = tmp_path / "spread.step", tmp_path / "out.step"

@@ -31,7 +31,7 @@ FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
 
 
 def _fair(inp: Path, out: Path, options) -> dict:
-    from wireframe_fair.fairing import fair_file
+    from wireframe_fair.pipeline import fair_file
 
     return fair_file(inp, out / "out.step", options, html_path=out / "report.html",
                      glb_path=out / "scene.glb", plots_dir=out / "plots")

@@ -23,6 +23,7 @@ _LAZY = {
     "write_step": ("step", "write_step"),
     "from_shapes": ("step", "from_shapes"),
     "fair": ("fairing", "fair"),
+    "fair_file": ("pipeline", "fair_file"),
     "batch": ("batching.api", "batch"),
 }
 

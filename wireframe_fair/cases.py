@@ -4,7 +4,7 @@ A case is a folder holding ``case.toml`` (the :class:`FairOptions` of the run, r
 :meth:`FairOptions.from_toml`), ``input.step`` and ``expected.json`` (bounds on the
 report, the format of :func:`wireframe_fair.report.check_bounds`). :func:`discover`
 finds the cases under a root (every folder with a ``case.toml``, sorted by name),
-:func:`run_case` fairs one with :func:`wireframe_fair.fairing.fair_file` into an output
+:func:`run_case` fairs one with :func:`wireframe_fair.pipeline.fair_file` into an output
 folder and compares the report with the bounds. Nothing here prints; see
 ``docs/cases.md``.
 """
@@ -147,7 +147,7 @@ def run_case(case: Case, outdir) -> CaseResult:
     """Fair ``case`` into ``outdir/<name>/`` (``output.step``, ``report.json``) and
     compare the report with the case's bounds. Fairing errors propagate (their exit
     codes are the caller's to report)."""
-    from .fairing import fair_file
+    from .pipeline import fair_file
     from .report import check_bounds
     out = Path(outdir) / case.name
     out.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .cases import load_case
 from .errors import WireframeFairError
-from .fairing import fair_file
+from .pipeline import fair_file
 
 SAMPLE = Path(__file__).resolve().parents[1] / "cases" / "noisy_network"
 

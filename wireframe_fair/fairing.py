@@ -33,15 +33,16 @@ from .assembly import basis_at_gauss, quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError, FairingFailed, FlowBlowUp, UsageError
 from .flows import get_flow
-from .graph import build_graph, end_directions, exact_shape, hooked_directions, pair_angle_deg
+from .graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from .metrics import curve_metrics, length, less_fair
 from .nurbs import NurbsData
 from .options import FairOptions
+from .joins import join_outcomes
 from .starting import Plan, assign_fix_points, foot, start_denoised, start_fit
 from .tube import deviation, distances, reference, tube_params
 from .wireframe import Wireframe
 
-__all__ = ["FairResult", "fair", "fair_file", "FREEFORM_KINDS"]
+__all__ = ["FairResult", "fair", "FREEFORM_KINDS"]
 
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
@@ -936,72 +937,6 @@ def _size(curve):
     return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
 
 
-# --------------------------------------------------------------------------- joins report
-
-
-def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None,
-                  end_targets=None):
-    """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
-    same sense, position error of the curve ends to their targets (``end_targets``
-    per end, else ``targets`` per vertex, else the vertex)."""
-    from .metrics import tangent_angle_deg
-
-    hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
-
-    def outdir(wf, c, e, past_hook=False):
-        g = wf.curves[c].geometry
-        key = (id(wf), c)
-        if past_hook:
-            if key not in hooks:
-                hooks[key] = hooked_directions(g, graph.merge_tol)
-            h = hooks[key]
-            if h is not None:
-                return h[e] * (1.0 if e == 0 else -1.0)
-        if key not in dirs:
-            dirs[key] = end_directions(g)
-        return dirs[key][e] * (1.0 if e == 0 else -1.0)
-
-    def pair_angle(wf, a, ea, b, eb, hooked):
-        """A corner at a micro-hook shows the larger of its exact angle and the one past
-        the hook (the one its classification saw); G1 is about the exact tangents."""
-        ang = tangent_angle_deg(outdir(wf, a, ea), -outdir(wf, b, eb))
-        if hooked:
-            ang = max(ang, tangent_angle_deg(outdir(wf, a, ea, True), -outdir(wf, b, eb, True)))
-        return ang
-
-    def target(c, e, vertex):
-        if end_targets and (c, e) in end_targets:
-            return end_targets[(c, e)]
-        return targets[vertex] if targets else graph.vertices[vertex]
-
-    out = []
-    for j in graph.joins:
-        v = graph.vertices[j.vertex]
-        ends = j.ends
-        pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
-                                           - target(c, e, j.vertex))) for c, e in ends)
-        if j.is_pair:
-            (a, ea), (b, eb) = ends
-            g1 = (a, ea) in partner
-            kind = "g1" if g1 else "corner"
-            hooked = j.hooked and not g1
-            ang_in = pair_angle(before, a, ea, b, eb, hooked)
-            ang_out = pair_angle(after, a, ea, b, eb, hooked)
-        else:
-            others = graph.incident(j.vertex)
-
-            def corner_angle(wf):
-                angs = [pair_angle(wf, c, e, d, g, j.hooked)
-                        for c, e in ends for d, g in others if (d, g) != (c, e)]
-                return min(angs) if angs else float("nan")
-            ang_in, ang_out, kind = corner_angle(before), corner_angle(after), "corner"
-        out.append(dict(vertex=[float(x) for x in v], ends=[list(x) for x in ends], kind=kind,
-                        hooked=bool(j.hooked),
-                        angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
-                        position_error=pos_err, same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
-    return out
-
-
 # --------------------------------------------------------------------------- public API
 
 
@@ -1025,106 +960,3 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
     joins = join_outcomes(run.graph, wireframe, out, run.partner, run._targets, run._end_targets)
     info["options"] = opt.to_dict()
     return FairResult(out, run.graph, curves, tuple(joins), info, _time.perf_counter() - t0)
-
-
-def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
-    """Per input curve, the report's curve dict with its deviation measured on the curve
-    as re-read from the WRITTEN file."""
-    from .metrics import max_deviation
-
-    written = vr.reread if vr.reread is not None else res.wireframe
-    curves = []
-    for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
-        after = written.curves[i].geometry
-        dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
-        curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
-                           after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
-                           control_points=oc["control_points"], faired=oc["faired"],
-                           kept=bool(oc.get("kept", False)),
-                           retouched=bool(oc.get("retouched", False)),
-                           kept_exact=oc.get("kept_exact"), held_by_tube=oc.get("held_by_tube")))
-    return curves
-
-
-#: runs of :func:`fair_file` that hold more curves as their input before it gives up
-HELD_ROUNDS = 3
-
-
-def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
-              report_path=None, plots_dir=None, html_path=None, glb_path=None,
-              progress=None) -> dict:
-    """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
-    ``glb_path`` (default ``options.glb``) also writes the 3-D scene as binary glTF.
-
-    The reported deviation of every curve is measured by dense sampling of the curve as
-    re-read from the WRITTEN file against the input curve; a curve outside the tolerance
-    is kept as its input and the run repeats with its joins made exact to it (the
-    report's ``held_by_tube``); only when that does not converge in :data:`HELD_ROUNDS`
-    runs is it an error, and no output is kept."""
-    from .report import make_report, write_report
-    from .step import read_step, write_step
-
-    opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
-    t0 = _time.perf_counter()
-    wf = read_step(input_path, keep_going=opt.keep_going, codepage=opt.codepage)
-    t1 = _time.perf_counter()
-    held: dict = {}
-    for _ in range(HELD_ROUNDS):
-        res = fair(wf, opt, progress=progress, held=held)
-        t2 = _time.perf_counter()
-        vr = write_step(res.wireframe, output_path)
-        t3 = _time.perf_counter()
-        curves = _written_curves(wf, res, vr)
-        tol = res.run["tolerance"]
-        over = {i: c["deviation"] for i, c in enumerate(curves) if c["deviation"] > tol * (1 + 1e-6)}
-        if not over:
-            break
-        # the tolerance is a bound, not a reason to fail: a curve whose faired state
-        # left the tube (measured on the written file) is kept as its input, and the
-        # run repeats with its joins made exact to it
-        held.update({i: f"its faired state deviated {d:.3g} (tolerance {tol:.3g}): kept as "
-                        "its input" for i, d in over.items()})
-    else:
-        import os
-
-        os.unlink(output_path)
-        worst = max(over.values())
-        raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
-                            f"tolerance {tol:.6g}; no output written", path=input_path)
-    faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}
-    joins = [dict(vertex=j["vertex"], curves=[wf.curves[c].label for c, _ in j["ends"]], kind=j["kind"],
-                  faired=any(c in faired for c, _ in j["ends"]), hooked=j["hooked"],
-                  angle_in_deg=j["angle_in_deg"], angle_out_deg=j["angle_out_deg"],
-                  position_error=j["position_error"], same_sense=j["same_sense"]) for j in res.joins]
-    run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)
-    report = make_report(curves, joins, run, dict(read_seconds=t1 - t0, fair_seconds=t2 - t1,
-                                                  write_seconds=t3 - t2))
-    if report_path is not None:
-        write_report(report, report_path)
-    paths = []
-    if plots_dir is not None or html_path is not None:
-        from pathlib import Path
-        import tempfile
-
-        from .graph import chains
-        from .plots import plot_all
-
-        pdir = Path(plots_dir) if plots_dir is not None else Path(tempfile.mkdtemp(prefix="wf-plots-"))
-        pdir.mkdir(parents=True, exist_ok=True)
-        data = [dict(name=c["name"], before=c["before"], after=c["after"]) for c in curves]
-        paths = plot_all(data, chains(res.graph), pdir, unit=wf.unit)
-    glb_path = glb_path if glb_path is not None else opt.glb
-    scene = None
-    if html_path is not None or glb_path is not None:
-        from .scene import fair_scene
-
-        scene = fair_scene(curves, report)
-    if glb_path is not None:
-        from .gltf import write_glb
-
-        write_glb(scene, glb_path)
-    if html_path is not None:
-        from .html import write_html
-
-        write_html(report, paths, html_path, scene=scene)
-    return report

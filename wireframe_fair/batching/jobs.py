@@ -8,7 +8,7 @@ JSON-able report whose ``report["summary"]`` holds the metrics a batch records
 isolated worker process (:mod:`wireframe_fair._worker`), so they may import the STEP layer
 and may crash without harming the batch.
 
-* ``fair`` -- :func:`wireframe_fair.fairing.fair_file` (the product);
+* ``fair`` -- :func:`wireframe_fair.pipeline.fair_file` (the product);
 * ``convert`` -- read, fit B-splines, write (no fairing): the batch plumbing without
   the flows, useful to re-export a folder and to test the batch itself;
 * ``selftest-fault`` -- **test only**, refused unless ``WIREFRAME_FAIR_SELFTEST=1``:
@@ -37,8 +37,8 @@ __all__ = ["JOBS", "get_job", "available_jobs", "fair_job", "convert_job",
 
 
 def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
-    """Fair one file with :func:`wireframe_fair.fairing.fair_file`."""
-    from ..fairing import fair_file
+    """Fair one file with :func:`wireframe_fair.pipeline.fair_file`."""
+    from ..pipeline import fair_file
 
     report = fair_file(input_path, output_path, dict(options), report_path=report_path,
                        plots_dir=plots_dir)

@@ -96,7 +96,7 @@ def _options(args, job: str) -> dict:
     if not args.config:
         options = {}
     elif job == "fair":
-        from ..fairing import FairOptions
+        from ..options import FairOptions
 
         return FairOptions.from_toml(args.config).to_dict()
     else:

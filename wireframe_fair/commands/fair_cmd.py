@@ -108,7 +108,7 @@ def add_parser(sub):
 def run(args) -> int:
     from pathlib import Path
 
-    from ..fairing import fair_file
+    from ..pipeline import fair_file
 
     opts = options_from_args(args)
     if Path(args.output).resolve() == Path(args.input).resolve():
