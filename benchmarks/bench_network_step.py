@@ -41,21 +41,22 @@ def _median(fn, repeat):
 
 def measure(path, repeat: int) -> dict:
     from wireframe_fair import stack
-    from wireframe_fair.fairing import _Run
+    from wireframe_fair import network_rows, stages
+    from wireframe_fair.run_state import RunState
     from wireframe_fair.options import FairOptions
     from wireframe_fair.step import read_step
 
-    run = _Run(read_step(path), FairOptions())
-    active = run._flowing()
+    run = RunState(read_step(path), FairOptions())
+    active = run.flowing()
     run.mu, tau = 1e4, 1e-2
-    st, T_rows, tube = run._stacked(active)
+    st, T_rows, tube = stages.stacked(run, active)
     f = np.ones(len(active))
     P = st.control([run.plans[i].curve for i in active])
     q = st.quad(P)
     anchor = np.vstack([run.plans[i].anchor for i in active])
     L, rhs = stack.step_system(run.flow, st, q, P, tau * T_rows, tau * run.mu, anchor)
     lengths = (st.split(st.length_gradients(q)), st.lengths(P))
-    rows = run._rows(active, st.layout, exact=False, lengths=lengths)
+    rows = network_rows.rows(run, active, st.layout, exact=False, lengths=lengths)
     C, d = rows.matrix()
     new = st.split(stack.solve_kkt(L, rhs, C, d))
     import scipy.sparse as sp
@@ -64,12 +65,12 @@ def measure(path, repeat: int) -> dict:
         "quadrature": _median(lambda: st.quad(P), repeat),
         "forms": _median(lambda: stack.step_system(run.flow, st, q, P, tau * T_rows, tau * run.mu, anchor),
                          repeat),
-        "rows": _median(lambda: run._rows(active, st.layout, exact=False, lengths=lengths).matrix(), repeat),
+        "rows": _median(lambda: network_rows.rows(run, active, st.layout, exact=False, lengths=lengths).matrix(), repeat),
         "solve": _median(lambda: stack.solve_kkt(L, rhs, C, d), repeat),
         "tube": _median(lambda: tube.deviations(st, np.vstack(new)), repeat),
     }
-    stacked = _median(lambda: (run._step(active, tau, f), run._overshoots(active, new)), repeat)
-    per_curve = _median(lambda: run._step_curves(active, tau, f), max(1, repeat // 2))
+    stacked = _median(lambda: (stages.step(run, active, tau, f), stages.overshoots(run, active, new)), repeat)
+    per_curve = _median(lambda: stages.step_curves(run, active, tau, f), max(1, repeat // 2))
     floor = _median(lambda: spla.splu(K), repeat)
     return dict(curves=len(active), unknowns=3 * st.layout.n, constraints=C.shape[0], stacked=stacked,
                 per_curve=per_curve, floor=floor, **phases)

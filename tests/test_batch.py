@@ -7,7 +7,6 @@ reading needs, a real SIGSEGV of the worker process (test-only job), Ctrl-C to t
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -34,17 +33,8 @@ BIG = "gmsh/tough_second_order.step"  # 5.4 MB, 2299 edges, reads in about 4 s
 BAD = "dodgy/Gn010.stp"  # OCCT cannot read it (MANIFEST reads_ok=False)
 
 
-def _job() -> str:
-    """``fair`` once :mod:`wireframe_fair.fairing` provides ``fair_file``, else ``convert``."""
-    spec = importlib.util.find_spec("wireframe_fair.fairing")
-    if spec is None:
-        return "convert"
-    from wireframe_fair import fairing
-
-    return "fair" if hasattr(fairing, "fair_file") else "convert"
-
-
-JOB = _job()
+#: the product's job, as the batch CLI runs it by default
+JOB = "fair"
 
 
 def _files(names) -> list[str]:

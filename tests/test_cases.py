@@ -21,12 +21,6 @@ from wireframe_fair.step import read_step
 CASES = ROOT / "cases"
 
 
-def _fairing_available() -> bool:
-    return importlib.util.find_spec("wireframe_fair.fairing") is not None
-
-
-needs_fairing = pytest.mark.skipif(not _fairing_available(),
-                                   reason="wireframe_fair.fairing not built yet")
 
 
 def _generator():
@@ -147,7 +141,6 @@ def test_check_refuses_outputs_inside_the_cases(tmp_path, capsys):
     assert not (root / "out").exists()
 
 
-@needs_fairing
 def test_unreadable_case_input_is_an_error_line_with_its_code(tmp_path, capsys):
     root, folder = _copy_case(tmp_path)
     (folder / "input.step").write_text("not a STEP file\n", "utf-8")
@@ -155,7 +148,6 @@ def test_unreadable_case_input_is_an_error_line_with_its_code(tmp_path, capsys):
     assert "ERROR fixed_points" in capsys.readouterr().out
 
 
-@needs_fairing
 def test_tightened_bound_fails_with_exit_8(tmp_path, capsys):
     root, folder = _copy_case(tmp_path, "noisy_network")
     expected = json.loads((folder / "expected.json").read_text("utf-8"))
@@ -171,7 +163,6 @@ def test_tightened_bound_fails_with_exit_8(tmp_path, capsys):
                                                          "input.step"]
 
 
-@needs_fairing
 def test_check_passes_on_all_committed_cases(tmp_path, capsys):
     code = main(["check", str(CASES), "--json", "--out", str(tmp_path)])
     doc = json.loads(capsys.readouterr().out)
