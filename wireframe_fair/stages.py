@@ -7,6 +7,7 @@ curve by curve."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,7 +17,8 @@ from .assembly import basis_at_gauss, quad_data
 from .errors import ConstraintError, FlowBlowUp
 from .tube import deviation, tube_params
 
-__all__ = ["run", "step", "FIDELITY_STAGES", "TAU0", "GROWTH", "OVERSHOOT", "TAU_MIN",
+__all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
+           "FIDELITY_STAGES", "TAU0", "GROWTH", "OVERSHOOT", "TAU_MIN",
            "MAX_FLIP_RETRIES"]
 
 #: fidelity weights (1 / pseudo-time) of the steady-mode continuation, last = plain flow
@@ -154,21 +156,35 @@ def run(state, progress=None):
     return (steps, t, not message.startswith("stopped"), message)
 
 
-def stage(state, active, tau, progress, steps0):
-    """Euler steps (growing) to the steady state of the current stage, in local
-    pseudo-time: a curve whose step would leave the tube far (beyond ``OVERSHOOT``)
-    or turn an end tangent over at a G1 join (a cusp) retries with its own step
-    smaller (its ``factor``) while the others go on. A curve whose overshoot does not
-    shrink with its step (the jump comes from its constraints, e.g. a G1 partner just
-    stopped on the tube) is taken as it is and stops on the tube; one that keeps
-    flipping stops at its last state. (With one global step, each such curve pulled
-    the whole network's step down to ``TAU_MIN`` in turn: a cascade along G1 chains.)"""
-    steps, t = 0, 0.0
+@dataclass(frozen=True)
+class NetworkStep:
+    """One accepted step of the network: its number and the time reached (in the stage,
+    or in the run for the time mode), the step size taken and the next one, and the
+    largest velocity (relative to each curve's size and own step)."""
+
+    number: int
+    t: float
+    tau: float
+    next_tau: float
+    velocity: float
+
+
+def pseudo_time_steps(state, active, tau):
+    """The accepted Euler steps (growing) of the current stage in local pseudo-time, as a
+    generator of :class:`NetworkStep` that ends when every curve has stopped: a curve
+    whose step would leave the tube far (beyond ``OVERSHOOT``) or turn an end tangent
+    over at a G1 join (a cusp) retries with its own step smaller (its ``factor``) while
+    the others go on. A curve whose overshoot does not shrink with its step (the jump
+    comes from its constraints, e.g. a G1 partner just stopped on the tube) is taken as
+    it is and stops on the tube; one that keeps flipping stops at its last state. (With
+    one global step, each such curve pulled the whole network's step down to
+    ``TAU_MIN`` in turn: a cascade along G1 chains.)"""
+    n, t = 0, 0.0
     factor, flips, far_dev = {}, {}, {}
-    while steps0 + steps < state.opt.max_steps:
+    while True:
         active = [i for i in active if not state.plans[i].frozen]
         if not active:
-            return steps, t, tau, True
+            return
         f = np.array([factor.get(i, 1.0) for i in active])
         try:
             new = step(state, active, tau, f)
@@ -198,27 +214,41 @@ def stage(state, active, tau, progress, steps0):
         far_dev.clear()
         vel = accept(state, active, new, tau, devs, f)
         state.smallest_step = min(state.smallest_step, tau * float(f.min()))
-        steps, t = steps + 1, t + tau
+        n, t = n + 1, t + tau
+        nxt = min(GROWTH * tau, 1e6)
+        yield NetworkStep(n, t, tau, nxt, vel)
+        tau = nxt
+
+
+def stage(state, active, tau, progress, steps0):
+    """The current stage's steps (:func:`pseudo_time_steps`) to its steady state (the
+    largest velocity below 1e-5 after at least three steps) or to ``max_steps``:
+    ``(steps, time, step size to go on with, steady)``."""
+    steps, t = 0, 0.0
+    if steps0 >= state.opt.max_steps:
+        return steps, t, tau, False
+    for s in pseudo_time_steps(state, active, tau):
+        steps, t = s.number, s.t
         if progress is not None:
-            progress(steps0 + steps, t, vel)
-        if vel < 1e-5 and steps > 2:
-            return steps, t, tau, True
-        tau = min(GROWTH * tau, 1e6)
-    return steps, t, tau, False
+            progress(steps0 + steps, t, s.velocity)
+        if s.velocity < 1e-5 and steps > 2:
+            return steps, t, s.tau, True
+        tau = s.next_tau
+        if steps0 + steps >= state.opt.max_steps:
+            return steps, t, tau, False
+    return steps, t, tau, True
 
 
-def run_time(state, progress):
+def physical_time_steps(state, active, tau, t_end):
+    """The accepted extrapolated steps of the plain flow in physical time up to
+    ``t_end``, error-controlled (``rtol``), as a generator of :class:`NetworkStep` that
+    ends at ``t_end`` or when every curve has stopped on the tube."""
     opt = state.opt
-    active = state.flowing()
-    t, tau, steps, t_end = 0.0, opt.time / 100, 0, float(opt.time)
-    message = ""
-    while steps < opt.max_steps:
+    n, t = 0, 0.0
+    while True:
         active = [i for i in active if not state.plans[i].frozen]
-        if not active:
-            message = "every curve reached the tolerance tube and was stopped"
-            break
-        if t >= t_end * (1 - 1e-12):
-            break
+        if not active or t >= t_end * (1 - 1e-12):
+            return
         tau = min(tau, t_end - t)
         try:
             new, err = advance(state, active, tau)
@@ -232,12 +262,33 @@ def run_time(state, progress):
             tau = _shrink(tau, factor, t_end)
             continue
         vel = accept(state, active, new, tau)
-        steps, t = steps + 1, t + tau
-        if progress is not None:
-            progress(steps, t, vel)
-        tau *= min(4.0, max(0.3, 0.9 * math.sqrt(opt.rtol / max(err, 1e-300))))
+        n, t = n + 1, t + tau
+        nxt = tau * min(4.0, max(0.3, 0.9 * math.sqrt(opt.rtol / max(err, 1e-300))))
+        yield NetworkStep(n, t, tau, nxt, vel)
+        tau = nxt
+
+
+def run_time(state, progress):
+    """The time mode (:func:`physical_time_steps` to ``time``, at most ``max_steps``):
+    ``(steps, time, reached, message)``."""
+    opt = state.opt
+    active = state.flowing()
+    t_end = float(opt.time)
+    steps, t, message = 0, 0.0, ""
+    stopped = f"stopped after max_steps={opt.max_steps} steps"
+    if steps >= opt.max_steps:
+        message = stopped
     else:
-        message = f"stopped after max_steps={opt.max_steps} steps"
+        for s in physical_time_steps(state, active, opt.time / 100, t_end):
+            steps, t = s.number, s.t
+            if progress is not None:
+                progress(steps, t, s.velocity)
+            if steps >= opt.max_steps:
+                message = stopped
+                break
+        else:
+            if all(state.plans[i].frozen for i in active):
+                message = "every curve reached the tolerance tube and was stopped"
     return (steps, t, t >= t_end * (1 - 1e-12), message or "time reached")
 
 
