@@ -39,3 +39,23 @@ def test_curves_stopping_on_the_tube_do_not_hold_the_network_back():
     assert run["smallest_step"] >= 1e-3, run["smallest_step"]
     assert sum(run["stage_steps"]) == run["steps"] <= 20, run["stage_steps"]
     assert max(run["stage_steps"]) <= 8, run["stage_steps"]
+
+
+def test_time_mode_reaches_its_time_or_stops_at_max_steps():
+    """``time=T``: the plain flow in physical time with error-controlled steps ends at T,
+    holds the joins as the steady mode does (nearly tangent ones made G1), and with too
+    few ``max_steps`` stops there and says so. (Before its start was projected onto the
+    constraints, closing the G1 joins made every first step fail the error control.)"""
+    wf = chain_network(1, 3, seed=1)
+    opts = {"tolerance": 10.0, "denoise": "off", "time": 1e-6}
+    res = fair(wf, opts)
+    run = res.run
+    assert run["message"] == "time reached" and run["steady"], run["message"]
+    assert abs(run["time"] - 1e-6) <= 1e-12 * 1e-6 and 3 <= run["steps"] < 200, run
+    g1 = [j for j in res.joins if j["kind"] == "g1"]
+    assert len(g1) == 2 and max(j["angle_in_deg"] for j in g1) > 1e-3
+    assert max(j["angle_out_deg"] for j in g1) <= 1e-6
+    assert max(j["position_error"] for j in res.joins) <= 1e-12
+    short = fair(wf, dict(opts, max_steps=2)).run
+    assert short["steps"] == 2 and short["message"].startswith("stopped after max_steps=2")
+    assert short["time"] < 1e-6

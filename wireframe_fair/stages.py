@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import network as net
-from . import network_rows, stack
+from . import network_rows, projection, stack
 from .assembly import basis_at_gauss, quad_data
 from .errors import ConstraintError, FlowBlowUp
 from .tube import deviation, tube_params
@@ -31,6 +31,8 @@ TAU0, GROWTH = 1e-2, 8.0
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
+#: Newton iterations of the projection of the time mode's start onto the constraints
+START_PROJECTION_ITERATIONS = 8
 
 def stacked(state, active):
     """The :class:`.stack.Stack` of the ``active`` curves (their knots do not change
@@ -270,9 +272,12 @@ def physical_time_steps(state, active, tau, t_end):
 
 def run_time(state, progress):
     """The time mode (:func:`physical_time_steps` to ``time``, at most ``max_steps``):
-    ``(steps, time, reached, message)``."""
+    ``(steps, time, reached, message)``. The start is first projected onto the
+    constraints: a join the run makes G1 would otherwise be closed by the first step
+    whatever its size, an error no smaller step reduces."""
     opt = state.opt
     active = state.flowing()
+    projection.project_once(state, START_PROJECTION_ITERATIONS)
     t_end = float(opt.time)
     steps, t, message = 0, 0.0, ""
     stopped = f"stopped after max_steps={opt.max_steps} steps"
