@@ -48,7 +48,7 @@ def _distance(a: NurbsData, b: NurbsData, m: int = 20000, dense: int = 400000) -
     curve is 2e-3 apart next to its kink, where its parametric speed is 4761)."""
     from scipy.spatial import cKDTree
 
-    from wireframe_fair.fit import ArcLength
+    from wireframe_fair.arclength import ArcLength
 
     def uniform(g, k):  # with the knots: a chord across the kink cuts its corner
         arc = ArcLength(g)

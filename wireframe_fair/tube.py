@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 from . import stack
 from .bspline import BSplineCurve
-from .fit import ArcLength
+from .arclength import ArcLength
 from .nurbs import NurbsData
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "REFERENCE_MAX"]
