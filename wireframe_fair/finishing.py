@@ -9,6 +9,7 @@ import numpy as np
 from . import projection, retouch
 from .metrics import curve_metrics, less_fair
 from .nurbs import NurbsData
+from .options import LengthMode
 from .run_state import outgoing
 from .starting import foot
 from .tube import deviation, distances
@@ -68,7 +69,7 @@ def retouch_less_fair(state):
             held = mate is not None or state.graph.valence[v] > 1
             dirs.append(outgoing(p.curve, e) if held else None)
         fixed = [(foot(g, x), x) for _, x in p.fixed]
-        hold = state.mode != "free" and i not in state.length_released  # a band: the input length
+        hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
         out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
                               lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
                               length=p.length_in if hold else None, fixed=fixed,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import network as net
+from .options import LengthMode, Tangent
 from .run_state import end_indices, outgoing
 
 __all__ = ["rows", "tangent_rows", "length_row"]
@@ -48,8 +49,8 @@ def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
         o = state.fixed_outgoing(j, f) if state.boundary(j) else outgoing(state.plans[j].curve, f)
         rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
         return
-    if state.opt.tangent == "fixed" or exact:
-        d = state.initial_out[(i, e)] - state.initial_out[(j, f)] if state.opt.tangent == "fixed" else \
+    if state.opt.tangent == Tangent.FIXED or exact:
+        d = state.initial_out[(i, e)] - state.initial_out[(j, f)] if state.opt.tangent == Tangent.FIXED else \
             outgoing(p.curve, e) - outgoing(state.plans[j].curve, f)
         rows.tangent_line(c, end, nb, d, f"g1:{i}:{e}")
         return
@@ -66,10 +67,10 @@ def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
 
 
 def length_row(state, rows, c, p, exact: bool = False, known=None):
-    if state.mode == "free" or p.index in state.length_released or p.index in state.noisy_length_released:
+    if state.mode == LengthMode.FREE or p.index in state.length_released or p.index in state.noisy_length_released:
         return
     target = p.length_in
-    if state.mode == "band":
+    if state.mode == LengthMode.BAND:
         L = p.curve.length()
         lo, hi = p.length_in * (1 - state.band), p.length_in * (1 + state.band)
         if lo <= L <= hi:

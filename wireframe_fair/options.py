@@ -24,11 +24,44 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage"]
+__all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage", "G1Mode", "Tangent", "Only",
+           "Denoise", "LengthMode"]
+
+
+class G1Mode(StrEnum):
+    """``g1``: smooth joins (by ``angle``) made G1, or only positions held."""
+    AUTO = "auto"
+    NONE = "none"
+
+
+class Tangent(StrEnum):
+    """``tangent``: the common tangent line of a G1 join may turn, or is held."""
+    FREE = "free"
+    FIXED = "fixed"
+
+
+class Only(StrEnum):
+    """``only``: fair the free-form curves (lines, circles, conics kept), or all."""
+    FREEFORM = "freeform"
+    ALL = "all"
+
+
+class Denoise(StrEnum):
+    """``denoise``: noisy curves start from a smoothing estimate, or from a plain fit."""
+    AUTO = "auto"
+    OFF = "off"
+
+
+class LengthMode(StrEnum):
+    """How ``length`` treats each faired curve's length: held, free, or in a band."""
+    KEEP = "keep"
+    FREE = "free"
+    BAND = "band"
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
@@ -70,10 +103,8 @@ class FairOptions:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         object.__setattr__(self, "flow", flow.paper_id)
-        _choice("g1", self.g1, ("auto", "none"))
-        _choice("tangent", self.tangent, ("free", "fixed"))
-        _choice("only", self.only, ("freeform", "all"))
-        _choice("denoise", self.denoise, ("auto", "off"))
+        for name, mode in (("g1", G1Mode), ("tangent", Tangent), ("only", Only), ("denoise", Denoise)):
+            object.__setattr__(self, name, _choice(name, getattr(self, name), mode))
         self.length_mode()  # validates
         if self.time is not None:
             if not (float(self.time) > 0):
@@ -100,18 +131,18 @@ class FairOptions:
         if self.codepage is not None:
             object.__setattr__(self, "codepage", checked_codepage(self.codepage))
 
-    def length_mode(self) -> tuple[str, float | None]:
-        """``("keep", None)``, ``("free", None)`` or ``("band", fraction)``."""
+    def length_mode(self) -> tuple[LengthMode, float | None]:
+        """``(KEEP, None)``, ``(FREE, None)`` or ``(BAND, fraction)``."""
         s = str(self.length).strip().lower()
-        if s in ("keep", "free"):
-            return s, None
+        if s in (LengthMode.KEEP, LengthMode.FREE):
+            return LengthMode(s), None
         if s.endswith("%"):
             try:
                 p = float(s[:-1])
             except ValueError:
                 p = -1
             if p > 0:
-                return "band", p / 100.0
+                return LengthMode.BAND, p / 100.0
         raise UsageError(f"--length must be keep, free or a percentage like 5%, got {self.length!r}")
 
     # ------------------------------------------------------------------ conversion
@@ -164,6 +195,10 @@ def checked_codepage(name) -> str:
         raise UsageError(f"--codepage: {exc}") from None
 
 
-def _choice(name, value, allowed):
-    if value not in allowed:
-        raise UsageError(f"--{name} must be one of {', '.join(allowed)}, got {value!r}")
+def _choice(name, value, mode):
+    """``value`` as a member of the StrEnum ``mode``; UsageError naming the choices."""
+    try:
+        return mode(value)
+    except ValueError:
+        raise UsageError(f"--{name} must be one of {', '.join(m.value for m in mode)}, "
+                         f"got {value!r}") from None

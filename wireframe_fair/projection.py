@@ -12,6 +12,7 @@ from . import network_rows
 from .assembly import quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError
+from .options import LengthMode
 from .tube import deviation
 
 __all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once"]
@@ -29,7 +30,7 @@ def project(state, iterations: int = 8):
     for attempt in range(5):
         project_once(state, iterations)
         bad = residual_curves(state)
-        if bad and state.mode != "free":
+        if bad and state.mode != LengthMode.FREE:
             # the input itself holds its length: keep it where its joins allow
             for i in sorted(bad):
                 if state.can_keep_input(i):

@@ -13,7 +13,7 @@ from .errors import FairingFailed, UsageError
 from .flows import get_flow
 from .graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from .metrics import curve_metrics, length
-from .options import FairOptions
+from .options import Denoise, FairOptions, G1Mode, LengthMode, Only
 from .starting import Plan, assign_fix_points, start_denoised, start_fit
 from .tube import reference
 from .wireframe import Wireframe
@@ -58,16 +58,16 @@ class RunState:
         # the fit is the coarse representation the flow starts from: a fifth of the
         # tolerance keeps it close to the input without interpolating noise
         self.fit_tol = options.fit_tolerance or 0.2 * self.tol
-        kinds = FREEFORM_KINDS if options.only == "freeform" else None
+        kinds = FREEFORM_KINDS if options.only == Only.FREEFORM else None
         # exact lines and arcs written as B-splines are kept like lines and circles
         # slivers below the merge distance (graph.degenerate) are written back as they are
         self.faired = [i for i, c in enumerate(wf.curves) if i not in self.graph.degenerate
                        and (kinds is None or (c.kind in kinds and exact_shape(c.geometry) is None))]
-        if self.flow.order == 2 and options.g1 == "auto" and self.has_g1():
+        if self.flow.order == 2 and options.g1 == G1Mode.AUTO and self.has_g1():
             raise UsageError(f"flow {self.flow.paper_id} ({self.flow.name}) is second order: it can "
                              "hold only positions at joins (G0); G1 joins need a fourth-order flow "
                              "(4.3, 4.4, 4.6, 4.12, 4.18) or --g1 none")
-        self.partner = self.graph.smooth_partner() if options.g1 == "auto" else {}
+        self.partner = self.graph.smooth_partner() if options.g1 == G1Mode.AUTO else {}
         self.mode, self.band = options.length_mode()
         self.length_released = set()  # curves whose length could not be held (see _project)
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
@@ -86,7 +86,7 @@ class RunState:
             fix = fixes.get(i, np.zeros((0, 3)))
             ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
             noisy = None
-            if options.denoise == "auto" and denoise.is_noisy(rec.geometry):
+            if options.denoise == Denoise.AUTO and denoise.is_noisy(rec.geometry):
                 noisy = start_denoised(rec, options, self.tol, fix, ref)
             try:
                 curve, fixed, sigma = noisy or (*start_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
@@ -102,10 +102,10 @@ class RunState:
             m_in, L = None, None
             if sigma:
                 L = length(rec.geometry, subdivide=1)
-                if self.mode != "free" and not self.length_allowed(curve.length(), L):
+                if self.mode != LengthMode.FREE and not self.length_allowed(curve.length(), L):
                     # the input's length is mostly noise: holding it would put the noise back
                     self.noisy_length_released.add(i)
-            if not sigma or (self.mode != "free" and i not in self.noisy_length_released):
+            if not sigma or (self.mode != LengthMode.FREE and i not in self.noisy_length_released):
                 m_in = curve_metrics(rec.geometry)
                 L = m_in.length
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
@@ -189,8 +189,8 @@ class RunState:
     def length_allowed(self, L, L_in) -> bool:
         """Whether length ``L`` meets the length option for a curve of input length ``L_in``
         (``keep``: to 1e-9)."""
-        band = self.band if self.mode == "band" else 1e-9
-        return self.mode == "free" or abs(L - L_in) <= band * L_in
+        band = self.band if self.mode == LengthMode.BAND else 1e-9
+        return self.mode == LengthMode.FREE or abs(L - L_in) <= band * L_in
 
     def names(self, indices, shown: int = 5) -> str:
         """Labels of the first ``shown`` curves of ``indices`` and how many more."""

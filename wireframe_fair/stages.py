@@ -15,6 +15,7 @@ from . import network as net
 from . import network_rows, projection, stack
 from .assembly import basis_at_gauss, quad_data
 from .errors import ConstraintError, FlowBlowUp
+from .options import LengthMode
 from .tube import deviation, tube_params
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
@@ -76,7 +77,7 @@ def step(state, active, tau, factors=None):
         f_rows = f[st.row_curve]
         L, rhs = stack.step_system(state.flow, st, q, P, tau * T_rows * f_rows,
                                    tau * state.mu * f_rows, anchor)
-        lengths = None if state.mode == "free" else (st.split(st.length_gradients(q)), st.lengths(P))
+        lengths = None if state.mode == LengthMode.FREE else (st.split(st.length_gradients(q)), st.lengths(P))
         rows = network_rows.rows(state, active, st.layout, exact=False, lengths=lengths)
         C, d = rows.matrix()
         try:

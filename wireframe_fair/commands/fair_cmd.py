@@ -7,7 +7,7 @@ import json
 import sys
 
 from ..errors import UsageError
-from ..options import DEFAULT_FLOW, FairOptions, checked_codepage
+from ..options import DEFAULT_FLOW, Denoise, FairOptions, G1Mode, Only, Tangent, checked_codepage
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
              "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18); "
@@ -33,8 +33,8 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     t = g.add_mutually_exclusive_group()
     t.add_argument("--time", type=float, metavar="T", help="evolve to time T (physical)")
     t.add_argument("--steady", action="store_true", default=None, help="run to a steady state (default)")
-    g.add_argument("--g1", choices=("auto", "none"), help="make smooth joins G1 (default auto)")
-    g.add_argument("--tangent", choices=("free", "fixed"),
+    g.add_argument("--g1", choices=[m.value for m in G1Mode], help="make smooth joins G1 (default auto)")
+    g.add_argument("--tangent", choices=[m.value for m in Tangent],
                    help="a G1 join's shared tangent may turn (free, default) or is held")
     g.add_argument("--length", metavar="keep|free|P%", help="curve lengths kept (default), free, or within P%%")
     g.add_argument("--tolerance", type=float, metavar="D",
@@ -43,9 +43,9 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--fix-every", type=int, metavar="K", help="hold every K-th of the fit samples of each curve")
     g.add_argument("--fix-point", type=_point, action="append", metavar="X,Y,Z",
                    help="hold the point of the nearest curve closest to X,Y,Z (repeatable)")
-    g.add_argument("--only", choices=("freeform", "all"),
+    g.add_argument("--only", choices=[m.value for m in Only],
                    help="fair only free-form curves (default; lines, circles, conics stay exact) or all")
-    g.add_argument("--denoise", choices=("auto", "off"),
+    g.add_argument("--denoise", choices=[m.value for m in Denoise],
                    help="curves detected as noisy start from a smoothing estimate (auto, default) "
                         "or are fitted like any other (off); docs/fairing.md 'Noisy inputs'")
     g.add_argument("--angle", type=float, metavar="DEG", help="joins below this tangent angle are smooth (default 3)")
