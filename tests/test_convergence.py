@@ -52,10 +52,10 @@ def test_time_mode_reaches_its_time_or_stops_at_max_steps():
     run = res.run
     assert run["message"] == "time reached" and run["steady"], run["message"]
     assert abs(run["time"] - 1e-6) <= 1e-12 * 1e-6 and 3 <= run["steps"] < 200, run
-    g1 = [j for j in res.joins if j["kind"] == "g1"]
-    assert len(g1) == 2 and max(j["angle_in_deg"] for j in g1) > 1e-3
-    assert max(j["angle_out_deg"] for j in g1) <= 1e-6
-    assert max(j["position_error"] for j in res.joins) <= 1e-12
+    g1 = [j for j in res.joins if j.kind == "g1"]
+    assert len(g1) == 2 and max(j.angle_in_deg for j in g1) > 1e-3
+    assert max(j.angle_out_deg for j in g1) <= 1e-6
+    assert max(j.position_error for j in res.joins) <= 1e-12
     short = fair(wf, dict(opts, max_steps=2)).run
     assert short["steps"] == 2 and short["message"].startswith("stopped after max_steps=2")
     assert short["time"] < 1e-6

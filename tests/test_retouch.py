@@ -137,13 +137,13 @@ def test_fairing_two_8_digit_arcs_retouches_them_g1_and_no_less_fair():
     res = fair(wf, {"tolerance": 0.01})
     assert res.run["retouched"] >= 1 and res.run["retouched"] + res.run["kept_input"] == 2
     for c in res.curves:
-        assert c["faired"] and (c["retouched"] or c["kept"])
-        assert not M.less_fair(M.curve_metrics(c["after"]), M.curve_metrics(c["before"]))
-        assert abs(M.length(c["after"]) / M.length(c["before"]) - 1) <= 1e-9
+        assert c.faired and (c.retouched or c.kept)
+        assert not M.less_fair(M.curve_metrics(c.after), M.curve_metrics(c.before))
+        assert abs(M.length(c.after) / M.length(c.before) - 1) <= 1e-9
     assert len(res.joins) == 2
     for j in res.joins:
-        assert j["kind"] == "g1" and j["angle_in_deg"] > 1e-5 and j["angle_out_deg"] <= 1e-9
-        assert j["position_error"] <= 1e-12 * wf.diagonal()
+        assert j.kind == "g1" and j.angle_in_deg > 1e-5 and j.angle_out_deg <= 1e-9
+        assert j.position_error <= 1e-12 * wf.diagonal()
 
 
 def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():

@@ -44,10 +44,9 @@ BLAS_THREADS = 1
 class FairResult:
     """The faired wireframe and what happened to each curve and join.
 
-    ``curves[i]``: dict per INPUT curve (faired, before, after, fixed_point_error, frozen,
-    control_points); ``joins``: dict per join (ends, kind, angle_in_deg, angle_out_deg,
-    position_error, same_sense); ``run``: flow, time, steps, steady, message.
-    """
+    ``curves[i]``: a :class:`.finishing.CurveOutcome` per INPUT curve; ``joins``: a
+    :class:`.joins.JoinOutcome` per join; ``run``: flow, time, steps, steady, message
+    and the run's counts (docs/report.md ``run``)."""
 
     wireframe: Wireframe
     graph: object

@@ -4,6 +4,8 @@ representation), then each curve's outcome and the run's record."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import projection, retouch
@@ -14,7 +16,29 @@ from .run_state import outgoing
 from .starting import foot
 from .tube import deviation, distances
 
-__all__ = ["finish", "no_less_fair", "retouch_less_fair", "HISTORY_TRIED"]
+__all__ = ["finish", "no_less_fair", "retouch_less_fair", "CurveOutcome", "HISTORY_TRIED"]
+
+@dataclass(frozen=True, eq=False)
+class CurveOutcome:
+    """What the run did with one input curve: ``faired`` (a free-form curve of the run),
+    ``kept`` (written back as its input: already fairer, or boundary data), ``retouched``
+    (its input's own poles moved), the geometry before and after, the largest distance
+    of a fixed point from the result, ``frozen`` (stopped on the tolerance tube), the
+    result's pole count, why it was kept exactly as read or held by the tube (None if
+    not), and the in-loop tube deviation of a faired result (None if not faired)."""
+
+    faired: bool
+    kept: bool
+    retouched: bool
+    before: object
+    after: object
+    fixed_point_error: float
+    frozen: bool
+    control_points: int
+    kept_exact: str | None = None
+    held_by_tube: str | None = None
+    deviation_solver: float | None = None
+
 
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
@@ -93,12 +117,12 @@ def finish(state, steps, t, steady, message):
     for i, rec in enumerate(state.wf.curves):
         p = state.plans.get(i)
         if p is None or p.kept:  # not free-form, or already fairer than any result
-            outcome.append(dict(faired=p is not None, kept=p is not None, retouched=False,
-                                before=rec.geometry,
-                                after=rec.geometry, fixed_point_error=0.0, frozen=False,
-                                control_points=rec.geometry.n_poles,
-                                kept_exact=state.kept_exact.get(i),
-                                held_by_tube=state.held.get(i)))
+            outcome.append(CurveOutcome(faired=p is not None, kept=p is not None, retouched=False,
+                                        before=rec.geometry, after=rec.geometry,
+                                        fixed_point_error=0.0, frozen=False,
+                                        control_points=rec.geometry.n_poles,
+                                        kept_exact=state.kept_exact.get(i),
+                                        held_by_tube=state.held.get(i)))
             continue
         if p.retouched is not None:
             after, fixed = p.retouched, p.fixed_in
@@ -108,10 +132,11 @@ def finish(state, steps, t, steady, message):
             dev = deviation(p.curve, p.ref)
         curves[i] = rec.with_geometry(after)
         err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
-        outcome.append(dict(faired=True, before=rec.geometry, after=after,
-                            fixed_point_error=err, frozen=p.frozen, control_points=after.n_poles,
-                            kept=False, retouched=p.retouched is not None, deviation_solver=dev,
-                            held_by_tube="stopped on the tube's boundary" if p.frozen else None))
+        outcome.append(CurveOutcome(faired=True, kept=False, retouched=p.retouched is not None,
+                                    before=rec.geometry, after=after, fixed_point_error=err,
+                                    frozen=p.frozen, control_points=after.n_poles,
+                                    held_by_tube="stopped on the tube's boundary" if p.frozen else None,
+                                    deviation_solver=dev))
     out = state.wf.with_curves(curves)
     noisy = [state.wf.curves[i].label for i, p in state.plans.items() if p.noise and not p.kept]
     if noisy:

@@ -4,19 +4,38 @@ ends are from their targets (measured on the faired wireframe)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .graph import end_directions, hooked_directions
 from .wireframe import Wireframe
 
-__all__ = ["join_outcomes"]
+__all__ = ["join_outcomes", "JoinOutcome"]
+
+
+@dataclass(frozen=True)
+class JoinOutcome:
+    """One join after fairing: its vertex, the curve ends meeting there, ``kind``
+    (``"g1"`` or ``"corner"``), whether a micro-hook sits there, the tangent angle
+    before and after (degrees), the largest distance of an end from its target, and
+    whether the ends keep their sense (angle below 90 degrees)."""
+
+    vertex: tuple
+    ends: tuple
+    kind: str
+    hooked: bool
+    angle_in_deg: float
+    angle_out_deg: float
+    position_error: float
+    same_sense: bool
 
 
 def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None,
                   end_targets=None):
-    """Per join of ``graph``: kind, tangent angle in and out (degrees, atan2-accurate),
-    same sense, position error of the curve ends to their targets (``end_targets``
-    per end, else ``targets`` per vertex, else the vertex)."""
+    """A :class:`JoinOutcome` per join of ``graph``: kind, tangent angle in and out
+    (degrees, atan2-accurate), same sense, position error of the curve ends to their
+    targets (``end_targets`` per end, else ``targets`` per vertex, else the vertex)."""
     from .metrics import tangent_angle_deg
 
     hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
@@ -68,8 +87,9 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
                         for c, e in ends for d, g in others if (d, g) != (c, e)]
                 return min(angs) if angs else float("nan")
             ang_in, ang_out, kind = corner_angle(before), corner_angle(after), "corner"
-        out.append(dict(vertex=[float(x) for x in v], ends=[list(x) for x in ends], kind=kind,
-                        hooked=bool(j.hooked),
-                        angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
-                        position_error=pos_err, same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
+        out.append(JoinOutcome(vertex=tuple(float(x) for x in v), ends=tuple(tuple(int(a) for a in x) for x in ends),
+                               kind=kind, hooked=bool(j.hooked),
+                               angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
+                               position_error=pos_err,
+                               same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
     return out

@@ -24,13 +24,12 @@ def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
     curves = []
     for i, (rec, oc) in enumerate(zip(wf.curves, res.curves)):
         after = written.curves[i].geometry
-        dev = max_deviation(after, rec.geometry) if oc["faired"] else 0.0
+        dev = max_deviation(after, rec.geometry) if oc.faired else 0.0
         curves.append(dict(name=rec.name, kind=rec.kind, entity_id=rec.entity_id, before=rec.geometry,
-                           after=after, deviation=dev, fixed_point_error=oc["fixed_point_error"],
-                           control_points=oc["control_points"], faired=oc["faired"],
-                           kept=bool(oc.get("kept", False)),
-                           retouched=bool(oc.get("retouched", False)),
-                           kept_exact=oc.get("kept_exact"), held_by_tube=oc.get("held_by_tube")))
+                           after=after, deviation=dev, fixed_point_error=oc.fixed_point_error,
+                           control_points=oc.control_points, faired=oc.faired, kept=oc.kept,
+                           retouched=oc.retouched, kept_exact=oc.kept_exact,
+                           held_by_tube=oc.held_by_tube))
     return curves
 
 
@@ -79,11 +78,11 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         worst = max(over.values())
         raise FairingFailed(f"a faired curve deviates {worst:.6g} from its input, more than the "
                             f"tolerance {tol:.6g}; no output written", path=input_path)
-    faired = {i for i, oc in enumerate(res.curves) if oc["faired"]}
-    joins = [dict(vertex=j["vertex"], curves=[wf.curves[c].label for c, _ in j["ends"]], kind=j["kind"],
-                  faired=any(c in faired for c, _ in j["ends"]), hooked=j["hooked"],
-                  angle_in_deg=j["angle_in_deg"], angle_out_deg=j["angle_out_deg"],
-                  position_error=j["position_error"], same_sense=j["same_sense"]) for j in res.joins]
+    faired = {i for i, oc in enumerate(res.curves) if oc.faired}
+    joins = [dict(vertex=list(j.vertex), curves=[wf.curves[c].label for c, _ in j.ends], kind=j.kind,
+                  faired=any(c in faired for c, _ in j.ends), hooked=j.hooked,
+                  angle_in_deg=j.angle_in_deg, angle_out_deg=j.angle_out_deg,
+                  position_error=j.position_error, same_sense=j.same_sense) for j in res.joins]
     run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)
     report = make_report(curves, joins, run, dict(read_seconds=t1 - t0, fair_seconds=t2 - t1,
                                                   write_seconds=t3 - t2))
