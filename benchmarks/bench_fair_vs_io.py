@@ -39,9 +39,12 @@ import json, sys, time
 root, src, dst = sys.argv[1:4]
 sys.path.insert(0, root)
 from wireframe_fair.errors import WireframeFairError
-try:  # the A/B runs this child in older trees too
+import os
+# the A/B runs this child in older trees too; chosen by file, not by ImportError (the
+# venv's editable finder would hand an older tree this checkout's pipeline module)
+if os.path.exists(os.path.join(root, "wireframe_fair", "pipeline.py")):
     from wireframe_fair.pipeline import fair_file
-except ImportError:
+else:
     from wireframe_fair.fairing import fair_file
 from wireframe_fair.options import FairOptions
 KEEP = ("read_seconds", "fair_seconds", "write_seconds", "curves", "faired_curves",
