@@ -33,35 +33,16 @@ __all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage", "G1Mode", "Tangent
            "Denoise", "LengthMode"]
 
 
-class G1Mode(StrEnum):
-    """``g1``: smooth joins (by ``angle``) made G1, or only positions held."""
-    AUTO = "auto"
-    NONE = "none"
-
-
-class Tangent(StrEnum):
-    """``tangent``: the common tangent line of a G1 join may turn, or is held."""
-    FREE = "free"
-    FIXED = "fixed"
-
-
-class Only(StrEnum):
-    """``only``: fair the free-form curves (lines, circles, conics kept), or all."""
-    FREEFORM = "freeform"
-    ALL = "all"
-
-
-class Denoise(StrEnum):
-    """``denoise``: noisy curves start from a smoothing estimate, or from a plain fit."""
-    AUTO = "auto"
-    OFF = "off"
-
-
-class LengthMode(StrEnum):
-    """How ``length`` treats each faired curve's length: held, free, or in a band."""
-    KEEP = "keep"
-    FREE = "free"
-    BAND = "band"
+#: ``g1``: smooth joins (by ``angle``) made G1, or only positions held
+G1Mode = StrEnum("G1Mode", [("AUTO", "auto"), ("NONE", "none")])
+#: ``tangent``: the common tangent line of a G1 join may turn, or is held
+Tangent = StrEnum("Tangent", [("FREE", "free"), ("FIXED", "fixed")])
+#: ``only``: fair the free-form curves (lines, circles, conics kept), or all
+Only = StrEnum("Only", [("FREEFORM", "freeform"), ("ALL", "all")])
+#: ``denoise``: noisy curves start from a smoothing estimate, or from a plain fit
+Denoise = StrEnum("Denoise", [("AUTO", "auto"), ("OFF", "off")])
+#: how ``length`` treats each faired curve's length: held, free, or in a band
+LengthMode = StrEnum("LengthMode", [("KEEP", "keep"), ("FREE", "free"), ("BAND", "band")])
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
