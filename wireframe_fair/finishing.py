@@ -47,7 +47,7 @@ HISTORY_TRIED = 4
 def no_less_fair(state):
     """A faired curve must not be less fair than its input (more curvature variation
     ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve is kept as the input
-    itself when its ends and joins allow (:meth:`_can_keep_input`), else goes back to
+    itself when its ends and joins allow (:meth:`.RunState.can_keep_input`), else goes back to
     its last stage state that is no less fair, else to its starting representation;
     then the final projection restores the joins."""
     reverted = 0

@@ -69,7 +69,7 @@ class RunState:
                              "(4.3, 4.4, 4.6, 4.12, 4.18) or --g1 none")
         self.partner = self.graph.smooth_partner() if options.g1 == G1Mode.AUTO else {}
         self.mode, self.band = options.length_mode()
-        self.length_released = set()  # curves whose length could not be held (see _project)
+        self.length_released = set()  # curves whose length could not be held (see projection.project)
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self.fixed_dirs = {}  # input end directions of curves kept as they are
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
@@ -96,7 +96,7 @@ class RunState:
                 self.kept_exact[i] = exc.message.split(": ", 1)[-1]
                 continue
             # the input's metrics (adaptive: the length the report measures); a denoised
-            # curve is not compared with its noise (_no_less_fair), so it needs them only
+            # curve is not compared with its noise (finishing.no_less_fair), so it needs them only
             # when its length is held: else the fixed 8-point rule per span (the exact
             # metrics of a 2000-pole noisy interpolant cost 0.1 s: near-cusps in every span)
             m_in, L = None, None
@@ -203,7 +203,7 @@ class RunState:
         G1 join its partner is still faired (it will continue this curve's tangent) or
         the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
         or can become it: a vertex pinned by another curve kept as it is accepts this one
-        within the input's own gap there (:meth:`_input_gap`, which the graph already counts as
+        within the input's own gap there (:meth:`input_gap`, which the graph already counts as
         meeting: Zylkopf.stp's corners have gaps of 3e-9 to 7e-8 of the diagonal between
         circles and B-splines; the faired curves there still meet the pinned end
         exactly). On success the targets of unpinned vertices move to this curve's exact

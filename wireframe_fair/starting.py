@@ -46,7 +46,7 @@ class Plan:
     kept: bool = False
     metrics_in: object = None        # curve_metrics of the input
     history: list = field(default_factory=list)  # stage-end states inside the tube
-    spread: float = 2.0              # reach of the final projection's correction (_smooth_metric)
+    spread: float = 2.0              # reach of the final projection's correction (projection.smooth_metric)
     noise: float = 0.0               # estimated noise sigma of a denoised input (:mod:`.denoise`)
     retouched: NurbsData = None      # the input itself, retouched (:mod:`.retouch`)
     fixed_in: list = None            # fixed points in the retouched input's parameter
