@@ -18,6 +18,7 @@ from .tube import deviation, distances
 
 __all__ = ["finish", "no_less_fair", "retouch_less_fair", "CurveOutcome", "HISTORY_TRIED"]
 
+
 @dataclass(frozen=True, eq=False)
 class CurveOutcome:
     """What the run did with one input curve: ``faired`` (a free-form curve of the run),
@@ -57,8 +58,7 @@ def no_less_fair(state):
         if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
             continue
         reverted += 1
-        if state.can_keep_input(i):
-            p.kept = True  # already fairer than any result: written back unchanged
+        if state.can_keep_input(i):  # already fairer than any result: written back unchanged
             continue
         earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
         p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
@@ -86,8 +86,7 @@ def retouch_less_fair(state):
             mate = state.partner.get((i, e))
             if mate is not None and state.boundary(mate[0]):
                 # the partner is exact boundary data: continue its tangent, not the
-                # final state's (whose G1 row may not have closed: trj4_pm2's #7891,
-                # a micro-hooked edge, ended 0.003 deg off a curve kept as its input)
+                # final state's (whose G1 row may not have closed at a micro-hooked edge)
                 dirs.append(-state.fixed_outgoing(*mate))
                 continue
             held = mate is not None or state.graph.valence[v] > 1
@@ -158,12 +157,11 @@ def finish(state, steps, t, steady, message):
                     f"with their joins ({state.names(state.length_released)}): "
                     "tangents at both ends that do not line up bend a nearly straight curve")
     run = dict(flow=state.flow.paper_id, flow_name=state.flow.name, time=t, steps=steps,
-               stage_steps=list(getattr(state, "stage_steps", [])),
-               smallest_step=float(getattr(state, "smallest_step", np.inf)),
+               stage_steps=list(state.stage_steps), smallest_step=float(state.smallest_step),
                steady=bool(steady), message=message, tolerance=state.tol,
                fit_tolerance=state.fit_tol, unit=state.wf.unit,
                frozen=sum(1 for p in state.plans.values() if p.frozen),
-               reverted=getattr(state, "reverted", 0),
+               reverted=state.reverted,
                kept_input=sum(1 for p in state.plans.values() if p.kept),
                retouched=sum(1 for p in state.plans.values() if p.retouched is not None),
                length_released=sorted(state.wf.curves[i].label

@@ -19,7 +19,6 @@ hold to round-off in every state.
 
 from __future__ import annotations
 
-
 import math
 
 import numpy as np

@@ -23,7 +23,7 @@ def rows(state, active, layout, exact: bool, lengths=None):
         p, c = state.plans[i], pos[i]
         if p.kept:
             continue
-        for e, (end, nb) in enumerate(end_indices(p)):
+        for e, (end, nb) in enumerate(end_indices(p.curve.n_control)):
             rows.hold(c, end, state.end_target(i, e), f"position:{i}:{e}")
             if state.flow.order == 2:
                 continue
@@ -59,7 +59,7 @@ def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
         return
     done.add(key)
     q = state.plans[j]
-    (qe, qn) = end_indices(q)[f]
+    (qe, qn) = end_indices(q.curve.n_control)[f]
     d = outgoing(p.curve, e) - outgoing(q.curve, f)
     sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
     sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])

@@ -13,12 +13,17 @@ from .assembly import quad_data
 from .bspline import BSplineCurve
 from .errors import ConstraintError
 from .options import LengthMode
+from .run_state import end_indices
 from .tube import deviation
 
-__all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once"]
+__all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once",
+           "NEWTON_ITERATIONS"]
+
+#: Newton iterations of one projection onto the exact rows
+NEWTON_ITERATIONS = 8
 
 
-def project(state, iterations: int = 8):
+def project(state, iterations: int = NEWTON_ITERATIONS):
     """Make G1 directions, positions, fixed points and lengths exact (minimal change).
 
     When the rows cannot all hold (a nearly straight curve between G1 joins whose
@@ -33,8 +38,7 @@ def project(state, iterations: int = 8):
         if bad and state.mode != LengthMode.FREE:
             # the input itself holds its length: keep it where its joins allow
             for i in sorted(bad):
-                if state.can_keep_input(i):
-                    state.plans[i].kept = True
+                state.can_keep_input(i)  # marks the curve kept where it can stay
             state.length_released |= {i for i in bad if not state.plans[i].kept}
             project_once(state, iterations)
         # the smooth correction must stay in the tolerance tube and keep each end's
@@ -145,8 +149,8 @@ def project_once(state, iterations: int):
 def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:
     """An end's first control-polygon leg (which carries the end tangent) shrank below
     1e-3 of what it was (the tangent of the result would be round-off) or turned by
-    more than 90 degrees (a G1 join folded into a cusp: seen on ec_turbine-A.stp)."""
-    for a, b in ((0, 1), (-1, -2)):
+    more than 90 degrees (a G1 join folded into a cusp)."""
+    for a, b in end_indices(before.n_control):
         va = before.control[b] - before.control[a]
         vb = after.control[b] - after.control[a]
         if np.linalg.norm(vb) < 1e-3 * np.linalg.norm(va) or float(va @ vb) <= 0.0:

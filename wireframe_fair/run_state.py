@@ -24,21 +24,19 @@ __all__ = ["RunState", "end_indices", "outgoing", "FREEFORM_KINDS", "KEEP_G1_DEG
 FREEFORM_KINDS = ("bspline", "other")
 #: a G1 join of the input this close to straight lets a curve be kept as it is: the
 #: acceptance bound itself (:data:`.acceptance.BOUNDS`), since a kept curve is written
-#: back to 16 digits and reads back at its input angle (ec_turbine-A's #7610 meets a kept
-#: curve at 7.2e-7 deg: with 1e-7 here it was faired, 3000x the input's curvature variation)
+#: back to 16 digits and reads back at its input angle (docs/fairing.md)
 KEEP_G1_DEG = 1e-6
 
 
-def end_indices(plan: Plan):
-    """``((end, neighbour), (end, neighbour))``: the control points that carry each end's
-    position and tangent."""
-    n = plan.curve.n_control
+def end_indices(n: int):
+    """``((end, neighbour), (end, neighbour))``: of ``n`` control points, the ones that
+    carry each end's position and tangent."""
     return ((0, 1), (n - 1, n - 2))
 
 
 def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
     """Unit direction of the first control-polygon leg at ``end``, pointing into the curve."""
-    (i, nb) = ((0, 1), (curve.n_control - 1, curve.n_control - 2))[end]
+    (i, nb) = end_indices(curve.n_control)[end]
     v = curve.control[nb] - curve.control[i]
     return v / np.linalg.norm(v)
 
@@ -96,9 +94,9 @@ class RunState:
                 self.kept_exact[i] = exc.message.split(": ", 1)[-1]
                 continue
             # the input's metrics (adaptive: the length the report measures); a denoised
-            # curve is not compared with its noise (finishing.no_less_fair), so it needs them only
-            # when its length is held: else the fixed 8-point rule per span (the exact
-            # metrics of a 2000-pole noisy interpolant cost 0.1 s: near-cusps in every span)
+            # curve is not compared with its noise (finishing.no_less_fair), so it needs them
+            # only when its length is held: else the fixed 8-point rule per span (the exact
+            # metrics of a noisy interpolant are costly: near-cusps in every span)
             m_in, L = None, None
             if sigma:
                 L = length(rec.geometry, subdivide=1)
@@ -168,7 +166,7 @@ class RunState:
         interpolates the input's own end, within the merge distance of the vertex)."""
         for i, p in self.plans.items():
             P = p.curve.control.copy()
-            for e, (end, nb) in enumerate(end_indices(p)):
+            for e, (end, nb) in enumerate(end_indices(p.curve.n_control)):
                 shift = self.end_target(i, e) - P[end]
                 P[end] += shift
                 P[nb] += shift
@@ -203,11 +201,9 @@ class RunState:
         G1 join its partner is still faired (it will continue this curve's tangent) or
         the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
         or can become it: a vertex pinned by another curve kept as it is accepts this one
-        within the input's own gap there (:meth:`input_gap`, which the graph already counts as
-        meeting: Zylkopf.stp's corners have gaps of 3e-9 to 7e-8 of the diagonal between
-        circles and B-splines; the faired curves there still meet the pinned end
-        exactly). On success the targets of unpinned vertices move to this curve's exact
-        ends."""
+        within the input's own gap there (:meth:`input_gap`, which the graph already counts
+        as meeting; the faired curves there still meet the pinned end exactly). On success
+        the targets of unpinned vertices move to this curve's exact ends."""
         g = self.wf.curves[i].geometry
         ends, dirs = g.end_points(), [self.fixed_outgoing(i, e) for e in (0, 1)]
         for e in (0, 1):
@@ -232,9 +228,8 @@ class RunState:
 
     def input_gap(self, v) -> float:
         """The largest distance between two input ends the graph merged into vertex
-        ``v`` (at least the merge distance): the merge is transitive, so wing_fuselage's
-        #1242 ends 1.1e-6 from the curve that pins its vertex, with a third end
-        in between, against a merge distance of 1e-6."""
+        ``v`` (at least the merge distance): the merge is transitive, so an end may lie
+        farther than the merge distance from the curve that pins its vertex."""
         c, e = np.nonzero(self.graph.curve_ends == v)
         pts = np.array([self.wf.curves[a].geometry.end_points()[b] for a, b in zip(c, e)])
         spread = float(np.linalg.norm(pts[:, None] - pts[None], axis=2).max()) if len(pts) > 1 else 0.0

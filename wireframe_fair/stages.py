@@ -16,6 +16,7 @@ from . import network_rows, projection, stack
 from .assembly import basis_at_gauss, quad_data
 from .errors import ConstraintError, FlowBlowUp
 from .options import LengthMode
+from .run_state import end_indices
 from .tube import deviation, tube_params
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
@@ -32,8 +33,7 @@ TAU0, GROWTH = 1e-2, 8.0
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
 #: smaller retries of a step that would form a cusp before the curve stops where it is
 MAX_FLIP_RETRIES = 4
-#: Newton iterations of the projection of the time mode's start onto the constraints
-START_PROJECTION_ITERATIONS = 8
+
 
 def stacked(state, active):
     """The :class:`.stack.Stack` of the ``active`` curves (their knots do not change
@@ -134,7 +134,6 @@ def run(state, progress=None):
         return run_time(state, progress)
     steps, t, tau = 0, 0.0, TAU0
     message = ""
-    state.stage_steps, state.smallest_step = [], np.inf
     for mu in FIDELITY_STAGES if state.opt.fidelity else (0.0,):
         active = state.flowing()
         if not active:
@@ -206,7 +205,7 @@ def pseudo_time_steps(state, active, tau):
                 else:
                     factor[i] = factor.get(i, 1.0) * 0.25
             continue
-        _, devs = overshoots(state, active, new)
+        devs = overshoots(state, active, new)
         retry = [(i, d) for i, d, fi in zip(active, devs, f) if d > OVERSHOOT * state.tol
                  and fi * tau > TAU_MIN and d < 0.8 * far_dev.get(i, np.inf)]
         if retry:
@@ -278,11 +277,11 @@ def run_time(state, progress):
     whatever its size, an error no smaller step reduces."""
     opt = state.opt
     active = state.flowing()
-    projection.project_once(state, START_PROJECTION_ITERATIONS)
+    projection.project_once(state, projection.NEWTON_ITERATIONS)
     t_end = float(opt.time)
     steps, t, message = 0, 0.0, ""
     stopped = f"stopped after max_steps={opt.max_steps} steps"
-    if steps >= opt.max_steps:
+    if opt.max_steps <= 0:
         message = stopped
     else:
         for s in physical_time_steps(state, active, opt.time / 100, t_end):
@@ -298,17 +297,17 @@ def run_time(state, progress):
     return (steps, t, t >= t_end * (1 - 1e-12), message or "time reached")
 
 
-def overshoots(state, active, new) -> tuple[bool, list]:
-    """Deviation of each candidate; True when one leaves the tube far (beyond
-    ``OVERSHOOT`` x tolerance): a step too large for the lagged linearisation (noisy
-    input at the first steps), to be retried smaller rather than stopped on the tube."""
+def overshoots(state, active, new) -> list:
+    """Deviation of each candidate from its input; one beyond ``OVERSHOOT`` x tolerance
+    took a step too large for the lagged linearisation (noisy input at the first
+    steps), to be retried smaller rather than stopped on the tube."""
     hit = stacked(state, active)
     if hit is not None:
         devs = list(hit[2].deviations(hit[0], np.vstack(new)))
     else:
         devs = [deviation(state.plans[i].curve.with_control(P), state.plans[i].ref)
                 for i, P in zip(active, new)]
-    return any(d > OVERSHOOT * state.tol for d in devs), devs
+    return devs
 
 
 def accept(state, active, new, tau, devs=None, factors=None):
@@ -349,7 +348,7 @@ def flipped_curves(state, active, new) -> list:
         for e in (0, 1):
             if (i, e) not in state.partner:
                 continue
-            (a, b) = ((0, 1), (len(P) - 1, len(P) - 2))[e]
+            (a, b) = end_indices(len(P))[e]
             if (P[b] - P[a]) @ state.initial_out[(i, e)] <= 0:
                 out.append(i)
                 break

@@ -8,8 +8,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import stack
-from .bspline import BSplineCurve
 from .arclength import ArcLength
+from .bspline import BSplineCurve
 from .nurbs import NurbsData
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "REFERENCE_MAX"]

@@ -166,9 +166,8 @@
   }
   function highlight(p) {
     sel = p;
-    owners[hl] = p.own;
     if (glScene()) { T.highlightPath = "overlay"; overlayKey = ""; drawOverlay(); return; }
-    gd.data[hl].x = p.x; gd.data[hl].y = p.y; gd.data[hl].z = p.z;
+    owners[hl] = p.own;  // the restyled trace is drawn, so it is picked too
     Plotly.restyle(gd, {x: [p.x], y: [p.y], z: [p.z]}, [hl]);
     T.highlightPath = "restyle";
   }
