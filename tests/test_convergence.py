@@ -4,6 +4,8 @@ many of which stop on the tolerance tube (docs/fairing.md "Local pseudo-time")."
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from conftest import corpus_dir
 
 from wireframe_fair import CurveRecord, NurbsData, Wireframe, fair
 
@@ -59,3 +61,26 @@ def test_time_mode_reaches_its_time_or_stops_at_max_steps():
     short = fair(wf, dict(opts, max_steps=2)).run
     assert short["steps"] == 2 and short["message"].startswith("stopped after max_steps=2")
     assert short["time"] < 1e-6
+
+
+@pytest.mark.corpus
+def test_a_curve_slowed_by_retries_catches_up_and_the_stage_ends():
+    """occt/bug33398.step near its two shortest B-splines (#14094, #14122: 0.09 mm,
+    nearly straight, between an arc and a free curve): in the plain-flow stage their
+    steps turn an end over and are retried 4x smaller, a dozen times. When a slowed
+    curve's factor never grew back, it crawled in its own tiny pseudo-time and the
+    stage ran to ``max_steps`` (272 of 300 steps here; the whole file 2000)."""
+    from wireframe_fair.step import read_step
+
+    wf = read_step(corpus_dir() / "occt/bug33398.step")
+    poles = np.vstack([c.geometry.poles for c in wf.curves])
+    diagonal = float(np.linalg.norm(poles.max(0) - poles.min(0)))
+    short = [c.geometry.poles for c in wf.curves if c.entity_id in (14094, 14122)]
+    assert len(short) == 2
+    near = [c for c in wf.curves
+            if min(np.linalg.norm(c.geometry.poles[:, None] - s[None], axis=2).min()
+                   for s in short) < 2.0]
+    res = fair(Wireframe(tuple(near)), {"tolerance": 1e-3 * diagonal, "max_steps": 300})
+    run = res.run
+    assert run["steady"], run["message"]
+    assert max(run["stage_steps"]) <= 10, run["stage_steps"]

@@ -3,7 +3,8 @@ free-form files of ``../shared/real-step`` (category 1 with B-spline edges, and 
 networks of category 2), measured from the WRITTEN STEP by :mod:`wireframe_fair.acceptance`
 (independent of the solver and of its report).
 
-Asserted per file: every G1 join with a faired curve within 1e-6 deg after fairing and
+Asserted per file: the run reaches its steady state (not ``max_steps``); every G1
+join with a faired curve within 1e-6 deg after fairing and
 in the same sense; every faired end within 1e-9 of the diagonal of its target; every
 curve's length kept to 1e-9 (except curves the run released and named because their
 joins make the length impossible); deviation from the
@@ -44,6 +45,7 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     report = fair_file(src, out, {"keep_going": True}, report_path=tmp_path / "r.json")
     assert src.read_bytes() == before
     assert json.loads((tmp_path / "r.json").read_text())["summary"]["curves"] == report["summary"]["curves"]
+    assert "max_steps" not in report["run"]["message"], report["run"].get("stage_steps")
     m = measure(src, out, report)
     assert m["max_g1_angle_deg"] is None or m["max_g1_angle_deg"] <= BOUNDS["g1_angle_deg"], m["max_g1_angle_deg"]
     assert m["g1_sense_flips"] == 0

@@ -178,7 +178,9 @@ def pseudo_time_steps(state, active, tau):
     over at a G1 join (a cusp) retries with its own step smaller (its ``factor``) while
     the others go on. A curve whose overshoot does not shrink with its step (the jump
     comes from its constraints, e.g. a G1 partner just stopped on the tube) is taken as
-    it is and stops on the tube; one that keeps flipping stops at its last state. (With
+    it is and stops on the tube; one that keeps flipping stops at its last state. A
+    factor grows back (``GROWTH`` per accepted step, to 1): left small, a curve crawls
+    in its own tiny pseudo-time and the stage never reaches its steady state. (With
     one global step, each such curve pulled the whole network's step down to
     ``TAU_MIN`` in turn: a cascade along G1 chains.)"""
     n, t = 0, 0.0
@@ -215,6 +217,8 @@ def pseudo_time_steps(state, active, tau):
         flips.clear()
         far_dev.clear()
         vel = accept(state, active, new, tau, devs, f)
+        for i in factor:  # a curve slowed for a retry catches up again, as tau grows
+            factor[i] = min(1.0, factor[i] * GROWTH)
         state.smallest_step = min(state.smallest_step, tau * float(f.min()))
         n, t = n + 1, t + tau
         nxt = min(GROWTH * tau, 1e6)
