@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REQUIRE, corpus_dir, corpus_manifest
+from conftest import corpus_dir, corpus_manifest
 
 from wireframe_fair.batching.api import batch
 from wireframe_fair.batching.discover import find_inputs
@@ -334,26 +334,46 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert "interrupted" in stdout
 
 
-FULL = REQUIRE or os.environ.get("WIREFRAME_FAIR_FULL_BATCH") == "1"
+FULL = os.environ.get("WIREFRAME_FAIR_FULL_BATCH") == "1"
+#: readable files in the corpus batch besides the unreadable ones (the smallest by size);
+#: every readable file is converted one by one in tests/test_convert.py
+BATCH_READABLE = 12
+
+
+def _batch_tree(tmp_path) -> tuple[Path, dict]:
+    """The corpus (``FULL``) or a tree of links to part of it in the corpus's own
+    folders: every file OCCT cannot read, every file without a curve, and the
+    ``BATCH_READABLE`` smallest others."""
+    root = corpus_dir()
+    rows = {r["file"]: r for r in corpus_manifest()}
+    if FULL:
+        return root, rows
+    odd = {f for f, r in rows.items() if r["reads_ok"] != "True" or int(r["edges"] or 0) == 0}
+    rest = sorted(set(rows) - odd, key=lambda f: int(rows[f]["bytes"]))[:BATCH_READABLE]
+    tree = tmp_path / "corpus"
+    for f in sorted(odd) + rest:
+        (tree / f).parent.mkdir(parents=True, exist_ok=True)
+        (tree / f).symlink_to(root / f)
+    return tree, {f: rows[f] for f in sorted(odd) + rest}
 
 
 @pytest.mark.corpus
 @pytest.mark.slow
-@pytest.mark.skipif(not FULL, reason="full-corpus batch runs in CI (or WIREFRAME_FAIR_FULL_BATCH=1)")
-def test_full_corpus_batch_then_resume(tmp_path):
-    """The whole corpus in one ``convert`` batch (read, write, verify per file, each
-    in its worker): every file in the summary, readable ones written, unreadable ones
-    failed with their reason; then ``--resume`` does no work. (The ``fair`` job is the
-    same batch machinery, tested on SMALL above; fairing every corpus file is
+def test_corpus_batch_then_resume(tmp_path):
+    """Corpus files in one ``convert`` batch over their folders (read, write, verify per
+    file, each in its worker): every file in the summary, readable ones written,
+    unreadable ones failed with their reason; then ``--resume`` does no work. The
+    whole corpus with WIREFRAME_FAIR_FULL_BATCH=1. (The ``fair`` job is the same batch
+    machinery, tested on SMALL above; fairing every corpus file is
     tests/test_fair_corpus.py and benchmarks/bench_fair_vs_io.py.)"""
-    root = corpus_dir()
-    rows = {r["file"]: r for r in corpus_manifest()}
+    root, rows = _batch_tree(tmp_path)
     out = tmp_path / "out"
     t0 = time.perf_counter()
     keep = {"keep_knots": True}  # polynomial curves as read: the batch, not the fit, is tested
     s = batch([root], out, options=keep, recursive=True, job="convert", jobs=2, timeout=600)
     first = time.perf_counter() - t0
-    assert sorted(e["relative"] for e in s["files"]) == sorted(rows) and len(rows) == 60
+    assert sorted(e["relative"] for e in s["files"]) == sorted(rows)
+    assert len(rows) == 60 or not FULL
     for e in s["files"]:
         assert e["status"] in ("ok", "failed")
         if e["status"] == "failed":
@@ -362,7 +382,9 @@ def test_full_corpus_batch_then_resume(tmp_path):
             assert Path(e["output"]).is_file() and e["curves"] > 0
         if rows[e["relative"]]["reads_ok"] == "False":
             assert e["status"] == "failed", e["relative"]
-    ok_share = s["totals"]["ok"] / 60
+        if int(rows[e["relative"]]["edges"] or 0) == 0:
+            assert e["status"] == "failed", e["relative"]  # nothing to write: refused
+    ok_share = s["totals"]["ok"] / sum(int(r["edges"] or 0) > 0 for r in rows.values())
     assert ok_share >= 0.75, [(e["relative"], e["error"]) for e in s["files"] if e["error"]]
     t0 = time.perf_counter()
     again = batch([root], out, options=keep, recursive=True, job="convert", jobs=2, timeout=600,

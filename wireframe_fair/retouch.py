@@ -78,12 +78,20 @@ def dense_params(curve: NurbsData) -> np.ndarray:
     return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
 
 
+def _cross(a, b):
+    """Row-wise cross product of (m, 3) arrays: ``np.cross``'s arithmetic without its
+    axis handling, which dominated these small calls."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
 def _dk_ds(d1, d2, d3):
     """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
     sp = np.sqrt(np.sum(d1 * d1, axis=1))
-    c = np.cross(d1, d2)
+    c = _cross(d1, d2)
     cn = np.sqrt(np.sum(c * c, axis=1))
-    cdot = np.sum(c * np.cross(d1, d3), axis=1)
+    cdot = np.sum(c * _cross(d1, d3), axis=1)
     d12 = np.sum(d1 * d2, axis=1)
     dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
     return dk_du / sp, sp
@@ -106,9 +114,9 @@ def _dk_ds_gradient(d1, d2, d3, sw):
     ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
     m = d1.shape[0]
     sp = np.sqrt(np.sum(d1 * d1, axis=1))
-    c = np.cross(d1, d2)
+    c = _cross(d1, d2)
     cn = np.sqrt(np.sum(c * c, axis=1))
-    e = np.cross(d1, d3)
+    e = _cross(d1, d3)
     cdot = np.sum(c * e, axis=1)
     d12 = np.sum(d1 * d2, axis=1)
     X1, X2, X3 = _skew_rows(d1), _skew_rows(d2), _skew_rows(d3)
