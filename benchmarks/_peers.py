@@ -1,6 +1,6 @@
 """Peers of the benchmarks, and the small harness they share.
 
-Peers (each returns a :class:`~wireframe_fair.nurbs.NurbsData` of the smoothed curve):
+Peers (each returns a :class:`~wireframe_fair.curves.nurbs.NurbsData` of the smoothed curve):
 
 * :func:`occt_variational` -- OCCT ``GeomAPI_PointsToBSpline(points, W1, W2, W3, DegMax,
   C2, Tol3D)`` (``AppDef_Variational``) through OCP, with OCCT's own default criterion
@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from wireframe_fair.nurbs import NurbsData  # noqa: E402
+from wireframe_fair.curves.nurbs import NurbsData  # noqa: E402
 
 __all__ = ["PeerFailed", "OCCT_WEIGHTS", "occt_variational", "splprep_smooth", "splprep_s", "loadavg",
            "median_time", "md_table", "update_section", "machine_line", "CORPUS"]
@@ -189,7 +189,7 @@ def curve_errors(result, clean, sigma: float, samples: int = 2000) -> dict:
     relative length error; ``extrema``: curvature extrema of result minus clean;
     ``end``: worst end-point distance / sigma; ``tangent``: worst end-tangent angle (deg).
     """
-    from wireframe_fair import metrics as M
+    from wireframe_fair.quality import metrics as M
 
     pr = result(M.arc_length_params(result, samples)[0])
     pc = clean(M.arc_length_params(clean, samples)[0])
@@ -215,18 +215,19 @@ def _ends(curve):
 
 
 class FairingMissing(RuntimeError):
-    """``wireframe_fair.pipeline.fair_file`` is not in this checkout yet."""
+    """``wireframe_fair.pipeline.fair_file.fair_file`` is not in this checkout yet."""
 
 
 def fair_file_function():
     """The tool's ``fair_file`` (raises :class:`FairingMissing` with a clear message)."""
     try:
-        from wireframe_fair.pipeline import fair_file
+        from wireframe_fair.pipeline.fair_file import fair_file
     except ImportError as exc:
         raise FairingMissing(
-            f"wireframe_fair.pipeline.fair_file is not available ({exc}); the benchmark needs "
-            "the pipeline module (fair_file(input, output, options, report_path=...) -> report "
-            "dict). Run with --peers-only to measure the peers alone.") from None
+            f"wireframe_fair.pipeline.fair_file.fair_file is not available ({exc}); the "
+            "benchmark needs the pipeline module (fair_file(input, output, options, "
+            "report_path=...) -> report dict). Run with --peers-only to measure the peers "
+            "alone.") from None
     return fair_file
 
 
@@ -234,7 +235,7 @@ def fair_through_step(curves, tmpdir, options, names=None):
     """Write ``curves`` (NurbsData) to a STEP file, fair it with ``fair_file`` and read the
     result back: ``(faired curves in input order, report dict, wall seconds of fair_file)``."""
     from wireframe_fair.step import read_step, write_step
-    from wireframe_fair.wireframe import CurveRecord, Wireframe
+    from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 
     fair_file = fair_file_function()
     names = names or [f"c{i}" for i in range(len(curves))]

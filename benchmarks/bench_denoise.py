@@ -38,9 +38,9 @@ from _peers import (CORPUS, ROOT, FairingMissing, PeerFailed, command_line, curv
                     loadavg, md_table, occt_variational, splprep_s, splprep_smooth,
                     update_section)
 
-from wireframe_fair import metrics as M
-from wireframe_fair.bspline import BSplineCurve
-from wireframe_fair.nurbs import NurbsData
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.quality import metrics as M
 
 HEADING = "## Denoising"
 STEP_FILES = ("gmsh/wing_fuselage.step", "occt/ec_turbine-A.stp", "occt/trj3_s1-ct-203.stp",
@@ -136,7 +136,7 @@ def _timed(fn):
 def run_ours(interp, clean, sigma, tmp) -> dict:
     """Fair the noisy interpolant through STEP; a failure is a result (its message kept)."""
     from wireframe_fair.errors import WireframeFairError
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.pipeline.options import FairOptions
 
     opts = FairOptions(length="free", tolerance=3 * sigma)
     t0 = time.perf_counter()

@@ -8,9 +8,9 @@ report's own timing summary: ``fair_seconds / (read_seconds + write_seconds)`` (
 includes the safe child-process read, write includes verification). Target: median <= 1.
 A file that fails or times out is listed with its reason, not dropped. For every file
 with faired curves the child also measures acceptance from the written STEP
-(:mod:`wireframe_fair.acceptance`): largest G1 angle, deviation / tolerance, curves less
+(:mod:`wireframe_fair.quality.acceptance`): largest G1 angle, deviation / tolerance, curves less
 fair than their input (how many of them sit at joins that had to be made G1, and why
-they are: :func:`wireframe_fair.fairness_bound.why_less_fair`), released lengths, and
+they are: :func:`wireframe_fair.quality.fairness_bound.why_less_fair`), released lengths, and
 any bound not met.
 
 ``--write`` replaces ``## Fairing vs STEP I/O`` in ``docs/performance.md``.
@@ -41,12 +41,18 @@ sys.path.insert(0, root)
 from wireframe_fair.errors import WireframeFairError
 import os
 # the A/B runs this child in older trees too; chosen by file, not by ImportError (the
-# venv's editable finder would hand an older tree this checkout's pipeline module)
-if os.path.exists(os.path.join(root, "wireframe_fair", "pipeline.py")):
+# venv's editable finder would hand an older tree this checkout's modules)
+pkg = os.path.join(root, "wireframe_fair")
+SUBPACKAGES = os.path.exists(os.path.join(pkg, "pipeline", "fair_file.py"))
+if SUBPACKAGES:
+    from wireframe_fair.pipeline.fair_file import fair_file
+    from wireframe_fair.pipeline.options import FairOptions
+elif os.path.exists(os.path.join(pkg, "pipeline.py")):
     from wireframe_fair.pipeline import fair_file
+    from wireframe_fair.options import FairOptions
 else:
     from wireframe_fair.fairing import fair_file
-from wireframe_fair.options import FairOptions
+    from wireframe_fair.options import FairOptions
 KEEP = ("read_seconds", "fair_seconds", "write_seconds", "curves", "faired_curves",
         "g1_joins", "max_g1_angle_deg", "max_deviation")
 
@@ -57,7 +63,10 @@ if __name__ == "__main__":
         s = rep.get("summary", {})
         out = {k: s.get(k) for k in KEEP}
         if s.get("faired_curves"):
-            from wireframe_fair.acceptance import measure, violations
+            if SUBPACKAGES:
+                from wireframe_fair.quality.acceptance import measure, violations
+            else:
+                from wireframe_fair.acceptance import measure, violations
             m = measure(src, dst, rep)
             out.update(acc_g1=m["max_g1_angle_deg"], acc_dev=m["max_deviation"], acc_tol=m["tolerance"],
                        acc_pos=m["max_position_rel"], acc_len=m["max_length_change_rel"],
@@ -153,7 +162,7 @@ def table(results) -> list[str]:
         for k, n in (r.get("why") or {}).items():
             why[k] = why.get(k, 0) + n
     if why:
-        from wireframe_fair.fairness_bound import REASONS
+        from wireframe_fair.quality.fairness_bound import REASONS
         total = sum(why.values())
         lines += ["", f"Why the {total} curves left less fair are (`fairness_bound.assess`, "
                       "docs/fairing.md \"Already fair inputs\"): "

@@ -4,9 +4,9 @@ Closed cubic curves with n = 16, 32, ..., 4096 control points interpolating a sm
 closed space curve ``r = 1 + 0.2 cos 3th, z = 0.15 sin 2th`` (non-constant curvature at
 every size). Per size, interleaved in one run:
 
-* ``euler`` -- one :func:`wireframe_fair.stepping.euler_step` (assembly + sparse solve);
+* ``euler`` -- one :func:`wireframe_fair.flows.stepping.euler_step` (assembly + sparse solve);
 * ``step`` -- one accepted step of the default extrapolated scheme (the public
-  :func:`~wireframe_fair.stepping.steps` generator with a fixed ``dt``: one Euler step with
+  :func:`~wireframe_fair.flows.stepping.steps` generator with a fixed ``dt``: one Euler step with
   ``tau``, two with ``tau / 2``, the error estimate, the Richardson combination and the
   speed-ratio check);
 * ``splprep`` -- the yardstick: one scipy ``splprep`` smoothing of a 2000-point noisy
@@ -33,10 +33,10 @@ import numpy as np
 
 from _peers import ROOT, command_line, loadavg, md_table, median_time, splprep_s, splprep_smooth, update_section
 
-from wireframe_fair.bspline import BSplineCurve
+from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.flows import FLOWS
-from wireframe_fair.assembly import quad_data
-from wireframe_fair.stepping import _solver, end_constraints, euler_step, steps, time_scale
+from wireframe_fair.flows.assembly import quad_data
+from wireframe_fair.flows.stepping import _solver, end_constraints, euler_step, steps, time_scale
 
 HEADING = "## Flow engine"
 FLOWS_TIMED = ("4.4", "4.12")

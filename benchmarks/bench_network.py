@@ -36,9 +36,9 @@ import numpy as np
 from _peers import (ROOT, FairingMissing, PeerFailed, command_line, curve_errors, fair_through_step, loadavg,
                     md_table, occt_variational, splprep_s, splprep_smooth, update_section)
 
-from wireframe_fair import metrics as M
-from wireframe_fair.bspline import BSplineCurve
-from wireframe_fair.nurbs import NurbsData
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.quality import metrics as M
 
 HEADING = "## Curve network"
 METHODS = ("wireframe_fair", "occt", "splprep", "input")
@@ -147,7 +147,7 @@ def _or_none(fn, notes):
 
 def run(n, frac, seed, peers_only):
     from wireframe_fair.errors import WireframeFairError
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.pipeline.options import FairOptions
 
     names, clean, joins = clean_network()
     pts = np.vstack([c.sample(400) for c in clean])

@@ -4,10 +4,10 @@ phase, next to the sparse factorisation alone (the floor), on real corpus parts.
 For each file the run is set up as ``fair`` does (graph, fit, plans), then one steady
 step of the first fidelity stage is timed ``--repeat`` times (median) in each engine:
 
-* stacked (:mod:`wireframe_fair.stack`): quadrature data of every curve at once, the
+* stacked (:mod:`wireframe_fair.flows.stack`): quadrature data of every curve at once, the
   flow's forms, the constraint rows, the factorisation and solve of the saddle-point
   system, and the tube check of every curve;
-* per curve (:func:`wireframe_fair.network.solve_network`): the same step as it was
+* per curve (:func:`wireframe_fair.flows.network.solve_network`): the same step as it was
   before the stacked engine (a system, a block and a factorisation per curve);
 * the floor: ``splu`` of the stacked saddle-point matrix alone.
 
@@ -40,10 +40,11 @@ def _median(fn, repeat):
 
 
 def measure(path, repeat: int) -> dict:
-    from wireframe_fair import stack
-    from wireframe_fair import network_rows, stages
-    from wireframe_fair.run_state import RunState
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.flows import stack
+    from wireframe_fair.constraints import rows as constraint_rows
+    from wireframe_fair.pipeline import stages
+    from wireframe_fair.pipeline.run_state import RunState
+    from wireframe_fair.pipeline.options import FairOptions
     from wireframe_fair.step import read_step
 
     run = RunState(read_step(path), FairOptions())
@@ -56,7 +57,7 @@ def measure(path, repeat: int) -> dict:
     anchor = np.vstack([run.plans[i].anchor for i in active])
     L, rhs = stack.step_system(run.flow, st, q, P, tau * T_rows, tau * run.mu, anchor)
     lengths = (st.split(st.length_gradients(q)), st.lengths(P))
-    rows = network_rows.rows(run, active, st.layout, exact=False, lengths=lengths)
+    rows = constraint_rows.rows(run, active, st.layout, exact=False, lengths=lengths)
     C, d = rows.matrix()
     new = st.split(stack.solve_kkt(L, rhs, C, d))
     import scipy.sparse as sp
@@ -65,7 +66,7 @@ def measure(path, repeat: int) -> dict:
         "quadrature": _median(lambda: st.quad(P), repeat),
         "forms": _median(lambda: stack.step_system(run.flow, st, q, P, tau * T_rows, tau * run.mu, anchor),
                          repeat),
-        "rows": _median(lambda: network_rows.rows(run, active, st.layout, exact=False, lengths=lengths).matrix(), repeat),
+        "rows": _median(lambda: constraint_rows.rows(run, active, st.layout, exact=False, lengths=lengths).matrix(), repeat),
         "solve": _median(lambda: stack.solve_kkt(L, rhs, C, d), repeat),
         "tube": _median(lambda: tube.deviations(st, np.vstack(new)), repeat),
     }

@@ -25,7 +25,7 @@ from wireframe_fair.batching.api import batch
 from wireframe_fair.batching.discover import find_inputs
 from wireframe_fair.batching.records import options_hash, up_to_date, write_sidecar
 from wireframe_fair.errors import EXIT_BATCH_FAILED, EXIT_INTERRUPTED, UsageError
-from wireframe_fair.progress import ProgressEvent
+from wireframe_fair.pipeline.progress import ProgressEvent
 
 #: Small corpus files (12-22 edges; each reads in < 0.02 s in OCCT itself).
 SMALL = ("pythonocc/splinecage.stp", "analysissitus/ubend2.stp", "occt/screw.step")

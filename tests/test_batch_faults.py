@@ -189,7 +189,7 @@ def _when_worker_runs(action, timeout=120.0):
         while time.monotonic() - t0 < timeout:
             for p in psutil.Process().children(recursive=True):
                 try:
-                    if "wireframe_fair._worker" in " ".join(p.cmdline()):
+                    if "wireframe_fair.batching.worker" in " ".join(p.cmdline()):
                         time.sleep(0.5)
                         action(p.pid)
                         return

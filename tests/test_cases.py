@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from wireframe_fair.cases import discover, load_case, select
 from wireframe_fair.cli import main
 from wireframe_fair.errors import CheckFailed, InvalidInput, UnreadableInput, UsageError
+from wireframe_fair.pipeline.cases import discover, load_case, select
 from wireframe_fair.step import read_step
 
 CASES = ROOT / "cases"

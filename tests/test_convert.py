@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, corpus_dir, corpus_manifest
 
-from wireframe_fair.arclength import deviation
+from wireframe_fair.curves.arclength import deviation
 
 READABLE = [r["file"] for r in corpus_manifest()
             if r["reads_ok"] == "True" and int(r["edges"] or 0) > 0]

@@ -1,4 +1,4 @@
-"""Noisy inputs (wireframe_fair/denoise.py): detection, the GCV smoothing estimate, and
+"""Noisy inputs (wireframe_fair/fitting/denoise.py): detection, the GCV smoothing estimate, and
 fairing of a noisy two-curve network end to end through STEP."""
 
 from __future__ import annotations
@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 from conftest import corpus_dir
-from wireframe_fair import denoise
-from wireframe_fair import metrics as M
-from wireframe_fair.acceptance import measure, violations
-from wireframe_fair.bspline import BSplineCurve
-from wireframe_fair.pipeline import fair_file
-from wireframe_fair.nurbs import NurbsData
-from wireframe_fair.options import FairOptions
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.fitting import denoise
+from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+from wireframe_fair.pipeline.fair_file import fair_file
+from wireframe_fair.pipeline.options import FairOptions
+from wireframe_fair.quality import metrics as M
+from wireframe_fair.quality.acceptance import measure, violations
 from wireframe_fair.step import read_step, write_step
-from wireframe_fair.wireframe import CurveRecord, Wireframe
 
 
 def _helix(s):
@@ -183,7 +183,7 @@ def test_denoise_off_keeps_the_ordinary_fit(tmp_path, noisy_network):
 def test_noisy_length_is_released_by_name_not_held(length):
     """Holding a noisy curve's length would put the noise back (or break the tolerance
     tube): the length is released, named in the run, and the curve is still denoised."""
-    from wireframe_fair.fairing import fair
+    from wireframe_fair.pipeline.fairing import fair
 
     clean = _clean()
     g = NurbsData.from_bspline(_noisy(clean, 300, 0.01, seed=1))

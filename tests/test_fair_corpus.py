@@ -1,6 +1,6 @@
 """Fairing real parts: default options (tolerance 1e-3 of the model diagonal) on the
 free-form files of ``../shared/real-step`` (category 1 with B-spline edges, and the curve
-networks of category 2), measured from the WRITTEN STEP by :mod:`wireframe_fair.acceptance`
+networks of category 2), measured from the WRITTEN STEP by :mod:`wireframe_fair.quality.acceptance`
 (independent of the solver and of its report).
 
 Asserted per file: the run reaches its steady state (not ``max_steps``); every G1
@@ -22,7 +22,7 @@ import json
 import pytest
 from conftest import corpus_dir, corpus_manifest
 
-from wireframe_fair.acceptance import BOUNDS, measure
+from wireframe_fair.quality.acceptance import BOUNDS, measure
 
 #: the largest files (1800+ curves, minutes each) run in the benchmark, not here
 SLOW = {"occt/trj4_pm2-ec-214.stp", "gmsh/tough_second_order.step"}
@@ -38,7 +38,7 @@ def _files():
 @pytest.mark.corpus
 @pytest.mark.parametrize("name", _files() or ["<corpus missing>"])
 def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
-    from wireframe_fair.pipeline import fair_file
+    from wireframe_fair.pipeline.fair_file import fair_file
 
     src, out = corpus_dir() / name, tmp_path / "out.step"
     before = src.read_bytes()
@@ -74,7 +74,7 @@ def test_other_options_on_a_part_with_micro_hooked_edges(options, tmp_path):
     carry that on spans 1e-5 of the curve, whose step matrix is singular at large
     pseudo-time steps. Both runs used to stop with "a curve's step matrix is singular";
     the driver now retries such a step smaller. Measured from the written file."""
-    from wireframe_fair.pipeline import fair_file
+    from wireframe_fair.pipeline.fair_file import fair_file
 
     src, out = corpus_dir() / "occt/t4mec.stp", tmp_path / "out.step"
     report = fair_file(src, out, options)

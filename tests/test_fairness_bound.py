@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from wireframe_fair.fairness_bound import fairest_planar, planar_frame
-from wireframe_fair.graph import end_directions
-from wireframe_fair.nurbs import NurbsData
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.model.graph import end_directions
+from wireframe_fair.quality.fairness_bound import fairest_planar, planar_frame
 
 W = np.sqrt(0.5)
 
@@ -65,7 +65,7 @@ def test_turning_an_end_costs_quadratically_and_only_in_the_plane():
 
 def test_a_curve_out_of_its_plane_has_no_frame():
     t = np.linspace(0, 3 * np.pi, 60)
-    from wireframe_fair.bspline import BSplineCurve
+    from wireframe_fair.curves.bspline import BSplineCurve
     helix = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(t), np.sin(t), 0.2 * t]))
     assert planar_frame(helix) is None
     assert fairest_planar(helix, *end_directions(helix)) is None
@@ -78,8 +78,8 @@ def _bezier_with_directions(p0, d0, p1, d1, leg):
 
 
 def test_why_a_curve_is_less_fair():
-    from wireframe_fair.fairness_bound import why_less_fair
-    from wireframe_fair.metrics import curve_metrics
+    from wireframe_fair.quality.fairness_bound import why_less_fair
+    from wireframe_fair.quality.metrics import curve_metrics
 
     arc = quarter_ellipse(2.0, 2.0)
     (p0, p1), d = arc.end_points(), end_directions(arc)
@@ -95,7 +95,7 @@ def test_why_a_curve_is_less_fair():
     assert why_less_fair(ell, ell, me, worse) == "not forced"
     assert why_less_fair(arc, arc, mi, mi) == "extrema only"
     t = np.linspace(0, 3 * np.pi, 60)
-    from wireframe_fair.bspline import BSplineCurve
+    from wireframe_fair.curves.bspline import BSplineCurve
     helix = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(t), np.sin(t), 0.2 * t]))
     mh = curve_metrics(helix)
     worse = mh.__class__(mh.length, mh.bending_energy, 10 * mh.curvature_variation, mh.curvature_extrema)
@@ -107,8 +107,8 @@ def test_planarity_is_judged_against_the_tolerance_and_the_ratio_is_to_the_bound
     round-off, but planar against a tolerance 1000x that (``plane_tol``); then it gets a
     bound, and its ratio to it is at least 1 (the bound is a lower bound) and equals
     its own curvature variation over the bound."""
-    from wireframe_fair.fairness_bound import assess
-    from wireframe_fair.metrics import curve_metrics
+    from wireframe_fair.quality.fairness_bound import assess
+    from wireframe_fair.quality.metrics import curve_metrics
 
     arc = quarter_ellipse(2.0, 2.0)
     P = arc.poles.copy()

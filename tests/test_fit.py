@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from wireframe_fair import BSplineCurve, NurbsData, UsageError, Wireframe, CurveRecord
-from wireframe_fair.arclength import deviation
-from wireframe_fair.fit import clamp_to_domain, fit_curve, fit_wireframe
+from wireframe_fair.curves.arclength import deviation
+from wireframe_fair.fitting.fit import clamp_to_domain, fit_curve, fit_wireframe
 
 W = np.sqrt(0.5)
 
@@ -259,7 +259,7 @@ def test_arc_length_inverse_holds_at_a_slow_end():
     """u_of_s inverts s_of_u to round-off everywhere, also in the last micron of a curve
     whose speed nearly vanishes there (the Hermite inverse alone overshot whole cells,
     which left fit spans without samples and made the fit singular)."""
-    from wireframe_fair.arclength import ArcLength
+    from wireframe_fair.curves.arclength import ArcLength
 
     arc = ArcLength(_slow_end_bezier())
     s = np.concatenate([np.linspace(0, 1, 2001), 1 - np.logspace(-12, -2, 200)]) * arc.length

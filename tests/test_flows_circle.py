@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import wireframe_fair as wf
-from wireframe_fair.stepping import steps
+from wireframe_fair.flows.stepping import steps
 
 R0 = 1.0
 MOVING = {  # flow id -> (exact radius r(t), time where r changed by >= 10 %)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import wireframe_fair as wf
-from wireframe_fair.assembly import quad_data
-from wireframe_fair.stepping import steps, time_scale
+from wireframe_fair.flows.assembly import quad_data
+from wireframe_fair.flows.stepping import steps, time_scale
 
 TH = np.linspace(0, 2 * np.pi, 48, endpoint=False)
 
@@ -176,7 +176,7 @@ def test_a_singular_step_block_names_its_curve():
     import scipy.sparse as sp
 
     from wireframe_fair.errors import ConstraintError
-    from wireframe_fair.network import Layout, SingularStep, solve_network
+    from wireframe_fair.flows.network import Layout, SingularStep, solve_network
 
     layout = Layout((4, 4), (0, 0))
     good = sp.identity(12, format="csr")

@@ -10,7 +10,7 @@ import pytest
 from conftest import corpus_dir, corpus_manifest
 
 from wireframe_fair import BSplineCurve, CurveRecord, NurbsData, Wireframe
-from wireframe_fair.graph import build_graph, chains, default_merge_tol, merge_points
+from wireframe_fair.model.graph import build_graph, chains, default_merge_tol, merge_points
 
 
 def line(p, q):
@@ -177,7 +177,7 @@ def test_a_micro_hook_makes_a_join_a_corner_not_a_smooth_one():
     91 degrees within 4e-7 mm of the end) meet at the corner of their bodies; without the
     hooks the same tangents make a smooth join. An arc turning as fast near its end is no
     hook, and neither is an exactly straight end."""
-    from wireframe_fair.graph import hooked_directions
+    from wireframe_fair.model.graph import hooked_directions
 
     tol = 1e-3
     a = hooked((1, 0, 0), (0, 1, 0))                        # along x, hooks onto +y
@@ -255,7 +255,7 @@ def test_exact_shape_finds_lines_and_arcs_written_as_bsplines():
     """A degree-1 and a (collinear) cubic B-spline are lines, a rational quadratic
     quarter circle is a circle; a cubic approximation of a circle (error ~1e-5 of the
     radius) and a free-form S-curve are neither."""
-    from wireframe_fair.graph import exact_shape
+    from wireframe_fair.model.graph import exact_shape
 
     line1 = NurbsData(1, np.r_[0, 0, 1, 1.0], np.array([[0, 0, 0], [3, 4, 5.0]]), None, (0.0, 1.0))
     cubic_line = NurbsData.from_bspline(BSplineCurve.clamped(

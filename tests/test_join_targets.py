@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from wireframe_fair.join_targets import end_targets
-from wireframe_fair.nurbs import NurbsData
-from wireframe_fair.wireframe import CurveRecord, Wireframe
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.model.join_targets import end_targets
+from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 
 
 def _line(a, b):
@@ -63,8 +63,8 @@ def test_end_targets_without_fixed_ends_meet_at_the_vertex():
 
 
 def test_a_join_never_opens_on_the_written_file(tmp_path):
-    from wireframe_fair.acceptance import BOUNDS, measure
-    from wireframe_fair.pipeline import fair_file
+    from wireframe_fair.quality.acceptance import BOUNDS, measure
+    from wireframe_fair.pipeline.fair_file import fair_file
     from wireframe_fair.step import read_step, write_step
 
     src, out = tmp_path / "spread.step", tmp_path / "out.step"

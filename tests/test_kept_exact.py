@@ -18,9 +18,9 @@ import sys
 import numpy as np
 import pytest
 
-from wireframe_fair.fit import fit_curve, fit_wireframe
-from wireframe_fair.nurbs import NurbsData
-from wireframe_fair.wireframe import CurveRecord, Wireframe
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.fitting.fit import fit_curve, fit_wireframe
+from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 
 
 def closed_degree6(zero_span: bool = True) -> NurbsData:
@@ -48,7 +48,7 @@ def _distance(a: NurbsData, b: NurbsData, m: int = 20000, dense: int = 400000) -
     curve is 2e-3 apart next to its kink, where its parametric speed is 4761)."""
     from scipy.spatial import cKDTree
 
-    from wireframe_fair.arclength import ArcLength
+    from wireframe_fair.curves.arclength import ArcLength
 
     def uniform(g, k):  # with the knots: a chord across the kink cuts its corner
         arc = ArcLength(g)

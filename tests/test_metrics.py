@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from wireframe_fair import metrics as M
-from wireframe_fair.bspline import BSplineCurve
-from wireframe_fair.nurbs import NurbsData
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.quality import metrics as M
 
 
 def ellipse(a, b, domain=None, z=0.0):
@@ -361,7 +361,7 @@ def test_micro_spans_of_real_cad_curves_cost_milliseconds():
 def test_less_fair_ignores_round_off_of_a_straight_line_but_not_a_bend():
     """A straight line's curvature variation is 0 in and round-off (1e-28) out: not less
     fair; a real bend, or one more curvature extremum, is."""
-    from wireframe_fair.metrics import CurveMetrics, less_fair
+    from wireframe_fair.quality.metrics import CurveMetrics, less_fair
 
     line = CurveMetrics(10.0, 0.0, 0.0, 0)
     assert not less_fair(CurveMetrics(10.0, 1e-30, 1e-28, 0), line)

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from wireframe_fair import metrics as M
-from wireframe_fair import report as R
-from wireframe_fair.bspline import BSplineCurve
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
-from wireframe_fair.html import format_value, render_html, summary_checks, write_html
-from wireframe_fair.nurbs import NurbsData
-from wireframe_fair.plots import page_paths, plot_all, plot_curvature_chains
+from wireframe_fair.quality import metrics as M
+from wireframe_fair.report import record as R
+from wireframe_fair.report.html import format_value, render_html, summary_checks, write_html
+from wireframe_fair.report.plots import page_paths, plot_all, plot_curvature_chains
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "report.md"
 NAMES = ["arc <script>alert(1)</script>", "Kotflügel-Kante", "arc & 3"]
@@ -134,7 +134,7 @@ def test_less_fair_curves_are_counted(inputs):
     rep = R.make_report(swapped, joins, run, timings)
     assert rep["summary"]["curves_less_fair"] == 3
     assert [c["less_fair"] for c in rep["curves"]] == [True, True, True, False]
-    from wireframe_fair.fairness_bound import REASONS
+    from wireframe_fair.quality.fairness_bound import REASONS
     reasons = [c["less_fair_reason"] for c in rep["curves"]]
     assert all(r in REASONS for r in reasons[:3]) and reasons[3] is None, reasons
 
@@ -304,8 +304,9 @@ def test_metrics_report_and_html_stay_light():
     import subprocess
     import sys
 
-    code = ("import sys, wireframe_fair.metrics, wireframe_fair.report, wireframe_fair.html, "
-            "wireframe_fair.scene, wireframe_fair.viewer, wireframe_fair.gltf; "
+    code = ("import sys, wireframe_fair.quality.metrics, wireframe_fair.report.record, "
+            "wireframe_fair.report.html, wireframe_fair.report.scene, wireframe_fair.report.viewer, "
+            "wireframe_fair.report.gltf; "
             "print(sorted(m for m in ('matplotlib', 'OCP', 'build123d', 'cadquery', 'plotly', "
             "'trimesh') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -322,7 +323,7 @@ def test_documented_bounds_example_runs(rep):
 
 
 def test_verdict_comes_first_and_says_which_bound_fails(rep):
-    from wireframe_fair.html import verdict
+    from wireframe_fair.report.html import verdict
 
     status = {k: st for k, _, st in verdict(rep)}
     assert status["deviation"] == "pass" and status["G1"] == "fail"  # as summary_checks

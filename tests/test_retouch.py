@@ -1,4 +1,4 @@
-"""Retouching an already fair input (wireframe_fair.retouch) and the NURBS tools it uses.
+"""Retouching an already fair input (wireframe_fair.pipeline.retouch) and the NURBS tools it uses.
 
 Against mathematics: the basis matrices reproduce the quotient-rule derivatives, knot
 insertion leaves the curve where it was, the jump term of the objective is the spread
@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wireframe_fair import metrics as M
-from wireframe_fair import retouch as R
-from wireframe_fair.fairing import fair
-from wireframe_fair.tube import distances, reference
-from wireframe_fair.nurbs import NurbsData, basis_matrices, insert_knots
-from wireframe_fair.wireframe import CurveRecord, Wireframe
+from wireframe_fair.curves.nurbs import NurbsData, basis_matrices, insert_knots
+from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+from wireframe_fair.pipeline import retouch as R
+from wireframe_fair.pipeline.fairing import fair
+from wireframe_fair.quality import metrics as M
+from wireframe_fair.quality.tube import distances, reference
 
 W8 = 0.70710694  # cos 45 deg as an exporter wrote it: 8 digits (component4.stp)
 
@@ -150,7 +150,7 @@ def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
     """``retouch._dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
     complex-step derivatives of ``_dk_ds`` (exact to round-off) on random derivative
     vectors: the two agree to 1e-13 relative."""
-    from wireframe_fair.retouch import _dk_ds, _dk_ds_gradient
+    from wireframe_fair.pipeline.retouch import _dk_ds, _dk_ds_gradient
 
     rng = np.random.default_rng(7)
     m = 200

@@ -155,7 +155,7 @@ def test_a_codepage_that_does_not_decode_is_one_line(tmp_path):
 
 
 def test_unknown_codepage_is_a_usage_error():
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.pipeline.options import FairOptions
     with pytest.raises(UsageError, match="unknown code page"):
         FairOptions(codepage="klingon")
     with pytest.raises(UsageError, match="not ASCII-compatible"):

@@ -11,10 +11,10 @@ import pytest
 from conftest import corpus_dir
 from wireframe_fair import BSplineCurve, CurveRecord, NurbsData, Wireframe
 from wireframe_fair.errors import WriteFailed
+from wireframe_fair.quality.validation import compare, properties
 from wireframe_fair.step import read_step, write_step
 from wireframe_fair.step.precheck import precheck
 from wireframe_fair.tolerances import TOL
-from wireframe_fair.validation import compare, properties
 
 
 def _curves(seed=7, n=4):
@@ -75,7 +75,7 @@ def test_g1_joins_on_short_legs_far_from_the_origin_survive_writing(tmp_path):
     carried by 0.01 mm legs: with OCCT's default reals (13 significant digits above
     1000: up to 5e-10 mm off) a written join reads back up to ~3e-6 deg off; with 16
     digits (5e-13 mm) below 1e-7 deg. The fairing's G1 bound is 1e-6 deg."""
-    from wireframe_fair.graph import end_directions, pair_angle_deg
+    from wireframe_fair.model.graph import end_directions, pair_angle_deg
 
     rng = np.random.default_rng(3)
     recs, before = [], []
@@ -256,7 +256,7 @@ def test_curve_order_is_kept_with_interleaved_parts(tmp_path):
 def test_outputs_get_the_mode_a_new_file_gets(tmp_path, umask):
     """Written whole via a temporary file (created 0600), the outputs still end with
     ``0666 & ~umask`` like any file a program creates, so a team can read them."""
-    from wireframe_fair.report import write_text_atomic
+    from wireframe_fair.report.record import write_text_atomic
 
     old = os.umask(umask)
     try:

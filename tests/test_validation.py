@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wireframe_fair import BSplineCurve, CurveRecord, NurbsData, Wireframe
-from wireframe_fair.validation import compare, properties
+from wireframe_fair.quality.validation import compare, properties
 
 
 def _rec(geometry, name=""):

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, corpus_dir
-from wireframe_fair import metrics
-from wireframe_fair.cases import load_case
-from wireframe_fair.wireframe import CurveRecord
+from wireframe_fair.model.wireframe import CurveRecord
+from wireframe_fair.pipeline.cases import load_case
+from wireframe_fair.quality import metrics
 
 CHROMIUM = Path("/usr/bin/chromium")
 #: Hostile names patched into the sample's STEP file (no apostrophes: STEP strings).
@@ -31,7 +31,7 @@ FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
 
 
 def _fair(inp: Path, out: Path, options) -> dict:
-    from wireframe_fair.pipeline import fair_file
+    from wireframe_fair.pipeline.fair_file import fair_file
 
     return fair_file(inp, out / "out.step", options, html_path=out / "report.html",
                      glb_path=out / "scene.glb", plots_dir=out / "plots")
@@ -55,7 +55,7 @@ def run(tmp_path_factory):
 def test_glb_reloads_with_names_and_the_written_curves_to_double_precision(run):
     import trimesh
 
-    from wireframe_fair.gltf import LO_ATTRIBUTE, node_name
+    from wireframe_fair.report.gltf import LO_ATTRIBUTE, node_name
     from wireframe_fair.step import read_step
 
     d, report = run
@@ -91,7 +91,7 @@ def test_glb_reloads_with_names_and_the_written_curves_to_double_precision(run):
 def test_fair_options_take_glb_as_a_toml_key_and_batch_refuses_it(tmp_path):
     from wireframe_fair.batching.api import normalize_options
     from wireframe_fair.errors import UsageError
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.pipeline.options import FairOptions
 
     (tmp_path / "case.toml").write_text('tolerance = 1.0\nglb = "x.glb"\n', encoding="utf-8")
     opt = FairOptions.from_toml(tmp_path / "case.toml")
@@ -340,9 +340,9 @@ def test_corpus_pages_in_chromium(browser, tmp_path):
 def test_polylines_follow_the_turning_of_the_curve():
     """A straight B-spline is 2 points; an exact circle gets a point per 3 degrees, all
     on the circle; the points gather where a curve bends."""
-    from wireframe_fair.bspline import BSplineCurve
-    from wireframe_fair.nurbs import NurbsData
-    from wireframe_fair.scene import TURN_DEG, polyline_params
+    from wireframe_fair.curves.bspline import BSplineCurve
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.report.scene import TURN_DEG, polyline_params
 
     line = BSplineCurve.interpolate(np.c_[np.linspace(0, 10, 9), np.zeros(9), np.zeros(9)])
     assert polyline_params(line, 10.0).size == 2

@@ -4,26 +4,26 @@
 cadquery) and the report layer (matplotlib) are imported on first use.
 """
 
-from .bspline import BSplineCurve
+from .curves.bspline import BSplineCurve
+from .curves.nurbs import NurbsData
 from .errors import (ConstraintError, FairingFailed, FlowBlowUp, InvalidInput,
                      UnreadableInput, UsageError, WireframeFairError, WriteFailed)
-from .nurbs import NurbsData
+from .model.wireframe import CurveRecord, Wireframe
 from .tolerances import TOL, Tolerances
-from .wireframe import CurveRecord, Wireframe
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "FLOWS": ("flows", "FLOWS"),
-    "Flow": ("flows", "Flow"),
-    "get_flow": ("flows", "get_flow"),
-    "evolve": ("stepping", "evolve"),
-    "steps": ("stepping", "steps"),
+    "FLOWS": ("flows.laws", "FLOWS"),
+    "Flow": ("flows.laws", "Flow"),
+    "get_flow": ("flows.laws", "get_flow"),
+    "evolve": ("flows.stepping", "evolve"),
+    "steps": ("flows.stepping", "steps"),
     "read_step": ("step", "read_step"),
     "write_step": ("step", "write_step"),
     "from_shapes": ("step", "from_shapes"),
-    "fair": ("fairing", "fair"),
-    "fair_file": ("pipeline", "fair_file"),
+    "fair": ("pipeline.fairing", "fair"),
+    "fair_file": ("pipeline.fair_file", "fair_file"),
     "batch": ("batching.api", "batch"),
 }
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cases import load_case
 from .errors import WireframeFairError
-from .pipeline import fair_file
+from .pipeline.cases import load_case
+from .pipeline.fair_file import fair_file
 
 SAMPLE = Path(__file__).resolve().parents[1] / "cases" / "noisy_network"
 

@@ -2,11 +2,11 @@
 
 ``batch(inputs, outdir, ...)`` finds the STEP files named by ``inputs`` (files, folders,
 globs), runs the job on each in its own worker process with time and memory limits
-(:mod:`wireframe_fair._worker`), locally or on Dask (:mod:`.batching.executors`), and
+(:mod:`wireframe_fair.batching.worker`), locally or on Dask (:mod:`.batching.executors`), and
 writes per file ``OUTDIR/<name>.step``, ``<name>.report.json`` and the resume sidecar
 ``<name>.batch.json``, and per batch ``summary.json`` and ``summary.csv``
 (:mod:`.batching.records`). It returns the summary dict; it never prints -- progress
-goes to the ``progress`` callback as :class:`wireframe_fair.progress.ProgressEvent` values.
+goes to the ``progress`` callback as :class:`wireframe_fair.pipeline.progress.ProgressEvent` values.
 
 Determinism: every file is processed by a fresh process from the same inputs, with
 single-threaded numerics and no state shared between files, so the geometry written does
@@ -25,12 +25,12 @@ import shutil
 import time
 from datetime import datetime, timezone
 
+from ..errors import UsageError, WriteFailed
+from ..pipeline.progress import ProgressEvent
 from . import records
 from .discover import InputFile, find_inputs
 from .executors import EXECUTORS, run_dask, run_local
 from .jobs import JOBS
-from ..errors import UsageError, WriteFailed
-from ..progress import ProgressEvent
 
 __all__ = ["batch", "BatchInterrupted", "DEFAULT_TIMEOUT_S", "DEFAULT_MEMORY_MB",
            "SUMMARY_SCHEMA", "normalize_options"]
@@ -91,7 +91,7 @@ def _validate(job, jobs, executor, scheduler, timeout, memory_mb) -> None:
 
 def normalize_options(job: str, options) -> dict:
     """Options as a plain dict; for ``fair`` canonicalised through ``FairOptions``
-    (defaults filled in) when :mod:`wireframe_fair.fairing` is available, so equal
+    (defaults filled in) when :mod:`wireframe_fair.pipeline.fairing` is available, so equal
     settings give equal option hashes however they were spelled."""
     if options is None:
         options = {}
@@ -101,7 +101,7 @@ def normalize_options(job: str, options) -> dict:
         raise UsageError(f"options must be a dict or FairOptions, got {type(options).__name__}")
     if job == "fair":
         try:
-            from ..options import FairOptions
+            from ..pipeline.options import FairOptions
         except ImportError:
             return _no_glb(dict(options))
         return _no_glb(dict(FairOptions.from_dict(dict(options)).to_dict()))

@@ -1,4 +1,4 @@
-"""Executors: run :func:`wireframe_fair._worker.run_isolated` over task specs.
+"""Executors: run :func:`wireframe_fair.batching.worker.run_isolated` over task specs.
 
 Both yield ``(spec, entry)`` as files finish (completion order; the batch re-orders by
 index). Each file always gets its own worker process with its limits:
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 
-from .._worker import ProcessRegistry, run_isolated
 from ..errors import UsageError
+from .worker import ProcessRegistry, run_isolated
 
 __all__ = ["EXECUTORS", "run_local", "run_dask"]
 

@@ -5,10 +5,10 @@ plots_dir=None) -> dict``: it reads one STEP file, writes one STEP file, and ret
 JSON-able report whose ``report["summary"]`` holds the metrics a batch records
 (:data:`wireframe_fair.batching.records.METRIC_KEYS`). Failures raise
 :class:`~wireframe_fair.errors.WireframeFairError` subclasses. Jobs run inside the
-isolated worker process (:mod:`wireframe_fair._worker`), so they may import the STEP layer
+isolated worker process (:mod:`wireframe_fair.batching.worker`), so they may import the STEP layer
 and may crash without harming the batch.
 
-* ``fair`` -- :func:`wireframe_fair.pipeline.fair_file` (the product);
+* ``fair`` -- :func:`wireframe_fair.pipeline.fair_file.fair_file` (the product);
 * ``convert`` -- read, fit B-splines, write (no fairing): the batch plumbing without
   the flows, useful to re-export a folder and to test the batch itself;
 * ``selftest-fault`` -- **test only**, refused unless ``WIREFRAME_FAIR_SELFTEST=1``:
@@ -37,8 +37,8 @@ __all__ = ["JOBS", "get_job", "available_jobs", "fair_job", "convert_job",
 
 
 def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
-    """Fair one file with :func:`wireframe_fair.pipeline.fair_file`."""
-    from ..pipeline import fair_file
+    """Fair one file with :func:`wireframe_fair.pipeline.fair_file.fair_file`."""
+    from ..pipeline.fair_file import fair_file
 
     report = fair_file(input_path, output_path, dict(options), report_path=report_path,
                        plots_dir=plots_dir)
@@ -51,11 +51,11 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
 
     ``options`` may hold ``tolerance`` (model units; default ``TOL.fit`` x diagonal),
     ``degree``, ``keep_knots``, ``n_control``, ``fixed_every``, ``strict``, passed to
-    :func:`wireframe_fair.fit.fit_wireframe`, and ``keep_going`` for the reader;
+    :func:`wireframe_fair.fitting.fit.fit_wireframe`, and ``keep_going`` for the reader;
     ``max_deviation`` is the largest measured fit deviation over all curves,
     ``curves_kept_exact`` the number of curves written exactly as read (no fit matched them).
     """
-    from ..fit import fit_wireframe
+    from ..fitting.fit import fit_wireframe
     from ..step import read_step, write_step
 
     t0 = time.perf_counter()
@@ -82,8 +82,8 @@ def convert_job(input_path, output_path, options, *, report_path=None, plots_dir
 def join_metrics(wire) -> dict:
     """``joins`` (paired curve ends at shared vertices), ``g1_joins`` (those below the
     smooth-angle threshold) and ``max_g1_angle_deg`` (largest tangent angle among them)
-    of :func:`wireframe_fair.graph.build_graph`."""
-    from ..graph import build_graph
+    of :func:`wireframe_fair.model.graph.build_graph`."""
+    from ..model.graph import build_graph
 
     if not wire.curves:
         return {"joins": 0, "g1_joins": 0, "max_g1_angle_deg": None}
@@ -185,5 +185,5 @@ def available_jobs() -> tuple[str, ...]:
     """User-facing jobs whose modules are importable here (test-only jobs excluded)."""
     import importlib.util
 
-    need = {"fair": "wireframe_fair.fairing", "convert": "wireframe_fair.fit"}
+    need = {"fair": "wireframe_fair.pipeline.fairing", "convert": "wireframe_fair.fitting.fit"}
     return tuple(n for n, mod in need.items() if importlib.util.find_spec(mod) is not None)

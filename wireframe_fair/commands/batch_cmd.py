@@ -70,7 +70,7 @@ def run(args) -> int:
     from ..batching.api import BatchInterrupted, batch
     from ..batching.jobs import available_jobs
     from ..batching.records import format_table
-    from ..progress import make_renderer
+    from ..pipeline.progress import make_renderer
 
     job = args.job or ("fair" if "fair" in available_jobs() else "convert")
     options = _options(args, job)
@@ -96,7 +96,7 @@ def _options(args, job: str) -> dict:
     if not args.config:
         options = {}
     elif job == "fair":
-        from ..options import FairOptions
+        from ..pipeline.options import FairOptions
 
         return FairOptions.from_toml(args.config).to_dict()
     else:

@@ -43,7 +43,7 @@ def _outside(out: Path, root: Path) -> Path:
 
 
 def _one(case, outdir) -> dict:
-    from ..cases import run_case
+    from ..pipeline.cases import run_case
     try:
         res = run_case(case, outdir)
     except WireframeFairError as exc:
@@ -83,7 +83,7 @@ def _run_all(cases, outdir, echo) -> list[dict]:
 
 
 def run(args) -> int:
-    from ..cases import discover, select
+    from ..pipeline.cases import discover, select
     root = Path(args.cases)
     cases = select(discover(root), args.pattern)
     echo = not args.json

@@ -60,12 +60,12 @@ def _check_args(args):
 
 
 def properties(wireframe) -> dict:
-    """Validation properties: ``wireframe_fair.validation.properties`` when available,
+    """Validation properties: ``wireframe_fair.quality.validation.properties`` when available,
     else curve count, total length, length-weighted centroid and bounding box."""
     try:
-        from ..validation import properties as props
+        from ..quality.validation import properties as props
     except ModuleNotFoundError as exc:
-        if exc.name != "wireframe_fair.validation":
+        if exc.name != "wireframe_fair.quality.validation":
             raise
         return _basic_properties(wireframe)
     return _jsonable(props(wireframe))
@@ -101,7 +101,7 @@ def _jsonable(x):
 def convert(args) -> dict:
     """Read, fit, write (verified); the summary as a dict (the command prints it)."""
     _check_args(args)
-    from ..fit import fit_wireframe
+    from ..fitting.fit import fit_wireframe
     from ..step import read_step, write_step
     wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage_of(args))
     out, fits = fit_wireframe(wf, tolerance=args.tolerance, degree=args.degree,

@@ -7,7 +7,8 @@ import json
 import sys
 
 from ..errors import UsageError
-from ..options import DEFAULT_FLOW, Denoise, FairOptions, G1Mode, Only, Tangent, checked_codepage
+from ..pipeline.options import (DEFAULT_FLOW, Denoise, FairOptions, G1Mode, Only, Tangent,
+                                checked_codepage)
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
              "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18); "
@@ -108,7 +109,7 @@ def add_parser(sub):
 def run(args) -> int:
     from pathlib import Path
 
-    from ..pipeline import fair_file
+    from ..pipeline.fair_file import fair_file
 
     opts = options_from_args(args)
     if Path(args.output).resolve() == Path(args.input).resolve():

@@ -3,7 +3,7 @@
 Lists every curve (name, kind, length, degree, control points, part), the file's unit
 and schema, curve entities counted in the file against the curves read (and why they
 differ), the problems found, the CAx-IF validation properties, and the joins between
-curves (valence, tangent angle, smooth or corner) from :func:`wireframe_fair.graph.
+curves (valence, tangent angle, smooth or corner) from :func:`wireframe_fair.model.graph.
 build_graph`. Lengths are in the file's unit, which is named. ``--json`` prints the same
 as one JSON document; ``--html FILE`` writes a page with the same lists and an
 interactive 3-D view of the curves and their joins (angles on hover), to choose
@@ -58,7 +58,7 @@ def _joins(graph):
 
 
 def _document(wf, graph) -> dict:
-    from ..validation import properties
+    from ..quality.validation import properties
     props = properties(wf)
     summary, joins = _joins(graph)
     return {"file": wf.source, "unit": wf.unit, "unit_mm": wf.unit_mm, "schema": wf.schema,
@@ -99,13 +99,13 @@ def run(args) -> int:
     from ..step import read_step
     if args.angle is not None and not (np.isfinite(args.angle) and 0 <= args.angle <= 180):
         raise UsageError(f"--angle must be in [0, 180] degrees, got {args.angle}")
-    from ..graph import build_graph
+    from ..model.graph import build_graph
     wf = read_step(args.input, keep_going=args.keep_going, codepage=codepage_of(args))
     graph = build_graph(wf, angle_deg=args.angle)
     doc = _document(wf, graph)
     if args.html:
-        from ..html import write_inspect_html
-        from ..scene import input_scene
+        from ..report.html import write_inspect_html
+        from ..report.scene import input_scene
         write_inspect_html(doc, input_scene(wf, graph), args.html)
     if args.json:
         print(json.dumps(doc, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist")

@@ -1,4 +1,4 @@
-"""``read_step``: a STEP file to a :class:`~wireframe_fair.wireframe.Wireframe`, safely.
+"""``read_step``: a STEP file to a :class:`~wireframe_fair.model.wireframe.Wireframe`, safely.
 
 Pipeline: :func:`~wireframe_fair.step.precheck.precheck` (cheap text checks, entity
 counts) -> OCCT ``STEPCAFControl_Reader`` in a child process with time and memory
@@ -25,10 +25,10 @@ import os
 
 import numpy as np
 
+from ..curves.nurbs import NurbsData
 from ..errors import InvalidInput, UnreadableInput
-from ..nurbs import NurbsData
+from ..model.wireframe import CurveRecord, Wireframe
 from ..tolerances import TOL
-from ..wireframe import CurveRecord, Wireframe
 from ._child import run_in_child
 from .encoding import escape_step_text
 from .precheck import CURVE_TYPES, PrecheckInfo, precheck

@@ -15,9 +15,9 @@ from OCP.TopExp import TopExp
 from OCP.TopoDS import TopoDS, TopoDS_Shape
 from OCP.TopTools import TopTools_IndexedMapOfShape
 
+from ..curves.nurbs import NurbsData
 from ..errors import InvalidInput
-from ..nurbs import NurbsData
-from ..wireframe import CurveRecord, Wireframe
+from ..model.wireframe import CurveRecord, Wireframe
 from ._ocp import edge_kind, nurbs_of_edge
 
 __all__ = ["from_shapes"]

@@ -26,8 +26,8 @@ import numpy as np
 
 from ..errors import WireframeFairError, WriteFailed
 from ..files import publish, temp_beside
+from ..model.wireframe import Wireframe
 from ..tolerances import TOL
-from ..wireframe import Wireframe
 
 __all__ = ["write_step", "VerifyReport", "schema_key"]
 

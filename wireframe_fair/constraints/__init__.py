@@ -1,0 +1,1 @@
+"""Constraint rows on control points from a run's state, and the final projection."""

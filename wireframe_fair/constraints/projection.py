@@ -1,0 +1,158 @@
+"""The final projection: the smallest smooth change of the faired curves that makes
+G1 directions, positions, fixed points and lengths exact to round-off (Newton on the exact
+rows, in a metric that spreads the correction along each curve); a curve whose length
+cannot be held with its joins is kept as its input or released."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..curves.bspline import BSplineCurve
+from ..errors import ConstraintError
+from ..flows import network as net
+from ..flows.assembly import quad_data
+from ..pipeline.options import LengthMode
+from ..pipeline.run_state import end_indices
+from ..quality.tube import deviation
+from . import rows as constraint_rows
+
+__all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once",
+           "NEWTON_ITERATIONS"]
+
+#: Newton iterations of one projection onto the exact rows
+NEWTON_ITERATIONS = 8
+
+
+def project(state, iterations: int = NEWTON_ITERATIONS):
+    """Make G1 directions, positions, fixed points and lengths exact (minimal change).
+
+    When the rows cannot all hold (a nearly straight curve between G1 joins whose
+    tangents do not line up cannot keep its length: bending it lengthens it), each
+    curve left with a residual is kept as its input where its joins allow, else its
+    length is released (``length_released``, named in the run's message), and the
+    projection repeats, so joins and positions stay exact."""
+    start = {i: p.curve for i, p in state.plans.items()}
+    for attempt in range(5):
+        project_once(state, iterations)
+        bad = residual_curves(state)
+        if bad and state.mode != LengthMode.FREE:
+            # the input itself holds its length: keep it where its joins allow
+            for i in sorted(bad):
+                state.can_keep_input(i)  # marks the curve kept where it can stay
+            state.length_released |= {i for i in bad if not state.plans[i].kept}
+            project_once(state, iterations)
+        # the smooth correction must stay in the tolerance tube and keep each end's
+        # first leg (it carries the tangent): a curve it breaks takes a more local
+        # correction (its spread grows) and the projection repeats
+        out = [i for i, p in state.plans.items() if not p.kept
+               and (deviation(p.curve, p.ref) > 0.95 * state.tol
+                    or leg_collapsed(start[i], p.curve))]
+        if not out:
+            return
+        if attempt == 4:  # still broken: those curves keep their state from before the
+            for i in out:  # projection (a join error is reported, never a cusp)
+                if leg_collapsed(start[i], state.plans[i].curve):
+                    state.plans[i].curve = start[i]
+            return  # (one still outside the tube is caught by fair_file's check)
+        for i, p in state.plans.items():
+            p.curve = start[i]
+        for i in out:
+            state.plans[i].spread *= 8.0
+
+
+def exact_residual(state, active):
+    """The exact constraint rows of the ``active`` curves at their current state:
+    ``(layout, rows, C, z, r)`` with ``r = d - C z``."""
+    layout = net.Layout(tuple(state.plans[i].curve.n_control for i in active), (0,) * len(active))
+    rows = constraint_rows.rows(state, active, layout, exact=True)
+    C, d = rows.matrix()
+    z = np.concatenate([np.zeros(0)] + [state.plans[i].curve.control.T.ravel() for i in active])
+    return layout, rows, C, z, d - C @ z
+
+
+def residual_curves(state) -> set:
+    active = [i for i in state.plans if not state.plans[i].kept]
+    layout, _, C, _, r = exact_residual(state, active)
+    if not r.size:
+        return set()
+    r = np.abs(r)
+    out = set()
+    for k in np.nonzero(r > 1e-12 * max(state.diag, 1.0))[0]:
+        cols = C.indices[C.indptr[k]:C.indptr[k + 1]]
+        out |= {active[int(np.searchsorted(layout.offsets, c, side="right")) - 1] for c in cols}
+    return out - state.length_released
+
+
+def smooth_metric(state, active):
+    """Block-diagonal inverse ``W`` of the projection's metric: per curve
+    ``B + (s 2 pi / L)^4 M`` (``B`` the bilaplacian form ``int lap N_i lap N_j ds``, ``M`` the
+    mass, ``s`` the curve's ``spread``, 2 at first: the correction reaches about
+    ``L / (2 pi s)`` from a join), so the correction that makes the joins exact is the
+    smoothest one, spread along the curve, not piled on the control points next to the
+    join (which bends the curve there and multiplies its curvature variation)."""
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+
+    from ..flows import forms
+    blocks = []
+    for i in active:
+        p = state.plans[i]
+        q = quad_data(p.curve, p.ctx.get("basis"))
+        L = max(float(np.sum(q.ds)), 1e-300)
+        K = forms.bilaplace(q) + forms.mass(q) * (p.spread * 2 * np.pi / L) ** 4
+        K = K.toarray() if hasattr(K, "toarray") else np.asarray(K)
+        K = 0.5 * (K + K.T)
+        try:
+            Wi = sla.cho_solve(sla.cho_factor(K), np.eye(K.shape[0]))
+        except np.linalg.LinAlgError:
+            Wi = np.eye(K.shape[0]) * L ** 4
+        Wi /= max(float(np.abs(Wi).max()), 1e-300)  # scale: only the shape matters
+        blocks += [Wi] * 3
+    return sp.block_diag(blocks, format="csr")
+
+
+def project_once(state, iterations: int):
+    active = [i for i in state.plans if not state.plans[i].kept]
+    if not active:
+        return
+    W = None
+    for _ in range(iterations):
+        layout, rows, C, z, r = exact_residual(state, active)
+        if not r.size or np.max(np.abs(r)) <= 1e-15 * max(state.diag, 1.0):
+            break  # nothing to hold (free ends, length free) or already exact
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
+        if W is None:
+            W = smooth_metric(state, active)
+        CW = (C @ W).tocsr()
+        CC = (CW @ C.T).tocsc()
+        # rows that are dependent up to round-off (a straight curve between joins that
+        # are almost in line) must not blow the correction up: a ridge, with the
+        # Newton iterations recovering the exactness of the consistent rows. The ridge
+        # is relative to each row's own diagonal: a row whose poles the metric holds
+        # stiffly (the first leg over a micro-span of a hooked fit) is still met
+        dg = np.abs(CC.diagonal())
+        s = 1.0 / np.sqrt(np.where(dg > 1e-300, dg, 1.0))
+        S = sp.diags(s)
+        try:
+            y = s * spla.splu((S @ CC @ S + 1e-10 * sp.identity(CC.shape[0])).tocsc()
+                              ).solve(s * r)
+        except RuntimeError as exc:
+            raise ConstraintError(net.singular_message(C, rows.labels)) from exc
+        z = z + CW.T @ y
+        for k, i in enumerate(active):
+            o, n = layout.offsets[k], layout.ns[k]
+            state.plans[i].curve = state.plans[i].curve.with_control(z[o: o + 3 * n].reshape(3, n).T)
+
+
+def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:
+    """An end's first control-polygon leg (which carries the end tangent) shrank below
+    1e-3 of what it was (the tangent of the result would be round-off) or turned by
+    more than 90 degrees (a G1 join folded into a cusp)."""
+    for a, b in end_indices(before.n_control):
+        va = before.control[b] - before.control[a]
+        vb = after.control[b] - after.control[a]
+        if np.linalg.norm(vb) < 1e-3 * np.linalg.norm(va) or float(va @ vb) <= 0.0:
+            return True
+    return False

@@ -1,0 +1,81 @@
+"""The constraint rows of a network step or of the final projection, from a run's state:
+join positions, G1 (coupled pairs, or a kept partner's tangent continued), corner and
+free-end tangents, fixed points and lengths (:class:`.network.Rows`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..flows import network as net
+from ..pipeline.options import LengthMode, Tangent
+from ..pipeline.run_state import end_indices, outgoing
+
+__all__ = ["rows", "tangent_rows", "length_row"]
+
+
+def rows(state, active, layout, exact: bool, lengths=None):
+    """Constraint rows of the ``active`` curves; ``lengths``: their length gradients
+    and current lengths when already computed for the whole network (a stacked step)."""
+    rows = net.Rows(layout)
+    pos = {i: k for k, i in enumerate(active)}
+    done = set()
+    for i in active:
+        p, c = state.plans[i], pos[i]
+        if p.kept:
+            continue
+        for e, (end, nb) in enumerate(end_indices(p.curve.n_control)):
+            rows.hold(c, end, state.end_target(i, e), f"position:{i}:{e}")
+            if state.flow.order == 2:
+                continue
+            tangent_rows(state, rows, pos, i, e, end, nb, exact, done)
+        for u, target in p.fixed:
+            rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
+        length_row(state, rows, c, p, exact, None if lengths is None else
+                         (lengths[0][c], float(lengths[1][c])))
+    return rows
+
+
+def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
+    p = state.plans[i]
+    c = pos[i]
+    mate = state.partner.get((i, e))
+    if mate is None:
+        v = int(state.graph.curve_ends[i, e])
+        if state.graph.valence[v] > 1:  # a corner keeps its tangent (its angle)
+            rows.tangent_line(c, end, nb, state.initial_out[(i, e)], f"tangent:{i}:{e}")
+        return  # a free end keeps only its position (natural end condition)
+    j, f = mate
+    if j not in pos:  # fixed or frozen partner: continue its tangent exactly
+        o = state.fixed_outgoing(j, f) if state.boundary(j) else outgoing(state.plans[j].curve, f)
+        rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
+        return
+    if state.opt.tangent == Tangent.FIXED or exact:
+        d = state.initial_out[(i, e)] - state.initial_out[(j, f)] if state.opt.tangent == Tangent.FIXED else \
+            outgoing(p.curve, e) - outgoing(state.plans[j].curve, f)
+        rows.tangent_line(c, end, nb, d, f"g1:{i}:{e}")
+        return
+    key = tuple(sorted([(i, e), (j, f)]))
+    if key in done:
+        return
+    done.add(key)
+    q = state.plans[j]
+    (qe, qn) = end_indices(q.curve.n_control)[f]
+    d = outgoing(p.curve, e) - outgoing(q.curve, f)
+    sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
+    sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])
+    rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
+
+
+def length_row(state, rows, c, p, exact: bool = False, known=None):
+    if state.mode == LengthMode.FREE or p.index in state.length_released or p.index in state.noisy_length_released:
+        return
+    target = p.length_in
+    if state.mode == LengthMode.BAND:
+        L = p.curve.length()
+        lo, hi = p.length_in * (1 - state.band), p.length_in * (1 + state.band)
+        if lo <= L <= hi:
+            return
+        target = min(max(L, lo), hi)
+    g, L = known if known is not None else (None, None)
+    rows.length(c, p.curve, target, f"length:{p.index}", p.ctx.get("basis"), precise=exact,
+                gradient=g, current=L)

@@ -1,0 +1,229 @@
+"""Noisy input curves: detect the noise and give such a curve a smooth start.
+
+A digitised curve handed over as a B-spline through its noisy samples has a control
+point per sample. Fitting it within a fraction of the tolerance reproduces the noise
+(near-cusps every few samples), and the fourth-order flows cannot start from there: their
+steps are unstable at near-cusps, and their steady states, run to the tolerance tube,
+are the fairest curves in a tube around the *noise*, biased by up to the tolerance.
+
+So a noisy curve starts from a statistical estimate instead (``docs/fairing.md``, "Noisy
+inputs"):
+
+1. :func:`is_noisy`: a curve is noisy when it has at least :data:`MIN_POLES` poles and
+   at least :data:`WIGGLES_PER_POLE` curvature wiggles per pole (:func:`wiggles`:
+   curvature extrema standing out by 1 % of the *median* curvature). Interpolants
+   through noisy samples (the denoising benchmark's curves at 50, 200 and 2000 samples,
+   noise 0.01-2 % of the diagonal, 60 inputs) give 0.82-1.96; the 339 free-form curves of
+   ``../shared/real-step`` with at least 32 poles give at most 0.72 (99th percentile
+   0.69), so no clean industrial curve of the corpus counts as noisy. (The report's
+   extrema count, relative to the *largest* curvature, misses noise whose near-cusps set
+   that scale; tests on the differences of the samples fail because the knot layout of
+   industrial curves makes their third differences alternate like white noise.)
+2. :func:`smooth_estimate` samples the input at its Greville abscissae (for an
+   interpolant, about its data points) and fits a penalised spline (P-spline: cubic,
+   uniform knots in the chord length of the samples, fourth-difference penalty, ends
+   interpolated) whose weight minimises generalised cross-validation (exact trace through
+   one symmetric eigendecomposition, so every trial weight costs O(n)); the noise
+   ``sigma`` is estimated from its residual, ``RSS / (3 (N - trace))``;
+3. :func:`reduce` refits the estimate with the fewest control points of degree
+   :data:`DEGREE` that stay within :data:`REDUCE` x ``sigma`` of it (bisection on the
+   count, :func:`.fit.fit_curve`, fixed points interpolated): model selection, since a
+   coarse curve has no room for curvature ripples;
+4. :func:`refine` then fits the samples themselves by least squares in that space (ends
+   interpolated), with each sample's parameter at its foot point on the current curve
+   (two rounds of parameter correction, i.e. orthogonal distance regression): the
+   reduction chose the space, the data place the curve in it. Skipped when the curve has
+   interior fixed points (the reduction interpolates them).
+
+Measured on the denoising benchmark's 28 inputs (same run; docs/benchmarks.md has the
+committed table), median rms error / extra curvature extrema: reduction within
+0.5 / 1.0 / 1.5 / 2.0 sigma alone 0.23 / 0.32 / 0.44 / 0.50 sigma and +3 / +0.5 / +0.5 /
++1; with the refinement 0.18 / 0.18 / 0.19 / 0.22 sigma and +4.5 / +1 / +0.5 / +0.5;
+OCCT's variational smoothing 0.24 and +0.5.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from ..curves.bspline import BSplineCurve, _clamped_template, _uniform_clamped
+from ..curves.nurbs import NurbsData
+
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
+
+#: fewer poles than this: too few samples to tell noise from shape
+MIN_POLES = 32
+#: curvature extrema per pole from which a curve counts as noisy
+WIGGLES_PER_POLE = 0.8
+#: degree of the reduced estimate, and its bound in units of the estimated noise
+DEGREE, REDUCE = 5, 1.5
+#: penalty order (differences of control points) and log10 weights tried by GCV
+PENALTY_ORDER = 4
+LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
+
+
+def _greville(g: NurbsData) -> np.ndarray:
+    k, t, n = g.degree, np.asarray(g.knots, float), g.n_poles
+    c = np.concatenate([[0.0], np.cumsum(t)])
+    u = (c[k + 1:n + k + 1] - c[1:n + 1]) / k      # mean of t[i + 1 : i + k + 1]
+    return np.clip(u, *g.domain)
+
+
+def samples(g: NurbsData) -> np.ndarray:
+    """The input at its Greville abscissae (for an interpolant: about its data points)."""
+    return g(_greville(g))
+
+
+def wiggles(g: NurbsData) -> float:
+    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
+    median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
+    from ..quality import metrics as M
+
+    u = M._extrema_params(g)
+    pts, k = g(u), M.curvature(g, u)
+    k = k[np.isfinite(k)]
+    if k.size < 3:
+        return 0.0
+    L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    delta = 1e-2 * float(np.median(k)) + 1e-3 / max(L, 1e-300)
+    return M.count_extrema(k, delta, cyclic=False) / g.n_poles
+
+
+def is_noisy(g: NurbsData) -> bool:
+    """Whether curve ``g`` is noisy (step 1 of the module doc)."""
+    return g.n_poles >= MIN_POLES and wiggles(g) >= WIGGLES_PER_POLE
+
+
+@dataclass(frozen=True, eq=False)
+class Estimate:
+    """The P-splines of one curve's samples for every weight of :data:`LOG_WEIGHTS`.
+
+    best : index of the weight generalised cross-validation picks; sigma : the noise
+    estimated there (model units, per coordinate); trace : its effective degrees of
+    freedom. :meth:`curve` gives the spline at any weight index (a smaller index smooths
+    less: the fairing driver steps back when the estimate leaves the tolerance tube)."""
+
+    template: BSplineCurve
+    ends: np.ndarray
+    M: np.ndarray
+    coef: np.ndarray
+    best: int
+    sigma: float
+    trace: float
+
+    def curve(self, k: int | None = None) -> BSplineCurve:
+        P = np.empty((self.template.n_control, 3))
+        P[0], P[-1] = self.ends
+        P[1:-1] = self.M @ self.coef[self.best if k is None else int(k)]
+        return self.template.with_control(P)
+
+
+def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
+    """Penalised cubic splines through the Greville samples of ``g``, ends interpolated,
+    with the weight of generalised cross-validation and the noise estimated from its
+    residual (step 2 of the module doc)."""
+    X = samples(g)
+    N = X.shape[0]
+    n = n_control or int(min(N // 2, max(100, N // 10)))
+    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+    u = d / d[-1]
+    curve = _clamped_template(_uniform_clamped(n, 3), n, 3)
+    B = curve.basis_matrix(u).tocsc()
+    Bf = B[:, 1:-1]
+    Y = X - B[:, [0]].toarray() * X[0] - B[:, [n - 1]].toarray() * X[-1]
+    D = np.diff(np.eye(n), n=PENALTY_ORDER, axis=0)
+    Df = D[:, 1:-1]
+    dY = -(np.outer(D[:, 0], X[0]) + np.outer(D[:, -1], X[-1]))
+    G = (Bf.T @ Bf).toarray()
+    G += 1e-12 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])
+    R = np.linalg.cholesky(G)
+    Ri = sla.solve_triangular(R, np.eye(G.shape[0]), lower=True)
+    S = Ri @ (Df.T @ Df) @ Ri.T
+    s, U = np.linalg.eigh(0.5 * (S + S.T))
+    s = np.maximum(s, 0.0)
+    M = Ri.T @ U          # free control points M diag(f) (a + lam c), M^T G M = I
+    a = U.T @ (Ri @ (Bf.T @ Y))
+    c = U.T @ (Ri @ (Df.T @ dY))
+    yy = float(np.sum(Y * Y))
+    lam = 10.0 ** LOG_WEIGHTS[:, None]
+    f = 1.0 / (1.0 + lam * s[None, :])                       # (weights, modes)
+    coef = f[:, :, None] * (a[None] + lam[:, :, None] * c[None])
+    # |Y - Bf M coef|^2 = |Y|^2 - 2 a.coef + |coef|^2 (M^T Bf^T Y = a, M^T G M = I)
+    rss = yy - 2.0 * np.einsum("mc,wmc->w", a, coef) + np.einsum("wmc,wmc->w", coef, coef)
+    rss = np.maximum(rss, 0.0)
+    trace = f.sum(axis=1)
+    rdof = np.maximum(N - trace, 1e-9)
+    k = int(np.argmin(N * rss / rdof ** 2))
+    return Estimate(curve, np.array([X[0], X[-1]]), M, coef, k,
+                    float(np.sqrt(rss[k] / (3.0 * rdof[k]))), float(trace[k]))
+
+
+def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
+    """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
+    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
+    the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
+    screen where it can be, so ``max_deviation`` may be the screen's bound, not the
+    measurement)."""
+    from ..errors import FairingFailed, UsageError
+    from .fit import Fitter
+
+    fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
+                  fixed_every=fixed_every, fixed_points=fixed_points)
+    best = fits.search(screen=True)     # the knot search: within the bound, an upper count
+    lo, hi = DEGREE + 1, best.n_control
+    while lo < hi:
+        mid = (lo + hi) // 2
+        try:
+            r = fits.at(mid, screen=True)
+        except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
+            lo = mid + 1
+            continue
+        if r.within_tolerance:
+            hi, best = mid, r
+        else:
+            lo = mid + 1
+    return best
+
+
+def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) -> BSplineCurve:
+    """Step 4 of the module doc: least squares of the samples ``X`` (optionally
+    weighted) in the space of ``curve`` (its degree and knots), end control points held,
+    parameters at the samples' foot points on the current curve, ``rounds`` times."""
+    import scipy.sparse.linalg as spla
+
+    a, b = curve.domain
+    n = curve.n_control
+    for _ in range(rounds):
+        u = foot_params(curve, X)
+        for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
+            r, d1, d2 = curve(u) - X, curve(u, 1), curve(u, 2)
+            f = np.einsum("ij,ij->i", r, d1)
+            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+            u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+        B = curve.basis_matrix(u).tocsc()
+        BW = B.T if weights is None else B.T @ sp.diags(weights)
+        H = (BW @ B).tocsc()
+        P = curve.control.copy()
+        rhs = BW @ X - H[:, [0, n - 1]] @ P[[0, n - 1]]
+        free = np.arange(1, n - 1)
+        sol = spla.spsolve(H[free][:, free].tocsc(), rhs[free])
+        if not np.all(np.isfinite(sol)):
+            return curve
+        P[free] = sol.reshape(-1, 3)
+        curve = curve.with_control(P)
+    return curve
+
+
+def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
+    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 4 per
+    sample, uniform in the parameter: a start for Newton, within an eighth of the
+    samples' spacing of the foot on the smooth curves used here)."""
+    from scipy.spatial import cKDTree
+
+    a, b = curve.domain
+    dense = np.linspace(a, b, 4 * X.shape[0] + 1)
+    return dense[cKDTree(curve(dense)).query(X)[1]]

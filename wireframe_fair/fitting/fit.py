@@ -1,0 +1,618 @@
+"""Clamped B-splines that fit a curve within a tolerance and interpolate fixed points.
+
+Given an input curve ``C(u)`` (:class:`NurbsData`, rational or not) the fit is a clamped
+B-spline ``x(s) = sum_i N_i(s) P_i`` on ``s in [0, 1]``, ``s`` the input's normalised arc
+length, minimising ``sum_q |x(s_q) - C(u_q)|^2`` over dense samples uniform in ``s``,
+subject to the linear equality constraints
+
+* ``P_0 = C(a)``, ``P_{n-1} = C(b)`` (end points),
+* ``P_1 = P_0 + alpha t_0``, ``P_{n-2} = P_{n-1} - beta t_1`` (end tangent directions kept,
+  ``alpha, beta > 0``), eliminated by the expander ``P = T y + g``,
+* ``x(s_j) = p_j`` at interior fixed points, through the KKT system
+  ``[[H, B^T], [B, 0]] [y, lambda] = [r, p - B g]`` (they hold to round-off).
+
+Knots are uniform in ``s`` within pieces separated by the input's geometric breaks: a
+tangent kink gets a knot of multiplicity ``degree`` and a fixed point, a curvature jump a
+knot of multiplicity ``degree - 1``. The number of control points grows (predicting
+``n ~ err^(1/(degree+1))``) until the measured deviation (:func:`.arclength.deviation`) is within the
+tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..curves.arclength import (ArcLength, UnitSpeed, derivs_on_span, deviation,
+                                one_sided_deviation, project_points)
+from ..curves.bspline import BSplineCurve, find_spans
+from ..curves.nurbs import NurbsData
+from ..errors import FairingFailed, UsageError
+from ..model.graph import end_directions
+from ..model.wireframe import Wireframe
+from ..tolerances import TOL
+
+__all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact",
+           "outside_tolerance", "clamp_to_domain"]
+
+#: Tangent jump (rad) above which an input break is a kink (C0 knot + fixed point).
+KINK_RAD = 1e-6
+#: Curvature-vector jump x length above which an input break gets a C1 knot.
+CURVATURE_JUMP = 1e-6
+#: Least-squares samples: per input span, minimum, and per fitted span.
+SAMPLES_PER_SPAN, MIN_SAMPLES, SAMPLES_PER_FIT_SPAN = 20, 200, 8
+#: Largest number of fitted spans tried by the automatic search.
+MAX_SPANS = 4000
+#: Times the search tightens its working tolerance when the measured deviation exceeds
+#: the tolerance although every span's sampled error is within it, and the cap on the
+#: least-squares samples per span that each tightening doubles.
+MAX_RETRIES, MAX_PER_SPAN = 6, 48
+#: Breaks and fixed points closer than this (normalised arc length) to an end or to each
+#: other are one.
+END_GAP = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """A fitted curve and its measured quality.
+
+    curve : open clamped :class:`BSplineCurve`; max_deviation : measured by
+    :func:`.arclength.deviation` (model units); tolerance : the requested bound;
+    within_tolerance : ``max_deviation <= tolerance``; fixed_params : (F,) parameters on
+    ``curve`` of every fixed point, ends included, increasing; fixed_points : (F, 3)
+    their targets; fixed_error : ``max_j |curve(s_j) - p_j|``; n_control : control points;
+    kept_knots : the input's own degree, knots and poles were returned; kept_exact :
+    no fit met the tolerance (``reason`` says why) and :func:`fit_wireframe` kept the
+    input exactly as read (``curve`` is then ``None``: the input may be rational).
+    """
+
+    curve: BSplineCurve | None
+    max_deviation: float
+    tolerance: float
+    within_tolerance: bool
+    fixed_params: np.ndarray
+    fixed_points: np.ndarray
+    fixed_error: float
+    n_control: int
+    kept_knots: bool = False
+    kept_exact: bool = False
+    reason: str | None = None
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _curvature_vector(d1, d2):
+    s2 = np.einsum("qc,qc->q", d1, d1)
+    dot = np.einsum("qc,qc->q", d1, d2)
+    return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2 ** 2)[:, None]
+
+
+def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf) -> float:
+    """:func:`.arclength.deviation` of a fit against its input, reusing the input's arc length.
+    When the fit's side alone (its own samples onto the input) exceeds ``above``, that
+    side is returned: a lower bound, enough to say the fit is out of ``above``."""
+    f = NurbsData.from_bspline(curve)
+    u = UnitSpeed()
+    fit_side = one_sided_deviation(f, pb.g, u, pb.arc, 20, 200, 5)
+    if fit_side > above:
+        return fit_side
+    return max(fit_side, one_sided_deviation(pb.g, f, pb.arc, u, 20, 200, 5))
+
+
+# --------------------------------------------------------------------------- knots
+
+
+def clamp_to_domain(g: NurbsData) -> NurbsData:
+    """The same curve with knots clamped at its domain ends (Boehm knot insertion,
+    NURBS Book A5.1, in homogeneous coordinates) and the outside dropped."""
+    k = g.degree
+    a, b = g.domain
+    t = g.knots
+    if np.all(t[: k + 1] == a) and np.all(t[-k - 1:] == b):
+        return g
+    w = np.ones(g.n_poles) if g.weights is None else g.weights
+    P = np.concatenate([g.poles * w[:, None], w[:, None]], axis=1)
+    for x in (a, b):
+        while np.count_nonzero(t == x) < k:
+            t, P = _insert_knot(t, P, k, x)
+    last_a = int(np.searchsorted(t, a, side="right")) - 1   # curve(a) = P[last_a - k]
+    first_b = int(np.searchsorted(t, b, side="left"))       # curve(b) = P[first_b - 1]
+    t2 = np.concatenate([np.full(k + 1, a), t[last_a + 1: first_b], np.full(k + 1, b)])
+    P2 = P[last_a - k: first_b]
+    w2 = None if g.weights is None else P2[:, 3]
+    return NurbsData(k, t2, P2[:, :3] / P2[:, 3:], w2, (a, b))
+
+
+def _insert_knot(t, P, k, x):
+    """Insert ``x`` once (Boehm)."""
+    span = int(np.clip(np.searchsorted(t, x, side="right") - 1, k, P.shape[0] - 1))
+    Q = np.empty((P.shape[0] + 1, P.shape[1]))
+    Q[: span - k + 1] = P[: span - k + 1]
+    Q[span + 1:] = P[span:]
+    for i in range(span - k + 1, span + 1):
+        den = t[i + k] - t[i]
+        al = (x - t[i]) / den if den > 0 else 0.0
+        Q[i] = al * P[i] + (1 - al) * P[i - 1]
+    return np.insert(t, span + 1, x), Q
+
+
+def _breaks(g: NurbsData, arc: ArcLength) -> tuple[np.ndarray, np.ndarray]:
+    """Interior geometric breaks of the input at knots of parametric continuity <= C1:
+    ``(s (normalised arc length), is_kink, u)``; a kink is a tangent jump > KINK_RAD, a
+    curvature jump |dk| x length > CURVATURE_JUMP."""
+    k, t = g.degree, g.knots
+    a, b = g.domain
+    vals, mult = np.unique(t[(t > a) & (t < b)], return_counts=True)
+    cand = vals[mult >= k - 1]
+    if cand.size == 0:
+        return np.zeros(0), np.zeros(0, bool), np.zeros(0)
+    right = find_spans(t, k, g.n_poles, cand)
+    left = np.searchsorted(t, cand, side="left") - 1
+    _, r1, r2 = derivs_on_span(g, cand, right, 2)
+    _, l1, l2 = derivs_on_span(g, cand, left, 2)
+    with np.errstate(all="ignore"):  # a zero-length span: no tangent there (a kink)
+        tl = l1 / np.linalg.norm(l1, axis=1)[:, None]
+        tr = r1 / np.linalg.norm(r1, axis=1)[:, None]
+        ang = np.arccos(np.clip(np.einsum("qc,qc->q", tl, tr), -1, 1))
+        jump = np.linalg.norm(_curvature_vector(l1, l2) - _curvature_vector(r1, r2), axis=1)
+    kink = ~(ang <= KINK_RAD)
+    keep = kink | ~(jump * arc.length <= CURVATURE_JUMP)
+    return _distinct_breaks(arc.s_of_u(cand[keep]) / arc.length, kink[keep], cand[keep])
+
+
+def _distinct_breaks(s, kink, u):
+    """Breaks at distinct arc lengths, away from the ends: input knots a zero-length span
+    apart (its poles coincide, as at the seam of a closed curve assembled from pieces)
+    are one break of the curve, a kink if either is; a break within
+    :data:`END_GAP` of an end is the end itself. Two fitted breaks at one ``s`` would give
+    a knot of multiplicity up to ``2 degree``, where no fit exists at any count."""
+    inside = (s > END_GAP) & (s < 1.0 - END_GAP)
+    s, kink, u = s[inside], kink[inside], u[inside]
+    if s.size < 2:
+        return s, kink, u
+    group = np.concatenate([[0], np.cumsum(np.diff(s) > END_GAP)])
+    first = np.concatenate([[True], group[1:] != group[:-1]])
+    merged = np.zeros(int(group[-1]) + 1, bool)
+    np.logical_or.at(merged, group, kink)
+    return s[first], merged, u[first]
+
+
+def _fit_knots(n_spans: int, breaks: np.ndarray, kinks: np.ndarray, k: int) -> np.ndarray:
+    """Clamped knots on [0, 1]: pieces between breaks, spans shared by length, uniform
+    within a piece; breaks get multiplicity ``k`` (kink) or ``k - 1``."""
+    edges = np.concatenate([[0.0], breaks, [1.0]])
+    lens = np.diff(edges)
+    per = np.maximum(1, np.round(n_spans * lens / lens.sum())).astype(int)
+    inner = []
+    for i, (lo, h, m) in enumerate(zip(edges[:-1], lens, per)):
+        inner.append(lo + h * np.arange(1, m) / m)
+        if i < breaks.size:
+            inner.append(np.full(k if kinks[i] else max(k - 1, 1), edges[i + 1]))
+    return np.concatenate([np.zeros(k + 1), *inner, np.ones(k + 1)])
+
+
+# --------------------------------------------------------------------------- the solve
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """Everything of one fit that does not depend on the number of control points."""
+
+    g: NurbsData
+    arc: ArcLength
+    degree: int
+    ends: np.ndarray        # (2, 3)
+    tangents: np.ndarray    # (2, 3) in the curve's sense
+    fixed_s: np.ndarray     # interior fixed parameters (normalised arc length)
+    fixed_p: np.ndarray     # (F, 3)
+    breaks: np.ndarray
+    kinks: np.ndarray
+    center: np.ndarray
+    scale: float
+    base_samples: int
+
+
+def _expander(n: int, tangents, ends, center, scale):
+    """``vec(P) = T y + g`` in scaled coordinates, ``vec`` coordinate-major (x, y, z
+    blocks of n): y = (alpha, beta, interior control points P_2..P_{n-3})."""
+    ni = n - 4
+    rows, cols, vals = [], [], []
+    for c in range(3):
+        rows += [c * n + 1, c * n + n - 2]
+        cols += [0, 1]
+        vals += [tangents[0, c], -tangents[1, c]]
+        rows += list(c * n + np.arange(2, n - 2))
+        cols += list(2 + c * ni + np.arange(ni))
+        vals += [1.0] * ni
+    T = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, 2 + 3 * ni))
+    e = (ends - center) / scale
+    g = np.zeros((3, n))
+    g[:, 0] = g[:, 1] = e[0]
+    g[:, -1] = g[:, -2] = e[1]
+    return T, g.ravel()
+
+
+#: Up to this many control points the KKT system is assembled and solved dense.
+DENSE_MAX = 0
+
+
+def _solve(pb: _Problem, knots: np.ndarray, s: np.ndarray, X: np.ndarray):
+    """Constrained least squares on samples ``(s, X)`` (X scaled) for one knot vector:
+    ``(control (n, 3) in model coordinates, alpha, beta)``, ``None`` when singular."""
+    k = pb.degree
+    n = knots.size - k - 1
+    tmpl = BSplineCurve.construct_fast(knots, np.zeros((n, 3)), k, False)
+    dense = n <= DENSE_MAX
+    A = tmpl.basis_matrix(s)
+    T, g0 = _expander(n, pb.tangents, pb.ends, pb.center, pb.scale)
+    G0 = g0.reshape(3, n).T
+    if dense:
+        A, T = A.toarray(), T.toarray()
+        H = T.T @ np.kron(np.eye(3), A.T @ A) @ T
+    else:
+        H = (T.T @ sp.kron(sp.identity(3), (A.T @ A).tocsr()) @ T).tocsc()
+    rhs = T.T @ (A.T @ (X - A @ G0)).T.ravel()
+    nf = pb.fixed_s.size
+    BT = d = None
+    if nf:
+        Bf = tmpl.basis_matrix(pb.fixed_s)
+        Bf = Bf.toarray() if dense else Bf
+        BT = (np.kron(np.eye(3), Bf) if dense else sp.kron(sp.identity(3), Bf, format="csr")) @ T
+        d = (((pb.fixed_p - pb.center) / pb.scale) - Bf @ G0).T.ravel()
+        rhs = np.concatenate([rhs, d])
+    sol = _kkt(H, BT, rhs, dense)
+    if sol is None:
+        return None
+    y = sol[: T.shape[1]]
+    if nf and np.max(np.abs(BT @ y - d)) > 1e-9:
+        return None
+    return _expand(pb, n, y), y[0], y[1]
+
+
+def _kkt(H, BT, rhs, dense: bool):
+    """Solve ``[[H, BT'], [BT, 0]] z = rhs`` (``BT`` may be None) with one step of
+    iterative refinement; ``None`` when singular or not finite."""
+    if dense:
+        K = H if BT is None else np.block([[H, BT.T], [BT, np.zeros((BT.shape[0],) * 2)]])
+        solve = lambda r: np.linalg.solve(K, r)  # noqa: E731
+        err = np.linalg.LinAlgError
+    else:
+        K = H if BT is None else sp.bmat([[H, BT.T], [BT, None]], format="csc")
+        try:
+            solve = spla.splu(K).solve
+        except RuntimeError:
+            return None
+        err = RuntimeError
+    try:
+        with np.errstate(all="ignore"):
+            sol = solve(rhs)
+            sol = sol + solve(rhs - K @ sol)
+    except err:
+        return None
+    return sol if np.all(np.isfinite(sol)) else None
+
+
+def _expand(pb: _Problem, n: int, y: np.ndarray) -> np.ndarray:
+    """Control points in model coordinates; end points and tangent lines set exactly."""
+    ni = n - 4
+    P = np.empty((n, 3))
+    P[0], P[-1] = pb.ends
+    P[1] = pb.ends[0] + (y[0] * pb.scale) * pb.tangents[0]
+    P[-2] = pb.ends[1] - (y[1] * pb.scale) * pb.tangents[1]
+    if ni:
+        P[2:-2] = y[2:].reshape(3, ni).T * pb.scale + pb.center
+    return P
+
+
+class _Pool:
+    """Least-squares samples ``(s, X)`` (X scaled), densified where spans need them."""
+
+    def __init__(self, pb: _Problem, s=None, X=None):
+        self.pb = pb
+        self.s, self.X = self._eval(np.linspace(0.0, 1.0, pb.base_samples)) if s is None else (s, X)
+
+    def copy(self) -> "_Pool":
+        """The same samples (a fit at another count starts from the base samples, so
+        that its result does not depend on the counts tried before)."""
+        return _Pool(self.pb, self.s, self.X)
+
+    def _eval(self, s_target):
+        """Samples near ``s_target``: input parameters by the approximate inverse, their
+        exact pairs ``(S(u) / L, (C(u) - center) / scale)``."""
+        pb = self.pb
+        u = pb.arc.u_of_s(s_target * pb.arc.length)
+        s = np.clip(pb.arc.s_of_u(u) / pb.arc.length, 0.0, 1.0)
+        return s, (pb.g(u) - pb.center) / pb.scale
+
+    def ensure(self, knots: np.ndarray, per_span: int):
+        """Add uniform samples to every span holding fewer than ``per_span``."""
+        br = np.unique(knots)
+        count = np.histogram(self.s, br)[0]
+        need = np.nonzero(count < per_span)[0]
+        if need.size:
+            frac = (np.arange(per_span) + 0.5) / per_span
+            new_s, new_X = self._eval((br[need, None] + np.diff(br)[need, None] * frac).ravel())
+            s = np.concatenate([self.s, new_s])
+            order = np.argsort(s, kind="stable")
+            self.s, self.X = s[order], np.vstack([self.X, new_X])[order]
+
+    def span_errors(self, knots: np.ndarray, curve: BSplineCurve) -> np.ndarray:
+        """Max parameter-matched residual (model units) per span of ``knots``: an upper
+        bound of the distance at the samples."""
+        br = np.unique(knots)
+        res = np.linalg.norm(curve(self.s) - (self.X * self.pb.scale + self.pb.center), axis=1)
+        idx = np.clip(np.searchsorted(br, self.s, side="right") - 1, 0, br.size - 2)
+        err = np.zeros(br.size - 1)
+        np.maximum.at(err, idx, res)
+        return err
+
+
+def _split(knots: np.ndarray, bad: np.ndarray, pieces: np.ndarray) -> np.ndarray:
+    """Insert simple knots splitting span ``bad[i]`` into ``pieces[i]`` equal parts."""
+    br = np.unique(knots)
+    new = [br[i] + (br[i + 1] - br[i]) * np.arange(1, p) / p for i, p in zip(bad, pieces)]
+    return np.sort(np.concatenate([knots, *new]))
+
+
+def _initial_knots(pb: _Problem, spans: int) -> np.ndarray:
+    t = _fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
+    while t.size - pb.degree - 1 < max(4, pb.fixed_s.size + 4):
+        spans += 1
+        t = _fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
+    return t
+
+
+# --------------------------------------------------------------------------- public
+
+
+def fit_curve(geometry: NurbsData, *, tolerance: float, degree: int = 3,
+              n_control: int | None = None, keep_knots: bool = False,
+              fixed_every: int | None = None, fixed_params=None, fixed_points=None) -> FitResult:
+    """Fit ``geometry`` by an open clamped B-spline within ``tolerance`` (model units).
+
+    Interpolates the end points exactly and keeps the end tangent directions (second
+    and second-to-last control points on the input's end tangent lines). Interior fixed
+    points: every ``fixed_every``-th of the base samples (uniform in arc length),
+    ``fixed_params`` (input parameters) and ``fixed_points`` (3-D points, projected onto
+    the input; the target is the projection). ``n_control`` fixes the number of control
+    points (``within_tolerance`` then says whether it suffices). ``keep_knots`` with a
+    polynomial input returns the input's degree, knots and poles (clamped to its domain).
+    Several fits of one input (other counts): :class:`Fitter`.
+    """
+    g = _check(geometry, tolerance, degree, n_control, fixed_every)
+    if keep_knots and not g.is_rational:
+        return _keep(g, tolerance, fixed_every, fixed_params, fixed_points)
+    f = Fitter(g, tolerance=tolerance, degree=degree, fixed_every=fixed_every,
+               fixed_params=fixed_params, fixed_points=fixed_points)
+    return f.search() if n_control is None else f.at(n_control)
+
+
+class Fitter:
+    """The fits of one input at any number of control points (:func:`fit_curve`'s
+    arguments), sharing what does not depend on the count: the input's arc length, its
+    breaks, the fixed points and the base least-squares samples. ``at(n)`` gives the
+    same result as ``fit_curve(..., n_control=n)``, ``search()`` as ``fit_curve(...)``."""
+
+    def __init__(self, geometry: NurbsData, *, tolerance: float, degree: int = 3,
+                 fixed_every: int | None = None, fixed_params=None, fixed_points=None):
+        g = _check(geometry, tolerance, degree, None, fixed_every)
+        self.tolerance = float(tolerance)
+        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points)
+        self._pool = None
+
+    def pool(self) -> _Pool:
+        if self._pool is None:
+            self._pool = _Pool(self.pb)
+        return self._pool.copy()
+
+    def search(self, screen: bool = False) -> FitResult:
+        """The automatic count (:func:`_search`); ``screen`` as in :meth:`at`."""
+        return _search(self.pb, self.tolerance, self.pool(), screen)
+
+    def at(self, n_control: int, screen: bool = False) -> FitResult:
+        """The fit with ``n_control`` control points (``within_tolerance`` says whether
+        it suffices); :class:`UsageError` when the count does not fit the input's breaks,
+        :class:`FairingFailed` when the fixed points cannot be met with it.
+
+        ``screen``: a search over counts needs only the decision. When the
+        parameter-matched residual at the least-squares samples is within the tolerance,
+        that residual (an upper bound of the two-sided distance at those samples) is
+        returned as ``max_deviation`` and the measurement skipped (on the denoising
+        benchmark's 28 reductions no screened count had a measured deviation above the
+        tolerance); else, when the fit's own samples are already farther than the
+        tolerance from the input, that one-sided distance (a lower bound) is returned."""
+        pb, degree = self.pb, self.pb.degree
+        _check(pb.g, self.tolerance, degree, n_control, None)
+        spans = int(n_control) - degree
+        t = _fit_knots(spans, pb.breaks, pb.kinks, degree)
+        if t.size - degree - 1 != int(n_control):
+            raise UsageError(f"n_control={n_control} does not fit {pb.breaks.size} breaks and "
+                             f"degree {degree}; try {t.size - degree - 1}")
+        pool = self.pool()
+        pool.ensure(t, 6)
+        sol = _solve(pb, t, pool.s, pool.X)
+        if sol is None:
+            raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met with "
+                                f"n_control={n_control}")
+        if screen:
+            curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
+            bound = float(pool.span_errors(t, curve).max())
+            dev = bound if bound <= self.tolerance else _fit_deviation(curve, pb, self.tolerance)
+            return _result(pb, t, sol[0], self.tolerance, dev)
+        return _result(pb, t, sol[0], self.tolerance)
+
+
+def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
+    """Adaptive refinement: fit, estimate the error per span, split the spans above the
+    (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
+    deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
+    last fit, ``within_tolerance`` False)."""
+    k = pb.degree
+    knots = _initial_knots(pb, int(np.clip(pb.g.breakpoints().size - 1, 1, 8)))
+    work, per, last, retries = tol, 6, None, 0
+    while True:
+        pool.ensure(knots, per)
+        sol = _solve(pb, knots, pool.s, pool.X)
+        nsp = np.unique(knots).size - 1
+        if sol is None:
+            if nsp >= MAX_SPANS:
+                raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met "
+                                    f"with up to {MAX_SPANS} spans")
+            knots = _split(knots, np.arange(nsp), np.full(nsp, 2))
+            continue
+        P, alpha, beta = sol
+        curve = BSplineCurve.construct_fast(knots, P, k, False)
+        err = pool.span_errors(knots, curve)
+        bad = err > work
+        bad[0] |= not alpha > 0
+        bad[-1] |= not beta > 0
+        if not bad.any():
+            if screen and work == tol:   # every span's sampled residual within tol
+                return _result(pb, knots, P, tol, float(err.max()))
+            last = _result(pb, knots, P, tol)
+            if last.within_tolerance or retries >= MAX_RETRIES:
+                return last
+            # the measured deviation sees what the samples did not: tighten both, boundedly
+            work, per, retries = 0.5 * work, min(2 * per, MAX_PER_SPAN), retries + 1
+            continue
+        if nsp >= MAX_SPANS:
+            return last or _result(pb, knots, P, tol)
+        idx = np.nonzero(bad)[0]
+        pieces = np.clip(np.ceil((np.maximum(err[idx], work) / work) ** (1.0 / (k + 1)) * 1.1),
+                         2, 8).astype(int)
+        knots = _split(knots, idx, pieces)
+
+
+def _result(pb: _Problem, t, P, tol, dev=None) -> FitResult:
+    curve = BSplineCurve(t, P, pb.degree, closed=False)
+    dev = _fit_deviation(curve, pb) if dev is None else dev
+    fs = np.concatenate([[0.0], pb.fixed_s, [1.0]])
+    fp = np.vstack([pb.ends[:1], pb.fixed_p, pb.ends[1:]])
+    order = np.argsort(fs, kind="stable")
+    fs, fp = fs[order], fp[order]
+    err = float(np.max(np.linalg.norm(curve(fs) - fp, axis=1)))
+    return FitResult(curve, dev, float(tol), bool(dev <= tol), fs, fp, err, curve.n_control)
+
+
+def _check(geometry, tolerance, degree, n_control, fixed_every) -> NurbsData:
+    if not isinstance(geometry, NurbsData):
+        raise UsageError(f"geometry must be NurbsData, got {type(geometry).__name__}")
+    if not geometry.is_finite():
+        raise UsageError("geometry has non-finite knots, poles or weights")
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        raise UsageError(f"tolerance must be finite and > 0, got {tolerance}")
+    if not 2 <= int(degree) <= 11:
+        raise UsageError(f"degree must be in 2..11, got {degree}")
+    if n_control is not None and int(n_control) < int(degree) + 1:
+        raise UsageError(f"n_control must be >= degree + 1 = {int(degree) + 1}, got {n_control}")
+    if n_control is not None and int(n_control) < 4:
+        raise UsageError(f"n_control must be >= 4 (ends and end tangents), got {n_control}")
+    if fixed_every is not None and int(fixed_every) < 1:
+        raise UsageError(f"fixed_every must be >= 1, got {fixed_every}")
+    return geometry
+
+
+def _problem(g, degree, fixed_every, fixed_params, fixed_points) -> _Problem:
+    arc = ArcLength(g)
+    if not arc.length > 0:
+        raise UsageError(f"cannot fit a curve of length {arc.length}")
+    ends = g.end_points()
+    base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
+    breaks, kinks, ub = _breaks(g, arc)
+    fu = np.concatenate([_fixed_input_params(g, arc, base, fixed_every, fixed_params,
+                                             fixed_points), ub[kinks]])
+    fs = arc.s_of_u(fu) / arc.length
+    fp = g(fu) if fu.size else np.zeros((0, 3))
+    keep = (fs > END_GAP) & (fs < 1 - END_GAP)
+    fs, idx = np.unique(fs[keep], return_index=True)
+    box = g.sample(64)
+    center = 0.5 * (box.min(0) + box.max(0))
+    scale = max(float(np.linalg.norm(np.ptp(box, axis=0))), arc.length * 1e-3)
+    return _Problem(g, arc, int(degree), ends, end_directions(g), fs, fp[keep][idx],
+                    breaks, kinks, center, scale, base)
+
+
+def _fixed_input_params(g, arc, base, fixed_every, fixed_params, fixed_points) -> np.ndarray:
+    """Input parameters of all requested interior fixed points."""
+    out = []
+    if fixed_every:
+        i = np.arange(int(fixed_every), base - 1, int(fixed_every))
+        out.append(arc.u_of_s(i / (base - 1) * arc.length))
+    if fixed_params is not None:
+        u = np.atleast_1d(np.asarray(fixed_params, float))
+        a, b = g.domain
+        if np.any(~np.isfinite(u)) or np.any((u < a) | (u > b)):
+            raise UsageError(f"fixed_params must lie in the domain [{a}, {b}], got "
+                             f"[{u.min()}, {u.max()}]")
+        out.append(u)
+    if fixed_points is not None:
+        out.append(project_points(g, arc, fixed_points))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def _keep(g: NurbsData, tol, fixed_every, fixed_params, fixed_points) -> FitResult:
+    """The input itself (clamped to its domain); fixed points lie on it."""
+    c = clamp_to_domain(g)
+    curve = BSplineCurve(c.knots, c.poles, c.degree, closed=False)
+    arc = ArcLength(g)
+    base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
+    u = np.sort(np.concatenate([[g.domain[0]], _fixed_input_params(
+        g, arc, base, fixed_every, fixed_params, fixed_points), [g.domain[1]]]))
+    p = g(u)
+    err = float(np.max(np.linalg.norm(curve(u) - p, axis=1)))
+    dev = deviation(curve, g)
+    return FitResult(curve, dev, float(tol), bool(dev <= tol), u, p, err, curve.n_control, True)
+
+
+def fit_wireframe(wireframe: Wireframe, *, tolerance: float | None = None, degree: int = 3,
+                  keep_knots: bool = False, n_control: int | None = None,
+                  fixed_every: int | None = None, fixed_params: dict | None = None,
+                  fixed_points: dict | None = None,
+                  strict: bool = False) -> tuple[Wireframe, list[FitResult]]:
+    """Fit every curve (see :func:`fit_curve`); identity and attributes of the input kept.
+
+    tolerance : model units, default ``TOL.fit x diagonal``; fixed_params /
+    fixed_points : ``{curve index: params or (F, 3) points}``. A curve no fit matches
+    (the fit fails, or without ``n_control`` its best fit is outside the tolerance) is
+    kept exactly as read (its own degree, knots, poles and weights; ``kept_exact`` and
+    ``reason`` in its result), unless ``strict``: then that is a :class:`FairingFailed`
+    (exit 6) naming the curve.
+    """
+    tol = TOL.fit * wireframe.diagonal() if tolerance is None else float(tolerance)
+    results, curves = [], []
+    for i, rec in enumerate(wireframe.curves):
+        reason = None
+        try:
+            r = fit_curve(rec.geometry, tolerance=tol, degree=degree, n_control=n_control,
+                          keep_knots=keep_knots, fixed_every=fixed_every,
+                          fixed_params=(fixed_params or {}).get(i),
+                          fixed_points=(fixed_points or {}).get(i))
+            if n_control is None and not r.within_tolerance:
+                reason = outside_tolerance(r, tol)
+        except (UsageError, FairingFailed) as exc:
+            reason = exc.message
+        if reason is not None:
+            if strict:
+                raise FairingFailed(f"curve {rec.label}: {reason} (--strict)", wireframe.source)
+            results.append(kept_exact(rec.geometry, tol, reason))
+            curves.append(rec)
+            continue
+        results.append(r)
+        curves.append(rec.with_geometry(NurbsData.from_bspline(r.curve)))
+    return wireframe.with_curves(curves), results
+
+
+def outside_tolerance(result: FitResult, tol: float) -> str:
+    """Why ``result``, the best fit found, is not used: it deviates more than ``tol``."""
+    return (f"no fit within the tolerance {tol:.3g} (the best, with {result.n_control} "
+            f"control points, deviates {result.max_deviation:.3g})")
+
+
+def kept_exact(g: NurbsData, tol: float, reason: str) -> FitResult:
+    """The result of a curve kept exactly as read (no fit; deviation 0)."""
+    return FitResult(None, 0.0, float(tol), True, np.array(g.domain, float), g.end_points(),
+                     0.0, g.n_poles, kept_exact=True, reason=reason)

@@ -1,0 +1,145 @@
+"""Galerkin (isogeometric) assembly on a B-spline curve.
+
+The assembler is written once: :func:`quad_data` evaluates the current curve and its
+basis at every Gauss point (scikit-fem's ``w``: the state of the current solution), and
+:func:`bilinear` / :func:`linear` sum a pointwise integrand over all quadrature points at
+once into sparse matrices or load vectors. Weak forms (in :mod:`wireframe_fair.flows.forms`)
+are then one-line functions of the basis arrays stored here.
+
+Notation (Xu & Yang 2014, section 2): ``ds = |x'| du``, ``d_s N = N' / |x'|``,
+``lap_c N = (N'' |x'|^2 - N' (x'.x'')) / |x'|^4`` (eq. 2.5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..curves.bspline import BSplineCurve
+
+__all__ = ["Basis", "QuadData", "basis_at_gauss", "quad_data", "quad_from_basis", "bilinear", "linear"]
+
+
+@dataclass(frozen=True, eq=False)
+class Basis:
+    """Basis values at the Gauss points of a knot vector, and the fixed sparsity pattern
+    of every matrix assembled on it. Depends only on knots and degree, so one run of a
+    flow computes it once."""
+
+    knots: np.ndarray
+    n: int
+    u: np.ndarray
+    w: np.ndarray
+    ders: np.ndarray
+    index: np.ndarray
+    slot: np.ndarray        # COO entry -> position in the CSR data array
+    indices: np.ndarray
+    indptr: np.ndarray
+    nnz: int
+
+    def matches(self, curve) -> bool:
+        return self.n == curve.n_control and np.array_equal(self.knots, curve.knots)
+
+
+def basis_at_gauss(curve: BSplineCurve, n_gauss: int | None = None) -> Basis:
+    """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span)."""
+    k = curve.degree
+    u, w = curve.quadrature(n_gauss or k + 2)
+    _, ders, index = curve.local_basis(u, min(3, k))
+    if ders.shape[1] < 4:
+        ders = np.concatenate([ders, np.zeros((ders.shape[0], 4 - ders.shape[1], ders.shape[2]))], 1)
+    n = curve.n_control
+    rows = np.repeat(index, k + 1, axis=1).ravel()
+    cols = np.tile(index, (1, k + 1)).ravel()
+    key = rows * n + cols
+    uniq, slot = np.unique(key, return_inverse=True)
+    r, c = uniq // n, uniq % n
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=n))])
+    return Basis(curve.knots, n, u, w, ders, index, slot.ravel(), c.astype(np.int32),
+                 indptr.astype(np.int32), uniq.size)
+
+
+@dataclass(frozen=True, eq=False)
+class QuadData:
+    """Geometry of the current curve and its basis at all Gauss points ``q``.
+
+    Shapes: ``index (Q, k+1)`` control-point indices of the non-zero basis functions;
+    ``N, dsN, lapN (Q, k+1)``: basis values, arc-length derivatives and curve Laplacians;
+    ``x, d1, d2, d3, t, kvec (Q, 3)``; ``speed, ds, k (Q,)``; ``n`` control points.
+    """
+
+    n: int
+    index: np.ndarray
+    N: np.ndarray
+    dsN: np.ndarray
+    lapN: np.ndarray
+    x: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    d3: np.ndarray
+    speed: np.ndarray
+    ds: np.ndarray
+    t: np.ndarray
+    kvec: np.ndarray
+    k: np.ndarray
+    basis: Basis
+    basis_control: np.ndarray = None
+
+    @property
+    def length(self) -> float:
+        return float(self.ds.sum())
+
+
+def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
+    """Evaluate ``curve`` and its basis at the Gauss points (``degree + 2`` per knot span).
+    Pass the run's :class:`Basis` to skip recomputing the basis."""
+    if basis is None or not basis.matches(curve):
+        basis = basis_at_gauss(curve)
+    return quad_from_basis(basis, curve.control)
+
+
+def quad_from_basis(basis: Basis, control: np.ndarray) -> QuadData:
+    """:class:`QuadData` of the control points ``control (n, 3)`` on ``basis`` (one curve's,
+    or a network's stacked one: :mod:`.stack`)."""
+    ders, index, w = basis.ders, basis.index, basis.w
+    cp = control[index]
+    x, d1, d2, d3 = (np.einsum("qj,qjc->qc", ders[:, i], cp) for i in range(4))
+    s2 = np.einsum("qc,qc->q", d1, d1)
+    speed = np.sqrt(s2)
+    dot = np.einsum("qc,qc->q", d1, d2)
+    N, dN, d2N = ders[:, 0], ders[:, 1], ders[:, 2]
+    dsN = dN / speed[:, None]
+    lapN = d2N / s2[:, None] - dN * (dot / s2**2)[:, None]
+    kvec = (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
+    return QuadData(n=basis.n, index=index, N=N, dsN=dsN, lapN=lapN, x=x, d1=d1, d2=d2, d3=d3,
+                    speed=speed, ds=w * speed, t=d1 / speed[:, None], kvec=kvec,
+                    k=np.linalg.norm(kvec, axis=1), basis=basis,
+                    basis_control=control)
+
+
+def bilinear(q: QuadData, a: np.ndarray, b: np.ndarray, weight=None) -> sp.csr_matrix:
+    """``A_ij = int weight * a_i * b_j ds`` for basis arrays ``a, b`` of shape ``(Q, k+1)``."""
+    wq = q.ds if weight is None else q.ds * weight
+    data = (wq[:, None, None] * a[:, :, None] * b[:, None, :]).ravel()
+    bs = q.basis
+    summed = np.bincount(bs.slot, data, minlength=bs.nnz)
+    return sp.csr_matrix((summed, bs.indices, bs.indptr), shape=(q.n, q.n))
+
+
+def linear(q: QuadData, f: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``F_i = int f . b_i ds`` for a pointwise field ``f (Q, 3)`` (or ``(Q,)``)."""
+    f2 = f[:, None] if f.ndim == 1 else f
+    contrib = (q.ds[:, None, None] * b[:, :, None] * f2[:, None, :]).reshape(-1, f2.shape[1])
+    idx = q.index.ravel()
+    out = np.stack([np.bincount(idx, contrib[:, c], minlength=q.n) for c in range(f2.shape[1])], 1)
+    return out[:, 0] if f.ndim == 1 else out
+
+
+def torsion(q: QuadData) -> np.ndarray:
+    """Torsion ``(d1 x d2) . d3 / |d1 x d2|^2`` at the quadrature points (0 where k = 0)."""
+    cr = np.cross(q.d1, q.d2)
+    den = np.einsum("qc,qc->q", cr, cr)
+    num = np.einsum("qc,qc->q", cr, q.d3)
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-300)

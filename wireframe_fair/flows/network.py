@@ -1,0 +1,294 @@
+"""One coupled linear system for a whole curve network (the faired curves of a wireframe).
+
+Unknowns are the control points of every faired curve, stacked curve after curve, each
+in blocked order ``[P[:, 0], P[:, 1], P[:, 2]]`` followed by the flow's extra unknowns
+(mixed forms, averaged-flow multipliers). Constraints are linear rows on that vector
+(scikit-fem style: linear algebra on degrees of freedom, kept out of the weak forms):
+
+* ``hold``: a control point held (join positions: clamped end control points);
+* ``interpolate``: ``x_c(u_j) = p_j`` (interior fixed points);
+* ``tangent_line``: an end's tangent ``P_nb - P_end`` parallel to a fixed direction ``d``
+  (two rows on the plane normal to ``d``): G1 to a fixed curve, or a held tangent;
+* ``g1_coupled``: two ends whose unit tangents have opposite components normal to the
+  lagged common direction ``d``: a G1 join that may turn (linearised about ``d``);
+* ``length``: the linearised length of a curve equal to its target (Gauss-Newton).
+
+Every step solves ``[[S, C^T], [C, 0]]`` (Lagrange multipliers), so linear constraints
+hold to round-off in every state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..curves.bspline import BSplineCurve
+from ..errors import ConstraintError
+from ..quality.metrics import quadrature
+from .assembly import quad_data
+
+__all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient", "length_rule",
+           "singular_message"]
+
+
+def perp_basis(d):
+    """Two unit vectors (tuples) orthogonal to ``d`` and to each other (scalar code: it
+    runs for every join row of every step)."""
+    x, y, z = float(d[0]), float(d[1]), float(d[2])
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    if abs(x) < 0.9:  # a = (1, 0, 0)
+        e = (1.0 - x * x, -x * y, -x * z)
+    else:  # a = (0, 1, 0)
+        e = (-y * x, 1.0 - y * y, -y * z)
+    m = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    e = (e[0] / m, e[1] / m, e[2] / m)
+    return e, (y * e[2] - z * e[1], z * e[0] - x * e[2], x * e[1] - y * e[0])
+
+
+class Layout:
+    """Where each curve's unknowns sit in the global vector: curve after curve, each
+    blocked ``[x, y, z, extras]``; column of control point ``i``, coordinate ``k`` of curve
+    ``c`` is ``base[c] + k stride[c] + i``."""
+
+    def __init__(self, ns, extras):
+        self.ns, self.extras = tuple(ns), tuple(extras)
+        sizes = np.array([3 * n + e for n, e in zip(self.ns, self.extras)], dtype=np.int64)
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.size = int(self.offsets[-1])
+        self.base = [int(o) for o in self.offsets[:-1]]
+        self.stride = list(self.ns)
+
+    def index(self, c: int, i, k):
+        """Global index of control point ``i`` coordinate ``k`` of curve ``c``."""
+        return self.offsets[c] + np.asarray(k) * self.ns[c] + np.asarray(i)
+
+
+class Rows:
+    """Accumulates constraint rows ``sum_j C[r, j] z_j = d_r`` (with a label each)."""
+
+    def __init__(self, layout):
+        """``layout``: a :class:`Layout` or a :class:`.stack.StackLayout`."""
+        self.layout = layout
+        self.rows, self.cols, self.vals, self.rhs, self.labels = [], [], [], [], []
+
+    def add(self, entries, rhs: float, label: str):
+        """``entries``: iterable of ``(curve, control index, coord, value)``."""
+        r = len(self.rhs)
+        base, stride = self.layout.base, self.layout.stride
+        rows, cols, vals = self.rows, self.cols, self.vals
+        for c, i, k, v in entries:
+            if v != 0.0:
+                rows.append(r)
+                cols.append(base[c] + k * stride[c] + int(i))
+                vals.append(float(v))
+        self.rhs.append(float(rhs))
+        self.labels.append(label)
+
+    def add_block(self, c: int, values: np.ndarray, rhs: float, label: str):
+        """One row with ``values (n, 3)`` on all control points of curve ``c``."""
+        r = len(self.rhs)
+        n = self.layout.ns[c]
+        cols = (self.layout.base[c] + self.layout.stride[c] * np.arange(3)[:, None] + np.arange(n)).ravel()
+        self.rows.extend([r] * (3 * n))
+        self.cols.extend(cols.tolist())
+        self.vals.extend(np.asarray(values, float).T.ravel().tolist())
+        self.rhs.append(float(rhs))
+        self.labels.append(label)
+
+    def hold(self, c: int, i: int, value, label: str):
+        for k in range(3):
+            self.add([(c, i, k, 1.0)], value[k], label)
+
+    def interpolate(self, curve: BSplineCurve, c: int, u: float, point, label: str):
+        _, ders, index = curve.local_basis(np.array([u]), 0)
+        for k in range(3):
+            self.add([(c, int(i), k, float(v)) for i, v in zip(index[0], ders[0, 0])], point[k], label)
+
+    def tangent_line(self, c: int, end: int, nb: int, d, label: str):
+        for e in perp_basis(np.asarray(d, float)):
+            self.add([(c, nb, k, e[k]) for k in range(3)] + [(c, end, k, -e[k]) for k in range(3)],
+                     0.0, label)
+
+    def g1_coupled(self, a: tuple, b: tuple, d, scale_a: float, scale_b: float, label: str):
+        """``a``, ``b``: ``(curve, end index, neighbour index)``; unit tangents
+        ``(P_nb - P_end) / scale`` get opposite components normal to ``d``."""
+        (ca, ea, na), (cb, eb, nb) = a, b
+        for e in perp_basis(np.asarray(d, float)):
+            ent = [(ca, na, k, e[k] / scale_a) for k in range(3)]
+            ent += [(ca, ea, k, -e[k] / scale_a) for k in range(3)]
+            ent += [(cb, nb, k, e[k] / scale_b) for k in range(3)]
+            ent += [(cb, eb, k, -e[k] / scale_b) for k in range(3)]
+            self.add(ent, 0.0, label)
+
+    def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None,
+               precise: bool = True, gradient=None, current=None):
+        """Linearised ``L(P) = target``: ``g . P = g . P^m + (target - L(P^m))``; the length
+        by :func:`precise_length` (``precise``, the exact rows of a final projection) or by
+        its first rule alone (a flow step: the linearisation is redone every step).
+        ``gradient`` and ``current`` (the length) are given when already computed for the
+        whole network (:class:`.stack.Stack`)."""
+        g = length_gradient(curve, quad_data(curve, basis)) if gradient is None else gradient
+        if current is not None:
+            L = current
+        else:
+            L = precise_length(curve) if precise else _rule_length(curve, 12, 1)
+        self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
+
+    def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
+        C = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), self.layout.size))
+        return C, np.asarray(self.rhs)
+
+
+_LENGTH_RULES: dict = {}
+
+
+#: pieces per span of :func:`precise_length`'s rules, tried in turn until two agree
+LENGTH_PIECES = (2, 8, 64)
+
+
+def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
+    """Arc length to ~1e-15 relative: ``n_gauss``-point Gauss on every span cut into 1
+    and 2 pieces, and when those disagree beyond 1e-13, into 8 and 64 pieces in turn
+    (the finest that agrees with the one before wins). One rule per span is not enough
+    where the speed varies by orders within a span: a cubic faired from a micro-hooked
+    degree-11 edge of trj4_pm2 (end leg 0.003 mm of 42 mm) measured 1e-7 short, so its
+    length row "held" a curve 1e-7 too long. Rules are cached per knot vector (a run
+    evaluates the same knots thousands of times)."""
+    prev = _rule_length(curve, n_gauss, 1)
+    for pieces in LENGTH_PIECES:
+        L = _rule_length(curve, n_gauss, pieces)
+        if abs(L - prev) <= 1e-13 * abs(L):
+            return L
+        prev = L
+    return prev
+
+
+def length_rule(curve: BSplineCurve, n_gauss: int = 12, pieces: int = 1):
+    """``(D, w)``: first-derivative basis matrix and weights of ``n_gauss``-point Gauss on
+    every span cut into ``pieces``, so that the length is ``sum w |D P|`` (cached per knot
+    vector: a run evaluates the same knots thousands of times)."""
+    key = (curve.degree, curve.closed, curve.n_control, n_gauss, pieces, curve.knots.tobytes())
+    rule = _LENGTH_RULES.get(key)
+    if rule is None:
+        if len(_LENGTH_RULES) > 4096:
+            _LENGTH_RULES.clear()
+        u, w = quadrature(curve, n_gauss, pieces)
+        rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
+    return rule
+
+
+def _rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
+    D, w = length_rule(curve, n_gauss, pieces)
+    return float(np.sum(w * np.linalg.norm(D @ curve.control, axis=1)))
+
+
+def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
+    """``dL/dP_i = int N_i' . t du`` (= ``K P`` with ``K`` the stiffness form):
+    ``(n, 3)``, summed directly at the Gauss points of ``q``."""
+    q = quad_data(curve) if q is None else q
+    g = np.zeros((curve.n_control, 3))
+    np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
+    return g
+
+
+def block_system(systems, curves, layout: Layout):
+    """Global block-diagonal ``S`` and right-hand side from per-curve step systems."""
+    blocks, rhs = [], []
+    for sysm, curve in zip(systems, curves):
+        n = curve.n_control
+        lhs = sysm.lhs if not sysm.scalar else sp.block_diag([sysm.lhs] * 3, format="csr")
+        r = sysm.rhs.T.ravel() if sysm.scalar else sysm.rhs
+        if sysm.multiplier is not None:
+            r1, g = sysm.multiplier
+            col = -(r1.T.ravel() if r1.ndim == 2 else r1)
+            gr = g.T.ravel() if g.ndim == 2 else g
+            col = np.concatenate([col, np.zeros(lhs.shape[0] - col.size)])
+            gr = np.concatenate([gr, np.zeros(lhs.shape[0] - gr.size)])
+            lhs = sp.bmat([[lhs, sp.csr_matrix(col[:, None])], [sp.csr_matrix(gr[None, :]), None]],
+                          format="csr")
+            r = np.concatenate([r, [gr[: 3 * n] @ curve.control.T.ravel()]])
+        blocks.append(lhs)
+        rhs.append(r)
+    return sp.block_diag(blocks, format="csr"), np.concatenate(rhs)
+
+
+def extras_of(systems, curves) -> tuple[int, ...]:
+    out = []
+    for s, c in zip(systems, curves):
+        size = 3 * c.n_control if s.scalar else s.lhs.shape[0]
+        out.append(size - 3 * c.n_control + (1 if s.multiplier is not None else 0))
+    return tuple(out)
+
+
+class SingularStep(ConstraintError):
+    """A curve's own step matrix is numerically singular (``curve``: its label): at a
+    large pseudo-time step, spans far shorter than the curve (a fit carrying a
+    micro-hook) lose the mass matrix below round-off of the stiffness. The driver retries
+    smaller."""
+
+    def __init__(self, message, curve=None):
+        super().__init__(message)
+        self.curve = curve
+
+
+def solve_network(S, rhs, C, d, layout: Layout, labels=None, names=None):
+    """Solve ``S z = rhs - C^T y``, ``C z = d`` by the Schur complement on the
+    constraints: ``S`` is block diagonal (one banded block per curve), so each block is
+    factored alone and only the small constraint system ``C S^{-1} C^T`` couples curves.
+    Returns the list of ``(n, 3)`` control arrays; raises :class:`SingularStep` naming
+    the curve (``names``: labels in layout order) whose block cannot be factored."""
+    m = C.shape[0]
+    off = layout.offsets
+    S = sp.csr_matrix(S)
+    C = sp.csc_matrix(C)
+    w = np.empty(layout.size)
+    parts = []
+    schur = sp.lil_matrix((m, m)) if m else None
+    for c in range(len(layout.ns)):
+        a, b = off[c], off[c + 1]
+        try:
+            lu = spla.splu(sp.csc_matrix(S[a:b, a:b]))
+        except RuntimeError as exc:
+            name = names[c] if names else f"curve {c}"
+            raise SingularStep(f"the step matrix of {name} is singular (degenerate curve, or "
+                               "spans far shorter than the curve)", name) from exc
+        w[a:b] = lu.solve(rhs[a:b])
+        Cc = C[:, a:b].tocsr()
+        rows = np.unique(Cc.nonzero()[0])
+        if rows.size:
+            Y = lu.solve(Cc[rows].T.toarray())
+            parts.append((a, b, rows, Y))
+            schur[np.ix_(rows, rows)] = schur[np.ix_(rows, rows)].toarray() + Cc[rows] @ Y
+    if m:
+        r = C @ w - d
+        schur = sp.csc_matrix(schur)
+        # a tiny ridge keeps consistent but redundant rows (e.g. a held control point that
+        # a fixed-point row also pins) solvable; the rows still hold to ~1e-13 relative
+        ridge = 1e-13 * max(float(np.abs(schur.diagonal()).max()), 1e-300)
+        try:
+            y = spla.splu(schur + ridge * sp.identity(m, format="csc")).solve(r)
+        except RuntimeError as exc:
+            raise ConstraintError(singular_message(C, labels)) from exc
+        for a, b, rows, Y in parts:
+            w[a:b] -= Y @ y[rows]
+    if not np.all(np.isfinite(w)):
+        raise ConstraintError(singular_message(C, labels))
+    return [w[off[c]: off[c] + 3 * n].reshape(3, n).T.copy() for c, n in enumerate(layout.ns)]
+
+
+def singular_message(C, labels) -> str:
+    """Why a constraint system is singular, from its rows' labels."""
+    if labels:
+        counts = {}
+        for lab in labels:
+            key = lab.split(":")[0]
+            counts[key] = counts.get(key, 0) + 1
+        what = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+        return ("the constraints cannot all be met: the system is singular "
+                f"({what} rows); a curve has more fixed points and joins than control points "
+                "can satisfy, or two constraints contradict each other")
+    return "the constraints cannot all be met (singular system)"

@@ -1,0 +1,219 @@
+"""The faired curves of a network as one stacked discretisation, stepped all at once.
+
+Every curve's Gauss points, basis values and sparsity pattern are concatenated into one
+:class:`~.assembly.Basis` whose control indices are global (curve after curve), so the
+unchanged weak forms (:mod:`.forms`) and flows (:mod:`.laws`) assemble the whole
+network's block-diagonal matrices in one call each, and a step is one sparse
+factorisation of the network's saddle-point system instead of a loop over curves.
+
+Unknowns are coordinate-major over the network: ``z = [X, Y, Z]`` with ``X`` the x
+coordinates of every control point of every curve (:class:`StackLayout`), so the step
+matrix of a flow whose operator is the same for x, y and z is ``I_3 (x) L``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import ConstraintError
+from . import forms
+from .assembly import Basis, QuadData, quad_from_basis
+
+__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "Tube", "stack", "step_system", "solve_kkt",
+           "refine_to_segments"]
+
+#: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
+#: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
+BATCHED_FLOWS = frozenset({"3.1", "4.4", "4.6", "4.12", "4.18"})
+
+
+class StackLayout:
+    """Column of control point ``i``, coordinate ``k`` of curve ``c``: ``start[c] + k N + i``
+    (the same interface as :class:`.network.Layout`: ``base``, ``stride``, ``ns``)."""
+
+    def __init__(self, ns):
+        self.ns = tuple(int(n) for n in ns)
+        self.starts = np.concatenate([[0], np.cumsum(self.ns)]).astype(np.int64)
+        self.n = int(self.starts[-1])
+        self.base = [int(s) for s in self.starts[:-1]]
+        self.stride = [self.n] * len(self.ns)
+        self.size = 3 * self.n
+
+
+@dataclass(frozen=True, eq=False)
+class Stack:
+    """Stacked Gauss data of the curves of one step (in the order given to :func:`stack`).
+
+    ``basis``: the stacked :class:`~.assembly.Basis` (global indices); ``point_curve (Q,)``
+    the curve of each Gauss point; ``row_curve (N,)`` the curve of each control point;
+    ``length_D (Q12, N)``, ``length_w``, ``length_curve``: the 12-point-per-span rule of
+    :func:`.network.length_rule` stacked, for the lengths of every curve at once."""
+
+    layout: StackLayout
+    basis: Basis
+    point_curve: np.ndarray
+    row_curve: np.ndarray
+    length_D: sp.csr_matrix
+    length_w: np.ndarray
+    length_curve: np.ndarray
+    sample_B: sp.csr_matrix
+    sample_curve: np.ndarray
+
+    def control(self, curves) -> np.ndarray:
+        """The curves' control points stacked ``(N, 3)``."""
+        return np.vstack([c.control for c in curves])
+
+    def split(self, P: np.ndarray) -> list:
+        """``(N, 3)`` stacked control points back to one ``(n_c, 3)`` array per curve."""
+        s = self.layout.starts
+        return [P[s[c]: s[c + 1]] for c in range(len(self.layout.ns))]
+
+    def quad(self, P: np.ndarray) -> QuadData:
+        """Geometry of every curve at its Gauss points, stacked."""
+        return quad_from_basis(self.basis, P)
+
+    def lengths(self, P: np.ndarray) -> np.ndarray:
+        """Length of every curve by its 12-point rule per span (``(C,)``)."""
+        speed = np.linalg.norm(self.length_D @ P, axis=1)
+        return np.bincount(self.length_curve, self.length_w * speed, minlength=len(self.layout.ns))
+
+    def length_gradients(self, q: QuadData) -> np.ndarray:
+        """``dL/dP_i = int N_i' . t du`` of every curve, stacked ``(N, 3)``."""
+        g = np.zeros((self.layout.n, 3))
+        np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
+        return g
+
+
+def stack(bases, length_rules, samples) -> Stack:
+    """Stack per-curve :class:`~.assembly.Basis` values (one degree), length rules
+    ``(D, w)`` and sample matrices (``B @ P``: points where the tube is measured) into
+    one :class:`Stack`."""
+    degrees = {b.ders.shape[2] for b in bases}
+    if len(degrees) != 1:
+        raise ValueError(f"a stack needs one degree, got {sorted(d - 1 for d in degrees)}")
+    layout = StackLayout([b.n for b in bases])
+    starts = layout.starts
+    nnz = np.concatenate([[0], np.cumsum([b.nnz for b in bases])])
+    indptr = [np.zeros(1, np.int64)] + [b.indptr[1:].astype(np.int64) + nnz[c] for c, b in enumerate(bases)]
+    basis = Basis(
+        knots=None, n=layout.n,
+        u=np.concatenate([b.u for b in bases]), w=np.concatenate([b.w for b in bases]),
+        ders=np.concatenate([b.ders for b in bases]),
+        index=np.concatenate([b.index + starts[c] for c, b in enumerate(bases)]),
+        slot=np.concatenate([b.slot + nnz[c] for c, b in enumerate(bases)]),
+        indices=np.concatenate([b.indices.astype(np.int64) + starts[c] for c, b in enumerate(bases)]),
+        indptr=np.concatenate(indptr), nnz=int(nnz[-1]))
+    point_curve = np.repeat(np.arange(len(bases)), [b.u.size for b in bases])
+    row_curve = np.repeat(np.arange(len(bases)), layout.ns)
+    D = sp.block_diag([d for d, _ in length_rules], format="csr")
+    w = np.concatenate([w for _, w in length_rules])
+    lc = np.repeat(np.arange(len(bases)), [w_.size for _, w_ in length_rules])
+    B = sp.block_diag(samples, format="csr")
+    sc = np.repeat(np.arange(len(bases)), [b.shape[0] for b in samples])
+    return Stack(layout, basis, point_curve, row_curve, D, w, lc, B, sc)
+
+
+def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
+    """Distances of points ``p`` to a polyline ``pts`` whose nearest vertex to each is
+    ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
+    segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
+    polyline)."""
+    for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
+        seg = pts[j] - pts[i]
+        ss = np.einsum("qc,qc->q", seg, seg)
+        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
+                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
+        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+    return best
+
+
+class Tube:
+    """The tolerance tubes of a stack's curves: distances of sample points to each
+    curve's own dense input polyline (its KD-tree, refined to the two neighbouring
+    segments), every curve at once but for the tree queries."""
+
+    def __init__(self, refs):
+        """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input."""
+        self.trees = [t for t, _ in refs]
+        self.points = np.vstack([p for _, p in refs])
+        self.offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
+
+    def distances(self, p: np.ndarray, point_curve: np.ndarray) -> np.ndarray:
+        """Distance of each point ``p (m, 3)`` (of curve ``point_curve``) to its input."""
+        best = np.empty(len(p))
+        i = np.empty(len(p), np.int64)
+        bounds = np.searchsorted(point_curve, np.arange(len(self.trees) + 1))
+        for c, tree in enumerate(self.trees):
+            a, b = bounds[c], bounds[c + 1]
+            if b > a:
+                best[a:b], i[a:b] = tree.query(p[a:b])
+        lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
+        return refine_to_segments(p, self.points, i + lo, best, lo, hi)
+
+    def deviations(self, st: Stack, P: np.ndarray) -> np.ndarray:
+        """Largest distance of each curve of ``st`` (control points ``P (N, 3)``) to its
+        input, at its sample points: ``(C,)``."""
+        d = self.distances(st.sample_B @ P, st.sample_curve)
+        out = np.zeros(len(self.trees))
+        np.maximum.at(out, st.sample_curve, d)
+        return out
+
+
+def step_system(flow, st: Stack, q: QuadData, P: np.ndarray, tau_rows: np.ndarray,
+                fidelity=0.0, anchor: np.ndarray | None = None):
+    """Scalar step matrix ``L (N, N)`` and right-hand side ``(N, 3)`` of ``flow`` on the
+    stack: each curve's ``(M + tau_c A) P = M P^m + tau_c F`` (``tau_rows``: its step on
+    every one of its control points), plus ``fidelity (x - x_anchor)`` (a number, or one
+    per control point) as a pull towards ``anchor`` (the steady mode's continuation)."""
+    M = forms.mass(q)
+    one = flow.system(q, P, 1.0, {})
+    MP = M @ P
+    A = (one.lhs - M).tocsr()
+    F = one.rhs - MP
+    D = sp.diags(tau_rows)
+    L = M + D @ A
+    rhs = MP + tau_rows[:, None] * F
+    if np.any(fidelity):
+        w = np.broadcast_to(np.asarray(fidelity, float), tau_rows.shape)
+        L = L + sp.diags(w) @ M
+        rhs = rhs + w[:, None] * (M @ anchor)
+    return L.tocsr(), rhs
+
+
+def solve_kkt(L, rhs, C, d):
+    """Solve ``(I_3 (x) L) z + C^T y = rhs``, ``C z = d`` in one sparse factorisation.
+
+    The system is equilibrated first: unknowns by ``sqrt |diag L|`` (a network's curves
+    differ in their own time scales by many orders), then each constraint row to unit
+    norm; a ridge ``-1e-13`` on the multipliers keeps consistent but redundant rows (a
+    held control point that a fixed-point row also pins) solvable, as the per-curve Schur
+    solve does. Returns ``(N, 3)``; raises :class:`ConstraintError` when singular."""
+    n = L.shape[0]
+    m = C.shape[0]
+    dl = np.sqrt(np.abs(L.diagonal()))
+    if not np.all(dl > 0):
+        raise ConstraintError("the network's step matrix has a zero diagonal")
+    Ls = sp.diags(1.0 / dl) @ L @ sp.diags(1.0 / dl)
+    S = sp.block_diag([Ls, Ls, Ls], format="csr")
+    dz = np.tile(dl, 3)
+    r = rhs.T.ravel() / dz
+    if m:
+        Cs = C.tocsr() @ sp.diags(1.0 / dz)
+        rn = np.sqrt(np.asarray(Cs.multiply(Cs).sum(axis=1)).ravel())
+        rn[rn == 0] = 1.0
+        Cs = (sp.diags(1.0 / rn) @ Cs).tocsr()
+        K = sp.bmat([[S, Cs.T], [Cs, -1e-13 * sp.identity(m)]], format="csc")
+        r = np.concatenate([r, d / rn])
+    else:
+        K = S.tocsc()
+    try:
+        z = spla.splu(K).solve(r)
+    except RuntimeError as exc:
+        raise ConstraintError("the network's step system is singular") from exc
+    if not np.all(np.isfinite(z)):
+        raise ConstraintError("the network's step system is singular")
+    return (z[: 3 * n] / dz).reshape(3, n).T.copy()

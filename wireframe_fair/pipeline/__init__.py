@@ -1,0 +1,1 @@
+"""The run on a wireframe and on a file: options, state, stages, finish, cases."""

@@ -1,0 +1,191 @@
+"""The end of a run: no faired curve less fair than its input (kept as the input where
+its joins allow, else an earlier state, else its input retouched in its own
+representation), then each curve's outcome and the run's record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constraints import projection
+from ..curves.nurbs import NurbsData
+from ..quality.metrics import curve_metrics, less_fair
+from ..quality.tube import deviation, distances
+from . import retouch
+from .options import LengthMode
+from .run_state import outgoing
+from .starting import foot
+
+__all__ = ["finish", "no_less_fair", "retouch_less_fair", "CurveOutcome", "HISTORY_TRIED"]
+
+
+@dataclass(frozen=True, eq=False)
+class CurveOutcome:
+    """What the run did with one input curve: ``faired`` (a free-form curve of the run),
+    ``kept`` (written back as its input: already fairer, or boundary data), ``retouched``
+    (its input's own poles moved), the geometry before and after, the largest distance
+    of a fixed point from the result, ``frozen`` (stopped on the tolerance tube), the
+    result's pole count, why it was kept exactly as read or held by the tube (None if
+    not), and the in-loop tube deviation of a faired result (None if not faired)."""
+
+    faired: bool
+    kept: bool
+    retouched: bool
+    before: object
+    after: object
+    fixed_point_error: float
+    frozen: bool
+    control_points: int
+    kept_exact: str | None = None
+    held_by_tube: str | None = None
+    deviation_solver: float | None = None
+
+
+#: stage states a less-fair curve tries, newest first, before its starting state
+HISTORY_TRIED = 4
+
+
+def no_less_fair(state):
+    """A faired curve must not be less fair than its input (more curvature variation
+    ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve is kept as the input
+    itself when its ends and joins allow (:meth:`.RunState.can_keep_input`), else goes back to
+    its last stage state that is no less fair, else to its starting representation;
+    then the final projection restores the joins."""
+    reverted = 0
+    for i, p in state.plans.items():
+        # a denoised curve is not reverted: its input is noise (the report still
+        # compares them; the estimate drops both measures: tests/test_denoise.py)
+        if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+            continue
+        reverted += 1
+        if state.can_keep_input(i):  # already fairer than any result: written back unchanged
+            continue
+        earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
+        p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
+                       p.curve.with_control(p.anchor))
+    return reverted
+
+
+def retouch_less_fair(state):
+    """A curve still less fair than its input after all of the above: its input
+    itself, retouched (:mod:`.retouch`: its own poles moved, degree, knots and
+    weights kept) to meet what the final state meets -- the same end points, the
+    same end directions (so its joins stay exactly as G1 as they are), its fixed
+    points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube.
+    Used when it is no less fair than the input; else the curve stays as it is (and
+    is reported less fair)."""
+    for i, p in state.plans.items():
+        if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+            continue
+        g = state.wf.curves[i].geometry
+        if not retouch.retouchable(g):
+            continue
+        dirs = []
+        for e in (0, 1):
+            v = int(state.graph.curve_ends[i, e])
+            mate = state.partner.get((i, e))
+            if mate is not None and state.boundary(mate[0]):
+                # the partner is exact boundary data: continue its tangent, not the
+                # final state's (whose G1 row may not have closed at a micro-hooked edge)
+                dirs.append(-state.fixed_outgoing(*mate))
+                continue
+            held = mate is not None or state.graph.valence[v] > 1
+            dirs.append(outgoing(p.curve, e) if held else None)
+        fixed = [(foot(g, x), x) for _, x in p.fixed]
+        hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
+        out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
+                              lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
+                              length=p.length_in if hold else None, fixed=fixed,
+                              reference=p.metrics_in)
+        if out is not None:
+            p.retouched, p.fixed_in = out, fixed
+
+
+def finish(state, steps, t, steady, message):
+    projection.project(state)
+    state.reverted = 0
+    for _ in range(3):  # a revert moves targets and tangents: project and look again
+        n = no_less_fair(state)
+        if not n:
+            break
+        state.reverted += n
+        projection.project(state)
+    retouch_less_fair(state)
+    curves = list(state.wf.curves)
+    outcome = []
+    for i, rec in enumerate(state.wf.curves):
+        p = state.plans.get(i)
+        if p is None or p.kept:  # not free-form, or already fairer than any result
+            outcome.append(CurveOutcome(faired=p is not None, kept=p is not None, retouched=False,
+                                        before=rec.geometry, after=rec.geometry,
+                                        fixed_point_error=0.0, frozen=False,
+                                        control_points=rec.geometry.n_poles,
+                                        kept_exact=state.kept_exact.get(i),
+                                        held_by_tube=state.held.get(i)))
+            continue
+        if p.retouched is not None:
+            after, fixed = p.retouched, p.fixed_in
+            dev = float(distances(after, p.ref, retouch.dense_params(after)).max())
+        else:
+            after, fixed = NurbsData.from_bspline(p.curve), p.fixed
+            dev = deviation(p.curve, p.ref)
+        curves[i] = rec.with_geometry(after)
+        err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
+        outcome.append(CurveOutcome(faired=True, kept=False, retouched=p.retouched is not None,
+                                    before=rec.geometry, after=after, fixed_point_error=err,
+                                    frozen=p.frozen, control_points=after.n_poles,
+                                    held_by_tube="stopped on the tube's boundary" if p.frozen else None,
+                                    deviation_solver=dev))
+    out = state.wf.with_curves(curves)
+    noisy = [state.wf.curves[i].label for i, p in state.plans.items() if p.noise and not p.kept]
+    if noisy:
+        message += (f"; {len(noisy)} noisy curve(s) started from a smoothing estimate "
+                    f"(noise up to {max(p.noise for p in state.plans.values()):.3g})")
+    if state.noisy_length_released:
+        message += (f"; the length of {len(state.noisy_length_released)} noisy curve(s) was not held "
+                    f"({state.names(state.noisy_length_released)}): their input length is "
+                    "mostly noise and a smooth curve within the tolerance is shorter "
+                    "(--length free, or a band that allows it, says so explicitly)")
+    if state.held:
+        message += (f"; {len(state.held)} curve(s) held by the tube as their input: their "
+                    f"faired state left the tolerance ({state.names(state.held)})")
+    if state.kept_exact:
+        message += (f"; {len(state.kept_exact)} curve(s) kept exactly as read, no fit within "
+                    f"the tolerance ({state.names(state.kept_exact)})")
+    if state.length_released:
+        message += (f"; the length of {len(state.length_released)} curve(s) could not be held "
+                    f"with their joins ({state.names(state.length_released)}): "
+                    "tangents at both ends that do not line up bend a nearly straight curve")
+    run = dict(flow=state.flow.paper_id, flow_name=state.flow.name, time=t, steps=steps,
+               stage_steps=list(state.stage_steps), smallest_step=float(state.smallest_step),
+               steady=bool(steady), message=message, tolerance=state.tol,
+               fit_tolerance=state.fit_tol, unit=state.wf.unit,
+               frozen=sum(1 for p in state.plans.values() if p.frozen),
+               reverted=state.reverted,
+               kept_input=sum(1 for p in state.plans.values() if p.kept),
+               retouched=sum(1 for p in state.plans.values() if p.retouched is not None),
+               length_released=sorted(state.wf.curves[i].label
+                                      for i in state.length_released | state.noisy_length_released),
+               denoised=sorted(noisy),
+               kept_exact=[dict(curve=state.wf.curves[i].label, reason=r)
+                           for i, r in sorted(state.kept_exact.items())],
+               held_by_tube=[dict(curve=state.wf.curves[i].label, reason=r)
+                             for i, r in sorted(state.held.items())])
+    return out, tuple(outcome), run
+
+
+_METRICS: dict = {}
+
+
+def _less_fair(curve, ref) -> bool:
+    """More curvature variation ``int (dk/ds)^2 ds`` (1e-9 relative) or more curvature
+    extrema than the input's metrics ``ref`` (the report's ``less_fair``). Metrics are
+    cached per curve state (the rounds of the final check see the same states again)."""
+    key = (curve.knots.tobytes(), curve.control.tobytes())
+    m = _METRICS.get(key)
+    if m is None:
+        if len(_METRICS) > 20000:
+            _METRICS.clear()
+        m = _METRICS[key] = curve_metrics(curve)
+    return less_fair(m, ref)

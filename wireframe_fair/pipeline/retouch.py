@@ -1,0 +1,454 @@
+"""Retouching an already fair input in its own representation.
+
+Industrial B-spline edges are usually fair already: their "smooth" joins are off G1 by
+1e-5 to 0.2 degrees, often with gaps of 1e-6 of the diagonal, and many are exact arcs
+written with 8-digit weights. The fairing driver re-fits every free-form curve as a cubic
+before it flows; a cubic cannot be a circle, so for such a curve the fit alone raises
+``int (dk/ds)^2 ds`` from round-off (1e-14) to 1e-3 and adds nine curvature extrema, and
+no state of the flow is fairer than the input (``metrics.less_fair``).
+
+:func:`retouch` instead moves the *input's own* poles (degree, knots and weights kept;
+with weights fixed every point and derivative is linear in the poles): it minimises
+``F(P) = int (dk/ds)^2 ds``, the very measure of "less fair", subject to the curve's
+constraints in the driver's final state (end positions, end tangent directions that make
+its joins G1, fixed points, its length), by constrained Gauss-Newton:
+
+* residual ``r_q = sqrt(w_q |x'_q|) dk/ds (u_q)`` at Gauss points (``F = |r|^2``); its
+  Jacobian is exact: ``dk/ds`` depends on the poles only through ``x', x'', x'''``,
+  whose partial derivatives are taken in forward mode (:func:`_dk_ds_gradient`; the
+  jump terms at knots by complex step) and chained with the basis matrices;
+* the step ``min |r + J d|^2 + lam s d^T K d`` subject to ``A d = b`` (``A`` the
+  linear(ised) constraint rows, ``b`` their residuals: the first step makes them exact;
+  ``K`` the smooth metric of the driver's final projection, ``int |x''|^2 du`` plus a
+  mass term, so a correction spreads along the curve instead of kinking it at the end
+  pole) is solved in the null space of ``A``; the length row is re-linearised and its
+  residual removed by the smoothest correction after every step (Newton: exact to
+  round-off);
+* a step is accepted when ``F`` decreases, the curve stays in the tolerance tube
+  (``TUBE`` x tolerance from the input) and its speed nowhere drops below
+  ``SPEED_FLOOR`` of the input's (measured: without it the minimiser of ``F`` on a
+  U_Joint_2.stp edge bunched poles until ``x'`` nearly vanished and hid curvature jumps
+  of 1.5 / mm between the quadrature points), else ``lam`` grows; the iteration stops
+  when ``F`` no longer drops by ``RTOL``; of its states the last one no less fair than
+  the input (curvature variation and extrema, :func:`metrics.less_fair`) is taken;
+* when none is, a second run accepts only steps that add no curvature extrema beyond
+  the input's (a minimiser of ``F`` alone often turns a monotone curvature into one with
+  a maximum: repatch-hpdc.stp, 0.2x the input's ``F`` with one extremum more; but that
+  rule alone blocks other curves at their first step: trj4_pm2 25 -> 52 less-fair
+  curves, so it is the second try, not the only one).
+
+A curve that is not fair enough in its own space with few poles gets a second try with
+every span split into ``REFINE`` (exact knot insertion: the same curve, more poles).
+Measured on the corpus (docs/fairing.md "Already fair inputs"): curves less fair than
+their input 895 -> 188 over the 54 faired files (component4.stp 10 -> 0,
+trj3_s1-ct-203.stp 33 -> 0, nist_ctc_04 210 -> 1), with G1 and positions exact; all of
+those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
+:mod:`.fairness_bound`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
+from ..quality import metrics as M
+
+__all__ = ["retouch", "retouchable", "dense_params", "MAX_POLES"]
+
+#: curves with more poles are not retouched (dense Jacobian: 3 n columns)
+MAX_POLES = 160
+#: Gauss-Newton iterations, relative decrease of F that stops them
+MAX_ITER, RTOL = 40, 1e-9
+#: a step must keep the curve within TUBE x tolerance of its input
+TUBE = 0.9
+#: reach of the smooth metric (as the driver's projection) and the lowest speed, relative
+#: to the input's, a state may have anywhere
+SPREAD, SPEED_FLOOR = 2.0, 0.25
+#: iterates checked (the last, then 1, 2, 4, ... before it, and the first) for one that
+#: is no less fair than the input
+PICKED = 7
+#: pieces per knot span of the quadrature of F (x ``degree + 3`` Gauss points each)
+PIECES = 4
+#: split of every span for the second try, and the most poles it may reach
+REFINE, MAX_REFINED_POLES = 4, 64
+
+
+def dense_params(curve: NurbsData) -> np.ndarray:
+    """Parameters of the tube and speed checks: at least 200, 8 per pole."""
+    return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
+
+
+def _dk_ds(d1, d2, d3):
+    """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = np.cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    cdot = np.sum(c * np.cross(d1, d3), axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
+    return dk_du / sp, sp
+
+
+def _skew_rows(v):
+    """``(m, 3, 3)`` with row ``k`` the cross product ``e_k x v`` of each ``v (m, 3)``."""
+    out = np.zeros(v.shape[:1] + (3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
+def _dk_ds_gradient(d1, d2, d3, sw):
+    """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
+    with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
+    g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
+    quadrature weights). With ``c = d1 x d2``, ``e = d1 x d3``:
+    ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
+    m = d1.shape[0]
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = np.cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    e = np.cross(d1, d3)
+    cdot = np.sum(c * e, axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    X1, X2, X3 = _skew_rows(d1), _skew_rows(d2), _skew_rows(d3)
+    # partials (m, 3) of c.e, |c|, d1.d2 and |d1| by d1, d2, d3 (rows: e_k x v = X(v)[k])
+    dc = (X2, -X1, None)          # d c / d(d_j)_k, as rows k
+    de = (X3, None, -X1)          # d e / d(d_j)_k
+    zero = np.zeros((m, 3))
+    dcdot, dcn = [], []
+    for j in range(3):
+        t = zero.copy()
+        if dc[j] is not None:
+            t += np.einsum("mkc,mc->mk", dc[j], e)
+            dcn.append(np.einsum("mkc,mc->mk", dc[j], c) / cn[:, None])
+        else:
+            dcn.append(zero)
+        if de[j] is not None:
+            t += np.einsum("mkc,mc->mk", de[j], c)
+        dcdot.append(t)
+    dd12 = (d2, d1, zero)
+    dsp = (d1 / sp[:, None], zero, zero)
+    sp3, sp5 = sp**3, sp**5
+    dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
+    a = (cdot / (cn * sp3))[:, None]
+    g = np.empty((m, 3, 3))
+    for j in range(3):
+        ddk = (dcdot[j] / (cn * sp3)[:, None] - a * (dcn[j] / cn[:, None] + 3.0 * dsp[j] / sp[:, None])
+               - 3.0 * (dcn[j] * d12[:, None] + cn[:, None] * dd12[j]) / sp5[:, None]
+               + (15.0 * cn * d12 / sp**6)[:, None] * dsp[j])
+        g[:, j, :] = sw[:, None] * (ddk / np.sqrt(sp)[:, None] - (0.5 * dk_du / sp**1.5)[:, None] * dsp[j])
+    return sw * dk_du / np.sqrt(sp), g
+
+
+def _jump_terms(dL, dR, h):
+    """Residuals of a knot where the curve is less than C2 in its parameter: the jumps of
+    the unit tangent and of the curvature vector, each weighted as if spread over the
+    length ``h`` (a tangent jump ``a`` so spread has ``int (dk/ds)^2 ds ~ a^2 / h^3``, a
+    curvature jump ``b``: ``b^2 / h``). (m, 6); complex-step safe."""
+    out = []
+    for d1, d2 in (dL, dR):
+        s2 = np.sum(d1 * d1, axis=1)
+        sp = np.sqrt(s2)
+        kv = (d2 * s2[:, None] - d1 * np.sum(d1 * d2, axis=1)[:, None]) / (s2**2)[:, None]
+        out.append((d1 / sp[:, None], kv))
+    (tL, kL), (tR, kR) = out
+    return np.concatenate([(tR - tL) / h[:, None] ** 1.5, (kR - kL) / np.sqrt(h)[:, None]], axis=1)
+
+
+class _Variation:
+    """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
+    jumps at its knots that are less than C2 (:func:`_jump_terms`): the integral does
+    not see a curvature jump (docs of :mod:`.metrics`), and a minimiser of the integral
+    alone turns a degree-10 arc with C1 knots (ec_soapbox-A.stp) into circles of
+    different radii meeting at its knots."""
+
+    def __init__(self, curve: NurbsData):
+        g = max(6, curve.degree + 3)
+        self.u, self.w = M.quadrature(curve, g, PIECES)
+        self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
+        self.n = curve.n_poles
+        k, t = curve.degree, curve.knots
+        br = curve.breakpoints()
+        inner = br[1:-1]
+        mult = np.array([np.count_nonzero(t == x) for x in inner], dtype=int)
+        uj = inner[mult >= k - 1]  # continuity below C2 in the parameter
+        gap = 1e-9 * (br[-1] - br[0])
+        self.RL = basis_matrices(curve, uj - gap, 2)[1:]  # left limits (d1, d2)
+        self.RR = basis_matrices(curve, uj, 2)[1:]  # right limits (spans start at knots)
+        span = np.clip(np.searchsorted(br, self.u, side="right") - 1, 0, br.size - 2)
+        speed = np.linalg.norm(self.R[1] @ curve.poles, axis=1)
+        arc = np.bincount(span, weights=self.w * speed, minlength=br.size - 1)  # span lengths
+        pos = np.searchsorted(br, uj)
+        self.h = 0.5 * (arc[pos - 1] + arc[pos]) if uj.size else np.zeros(0)
+        # the smooth metric of the corrections (per coordinate): int |R''|^2 du plus the
+        # mass at the reach H / (2 pi SPREAD), as the driver's final projection
+        H = curve.domain[1] - curve.domain[0]
+        wR0, wR2 = self.w[:, None] * self.R[0], self.w[:, None] * self.R[2]
+        K = self.R[2].T @ wR2 + (2 * np.pi * SPREAD / H) ** 4 * (self.R[0].T @ wR0)
+        K = 0.5 * (K + K.T)
+        self.K = K / max(float(np.abs(K).max()), 1e-300)
+        self.Kinv = np.linalg.pinv(self.K, hermitian=True)
+        self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
+        self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
+
+    def regular(self, curve) -> bool:
+        """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
+        of the input's at every dense sample (a minimiser of ``F`` can otherwise hide
+        curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
+        sp = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
+        return bool(np.all(sp >= SPEED_FLOOR * self.speed0))
+
+    def smooth(self, A, b):
+        """The smoothest correction ``d`` (coordinate-major) with ``A d = b``."""
+        n = self.n
+        WA = np.concatenate([self.Kinv @ A[:, c * n:(c + 1) * n].T for c in range(3)])
+        return WA @ np.linalg.lstsq(A @ WA, b, rcond=None)[0]
+
+    def _d(self, P):
+        return [self.R[j] @ P for j in (1, 2, 3)]
+
+    def _sides(self, P):
+        return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
+
+    def residual(self, P) -> np.ndarray:
+        dk, sp = _dk_ds(*self._d(P))
+        r = np.sqrt(self.w * sp) * dk
+        if not self.h.size:
+            return r
+        return np.concatenate([r, _jump_terms(*self._sides(P), self.h).ravel()])
+
+    def value(self, P) -> float:
+        with np.errstate(all="ignore"):
+            r = self.residual(P)
+        return float(r @ r) if np.all(np.isfinite(r)) else np.inf
+
+    def jacobian(self, P) -> np.ndarray:
+        """``(rows, 3 n)``, columns ordered coordinate-major (``c * n + i``); exact: the
+        residuals depend on the poles only through derivatives at points, whose
+        partials are taken by complex step and chained with the basis matrices."""
+        d = self._d(P)
+        h, n = 1e-30, self.n
+        J = np.zeros((self.u.size, 3 * n))
+        _, g = _dk_ds_gradient(*d, np.sqrt(self.w))
+        for c in range(3):
+            J[:, c * n:(c + 1) * n] = sum(g[:, j, c][:, None] * self.R[j + 1] for j in range(3))
+        if not self.h.size:
+            return J
+        L, R = self._sides(P)
+        m = self.h.size
+        Jk = np.zeros((m, 6, 3 * n))
+        for side, mats in ((0, self.RL), (1, self.RR)):
+            for j in range(2):
+                for c in range(3):
+                    dd = [[x.astype(complex) for x in L], [x.astype(complex) for x in R]]
+                    dd[side][j][:, c] += 1j * h
+                    g = _jump_terms(dd[0], dd[1], self.h).imag / h  # (m, 6)
+                    Jk[:, :, c * n:(c + 1) * n] += g[:, :, None] * mats[j][:, None, :]
+        return np.concatenate([J, Jk.reshape(6 * m, 3 * n)])
+
+    def length(self, P):
+        """``(L, dL/dP)`` by the same quadrature."""
+        d1 = self.R[1] @ P
+        sp = np.linalg.norm(d1, axis=1)
+        g = np.concatenate([self.R[1].T @ (self.w * d1[:, c] / sp) for c in range(3)])
+        return float(self.w @ sp), g
+
+
+def _perp(d):
+    d = d / np.linalg.norm(d)
+    e1 = np.cross(d, np.eye(3)[int(np.argmin(np.abs(d)))])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(d, e1)
+
+
+class _Rows:
+    """Constraint rows ``A d = b`` on the poles (coordinate-major) at a state ``P``."""
+
+    def __init__(self, curve: NurbsData, F: _Variation, ends, dirs, length, fixed):
+        n = curve.n_poles
+        self.n, self.F, self.length = n, F, length
+        rows, self.targets = [], []
+        for i, x in zip((0, n - 1), ends):  # clamped: the end points are the end poles
+            for c in range(3):
+                rows.append(self._unit(i, c))
+                self.targets.append(float(x[c]))
+        for (a, b), d in zip(((0, 1), (n - 1, n - 2)), dirs):
+            if d is None:
+                continue
+            for e in _perp(np.asarray(d, float)):  # the first leg stays on the line of d
+                r = np.zeros(3 * n)
+                for c in range(3):
+                    r[c * n + b] += e[c]
+                    r[c * n + a] -= e[c]
+                rows.append(r)
+                self.targets.append(0.0)
+        for u, x in fixed:
+            R0 = basis_matrices(curve, np.array([u]), 0)[0, 0]
+            for c in range(3):
+                r = np.zeros(3 * n)
+                r[c * n:(c + 1) * n] = R0
+                rows.append(r)
+                self.targets.append(float(x[c]))
+        self.A0 = np.array(rows).reshape(-1, 3 * n)
+        self.targets = np.array(self.targets)
+
+    def _unit(self, i, c):
+        r = np.zeros(3 * self.n)
+        r[c * self.n + i] = 1.0
+        return r
+
+    def at(self, P):
+        z = P.T.ravel()
+        A, b = self.A0, self.targets - self.A0 @ z
+        if self.length is not None:
+            L, g = self.F.length(P)
+            A, b = np.vstack([A, g]), np.append(b, self.length - L)
+        return A, b
+
+    def restore(self, P, rounds: int = 3):
+        """Smoothest corrections making the (nonlinear) rows exact again."""
+        for _ in range(rounds):
+            A, b = self.at(P)
+            if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
+                break
+            P = P + self.F.smooth(A, b).reshape(3, self.n).T
+        return P
+
+
+def _step(F, rows, P, lam):
+    """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
+    in turn (a generator: the caller usually takes the first), or ``None`` if the
+    residual is not finite."""
+    n = F.n
+    with np.errstate(all="ignore"):
+        r, J = F.residual(P), F.jacobian(P)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+        return None
+    A, b = rows.at(P)
+    d0 = F.smooth(A, b)  # particular: the rows exact (linearised), smoothest
+    Q, _ = np.linalg.qr(A.T, mode="complete")
+    Z = Q[:, np.linalg.matrix_rank(A):]  # null space of the rows
+    JZ = J @ Z
+    H = JZ.T @ JZ
+    g = JZ.T @ (r + J @ d0)
+    KZ = Z.T @ F.Kfull @ Z
+    Kd0 = Z.T @ (F.Kfull @ d0)
+    scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
+
+    def damped():
+        for lam_k in lam:
+            try:
+                y = np.linalg.solve(H + lam_k * scale * KZ, -g - lam_k * scale * Kd0)
+            except np.linalg.LinAlgError:
+                continue
+            yield lam_k, P + (d0 + Z @ y).reshape(3, n).T
+    return damped()
+
+
+def _in_tube(curve: NurbsData, distance, tol) -> bool:
+    return bool(np.max(distance(curve, dense_params(curve))) <= TUBE * tol)
+
+
+def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
+              max_extrema: int | None = None) -> list:
+    """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
+    ``max_extrema`` curvature extrema), in order."""
+    F = _Variation(curve)
+    rows = _Rows(curve, F, ends, dirs, length, fixed)
+    P, f, states = curve.poles.copy(), np.inf, []
+    lam = 1e-3
+    for _ in range(MAX_ITER):
+        tries = lam * 8.0 ** np.arange(8)
+        cands = _step(F, rows, P, tries)
+        if cands is None:
+            break
+        f_old, moved = f, False
+        for lam_k, Pn in cands:
+            Pn = rows.restore(Pn)
+            fn = F.value(Pn)
+            cand = _with_poles(curve, Pn)
+            if (fn < f and F.regular(cand) and _in_tube(cand, distance, tol)
+                    and (max_extrema is None or M.curvature_extrema(cand) <= max_extrema)):
+                P, f, moved = Pn, fn, True
+                states.append(cand)
+                lam = max(lam_k / 16.0, 1e-12)
+                break
+        if not moved or (np.isfinite(f_old) and f_old - f <= RTOL * f_old):
+            break
+    return states
+
+
+def _pick(states: list, reference):
+    """The fairest state (the last) that is no less fair than ``reference``, else the
+    latest of states ever further back (1, 2, 4, ... before the last, and the first):
+    the minimum of ``F`` alone can add a curvature extremum that an earlier state
+    does not have."""
+    if not states or reference is None:
+        return states[-1] if states else None
+    n = len(states)
+    for i in sorted({n - 2 ** j for j in range(PICKED) if 2 ** j <= n} | {0}, reverse=True):
+        if not M.less_fair(M.curve_metrics(states[i]), reference):
+            return states[i]
+    return None
+
+
+def _with_poles(curve: NurbsData, poles) -> NurbsData:
+    return NurbsData(curve.degree, curve.knots, np.asarray(poles, float), curve.weights,
+                     curve.domain)
+
+
+def retouchable(curve: NurbsData) -> bool:
+    """Clamped at both ends over its whole knot range (the end points are the end poles,
+    the end tangents the first legs), with few enough poles."""
+    k, t, n = curve.degree, curve.knots, curve.n_poles
+    return (n <= MAX_POLES and n >= k + 1 and curve.domain == (float(t[k]), float(t[n]))
+            and np.all(t[:k + 1] == t[0]) and np.all(t[n:] == t[-1]))
+
+
+def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, fixed=(),
+            reference=None):
+    """``curve`` moved to meet ``ends`` (2, 3), ``dirs`` (outgoing unit directions at the
+    two ends, ``None`` for a free end), ``length`` (``None``: free) and ``fixed``
+    (``[(u, point)]`` in ``curve``'s parameter) exactly, as fair as its space allows and
+    within ``TUBE * tol`` of the input (``distance(curve, u)`` -> distances), or ``None``.
+
+    ``reference``: input metrics (:class:`metrics.CurveMetrics`); when given, a result
+    that is less fair than them (``metrics.less_fair``) is not returned, and a curve with
+    few poles gets a second try with every span split into ``REFINE`` (exact)."""
+    if not retouchable(curve):
+        return None
+    tries = [curve]
+    spans = curve.breakpoints().size - 1
+    if reference is not None and curve.n_poles + (REFINE - 1) * spans <= MAX_REFINED_POLES:
+        tries.append(insert_knots(curve, REFINE))
+    for c in tries:  # knot insertion keeps the parametrisation: ``fixed`` holds for both
+        rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
+        if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
+            continue
+        # first the plain minimisation, then one whose steps may not add curvature
+        # extrema (each finds cases the other misses: the extremum-free trajectory can
+        # be blocked at its first step, the plain one can end with an extremum too many)
+        caps = (None,) if reference is None else (None, reference.curvature_extrema)
+        for cap in caps:
+            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
+            if out is not None and _exact(out, ends, dirs, length, fixed):
+                return out
+    return None
+
+
+def _exact(curve: NurbsData, ends, dirs, length, fixed) -> bool:
+    """Every row holds to round-off on the result (a safeguard: rows that contradict each
+    other leave least-squares residuals): positions and fixed points to 1e-12 of the
+    curve's size, directions to 1e-9 degrees, the length to 1e-11 (adaptive measure)."""
+    size = max(float(np.ptp(curve.poles, axis=0).max()), float(np.abs(curve.poles).max()), 1e-300)
+    if np.max(np.linalg.norm(curve.end_points() - np.asarray(ends), axis=1)) > 1e-12 * size:
+        return False
+    t = curve.end_tangents()
+    for out, d in ((t[0], dirs[0]), (-t[1], dirs[1])):
+        if d is not None and M.tangent_angle_deg(out, d) > 1e-9:
+            return False
+    for u, x in fixed:
+        if np.linalg.norm(curve(np.array([u]))[0] - x) > 1e-11 * size:
+            return False
+    return length is None or abs(M.length(curve) - length) <= 1e-11 * length

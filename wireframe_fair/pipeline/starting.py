@@ -1,0 +1,169 @@
+"""Where each faired curve starts: its fit (or, for a noisy input, its denoised
+estimate kept inside the tolerance tube), the user's fixed points on it, and the record
+a run keeps of it (:class:`Plan`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..curves.bspline import BSplineCurve
+from ..curves.nurbs import NurbsData
+from ..errors import FairingFailed, UsageError
+from ..fitting import denoise
+from ..fitting.fit import fit_curve, outside_tolerance
+from ..model.wireframe import Wireframe
+from ..quality.tube import deviation, distances
+from .options import FairOptions
+
+__all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
+           "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
+
+#: fewest control points of a faired cubic (more where interior fixed points need them)
+MIN_CONTROL = 8
+#: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
+#: tube, and the reweightings of its refinement that pull it back into the tube
+DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
+#: a refinement of a denoised curve that lengthens it by more than this (relative)
+#: follows the noise, not the data's shape (measured: docs/benchmarks.md)
+REFINE_MAX_GROWTH = 0.03
+
+
+@dataclass(eq=False)
+class Plan:
+    """State of one faired curve during a run."""
+
+    index: int
+    curve: BSplineCurve
+    input: NurbsData
+    fixed: list                      # [(u on the fitted curve, target point)]
+    length_in: float
+    ref: tuple                       # (kdtree, dense input points)
+    T: float = 1.0
+    anchor: np.ndarray = None        # control points the fidelity term pulls towards
+    frozen: bool = False
+    kept: bool = False
+    metrics_in: object = None        # curve_metrics of the input
+    history: list = field(default_factory=list)  # stage-end states inside the tube
+    spread: float = 2.0              # reach of the final projection's correction (projection.smooth_metric)
+    noise: float = 0.0               # estimated noise sigma of a denoised input (:mod:`.denoise`)
+    retouched: NurbsData = None      # the input itself, retouched (:mod:`.retouch`)
+    fixed_in: list = None            # fixed points in the retouched input's parameter
+    ctx: dict = field(default_factory=dict)
+
+
+def foot(curve: NurbsData, x) -> float:
+    """Parameter of the point of ``curve`` nearest to ``x`` (dense samples, then Newton)."""
+    u = np.linspace(*curve.domain, 4001)
+    t = float(u[np.argmin(np.linalg.norm(curve(u) - x, axis=1))])
+    for _ in range(8):
+        d = curve.derivatives(np.array([t]), 2)[:, 0]
+        r = d[0] - x
+        h = float(d[1] @ d[1] + r @ d[2])
+        if h <= 0:
+            break
+        t = float(np.clip(t - (r @ d[1]) / h, *curve.domain))
+    return t
+
+
+def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
+    """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
+    curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
+    the curve exactly as read unless ``strict``)."""
+    g = rec.geometry
+    try:
+        r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
+                      fixed_points=fix_points if len(fix_points) else None)
+    except (FairingFailed, UsageError) as exc:
+        raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
+    if not r.max_deviation <= tol:
+        raise FairingFailed(f"curve {rec.label}: {outside_tolerance(r, tol)}")
+    curve = r.curve
+    need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
+    for n in range(need, need + 8) if curve.n_control < need else ():
+        try:  # the fit places knots at the input's kinks: not every count fits them
+            r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=n,
+                          fixed_every=options.fix_every or None,
+                          fixed_points=fix_points if len(fix_points) else None)
+        except UsageError:
+            continue
+        curve = r.curve
+        break
+    fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
+    return curve, fixed
+
+
+def start_denoised(rec, options: FairOptions, tol: float, fix_points, ref):
+    """Start of a noisy curve (:mod:`.denoise`): ``(curve, fixed, sigma)``, or ``None``
+    when no estimate fits the tolerance tube. The estimate of generalised
+    cross-validation, reduced and refined first (:func:`refined_in_tube`); where that
+    cannot stay in the tube, finer reductions, then weaker smoothing, half a decade at a
+    time (at most :data:`DENOISE_TRIES`)."""
+    try:
+        est = denoise.smooth_estimate(rec.geometry)
+    except np.linalg.LinAlgError:
+        return None  # the ordinary fit takes it
+    X = denoise.samples(rec.geometry)
+    m = max(200, 8 * rec.geometry.n_poles)  # the distance to a zigzag input varies per span
+    for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
+        try:
+            r = denoise.reduce(est.curve(k), max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
+                               fixed_points=fix_points if len(fix_points) else None)
+        except (FairingFailed, UsageError):
+            return None
+        fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
+        if fixed:
+            if deviation(r.curve, ref, m) <= 0.9 * tol:
+                return r.curve, fixed, max(est.sigma, 1e-300)
+            continue
+        # a coarser space cannot bend locally into the tube: finer reductions next
+        for scale in (1.0, 0.5, 0.25):
+            if scale < 1.0:
+                r = denoise.reduce(est.curve(k), max(scale * est.sigma, 1e-9 * tol))
+            curve = refined_in_tube(r.curve, X, m, ref, tol)
+            if curve is not None:
+                return curve, [], max(est.sigma, 1e-300)
+    return None
+
+
+def refined_in_tube(curve, X, m, ref, tol):
+    """:func:`.denoise.refine` of a reduced estimate on the input's samples ``X``, kept
+    inside 0.9 x the tolerance tube (distances at ``m`` points: as densely as the input's
+    poles, since the distance to a zigzag input varies on the scale of its spans): where
+    the refined curve leaves it (a run of same-sign noise: the clean curve itself is up to
+    ~3 sigma from a noisy interpolant), the samples there weigh 4x more, up to
+    :data:`TUBE_REWEIGHTS` times; a refinement longer than :data:`REFINE_MAX_GROWTH`
+    is not used; else the unrefined curve if it is inside, else ``None``."""
+    w = np.ones(X.shape[0])
+    L0 = curve.length()
+    for _ in range(TUBE_REWEIGHTS + 1):
+        c = denoise.refine(curve, X, weights=w)
+        if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
+            break  # the refinement follows the noise: keep the reduced estimate
+        u = np.linspace(*c.domain, m)
+        d = distances(c, ref, u)
+        if d.max() <= 0.9 * tol:
+            return c
+        out = u[d > 0.85 * tol]
+        fu = denoise.foot_params(c, X)
+        near = np.min(np.abs(fu[:, None] - out[None, :]), axis=1) <= 2.0 * (u[1] - u[0]) * (m / X.shape[0])
+        w[near] *= 4.0
+    return curve if deviation(curve, ref, m) <= 0.9 * tol else None
+
+
+def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
+    """Each user fixed point goes to the nearest faired curve (within ``tol``)."""
+    out = {i: [] for i in faired}
+    for p in points:
+        p = np.asarray(p, float)
+        best, where = np.inf, None
+        for i in faired:
+            d = np.min(np.linalg.norm(wf.curves[i].geometry.sample(2000) - p, axis=1))
+            if d < best:
+                best, where = d, i
+        if where is None or best > tol:
+            raise UsageError(f"fixed point {tuple(p)} is {best:.3g} from the nearest free-form "
+                             f"curve (more than the tolerance {tol:.3g})")
+        out[where].append(p)
+    return {i: np.array(v) for i, v in out.items() if v}

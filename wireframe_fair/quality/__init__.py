@@ -1,0 +1,1 @@
+"""Measures of a curve and a run: metrics, fairness bound, tube, acceptance, validation."""
