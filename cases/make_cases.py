@@ -5,7 +5,7 @@
 Each case is a folder ``<out>/<name>/`` with ``input.step`` (written through
 ``wireframe_fair.step.from_shapes`` + ``write_step``, so names, colours and layers are in
 the file), ``case.toml`` (the ``FairOptions`` of the run) and ``expected.json`` (bounds on
-the report, ``wireframe_fair.report.check_bounds``). Deterministic: all noise is drawn
+the report, ``wireframe_fair.report.record.check_bounds``). Deterministic: all noise is drawn
 from ``numpy.random.default_rng`` with a fixed seed per case; all geometry is built with
 build123d (``Edge.make_spline`` interpolation with end tangents, ``Edge.make_bezier``,
 a filleted solid).
@@ -394,7 +394,7 @@ def _merge(a: dict, b: dict) -> dict:
 
 def _count_joins(spec: Spec, wf) -> tuple[int, int]:
     """(G1 joins, corner joins) the driver must find: pairs of ``graph.build_graph``."""
-    from wireframe_fair.graph import build_graph
+    from wireframe_fair.model.graph import build_graph
     g = build_graph(wf, angle_deg=spec.options.get("angle"))
     return sum(j.smooth for j in g.joins), sum(not j.smooth for j in g.joins)
 
@@ -406,7 +406,7 @@ def acceptance_bounds(spec: Spec, wf) -> dict:
     diag = wf.diagonal()
     g1, corners = _count_joins(spec, wf)
     freeform = spec.options.get("only", "freeform") == "freeform"
-    from wireframe_fair.graph import exact_shape
+    from wireframe_fair.model.graph import exact_shape
     # exact lines and arcs written as B-splines (fillet arcs) are kept like lines
     faired = (sum(c.kind == "bspline" and exact_shape(c.geometry) is None for c in wf.curves)
               if freeform else len(wf.curves))
@@ -501,7 +501,7 @@ def _check_written(spec: Spec, wf) -> None:
 
 def write_case(spec: Spec, out: Path) -> Path:
     from wireframe_fair.step import read_step, write_step
-    from wireframe_fair.options import FairOptions
+    from wireframe_fair.pipeline.options import FairOptions
     FairOptions.from_dict(spec.options)  # the options must be valid
     folder = out / spec.name
     folder.mkdir(parents=True, exist_ok=True)
