@@ -1,1 +1,1 @@
-"""Each input curve as a clamped cubic B-spline: the fit, and the noisy-input estimate."""
+"""Each free-form input curve as a clamped B-spline within a tolerance, noisy inputs too."""

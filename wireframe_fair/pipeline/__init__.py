@@ -1,1 +1,1 @@
-"""The run on a wireframe and on a file: options, state, stages, finish, cases."""
+"""The runs (``fair`` on a wireframe, ``fair_file`` on a file): options, state, stages, finish."""
