@@ -1,0 +1,1 @@
+"""The runs (``fair`` on a wireframe, ``fair_file`` on a file): options, state, stages, finish."""
