@@ -3,7 +3,7 @@
 Every readable corpus file (as ``bench_fair_vs_io.py`` selects them) is faired with the
 default options by ``--base TREE`` (a worktree of an older commit) and then by this
 checkout, each in a fresh interpreter, one after the other on the same machine. Both
-written files are measured by THIS tree's :mod:`wireframe_fair.acceptance` (one yardstick
+written files are measured by THIS tree's :mod:`wireframe_fair.quality.acceptance` (one yardstick
 for both), in a third and fourth interpreter. Reported per file: fair seconds and their
 ratio, fair / (read + write) of this tree, steps and the largest fidelity stage, curves
 less fair than their input, and any bound not met; then the median and maximum
@@ -71,7 +71,7 @@ import json, sys
 if __name__ == "__main__":
     root, src, dst, rep_path = sys.argv[1:5]
     sys.path.insert(0, root)
-    from wireframe_fair.acceptance import measure, violations
+    from wireframe_fair.quality.acceptance import measure, violations
     with open(rep_path, encoding="utf-8") as fh:
         rep = json.load(fh)
     m = measure(src, dst, rep)
