@@ -36,7 +36,7 @@ from _peers import ROOT, command_line, loadavg, md_table, median_time, splprep_s
 from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.flows import FLOWS
 from wireframe_fair.flows.assembly import quad_data
-from wireframe_fair.flows.stepping import _solver, end_constraints, euler_step, steps, time_scale
+from wireframe_fair.flows.stepping import solver, end_constraints, euler_step, steps, time_scale
 
 HEADING = "## Flow engine"
 FLOWS_TIMED = ("4.4", "4.12")
@@ -113,7 +113,7 @@ def slopes(rows, key, n_min=0):
 def phases(sizes, fid, rounds, repeat):
     """Where one Euler step's time goes, by phase and size: ``quad_data`` (curve and basis
     at the Gauss points), the flow's ``system`` (assembly), the factorisation
-    (``_solver``: SuperLU on the free-free block) and the triangular solves."""
+    (``solver``: SuperLU on the free-free block) and the triangular solves."""
     flow = FLOWS[fid]
     fns = {}
     for n in sizes:
@@ -121,10 +121,10 @@ def phases(sizes, fid, rounds, repeat):
         ctx, cons = flow.prepare(c), end_constraints(c, flow.order)
         q = quad_data(c)
         system = flow.system(q, c.control, 1e-6, ctx)
-        solve = _solver(system.lhs, cons, n)
+        solve = solver(system.lhs, cons, n)
         fns[n] = {"quad_data": lambda c=c, b=q.basis: quad_data(c, b),
                   "system": lambda q=q, c=c, ctx=ctx: flow.system(q, c.control, 1e-6, ctx),
-                  "factorise": lambda s=system, cons=cons, n=n: _solver(s.lhs, cons, n),
+                  "factorise": lambda s=system, cons=cons, n=n: solver(s.lhs, cons, n),
                   "solve": lambda s=system, solve=solve: solve(s.rhs)}
     samples = {n: {k: [] for k in fns[n]} for n in sizes}
     for _ in range(rounds):

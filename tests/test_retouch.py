@@ -147,22 +147,22 @@ def test_fairing_two_8_digit_arcs_retouches_them_g1_and_no_less_fair():
 
 
 def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
-    """``retouch._dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
-    complex-step derivatives of ``_dk_ds`` (exact to round-off) on random derivative
+    """``retouch.dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
+    complex-step derivatives of ``dk_ds`` (exact to round-off) on random derivative
     vectors: the two agree to 1e-13 relative."""
-    from wireframe_fair.pipeline.retouch import _dk_ds, _dk_ds_gradient
+    from wireframe_fair.pipeline.retouch import dk_ds, dk_ds_gradient
 
     rng = np.random.default_rng(7)
     m = 200
     d = [rng.normal(size=(m, 3)) for _ in range(3)]
     sw = np.sqrt(rng.uniform(0.1, 1.0, m))
-    r, g = _dk_ds_gradient(*d, sw)
-    dk, sp = _dk_ds(*d)
+    r, g = dk_ds_gradient(*d, sw)
+    dk, sp = dk_ds(*d)
     assert np.allclose(r, sw * np.sqrt(sp) * dk, rtol=1e-14, atol=0)
     for j in range(3):
         for c in range(3):
             dd = [x.astype(complex) for x in d]
             dd[j][:, c] += 1e-30j
-            dkc, spc = _dk_ds(*dd)
+            dkc, spc = dk_ds(*dd)
             exact = (sw * np.sqrt(spc) * dkc).imag / 1e-30
             assert np.max(np.abs(g[:, j, c] - exact)) <= 1e-13 * np.max(np.abs(exact))

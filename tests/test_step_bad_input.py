@@ -21,7 +21,7 @@ from conftest import ROOT, corpus_dir
 from wireframe_fair import CurveRecord, NurbsData, Wireframe
 from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
 from wireframe_fair.step import read_step, write_step
-from wireframe_fair.step.read import _run_reader
+from wireframe_fair.step.read import run_reader
 
 TEMPLATE = """ISO-10303-21;
 HEADER;
@@ -196,7 +196,7 @@ def test_segfault_in_the_reader_child_is_an_error_of_the_file(tmp_path):
     caller survives and gets UnreadableInput naming the signal."""
     path = _write(tmp_path, "selfref", VARIANTS["selfref"][0])
     with pytest.raises(UnreadableInput, match="crashed \\(SIGSEGV\\)"):
-        _run_reader(path, 120, 4096)
+        run_reader(path, 120, 4096)
     assert read_step(_write(tmp_path, "ok", TEMPLATE)).curves  # this process is fine
 
 
@@ -276,7 +276,7 @@ def test_reader_from_a_daemonic_process_uses_a_subprocess(tmp_path):
 def _read_in_daemon(ok, bad):
     names = [c.name for c in read_step(ok).curves]
     try:
-        _run_reader(bad, 120, 4096)
+        run_reader(bad, 120, 4096)
     except UnreadableInput as exc:
         return names, str(exc)
     return names, "no error"
@@ -301,12 +301,12 @@ def test_a_crash_at_the_memory_limit_is_reported_as_the_limit():
     address space was at its limit names the limit; the same signal far below it does not."""
     import signal
 
-    from wireframe_fair.step._child import _died
+    from wireframe_fair.step._child import death_reason
 
     job = {"memory_mb": 64}
-    at_limit = _died(-signal.SIGSEGV, job, peak_mb=850.0)["error"]
+    at_limit = death_reason(-signal.SIGSEGV, job, peak_mb=850.0)["error"]
     assert at_limit.startswith("memory limit of 64 MB exceeded") and "SIGSEGV" in at_limit
-    below = _died(-signal.SIGSEGV, {"memory_mb": 4096}, peak_mb=850.0)["error"]
+    below = death_reason(-signal.SIGSEGV, {"memory_mb": 4096}, peak_mb=850.0)["error"]
     assert below == "OCCT reader crashed (SIGSEGV)"
 
 

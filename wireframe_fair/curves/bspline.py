@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from scipy.interpolate import BSpline as _BSpline
 import scipy.sparse.linalg as spla
 
-__all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre"]
+__all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -329,7 +329,7 @@ class BSplineCurve:
         if closed:
             curve = _periodic_template(np.linspace(0.0, 1.0, n + 1), degree, n)
         else:
-            curve = _clamped_template(_uniform_clamped(n, degree), n, degree)
+            curve = _clamped_template(uniform_clamped_knots(n, degree), n, degree)
         A = curve.basis_matrix(u[: pts.shape[0]])
         W = sp.diags(np.ones(pts.shape[0]) if weights is None else np.asarray(weights, float))
         lhs = (A.T @ W @ A).tocsc()
@@ -340,7 +340,7 @@ class BSplineCurve:
     def clamped(cls, control, degree: int = 3, knots=None) -> "BSplineCurve":
         """Open clamped curve from control points with uniform (or given) knots on [0, 1]."""
         c = _as_points(control)
-        t = _uniform_clamped(c.shape[0], degree) if knots is None else knots
+        t = uniform_clamped_knots(c.shape[0], degree) if knots is None else knots
         return cls(t, c, degree, closed=False)
 
     @classmethod
@@ -392,7 +392,8 @@ def _midpoints_periodic(u):
     return np.concatenate([[mid[-1] - (u[-1] - u[0])], mid])
 
 
-def _uniform_clamped(n: int, k: int) -> np.ndarray:
+def uniform_clamped_knots(n: int, k: int) -> np.ndarray:
+    """Clamped knots of ``n`` control points of degree ``k``, uniform on [0, 1]."""
     inner = np.linspace(0.0, 1.0, n - k + 1)
     return np.concatenate([np.zeros(k), inner, np.ones(k)])
 

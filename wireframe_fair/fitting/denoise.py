@@ -50,7 +50,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from ..curves.bspline import BSplineCurve, _clamped_template, _uniform_clamped
+from ..curves.bspline import BSplineCurve, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 
 __all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
@@ -131,7 +131,7 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     n = n_control or int(min(N // 2, max(100, N // 10)))
     d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
     u = d / d[-1]
-    curve = _clamped_template(_uniform_clamped(n, 3), n, 3)
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), np.zeros((n, 3)), 3, closed=False)
     B = curve.basis_matrix(u).tocsc()
     Bf = B[:, 1:-1]
     Y = X - B[:, [0]].toarray() * X[0] - B[:, [n - 1]].toarray() * X[-1]

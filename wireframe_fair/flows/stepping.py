@@ -92,7 +92,7 @@ def end_constraints(curve: BSplineCurve, order: int) -> Constraints:
 # --------------------------------------------------------------------------- one step
 
 
-def _solver(lhs, cons: Constraints, n: int):
+def solver(lhs, cons: Constraints, n: int):
     """A function ``rhs -> (n, 3)`` solving ``lhs z = rhs`` with the constraints.
 
     Scalar systems (same operator for x, y, z) with held control points eliminate them;
@@ -138,7 +138,7 @@ def euler_step(flow: Flow, curve: BSplineCurve, tau: float, cons: Constraints, c
     q = quad_data(curve, basis)
     ctx["basis"] = q.basis
     system = flow.system(q, curve.control, tau, ctx)
-    solve = _solver(system.lhs, cons, curve.n_control)
+    solve = solver(system.lhs, cons, curve.n_control)
     P = solve(system.rhs)
     if system.multiplier is not None:
         r1, g = system.multiplier
@@ -174,7 +174,7 @@ def redistribute(curve: BSplineCurve, cons: Constraints, samples_per_control: in
     u_old = np.interp((u_new - a) / (b - a) * s[-1], s, fine)
     X = curve(u_old)
     A = curve.basis_matrix(u_new)
-    solve = _solver((A.T @ A).tocsr(), cons, n)
+    solve = solver((A.T @ A).tocsr(), cons, n)
     return curve.with_control(solve(A.T @ X))
 
 

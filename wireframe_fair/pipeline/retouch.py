@@ -15,7 +15,7 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
 
 * residual ``r_q = sqrt(w_q |x'_q|) dk/ds (u_q)`` at Gauss points (``F = |r|^2``); its
   Jacobian is exact: ``dk/ds`` depends on the poles only through ``x', x'', x'''``,
-  whose partial derivatives are taken in forward mode (:func:`_dk_ds_gradient`; the
+  whose partial derivatives are taken in forward mode (:func:`dk_ds_gradient`; the
   jump terms at knots by complex step) and chained with the basis matrices;
 * the step ``min |r + J d|^2 + lam s d^T K d`` subject to ``A d = b`` (``A`` the
   linear(ised) constraint rows, ``b`` their residuals: the first step makes them exact;
@@ -86,7 +86,7 @@ def _cross(a, b):
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
-def _dk_ds(d1, d2, d3):
+def dk_ds(d1, d2, d3):
     """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
     sp = np.sqrt(np.sum(d1 * d1, axis=1))
     c = _cross(d1, d2)
@@ -106,7 +106,7 @@ def _skew_rows(v):
     return out
 
 
-def _dk_ds_gradient(d1, d2, d3, sw):
+def dk_ds_gradient(d1, d2, d3, sw):
     """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
     with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
     g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
@@ -220,7 +220,7 @@ class _Variation:
         return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
 
     def residual(self, P) -> np.ndarray:
-        dk, sp = _dk_ds(*self._d(P))
+        dk, sp = dk_ds(*self._d(P))
         r = np.sqrt(self.w * sp) * dk
         if not self.h.size:
             return r
@@ -238,7 +238,7 @@ class _Variation:
         d = self._d(P)
         h, n = 1e-30, self.n
         J = np.zeros((self.u.size, 3 * n))
-        _, g = _dk_ds_gradient(*d, np.sqrt(self.w))
+        _, g = dk_ds_gradient(*d, np.sqrt(self.w))
         for c in range(3):
             J[:, c * n:(c + 1) * n] = sum(g[:, j, c][:, None] * self.R[j + 1] for j in range(3))
         if not self.h.size:

@@ -96,7 +96,7 @@ def _entry(job_path: str):
 MEMORY_MARGIN = 0.9
 
 
-def _died(exitcode: int, job: dict, peak_mb: float) -> dict:
+def death_reason(exitcode: int, job: dict, peak_mb: float) -> dict:
     """Why a child died without a result. OCCT does not always survive a failed
     allocation: under ``RLIMIT_AS`` it may segfault instead of raising, so a signal while
     the child's address space (sampled by the parent) was at its limit is reported as the
@@ -192,7 +192,7 @@ def run_in_child(job: dict, timeout: float) -> dict:
         if exitcode is None:
             return {"ok": False, "error": f"reader timed out after {timeout:g} s (killed)"}
         if not os.path.exists(job["out"]):
-            return _died(exitcode, job, peak)
+            return death_reason(exitcode, job, peak)
         with open(job["out"], "rb") as fh:
             return pickle.load(fh)
 

@@ -50,7 +50,7 @@ def _ids_text(ids, limit=8) -> str:
     return text + (f" (+{len(ids) - limit} more)" if len(ids) > limit else "")
 
 
-def _run_reader(path, timeout, memory_mb, info: PrecheckInfo | None = None) -> dict:
+def run_reader(path, timeout, memory_mb, info: PrecheckInfo | None = None) -> dict:
     """The child's plain data. A file in a code page OCCT knows is read with that
     ``read.step.codepage``; one OCCT has no code page for is read from a copy whose
     strings are already in STEP escapes (same entities in the same order)."""
@@ -259,7 +259,7 @@ def read_step(path, *, keep_going: bool = False, timeout: float = DEFAULT_TIMEOU
     limit) or InvalidInput (curves lost or invalid, or no curves at all)."""
     path = os.fspath(path)
     info = precheck(path, codepage)
-    plain = _run_reader(path, timeout, memory_mb, info)
+    plain = run_reader(path, timeout, memory_mb, info)
     losses, problems = [], []
     note = info.encoding.note()
     if note:
