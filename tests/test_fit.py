@@ -268,6 +268,21 @@ def test_arc_length_inverse_holds_at_a_slow_end():
     assert np.max(np.abs(arc.s_of_u(u) - s)) <= 1e-12 * arc.length
 
 
+def test_arc_length_inverse_reaches_a_root_on_a_grid_node():
+    """Where the root of ``s_of_u(u) = s`` lies on a node of the arc-length grid (``s`` a
+    tabulated length, or a rounding below it), Newton's step lands on the bracket's end.
+    Taking the open bracket then halved it 30 times and stopped 1e-11 of the length
+    short; with the closed bracket the answer is exact to round-off."""
+    from wireframe_fair.curves.arclength import ArcLength
+
+    P = np.array([[0, 0, 0], [1, 2, 0], [3, -1, 1], [4, 1, 0], [6, 0, 2.0]])
+    arc = ArcLength(NurbsData(3, np.r_[0, 0, 0, 0, 0.4, 1, 1, 1, 1.0], P, None, (0.0, 1.0)))
+    nodes = arc.table[1:-1]
+    s = np.concatenate([nodes, np.nextafter(nodes, 0), np.nextafter(nodes, np.inf)])
+    u = arc.u_of_s(s)
+    assert np.max(np.abs(arc.s_of_u(u) - s)) <= 1e-14 * arc.length
+
+
 def test_slow_end_curve_fits_within_tolerance_quickly():
     """The curve that made convert of t4mec.stp run out of memory: fits to 2.3e-6 (1e-6
     of the part's diagonal) with ends and end tangents exact, in well under a second."""

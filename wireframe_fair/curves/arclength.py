@@ -105,12 +105,16 @@ class ArcLength:
         u = np.interp(s, table, grid) if self._inv is None else self._inv(s)
         u = np.where((u >= lo) & (u <= hi), u, 0.5 * (lo + hi))
         eps = 1e-15 * (grid[-1] - grid[0])
+        done = 4.0 * np.finfo(float).eps * self.length  # s to round-off: converged
         for _ in range(iterations):
             f = self._fwd(u) - s
+            if np.all(np.abs(f) <= done):
+                break
             lo, hi = np.where(f < 0, u, lo), np.where(f > 0, u, hi)
             with np.errstate(all="ignore"):
                 new = u - f / self._fwd(u, 1)
-            new = np.where(np.isfinite(new) & (new > lo) & (new < hi), new, 0.5 * (lo + hi))
+            # closed bracket: a root on a grid node is reached by Newton, not by halving
+            new = np.where(np.isfinite(new) & (new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
             step = np.max(np.abs(new - u)) if u.size else 0.0
             u = new
             if step <= eps:
