@@ -27,6 +27,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -95,9 +96,14 @@ class PrecheckInfo:
     #: the text as decoded (strings in Python str), for an escaped copy for OCCT
     text: str = field(default="", repr=False, compare=False)
 
+    @cached_property
+    def positions(self) -> dict:
+        """``{entity id: its index in file order}`` (a lookup per curve, not a scan)."""
+        return {i: k for k, i in enumerate(self.ids)}
+
     def reachable(self, seeds) -> set:
         """Ids reachable from ``seeds`` (included) along references."""
-        pos = {i: k for k, i in enumerate(self.ids)}
+        pos = self.positions
         seen, stack = set(), [i for i in seeds if i in pos]
         while stack:
             i = stack.pop()
@@ -108,10 +114,8 @@ class PrecheckInfo:
         return seen
 
     def type_of(self, entity_id: int) -> str | None:
-        try:
-            return self.types[self.ids.index(entity_id)]
-        except ValueError:
-            return None
+        k = self.positions.get(entity_id)
+        return None if k is None else self.types[k]
 
 
 def _fail(path, message):
