@@ -209,14 +209,18 @@ class BSplineCurve:
         """``(nder + 1, m, 3)``: the curve and its first ``nder`` derivatives at ``u``
         (de Boor's algorithm, scipy's compiled ``BSpline``: the same right-continuous
         spans as :meth:`local_basis`; closed curves on their cyclic control points)."""
-        u = self._wrap(u)
-        c = self._c[np.arange(self._n_basis()) % self.n_control] if self._closed else self._c
-        spl = _BSpline.construct_fast(self._t, c, self._k, extrapolate=False)
+        u, spl = self._wrap(u), self._scipy()
         return np.stack([spl(u, nu) for nu in range(nder + 1)])
 
+    def _scipy(self) -> _BSpline:
+        """scipy's ``BSpline`` of this curve (closed curves on their cyclic control points)."""
+        c = self._c[np.arange(self._n_basis()) % self.n_control] if self._closed else self._c
+        return _BSpline.construct_fast(self._t, c, self._k, extrapolate=False)
+
     def __call__(self, u, nu: int = 0) -> np.ndarray:
-        """Points (``nu = 0``) or ``nu``-th derivatives at parameters ``u``: ``(m, 3)``."""
-        return self.derivatives(u, nu)[nu]
+        """Points (``nu = 0``) or ``nu``-th derivatives at parameters ``u``: ``(m, 3)``
+        (that derivative alone, as :meth:`derivatives` computes it)."""
+        return self._scipy()(self._wrap(u), nu)
 
     def basis_matrix(self, u, nu: int = 0) -> sp.csr_matrix:
         """Sparse ``(m, n)`` matrix ``A`` with ``A @ control == curve(u, nu)``."""

@@ -89,7 +89,12 @@ class NurbsData:
         return _quotient(A[..., :3], A[..., 3:])
 
     def __call__(self, u, nu: int = 0) -> np.ndarray:
-        return self.derivatives(u, nu)[nu]
+        """Points or the ``nu``-th derivative at ``u``: ``(m, 3)``; a polynomial curve
+        evaluates that derivative alone (the quotient rule of a rational one needs all)."""
+        if self.weights is not None or nu > 3:
+            return self.derivatives(u, nu)[nu]
+        u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
+        return _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)(u, nu)
 
     def breakpoints(self) -> np.ndarray:
         a, b = self.domain

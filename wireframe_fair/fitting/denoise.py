@@ -200,7 +200,8 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
     for _ in range(rounds):
         u = foot_params(curve, X)
         for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
-            r, d1, d2 = curve(u) - X, curve(u, 1), curve(u, 2)
+            x, d1, d2 = curve.derivatives(u, 2)
+            r = x - X
             f = np.einsum("ij,ij->i", r, d1)
             fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
             u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)

@@ -20,10 +20,11 @@ its own time scale ``(L / 2 pi)^order``), physical time with ``time=T``.
 
 from __future__ import annotations
 
+import functools
 import time as _time
 from dataclasses import dataclass
 
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..model.wireframe import Wireframe
 from . import finishing, stages
@@ -38,6 +39,13 @@ __all__ = ["FairResult", "fair", "BLAS_THREADS"]
 #: curve's P-spline estimate took 8 ms with two threads and 2.7 ms with one at 200
 #: samples, 24 ms and 12 ms at 2000 (and spikes of 90-110 ms under load). Restored after.
 BLAS_THREADS = 1
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """The process's thread-pool controller, made once (at the first run, numpy's and
+    scipy's BLAS loaded): making one scans every loaded library, limiting through it does not."""
+    return ThreadpoolController()
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +78,7 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
         wireframe = from_shapes(wireframe)
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
-    with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+    with _blas_controller().limit(limits=BLAS_THREADS, user_api="blas"):
         state = RunState(wireframe, opt, held)
         out, curves, info = finishing.finish(state, *stages.run(state, progress))
     joins = join_outcomes(state.graph, wireframe, out, state.partner, state.targets, state.end_targets)
