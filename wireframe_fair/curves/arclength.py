@@ -79,12 +79,17 @@ class ArcLength:
         self._inv = CubicHermiteSpline(self.table, self.grid, 1.0 / self.speed) if inc else None
 
     def _end_speeds(self, g: NurbsData):
-        """``|C'|`` at each cell's start (right limit) and end (left limit)."""
+        """``|C'|`` at each cell's start (right limit) and end (left limit). A cell ends on
+        the next one's start, on the same span unless that node is a knot: the left limits
+        are evaluated there only."""
         a, b = self.grid[:-1], self.grid[1:]
         right = find_spans(g.knots, g.degree, g.n_poles, a)
         left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
-        return (np.linalg.norm(derivs_on_span(g, a, right, 1)[1], axis=1),
-                np.linalg.norm(derivs_on_span(g, b, left, 1)[1], axis=1))
+        start = np.linalg.norm(derivs_on_span(g, a, right, 1)[1], axis=1)
+        end = np.append(start[1:], 0.0)
+        own = np.append(left[:-1] != right[1:], True)   # b on a knot, or the last node
+        end[own] = np.linalg.norm(derivs_on_span(g, b[own], left[own], 1)[1], axis=1)
+        return start, end
 
     def s_of_u(self, u) -> np.ndarray:
         """Arc length from the start at parameters ``u``."""
