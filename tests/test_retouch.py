@@ -61,19 +61,27 @@ def test_knot_insertion_keeps_the_curve(k, n, rational):
     assert np.abs(M.derivatives3(d, u)[2] - M.derivatives3(c, u)[2]).max() <= 1e-9 * np.abs(M.derivatives3(c, u)[2]).max()
 
 
-def test_the_jump_term_is_the_spread_curvature_jump_of_a_two_radius_arc():
+def test_the_jump_term_is_the_spread_change_of_the_curvature_jump():
     """A quarter circle of radius 1 followed, G1, by a quarter of radius 2 (a C1 knot of
     the rational quadratic): no variation inside the spans, one curvature-vector jump of
-    1 - 1/2 = 0.5, spread over the mean span length h: F = 0.25 / h."""
+    1 - 1/2 = 0.5. Measured from a half circle of radius 1 (no jump) the change of the
+    jump, spread over the mean span length h, gives F = 0.25 / h; measured from itself
+    (its jump is its design, two radii) F = 0, and so is the half circle from it minus
+    the same jump the other way round."""
     s2 = np.sqrt(0.5)
+    w, t = np.array([1, s2, 1, s2, 1.0]), np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0]
     P = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-2, 1, 0], [-2, -1, 0.0]])
-    c = NurbsData(2, np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0], P, np.array([1, s2, 1, s2, 1.0]))
+    c = NurbsData(2, t, P, w)
+    half = NurbsData(2, t, np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 1, 0], [-1, 0, 0.0]]), w)
     k = M.curvature(c, np.array([0.1, 0.4, 0.6, 0.9]))
     assert np.allclose(k, [1, 1, 0.5, 0.5], rtol=1e-12)
-    F = R._Variation(c)
-    h = 0.5 * (np.pi / 2 * 1 + np.pi / 2 * 2)
+    F, F_half = R._Variation(c), R._Variation(half)
+    h, h_half = 0.5 * (np.pi / 2 * 1 + np.pi / 2 * 2), np.pi / 2
     assert F.h.size == 1 and F.h[0] == pytest.approx(h, rel=1e-12)
-    assert F.value(c.poles) == pytest.approx(0.25 / h, rel=1e-9)
+    assert F_half.h[0] == pytest.approx(h_half, rel=1e-12)
+    assert F_half.value(c.poles) == pytest.approx(0.25 / h_half, rel=1e-9)
+    assert F.value(half.poles) == pytest.approx(0.25 / h, rel=1e-9)
+    assert F.value(c.poles) <= 1e-20 and F_half.value(half.poles) <= 1e-20
     J = F.jacobian(c.poles)  # exact (complex step) against central differences
     P0, eps = c.poles.copy(), 1e-6
     for col in (1, 7, 12):

@@ -166,10 +166,11 @@ def _jump_terms(dL, dR, h):
 
 class _Variation:
     """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
-    jumps at its knots that are less than C2 (:func:`_jump_terms`): the integral does
-    not see a curvature jump (docs of :mod:`.metrics`), and a minimiser of the integral
-    alone turns a degree-10 arc with C1 knots (ec_soapbox-A.stp) into circles of
-    different radii meeting at its knots."""
+    changes of the jumps at its knots that are less than C2 (:func:`_jump_terms`): the
+    integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
+    alone turns an arc with C1 knots into circles of different radii meeting there. The
+    input's own jumps (two arcs of different radii meeting G1) are its design: they are
+    the zero of the term, not something to remove."""
 
     def __init__(self, curve: NurbsData):
         g = max(6, curve.degree + 3)
@@ -199,6 +200,7 @@ class _Variation:
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
         self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
         self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
+        self.jumps0 = _jump_terms(*self._sides(curve.poles), self.h) if self.h.size else None
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -224,7 +226,7 @@ class _Variation:
         r = np.sqrt(self.w * sp) * dk
         if not self.h.size:
             return r
-        return np.concatenate([r, _jump_terms(*self._sides(P), self.h).ravel()])
+        return np.concatenate([r, (_jump_terms(*self._sides(P), self.h) - self.jumps0).ravel()])
 
     def value(self, P) -> float:
         with np.errstate(all="ignore"):
