@@ -63,6 +63,25 @@ def test_turning_an_end_costs_quadratically_and_only_in_the_plane():
     assert fairest_planar(arc, out_of_plane, d[1])[0] < 1e-6 * cost[2]
 
 
+def test_moving_an_end_costs_quadratically_and_the_own_ends_cost_nothing():
+    """Closing a gap at a join moves an end: with the length and the end directions held,
+    an arc can no longer stay an arc (nist_ctc_04: an end moved by 2.7e-5 of a 1.6 mm
+    arc cost 1e5 times its own int (dk/ds)^2 ds, which a bound over the input's own end
+    points called "not forced")."""
+    arc = quarter_ellipse(2.0, 2.0)
+    d, P = end_directions(arc), arc.end_points()
+    assert fairest_planar(arc, d[0], d[1], ends=P)[0] < 1e-12
+    along = (P[1] - P[0]) / np.linalg.norm(P[1] - P[0])
+    cost = [fairest_planar(arc, d[0], d[1], ends=P + np.array([[0, 0, 0], delta * along]))[0]
+            for delta in (1e-4, 2e-4, 4e-4)]
+    assert cost[0] > 1e-9
+    assert cost[1] / cost[0] == pytest.approx(4.0, rel=0.02)
+    assert cost[2] / cost[1] == pytest.approx(4.0, rel=0.02)
+    # a move out of the plane is dropped, as a direction's is
+    up = P + np.array([[0, 0, 0], [0, 0, 4e-4]])
+    assert fairest_planar(arc, d[0], d[1], ends=up)[0] < 1e-6 * cost[2]
+
+
 def test_a_curve_out_of_its_plane_has_no_frame():
     t = np.linspace(0, 3 * np.pi, 60)
     from wireframe_fair.curves.bspline import BSplineCurve

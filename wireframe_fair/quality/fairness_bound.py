@@ -108,10 +108,12 @@ def _cost(phi, D, w, h):
 
 
 def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks=(),
-                   length: float | None = None):
+                   length: float | None = None, ends=None):
     """Lower bound of ``int (dk/ds)^2 ds`` over the curves in the plane of ``curve``
-    with its end points, its length (or ``length``: a faired curve whose length the run
-    released) and the directions ``start_dir`` at the start and
+    with its end points (or ``ends`` (2, 3): a faired curve's, where the run closed a gap
+    at a join; their components out of the plane are dropped), its length (or
+    ``length``: a faired curve whose length the run released) and the directions
+    ``start_dir`` at the start and
     ``end_dir`` at the end (unit 3-vectors along the curve; their components out of the
     plane are dropped), curvature-continuous except at the arc-length fractions
     ``breaks`` (the second differences across them are left out, as the measure leaves
@@ -131,8 +133,12 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
     Lb = L if length is None else float(length)
     # the chord in units of the length: the input's own (trapezoidal) one, so that the
-    # input is feasible with its own directions, scaled to the length asked for
+    # input is feasible with its own directions, scaled to the length asked for, plus
+    # the exact change of the chord where the ends moved
     target = np.array([w @ np.cos(phi0), w @ np.sin(phi0)]) * (L / Lb)
+    if ends is not None:
+        moved = np.diff(np.asarray(ends, float), axis=0)[0] - np.diff(curve.end_points(), axis=0)[0]
+        target = target + np.array([moved @ frame[1], moved @ frame[2]]) / Lb
     for stages in (1, HOMOTOPY):
         phi = _newton(phi0, a, b, target, D, w, h, stages)
         if phi is not None:
@@ -223,8 +229,8 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0)
       than ``max(1e-8 x length, plane_tol)``, or the end directions ``after`` meets
       leave that plane by more than ``max(1e-8, plane_tol / length)`` rad (``plane_tol``:
       :data:`PLANE_FRACTION` of the deviation tolerance where the caller knows it);
-    * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end directions
-      (projected into the plane) and length (and its curvature free to jump where
+    * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end points and
+      directions (projected into the plane) and length (and its curvature free to jump where
       ``after`` has knots of multiplicity >= degree - 1, as the measure leaves those
       jumps out) is above what :func:`.metrics.less_fair` allows the input, so *every*
       such curve of the plane with those ends, directions and length is less fair;
@@ -251,7 +257,7 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0)
     if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > tilt:
         return Verdict("joins leave the plane")
     res = fairest_planar(before, d[0], d[1], frame=frame, length=metrics_after.length,
-                         breaks=_breaks(after, max(after.degree - 1, 1)))
+                         breaks=_breaks(after, max(after.degree - 1, 1)), ends=after.end_points())
     if res is None:
         return Verdict("no planar solution")
     ratio = metrics_after.curvature_variation / res[0] if res[0] > 0 else None
