@@ -139,6 +139,18 @@ def test_less_fair_curves_are_counted(inputs):
     assert all(r in REASONS for r in reasons[:3]) and reasons[3] is None, reasons
 
 
+def test_a_curve_written_as_read_is_never_less_fair(inputs):
+    """Not faired, or kept: the run wrote the input, and what the written file changes
+    is its last digit (on a micro-span enough to move int (dk/ds)^2 ds by a factor)."""
+    curves, joins, run, timings = inputs
+    swapped = [dict(c, before=c["after"], after=c["before"]) for c in curves]
+    swapped[0] = dict(swapped[0], faired=False)
+    swapped[1] = dict(swapped[1], kept=True)
+    rep = R.make_report(swapped, joins, run, timings)
+    assert [c["less_fair"] for c in rep["curves"]] == [False, False, True, False]
+    assert rep["curves"][0]["less_fair_reason"] is None and rep["summary"]["curves_less_fair"] == 1
+
+
 def test_same_sense_and_nulls_instead_of_nan(inputs):
     curves, joins, run, timings = inputs
     cusp = dict(joins[0], angle_out_deg=179.0)

@@ -114,7 +114,10 @@ def curve_entry(c: dict, index: int = 0, tolerance: float | None = None) -> dict
     mi = metrics.curve_metrics(c["before"])
     mo = mi if c["after"] is c["before"] else metrics.curve_metrics(c["after"])
     rel = (mo.length - mi.length) / mi.length if mi.length > 0 else None
-    grew = metrics.less_fair(mo, mi)
+    # a curve the run wrote as read (not faired, or kept) is its input: on the written
+    # file it differs by the last written digit, which on a micro-span moves
+    # int (dk/ds)^2 ds by a factor (round-off of the measure, not of the curve)
+    grew = bool(c["faired"]) and not c.get("kept", False) and metrics.less_fair(mo, mi)
     verdict = assess(c["before"], c["after"], mi, mo, PLANE_FRACTION * (tolerance or 0.0)) if grew else None
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
