@@ -12,7 +12,9 @@ input within the tolerance at dense sampling; every curve that was not faired un
 no pair of curve ends at one vertex farther apart than in the input (or than 1e-9 of the
 diagonal): a join never opens.
 A curve may be left less fair than its input only at a join that had to be made G1 (how
-many, and why: docs/performance.md and docs/fairing.md, "Already fair inputs").
+many, and why: docs/performance.md and docs/fairing.md, "Already fair inputs"), and
+never "not forced" (a fairer planar curve with the same end points, directions and
+length exists).
 """
 
 from __future__ import annotations
@@ -61,6 +63,8 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     loose = [(c["name"] or c["index"], c["less_fair_reason"]) for c in m["curves"]
              if c.get("less_fair")]
     assert m["less_fair"] == m["less_fair_at_imposed_g1"], loose
+    # and never where a fairer planar curve meets the same constraints (issue 12)
+    assert "not forced" not in m["less_fair_reasons"], loose
     released = [c for c in m["curves"] if c.get("length_released")]
     assert len(released) == len(m["length_released"])  # each released curve is named
     if m["length_released"]:
