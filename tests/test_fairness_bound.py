@@ -143,3 +143,27 @@ def test_planarity_is_judged_against_the_tolerance_and_the_ratio_is_to_the_bound
     assert v.ratio >= 1.0 and bound > 0
     planar = assess(arc, turned, curve_metrics(arc), mo, plane_tol=1e-3)
     assert planar.ratio == pytest.approx(v.ratio, rel=1e-2)  # the same bound, 1e-5 off plane
+
+
+def _two_arcs(r1, r2):
+    """A quarter circle of radius ``r1`` followed, G1, by one of radius ``r2``: a rational
+    quadratic with a C1 knot at 0.5, in z = 0."""
+    P = np.array([[r1, 0, 0], [r1, r1, 0], [0, r1, 0], [-r2, r1, 0], [-r2, r1 - r2, 0.0]])
+    return NurbsData(2, np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0], P, np.array([1, W, 1, W, 1.0]))
+
+
+def test_at_a_knot_the_bound_keeps_the_inputs_own_curvature_jump():
+    """The curvature may jump at the output's C1 knots only as the input's does. Free to
+    jump, two arcs of other radii would meet a turned end at no cost (tough_second_order's
+    #30633, a near-arc turned 1.9 deg, was called "not forced" at ratio 3e15); held to the
+    input's jump, the bound is the curvature-continuous one where the input has none, and
+    two arcs of different radii with their own ends still cost nothing."""
+    arc = _two_arcs(2.0, 2.0)
+    br = (0.5,)  # the knot, as a fraction of the arc length
+    d = end_directions(arc)
+    held = fairest_planar(arc, rotated(d[0], 1.0), d[1], breaks=br)[0]
+    smooth = fairest_planar(arc, rotated(d[0], 1.0), d[1])[0]
+    assert held > 1e-6 and held == pytest.approx(smooth, rel=0.05)
+    two = _two_arcs(2.0, 1.0)
+    d2 = end_directions(two)
+    assert fairest_planar(two, d2[0], d2[1], breaks=(2.0 / 3.0,))[0] < 1e-12

@@ -32,8 +32,11 @@ minimum).
 
 The measure ``int (dk/ds)^2 ds`` leaves out the curvature jumps at knots, and with jumps
 allowed anywhere, arcs joined with G1 (biarcs) would meet any ends and directions at
-zero cost. So the bound lets the curvature jump only where the curve it is compared
-with (the faired output) has knots that allow it (``breaks``).
+zero cost. The fairing makes no new curvature jumps (the retouch penalises any change of
+the input's own, :mod:`wireframe_fair.pipeline.retouch`), so the bound lets the
+curvature jump only where the faired output has knots that allow it (``breaks``), and
+there only by the input's own jump: two arcs of different radii stay two arcs, a
+curvature-continuous curve stays curvature-continuous.
 
 Curves leaving their plane are not covered: with torsion, a curve of constant curvature
 (``dk/ds = 0``) can meet any end directions, but it is no longer the planar edge the
@@ -102,9 +105,10 @@ def _second_differences(m: int) -> np.ndarray:
     return D
 
 
-def _cost(phi, D, w, h):
-    """Trapezoidal ``int phi''^2 ds``."""
-    return float(w @ (D @ phi) ** 2 / h ** 4)
+def _cost(phi, D, w, h, c):
+    """Trapezoidal ``int phi''^2 ds``, the second differences less ``c`` (the input's own
+    at its curvature jumps, zero elsewhere)."""
+    return float(w @ (D @ phi - c) ** 2 / h ** 4)
 
 
 def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks=(),
@@ -116,9 +120,10 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     ``start_dir`` at the start and
     ``end_dir`` at the end (unit 3-vectors along the curve; their components out of the
     plane are dropped), curvature-continuous except at the arc-length fractions
-    ``breaks`` (the second differences across them are left out, as the measure leaves
-    out the jumps at knots): ``(bound, own)`` where ``own`` is the same discretisation of
-    the input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
+    ``breaks``, where the curvature jumps as the input's does (the second differences
+    across them count less the input's own: the measure leaves the jumps at knots out,
+    and the fairing keeps the input's jumps but makes no new ones): ``(bound, own)``
+    where ``own`` is the same discretisation of the input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
     Newton does not converge, even turning the ends in :data:`HOMOTOPY` stages."""
     frame = planar_frame(curve) if frame is None else frame
     if frame is None:
@@ -128,8 +133,10 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     w = np.full(m + 1, h)
     w[[0, -1]] = 0.5 * h
     D = _second_differences(m)
-    for f in breaks:  # rows whose stencil straddles a break
-        D[np.abs(np.arange(m + 1) * h - f) < h] = 0.0
+    c = np.zeros(m + 1)
+    for f in breaks:  # rows whose stencil straddles a break: the input's jump is free
+        rows = np.abs(np.arange(m + 1) * h - f) < h
+        c[rows] = (D @ phi0)[rows]
     a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
     Lb = L if length is None else float(length)
     # the chord in units of the length: the input's own (trapezoidal) one, so that the
@@ -140,13 +147,13 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
         moved = np.diff(np.asarray(ends, float), axis=0)[0] - np.diff(curve.end_points(), axis=0)[0]
         target = target + np.array([moved @ frame[1], moved @ frame[2]]) / Lb
     for stages in (1, HOMOTOPY):
-        phi = _newton(phi0, a, b, target, D, w, h, stages)
+        phi = _newton(phi0, a, b, target, D, w, h, c, stages)
         if phi is not None:
-            return _cost(phi, D, w, h) / Lb ** 3, _cost(phi0, D, w, h) / L ** 3
+            return _cost(phi, D, w, h, c) / Lb ** 3, _cost(phi0, D, w, h, c) / L ** 3
     return None
 
 
-def _newton(phi0, a, b, target, D, w, h, stages):
+def _newton(phi0, a, b, target, D, w, h, c, stages):
     """The stationary point of the discrete problem, the end angles moved from the
     input's to ``a``, ``b`` in ``stages`` equal steps (each from the last solution);
     the chord moves to ``target`` in the first."""
@@ -158,6 +165,7 @@ def _newton(phi0, a, b, target, D, w, h, stages):
     Ds = sp.csr_matrix(D)
     Q = (2.0 / h ** 4) * (Ds.T @ sp.diags(w) @ Ds).tocsr()
     A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]].toarray()  # Hessian in the free angles
+    gc = ((2.0 / h ** 4) * (Ds.T @ (w * c)))[1:-1]  # the offset's part of the gradient
     wi, n = w[1:-1], m - 1
     lam = np.zeros(2)
     phi = phi0.copy()
@@ -169,7 +177,7 @@ def _newton(phi0, a, b, target, D, w, h, stages):
             c, s = np.cos(x), np.sin(x)
             g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
             J = np.vstack([-wi * s, wi * c])
-            grad = A @ x + Ab @ phi[[0, -1]]
+            grad = A @ x + Ab @ phi[[0, -1]] - gc
             K = sp.bmat([[A + sp.diags(-lam[0] * wi * c - lam[1] * wi * s), sp.csr_matrix(J.T)],
                          [sp.csr_matrix(J), None]], format="csc")
             with np.errstate(all="ignore"):
