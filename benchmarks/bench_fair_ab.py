@@ -77,7 +77,8 @@ if __name__ == "__main__":
     m = measure(src, dst, rep)
     print(json.dumps(dict(g1=m["max_g1_angle_deg"], dev=m["max_deviation"], tol=m["tolerance"],
                           less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
-                          why=m["less_fair_reasons"], released=len(m["length_released"]),
+                          why=m["less_fair_reasons"], ratios=m["fairness_ratios"],
+                          released=len(m["length_released"]),
                           bounds=[v for v in violations(m) if "less fair" not in v])))
 """
 
@@ -167,6 +168,12 @@ def table(results) -> list[str]:
         if why:
             lines += ["", f"Less-fair reasons, {label} (both measured by this tree): "
                           + "; ".join(f"{key} {n}" for key, n in sorted(why.items())) + "."]
+    for label, k in (("base", 1), ("now", 2)):
+        ratios = sorted(x for r in results for x in (r[k].get("acc") or {}).get("ratios") or [])
+        if ratios:
+            q = np.percentile(ratios, [25, 50, 75])
+            lines += ["", f"Curves forced in the plane, {label}: {len(ratios)}, their "
+                          f"`fairness_ratio` quartiles {q[0]:.2f} / **{q[1]:.2f}** / {q[2]:.2f}."]
     lines += ["", f"Files whose acceptance is worse than the base's: {len(bad)}"
                   + (f" ({', '.join(bad)})." if bad else ".")]
     return lines
@@ -180,6 +187,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-kb", type=float, help="skip larger files")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per file and tree")
     ap.add_argument("--write", action="store_true", help="update docs/performance.md")
+    ap.add_argument("--json", type=Path, help="also write every file's results here")
     args = ap.parse_args(argv)
     base = subprocess.run(["git", "-C", str(args.base), "rev-parse", "--short", "HEAD"],
                           capture_output=True, text=True).stdout.strip() or str(args.base)
@@ -196,6 +204,9 @@ def main(argv=None) -> int:
                                   f"tree in a fresh interpreter, base first. 1-minute load "
                                   f"average at start / end: {load0[0]} / {loadavg()[0]}."]
     print("\n".join(lines))
+    if args.json:
+        args.json.write_text(json.dumps([dict(file=row["file"], base=a, now=b) for row, a, b in results],
+                                        default=str), encoding="utf-8")
     if args.write:
         update_section(ROOT / "docs" / "performance.md", HEADING, lines,
                        command_line("bench_fair_ab.py", argv))
