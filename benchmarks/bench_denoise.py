@@ -43,6 +43,11 @@ from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.quality import metrics as M
 
 HEADING = "## Denoising"
+HOLDOUT_HEADING = "## Denoising on curves it was not tuned on"
+#: other parts than STEP_FILES, for the held-out set (``--holdout``): N = 400, noise 0.5 %
+HOLDOUT_FILES = ("occt/ec_soapbox-A.stp", "gmsh/U_Joint_2.stp", "analysissitus/40mm_capot.stp",
+                 "occt/bug27693_cornetta-step.stp")
+HOLDOUT_PER_FILE, HOLDOUT_SEED, HOLDOUT_N, HOLDOUT_NOISE = 4, 20261217, 400, 0.005
 STEP_FILES = ("gmsh/wing_fuselage.step", "occt/ec_turbine-A.stp", "occt/trj3_s1-ct-203.stp",
               "gmsh/submarine.stp", "analysissitus/ANC101-ill.stp")
 METHODS = ("wireframe_fair", "occt", "splprep", "input")
@@ -66,20 +71,50 @@ def pick_curve(wireframe):
     degrees: ties, e.g. two 180-degree arcs of ANC101-ill.stp, go to the first in the file,
     not to the round-off of the turning angle). ``None`` if none.
     (``occt/trj4_s1-tu-214.stp`` has none: its curved edges are rational arcs.)"""
-    diag = wireframe.diagonal()
     best, score = None, -1.0
+    for c, turn in eligible(wireframe):
+        if turn > score + 1e-6:
+            best, score = c, turn
+    return best
+
+
+def eligible(wireframe, min_length: float = 0.05):
+    """``[(curve, turning degrees)]``: the edges :func:`pick_curve` chooses from (at least
+    ``min_length`` x the part's diagonal long), in file order."""
+    diag = wireframe.diagonal()
+    out = []
     for c in wireframe.curves:
         g = c.geometry
         if c.kind != "bspline" or g.is_rational or g.degree < 2:
             continue
         L = M.length(g)
         a, b = g.end_points()
-        if L < 0.05 * diag or not 0.2 <= np.linalg.norm(b - a) / L <= 0.96:
+        if L < min_length * diag or not 0.2 <= np.linalg.norm(b - a) / L <= 0.96:
             continue
         turn = _turning_deg(g)
-        if 60 <= turn <= 300 and 1 <= M.curvature_extrema(g) <= 40 and turn > score + 1e-6:
-            best, score = c, turn
-    return best
+        if 60 <= turn <= 300 and 1 <= M.curvature_extrema(g) <= 40:
+            out.append((c, turn))
+    return out
+
+
+def holdout_curves(files, per_file: int, seed: int):
+    """Curves the method was not tuned on: ``per_file`` edges drawn (seeded) from the
+    eligible ones of each of ``files`` (at least 2 % of the diagonal long)."""
+    from wireframe_fair.errors import WireframeFairError
+    from wireframe_fair.step import read_step
+
+    rng, out = np.random.default_rng(seed), []
+    for f in files:
+        try:
+            wf = read_step(CORPUS / f, keep_going=True)
+        except WireframeFairError as exc:
+            print(f"skip {f}: {exc}", file=sys.stderr)
+            continue
+        pool = eligible(wf, min_length=0.02)
+        for k in sorted(rng.choice(len(pool), size=min(per_file, len(pool)), replace=False)):
+            c = pool[int(k)][0]
+            out.append((f"{f.split('/')[-1]} {c.label}", c.geometry))
+    return out
 
 
 def step_curves(files):
@@ -254,8 +289,12 @@ def main(argv=None) -> int:
     ap.add_argument("--peers-only", action="store_true", help="skip wireframe_fair")
     ap.add_argument("--write", action="store_true", help="update docs/benchmarks.md")
     ap.add_argument("--json", help="also write all case results to this file")
+    ap.add_argument("--holdout", action="store_true",
+                    help="the held-out set instead: seeded edges of other parts, N = 400, noise 0.5 %%")
     args = ap.parse_args(argv)
     load0 = loadavg()
+    if args.holdout:
+        return holdout(args, argv, load0)
     curves = step_curves(STEP_FILES[:1] if args.quick else STEP_FILES) + analytic_curves()
     if args.quick:
         curves = curves[:1] + curves[-1:]
@@ -277,6 +316,32 @@ def main(argv=None) -> int:
             json.dump(cases, fh, indent=1)
     if args.write:
         update_section(ROOT / "docs" / "benchmarks.md", HEADING, lines,
+                       command_line("bench_denoise.py", argv))
+    return 0
+
+
+def holdout(args, argv, load0) -> int:
+    curves = holdout_curves(HOLDOUT_FILES, HOLDOUT_PER_FILE, HOLDOUT_SEED)
+    try:
+        cases = run(curves, (HOLDOUT_N,), (HOLDOUT_NOISE,), args.peers_only)
+    except FairingMissing as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    lines = ["Medians over cases (max end error: worst case):", "",
+             *summary_lines(cases, (HOLDOUT_N,)), "",
+             f"{len(cases)} curves, {HOLDOUT_PER_FILE} drawn (seed {HOLDOUT_SEED}) from the free-form "
+             f"edges of each of {', '.join(HOLDOUT_FILES)} (none of them a file of the tuning set "
+             f"above), N = {HOLDOUT_N}, noise {100 * HOLDOUT_NOISE:.1f} % of each curve's diagonal, "
+             f"tolerance 3 sigma. 1-minute load average at start / end: {load0[0]} / {loadavg()[0]}.",
+             "", "Per case (rms / sigma, max / sigma, extra curvature extrema):", "", *case_lines(cases)]
+    fails = failure_lines(cases)
+    lines += ["", *fails] if fails else []
+    print("\n".join(lines))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(cases, fh, indent=1)
+    if args.write:
+        update_section(ROOT / "docs" / "benchmarks.md", HOLDOUT_HEADING, lines,
                        command_line("bench_denoise.py", argv))
     return 0
 
