@@ -97,19 +97,23 @@ def eligible(wireframe, min_length: float = 0.05):
     return out
 
 
-def holdout_curves(files, per_file: int, seed: int):
-    """Curves the method was not tuned on: ``per_file`` edges drawn (seeded) from the
-    eligible ones of each of ``files`` (at least 2 % of the diagonal long)."""
+def _parts(files):
+    """``(file, Wireframe)`` of each of ``files`` that reads."""
     from wireframe_fair.errors import WireframeFairError
     from wireframe_fair.step import read_step
 
-    rng, out = np.random.default_rng(seed), []
     for f in files:
         try:
-            wf = read_step(CORPUS / f, keep_going=True)
+            yield f, read_step(CORPUS / f, keep_going=True)
         except WireframeFairError as exc:
             print(f"skip {f}: {exc}", file=sys.stderr)
-            continue
+
+
+def holdout_curves(files, per_file: int, seed: int):
+    """Curves the method was not tuned on: ``per_file`` edges drawn (seeded) from the
+    eligible ones of each of ``files`` (at least 2 % of the diagonal long)."""
+    rng, out = np.random.default_rng(seed), []
+    for f, wf in _parts(files):
         pool = eligible(wf, min_length=0.02)
         for k in sorted(rng.choice(len(pool), size=min(per_file, len(pool)), replace=False)):
             c = pool[int(k)][0]
@@ -118,16 +122,8 @@ def holdout_curves(files, per_file: int, seed: int):
 
 
 def step_curves(files):
-    from wireframe_fair.errors import WireframeFairError
-    from wireframe_fair.step import read_step
-
     out = []
-    for f in files:
-        try:
-            wf = read_step(CORPUS / f, keep_going=True)
-        except WireframeFairError as exc:
-            print(f"skip {f}: {exc}", file=sys.stderr)
-            continue
+    for f, wf in _parts(files):
         c = pick_curve(wf)
         if c is not None:
             out.append((f"{f.split('/')[-1]} {c.label}", c.geometry))
@@ -294,19 +290,25 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     load0 = loadavg()
     if args.holdout:
-        return holdout(args, argv, load0)
-    curves = step_curves(STEP_FILES[:1] if args.quick else STEP_FILES) + analytic_curves()
-    if args.quick:
-        curves = curves[:1] + curves[-1:]
-    sizes = (200,) if args.quick else SIZES
+        curves, sizes, noise = holdout_curves(HOLDOUT_FILES, HOLDOUT_PER_FILE, HOLDOUT_SEED), (HOLDOUT_N,), (HOLDOUT_NOISE,)
+        about = (f"{HOLDOUT_PER_FILE} drawn (seed {HOLDOUT_SEED}) from the free-form edges of each "
+                 f"of {', '.join(HOLDOUT_FILES)} (none of them a file of the tuning set above), "
+                 f"N = {HOLDOUT_N}, noise {100 * HOLDOUT_NOISE:.1f} % of each curve's diagonal, "
+                 "tolerance 3 sigma")
+    else:
+        curves = step_curves(STEP_FILES[:1] if args.quick else STEP_FILES) + analytic_curves()
+        if args.quick:
+            curves = curves[:1] + curves[-1:]
+        sizes, noise = ((200,) if args.quick else SIZES), NOISE
+        about = "curves: " + "; ".join(f"{lab}" for lab, _ in curves)
     try:
-        cases = run(curves, sizes, NOISE, args.peers_only)
+        cases = run(curves, sizes, noise, args.peers_only)
     except FairingMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     lines = ["Medians over cases (max end error: worst case):", "", *summary_lines(cases, sizes),
-             "", f"{len(cases)} cases; curves: " + "; ".join(f"{lab}" for lab, _ in curves)
-             + f". 1-minute load average at start / end: {load0[0]} / {loadavg()[0]}.", "",
+             "", f"{len(cases)} cases; {about}. 1-minute load average at start / end: "
+             f"{load0[0]} / {loadavg()[0]}.", "",
              "Per case (rms / sigma, max / sigma, extra curvature extrema):", "", *case_lines(cases)]
     fails = failure_lines(cases)
     lines += ["", *fails] if fails else []
@@ -315,34 +317,8 @@ def main(argv=None) -> int:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(cases, fh, indent=1)
     if args.write:
-        update_section(ROOT / "docs" / "benchmarks.md", HEADING, lines,
-                       command_line("bench_denoise.py", argv))
-    return 0
-
-
-def holdout(args, argv, load0) -> int:
-    curves = holdout_curves(HOLDOUT_FILES, HOLDOUT_PER_FILE, HOLDOUT_SEED)
-    try:
-        cases = run(curves, (HOLDOUT_N,), (HOLDOUT_NOISE,), args.peers_only)
-    except FairingMissing as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    lines = ["Medians over cases (max end error: worst case):", "",
-             *summary_lines(cases, (HOLDOUT_N,)), "",
-             f"{len(cases)} curves, {HOLDOUT_PER_FILE} drawn (seed {HOLDOUT_SEED}) from the free-form "
-             f"edges of each of {', '.join(HOLDOUT_FILES)} (none of them a file of the tuning set "
-             f"above), N = {HOLDOUT_N}, noise {100 * HOLDOUT_NOISE:.1f} % of each curve's diagonal, "
-             f"tolerance 3 sigma. 1-minute load average at start / end: {load0[0]} / {loadavg()[0]}.",
-             "", "Per case (rms / sigma, max / sigma, extra curvature extrema):", "", *case_lines(cases)]
-    fails = failure_lines(cases)
-    lines += ["", *fails] if fails else []
-    print("\n".join(lines))
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(cases, fh, indent=1)
-    if args.write:
-        update_section(ROOT / "docs" / "benchmarks.md", HOLDOUT_HEADING, lines,
-                       command_line("bench_denoise.py", argv))
+        update_section(ROOT / "docs" / "benchmarks.md", HOLDOUT_HEADING if args.holdout else HEADING,
+                       lines, command_line("bench_denoise.py", argv))
     return 0
 
 
