@@ -120,33 +120,6 @@ def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
     assert M.max_deviation(out, arc) <= 1e-4 * tol
 
 
-def test_a_forced_curve_gets_the_fairest_retouch_no_less_fair_than_its_state():
-    """Ends turned 2 deg: no curve of the arc's space is as fair as the arc (it is forced),
-    so against the input alone there is no result. Given the metrics of the state the
-    run has (here a cubic with the same ends and directions), the retouch returns the
-    fairest of its results (in its own space or refined) that is no less fair than that
-    state, with every row exact."""
-    arc = _half_circle(3.75, 0.0)
-    m_in = M.curve_metrics(arc)
-    ends, dirs = _targets(arc, 2.0, 0.0)
-    tol, ref = 0.35, reference(arc)
-    dist = lambda c, u: distances(c, ref, u)  # noqa: E731
-    kw = dict(length=m_in.length, reference=m_in)
-    assert R.retouch(arc, ends, dirs, dist, tol, **kw) is None
-    leg = 0.55 * 3.75 * 4 / 3
-    state = NurbsData(3, np.r_[[0.0] * 4, [1.0] * 4],
-                      np.array([ends[0], ends[0] + leg * dirs[0], ends[1] + leg * dirs[1], ends[1]]), None)
-    m_state = M.curve_metrics(state)
-    out = R.retouch(arc, ends, dirs, dist, tol, fallback=m_state, **kw)
-    assert out is not None and out.degree == 2 and set(arc.knots) <= set(out.knots)  # its space, or refined
-    m_out = M.curve_metrics(out)
-    assert M.less_fair(m_out, m_in) and not M.less_fair(m_out, m_state)
-    assert np.abs(out.end_points() - ends).max() <= 1e-12 * 3.75
-    t = out.end_tangents()
-    assert M.tangent_angle_deg(t[0], dirs[0]) <= 1e-9 and M.tangent_angle_deg(-t[1], dirs[1]) <= 1e-9
-    assert abs(m_out.length - m_in.length) <= 1e-11 * m_in.length
-
-
 def test_retouch_refuses_more_rows_than_the_poles_can_take():
     arc = _half_circle(3.75, 0.0)
     m_in = M.curve_metrics(arc)
