@@ -22,6 +22,7 @@ seconds per curve. Medians over cases; the table goes to ``docs/benchmarks.md`` 
 ``## Denoising`` with ``--write``.
 
     python benchmarks/bench_denoise.py [--quick] [--peers-only] [--write]
+    python benchmarks/bench_denoise.py --holdout [--write]   (edges of other parts, N = 400)
 """
 
 from __future__ import annotations

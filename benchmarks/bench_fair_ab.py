@@ -12,7 +12,7 @@ files, and every file whose acceptance is worse than the base's.
 
 ``--write`` replaces ``## Fairing A/B`` in ``docs/performance.md``.
 
-    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--write]
+    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--write] [--json out.json]
 """
 
 from __future__ import annotations

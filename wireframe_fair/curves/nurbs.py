@@ -78,10 +78,10 @@ class NurbsData:
         (Piegl & Tiller A4.2); parameters are clipped to the domain."""
         if nder > 3:
             raise ValueError("NurbsData evaluates up to third derivatives")
-        u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
+        u = self._clip(u)
         w = self.weights
         if w is None:
-            spl = _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)
+            spl = self._polynomial()
             return np.stack([spl(u, nu) for nu in range(nder + 1)])
         hom = np.concatenate([self.poles * w[:, None], w[:, None]], axis=1)
         spl = _BSpline.construct_fast(self.knots, hom, self.degree, extrapolate=False)
@@ -93,8 +93,14 @@ class NurbsData:
         evaluates that derivative alone (the quotient rule of a rational one needs all)."""
         if self.weights is not None or nu > 3:
             return self.derivatives(u, nu)[nu]
-        u = np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
-        return _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)(u, nu)
+        return self._polynomial()(self._clip(u), nu)
+
+    def _clip(self, u) -> np.ndarray:
+        return np.clip(np.atleast_1d(np.asarray(u, float)), *self.domain)
+
+    def _polynomial(self) -> _BSpline:
+        """scipy's ``BSpline`` of the poles (the curve itself when it is polynomial)."""
+        return _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)
 
     def breakpoints(self) -> np.ndarray:
         a, b = self.domain

@@ -105,10 +105,10 @@ def _second_differences(m: int) -> np.ndarray:
     return D
 
 
-def _cost(phi, D, w, h, c):
-    """Trapezoidal ``int phi''^2 ds``, the second differences less ``c`` (the input's own
-    at its curvature jumps, zero elsewhere)."""
-    return float(w @ (D @ phi - c) ** 2 / h ** 4)
+def _cost(phi, D, w, h, offset):
+    """Trapezoidal ``int phi''^2 ds``, the second differences less ``offset`` (the
+    input's own at its curvature jumps, zero elsewhere)."""
+    return float(w @ (D @ phi - offset) ** 2 / h ** 4)
 
 
 def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks=(),
@@ -123,8 +123,9 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     ``breaks``, where the curvature jumps as the input's does (the second differences
     across them count less the input's own: the measure leaves the jumps at knots out,
     and the fairing keeps the input's jumps but makes no new ones): ``(bound, own)``
-    where ``own`` is the same discretisation of the input itself, or ``None`` when the curve is not planar (:func:`planar_frame`) or
-    Newton does not converge, even turning the ends in :data:`HOMOTOPY` stages."""
+    where ``own`` is the same discretisation of the input itself, or ``None`` when the
+    curve is not planar (:func:`planar_frame`) or Newton does not converge, even turning
+    the ends in :data:`HOMOTOPY` stages."""
     frame = planar_frame(curve) if frame is None else frame
     if frame is None:
         return None
@@ -133,10 +134,10 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     w = np.full(m + 1, h)
     w[[0, -1]] = 0.5 * h
     D = _second_differences(m)
-    c = np.zeros(m + 1)
-    for f in breaks:  # rows whose stencil straddles a break: the input's jump is free
+    offset = np.zeros(m + 1)
+    for f in breaks:  # rows whose stencil straddles a break: the input's own jump costs nothing
         rows = np.abs(np.arange(m + 1) * h - f) < h
-        c[rows] = (D @ phi0)[rows]
+        offset[rows] = (D @ phi0)[rows]
     a, b = _angle_near(start_dir, frame, phi0[0]), _angle_near(end_dir, frame, phi0[-1])
     Lb = L if length is None else float(length)
     # the chord in units of the length: the input's own (trapezoidal) one, so that the
@@ -147,13 +148,13 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
         moved = np.diff(np.asarray(ends, float), axis=0)[0] - np.diff(curve.end_points(), axis=0)[0]
         target = target + np.array([moved @ frame[1], moved @ frame[2]]) / Lb
     for stages in (1, HOMOTOPY):
-        phi = _newton(phi0, a, b, target, D, w, h, c, stages)
+        phi = _newton(phi0, a, b, target, D, w, h, offset, stages)
         if phi is not None:
-            return _cost(phi, D, w, h, c) / Lb ** 3, _cost(phi0, D, w, h, c) / L ** 3
+            return _cost(phi, D, w, h, offset) / Lb ** 3, _cost(phi0, D, w, h, offset) / L ** 3
     return None
 
 
-def _newton(phi0, a, b, target, D, w, h, c, stages):
+def _newton(phi0, a, b, target, D, w, h, offset, stages):
     """The stationary point of the discrete problem, the end angles moved from the
     input's to ``a``, ``b`` in ``stages`` equal steps (each from the last solution);
     the chord moves to ``target`` in the first."""
@@ -165,7 +166,7 @@ def _newton(phi0, a, b, target, D, w, h, c, stages):
     Ds = sp.csr_matrix(D)
     Q = (2.0 / h ** 4) * (Ds.T @ sp.diags(w) @ Ds).tocsr()
     A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]].toarray()  # Hessian in the free angles
-    gc = ((2.0 / h ** 4) * (Ds.T @ (w * c)))[1:-1]  # the offset's part of the gradient
+    g_offset = ((2.0 / h ** 4) * (Ds.T @ (w * offset)))[1:-1]  # the offset's part of the gradient
     wi, n = w[1:-1], m - 1
     lam = np.zeros(2)
     phi = phi0.copy()
@@ -177,7 +178,7 @@ def _newton(phi0, a, b, target, D, w, h, c, stages):
             c, s = np.cos(x), np.sin(x)
             g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
             J = np.vstack([-wi * s, wi * c])
-            grad = A @ x + Ab @ phi[[0, -1]] - gc
+            grad = A @ x + Ab @ phi[[0, -1]] - g_offset
             K = sp.bmat([[A + sp.diags(-lam[0] * wi * c - lam[1] * wi * s), sp.csr_matrix(J.T)],
                          [sp.csr_matrix(J), None]], format="csc")
             with np.errstate(all="ignore"):
@@ -238,9 +239,9 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0)
       leave that plane by more than ``max(1e-8, plane_tol / length)`` rad (``plane_tol``:
       :data:`PLANE_FRACTION` of the deviation tolerance where the caller knows it);
     * ``forced in the plane``: :func:`fairest_planar` with ``after``'s end points and
-      directions (projected into the plane) and length (and its curvature free to jump where
-      ``after`` has knots of multiplicity >= degree - 1, as the measure leaves those
-      jumps out) is above what :func:`.metrics.less_fair` allows the input, so *every*
+      directions (projected into the plane) and length (its curvature jumping, by the
+      input's own jump, only where ``after`` has knots of multiplicity >= degree - 1) is
+      above what :func:`.metrics.less_fair` allows the input, so *every*
       such curve of the plane with those ends, directions and length is less fair;
     * ``not forced``: it is not, so a fairer planar curve exists (the driver fell short);
     * ``no planar solution``: the bound did not converge (a near-straight curve whose
