@@ -65,9 +65,8 @@ def test_turning_an_end_costs_quadratically_and_only_in_the_plane():
 
 def test_moving_an_end_costs_quadratically_and_the_own_ends_cost_nothing():
     """Closing a gap at a join moves an end: with the length and the end directions held,
-    an arc can no longer stay an arc (nist_ctc_04: an end moved by 2.7e-5 of a 1.6 mm
-    arc cost 1e5 times its own int (dk/ds)^2 ds, which a bound over the input's own end
-    points called "not forced")."""
+    an arc can no longer stay an arc, and a bound over the input's own end points would
+    not see it."""
     arc = quarter_ellipse(2.0, 2.0)
     d, P = end_directions(arc), arc.end_points()
     assert fairest_planar(arc, d[0], d[1], ends=P)[0] < 1e-12
@@ -154,10 +153,9 @@ def _two_arcs(r1, r2):
 
 def test_at_a_knot_the_bound_keeps_the_inputs_own_curvature_jump():
     """The curvature may jump at the output's C1 knots only as the input's does. Free to
-    jump, two arcs of other radii would meet a turned end at no cost (tough_second_order's
-    #30633, a near-arc turned 1.9 deg, was called "not forced" at ratio 3e15); held to the
-    input's jump, the bound is the curvature-continuous one where the input has none, and
-    two arcs of different radii with their own ends still cost nothing."""
+    jump, two arcs of other radii would meet a turned end at no cost; held to the input's
+    jump, the bound is the curvature-continuous one where the input has none, and two
+    arcs of different radii with their own ends still cost nothing."""
     arc = _two_arcs(2.0, 2.0)
     br = (0.5,)  # the knot, as a fraction of the arc length
     d = end_directions(arc)
