@@ -202,20 +202,12 @@ def test_sample_page_in_chromium(run, browser):
     assert not _magenta(o.view_png()).any()
     box = page.locator("#wf-view").bounding_box()
     x, y = box["x"] + float(xs[k]), box["y"] + float(ys[k])
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
-
-    for attempt in range(5):  # under load a click can land between plotly's pick frames
-        page.mouse.move(x - 3, y)
-        page.mouse.move(x, y, steps=3)  # plotly picks on hover: the info box names the curve
-        page.wait_for_function("document.querySelector('#wf-info h3') !== null", timeout=60_000)
-        page.mouse.down()
-        page.mouse.up()
-        try:
-            page.wait_for_function("document.body.dataset.selected !== ''", timeout=20_000)
-            break
-        except PlaywrightTimeout:
-            if attempt == 4:
-                raise
+    page.mouse.move(x - 3, y)
+    page.mouse.move(x, y, steps=3)  # plotly picks on hover: the info box names the curve
+    page.wait_for_function("document.querySelector('#wf-info h3') !== null", timeout=60_000)
+    page.mouse.down()  # a quick click: no WebGL frame need render while the button is down
+    page.mouse.up()
+    page.wait_for_function("document.body.dataset.selected !== ''", timeout=20_000)
     j = int(page.evaluate("document.body.dataset.selected"))
     assert j == i, f"clicked curve {i} where the view drew it, got curve {j}"
     assert "wf-sel" in (row.get_attribute("class") or "")

@@ -247,21 +247,35 @@
     var own = owners[pt.curveNumber];
     return own ? own[pt.pointNumber] : null;
   }
+  function choose(o) {
+    if (o <= -2) { var j = D.joins[-2 - o]; if (j.curves.length && j.curves[0] >= 0) select(j.curves[0]); showJoin(-2 - o); }
+    else if (o !== selected) select(o);
+  }
   ready.then(function () {
+    // Plotly's 3-D click fires only if a WebGL frame renders while the button is down,
+    // which a quick click on a slow machine misses; a click (press and release within a
+    // few pixels) therefore selects what the hover shows, and plotly's click stays for touch.
+    var hovered = null, down = null;
     gd.on("plotly_hover", function (ev) {
       var o = picked(ev);
       if (o === null || o === undefined || o === -1) return;
+      hovered = o;
       if (o <= -2) showJoin(-2 - o); else showCurve(o);
     });
-    gd.on("plotly_unhover", function () { if (selected >= 0) showCurve(selected); });
+    gd.on("plotly_unhover", function () { hovered = null; if (selected >= 0) showCurve(selected); });
+    gd.addEventListener("pointerdown", function (e) {
+      down = e.target.tagName === "CANVAS" ? [e.clientX, e.clientY] : null;  // the view, not legend or modebar
+    }, true);
+    gd.addEventListener("pointerup", function (e) {
+      var o = hovered, d = down; down = null;
+      if (o === null || !d || Math.hypot(e.clientX - d[0], e.clientY - d[1]) >= 5) return;
+      setTimeout(function () { choose(o); }, 0);
+    }, true);
     gd.on("plotly_click", function (ev) {
       var o = picked(ev);
       if (o === null || o === undefined || o === -1) return;
       // restyling inside plotly's own click handler re-enters it: select afterwards
-      setTimeout(function () {
-        if (o <= -2) { var j = D.joins[-2 - o]; if (j.curves.length && j.curves[0] >= 0) select(j.curves[0]); showJoin(-2 - o); }
-        else select(o);
-      }, 0);
+      setTimeout(function () { choose(o); }, 0);
     });
     (function follow() { drawOverlay(); requestAnimationFrame(follow); })();
     T.drawn = performance.now();
