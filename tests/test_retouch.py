@@ -50,6 +50,26 @@ def test_basis_matrices_reproduce_the_quotient_rule_derivatives(k, n, rational):
     assert np.allclose(R3[0].sum(axis=1), 1.0, atol=1e-14)  # a partition of unity
 
 
+@pytest.mark.parametrize("k,n,rational", [(2, 5, True), (3, 9, False), (5, 12, True)])
+def test_the_sure_bounds_of_a_state_hold_at_every_dense_parameter(k, n, rational):
+    """The minimiser skips the tube query and the speed check of a state whose bounds
+    (``sum |R_i| |dP_i|`` for the point and the first derivative) already decide them:
+    the bounds must hold, and be tight enough to decide small moves."""
+    c = _random_nurbs(k, n, rational, seed=31 * k + n)
+    F = R._Variation(c)
+    u = R.dense_params(c)
+    rng = np.random.default_rng(k + n)
+    for scale in (1e-6, 1e-2, 1.0):
+        P = c.poles + scale * rng.normal(size=c.poles.shape)
+        moved = F.moved(P)
+        s = R._with_poles(c, P)
+        assert np.all(np.linalg.norm(s(u) - c(u), axis=1) <= moved[0] * (1 + 1e-12) + 1e-15)
+        assert np.all(np.linalg.norm(s(u, 1) - c(u, 1), axis=1) <= moved[1] * (1 + 1e-12) + 1e-12)
+        if F.surely_regular(moved):
+            assert F.regular(s)
+    assert F.surely_regular(F.moved(c.poles + 1e-9))  # a tiny move is decided without evaluating
+
+
 @pytest.mark.parametrize("k,n,rational", [(2, 5, True), (3, 9, False), (10, 14, True)])
 def test_knot_insertion_keeps_the_curve(k, n, rational):
     c = _random_nurbs(k, n, rational, seed=7 * k + n)

@@ -200,6 +200,8 @@ class _Variation:
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
         self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
         self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
+        # |basis| and |its derivative| at the dense parameters, for the sure bounds below
+        self.P0, self.dense_abs = curve.poles.copy(), np.abs(basis_matrices(curve, dense_params(curve), 1))
         self.jumps0 = _jump_terms(*self._sides(curve.poles), self.h) if self.h.size else None
 
     def regular(self, curve) -> bool:
@@ -208,6 +210,16 @@ class _Variation:
         curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
         sp = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
         return bool(np.all(sp >= SPEED_FLOOR * self.speed0))
+
+    def moved(self, P) -> np.ndarray:
+        """Upper bounds, at the dense parameters, of how far a state's point and first
+        derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|`` (2, m)."""
+        return self.dense_abs @ np.linalg.norm(P - self.P0, axis=1)
+
+    def surely_regular(self, moved) -> bool:
+        """:meth:`regular` without evaluating the state: its speed is at least the
+        input's less the bound on the change of ``x'``."""
+        return bool(np.all(self.speed0 - moved[1] >= SPEED_FLOOR * self.speed0))
 
     def smooth(self, A, b):
         """The smoothest correction ``d`` (coordinate-major) with ``A d = b``."""
@@ -366,6 +378,9 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     ``max_extrema`` curvature extrema), in order."""
     F = _Variation(curve)
     rows = _Rows(curve, F, ends, dirs, length, fixed)
+    # the input's own distance to the tube's polyline: a state whose points moved less
+    # than the rest of the tube is inside it (triangle inequality), with no tube query
+    room = TUBE * tol - distance(curve, dense_params(curve))
     P, f, states = curve.poles.copy(), np.inf, []
     lam = 1e-3
     for _ in range(MAX_ITER):
@@ -378,7 +393,9 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
             Pn = rows.restore(Pn)
             fn = F.value(Pn)
             cand = _with_poles(curve, Pn)
-            if (fn < f and F.regular(cand) and _in_tube(cand, distance, tol)
+            bound = F.moved(Pn) if fn < f else None
+            if (fn < f and (F.surely_regular(bound) or F.regular(cand))
+                    and (np.all(bound[0] <= room) or _in_tube(cand, distance, tol))
                     and (max_extrema is None or M.curvature_extrema(cand) <= max_extrema)):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
