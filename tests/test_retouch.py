@@ -174,49 +174,23 @@ def test_fairing_two_8_digit_arcs_retouches_them_g1_and_no_less_fair():
         assert j.position_error <= 1e-12 * wf.diagonal()
 
 
-def _reference_residual(F, P):
-    """The residual of ``F`` from its formulas in plain numpy (complex-step safe):
-    ``sqrt(w |x'|) dk/ds`` at the quadrature points, then the spread jumps at the knots
-    less the input's."""
-    d1, d2, d3 = (F.R[j] @ P for j in (1, 2, 3))
-    sp = np.sqrt(np.sum(d1 * d1, axis=1))
-    c = np.cross(d1, d2)
-    cn = np.sqrt(np.sum(c * c, axis=1))
-    dk_du = np.sum(c * np.cross(d1, d3), axis=1) / (cn * sp**3) - 3 * cn * np.sum(d1 * d2, axis=1) / sp**5
-    r = [np.sqrt(F.w * sp) * dk_du / sp]
-    if F.h.size:
-        sides = []
-        for mats in (F.RL, F.RR):
-            e1, e2 = mats[0] @ P, mats[1] @ P
-            s2 = np.sum(e1 * e1, axis=1)
-            kv = (e2 * s2[:, None] - e1 * np.sum(e1 * e2, axis=1)[:, None]) / (s2**2)[:, None]
-            sides.append((e1 / np.sqrt(s2)[:, None], kv))
-        (tL, kL), (tR, kR) = sides
-        jumps = np.concatenate([(tR - tL) / F.h[:, None] ** 1.5, (kR - kL) / np.sqrt(F.h)[:, None]], axis=1)
-        r.append((jumps - F.jumps0).ravel())
-    return np.concatenate(r)
+def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
+    """``retouch.dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
+    complex-step derivatives of ``dk_ds`` (exact to round-off) on random derivative
+    vectors: the two agree to 1e-13 relative."""
+    from wireframe_fair.pipeline.retouch import dk_ds, dk_ds_gradient
 
-
-@pytest.mark.parametrize("which", ["two radii", "random cubic", "random rational"])
-def test_the_compiled_jacobian_is_the_complex_step_one(which):
-    """The compiled residual and its forward-mode Jacobian (``retouch_kernels``) against
-    the formulas in plain numpy and their complex-step derivatives (exact to round-off),
-    column by column, on a curve with a C1 knot (jump rows) and two random ones."""
-    if which == "two radii":
-        s2 = np.sqrt(0.5)
-        c = NurbsData(2, np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0],
-                      np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0.1], [-2, 1, 0], [-2, -1, 0.0]]),
-                      np.array([1, s2, 1, s2, 1.0]))
-    else:
-        c = _random_nurbs(3, 9, which == "random rational", seed=11)
-    F = R._Variation(c)
-    P = c.poles + 0.01 * np.random.default_rng(3).normal(size=c.poles.shape)
-    r, J = F.linearise(P)
-    assert (F.h.size > 0) == (which == "two radii")
-    assert np.allclose(r, _reference_residual(F, P), rtol=1e-12, atol=1e-12 * np.abs(r).max())
-    n = c.n_poles
-    for col in range(3 * n):
-        Pc = P.astype(complex)
-        Pc[col % n, col // n] += 1e-30j
-        exact = _reference_residual(F, Pc).imag / 1e-30
-        assert np.abs(J[:, col] - exact).max() <= 1e-12 * max(np.abs(exact).max(), 1.0), col
+    rng = np.random.default_rng(7)
+    m = 200
+    d = [rng.normal(size=(m, 3)) for _ in range(3)]
+    sw = np.sqrt(rng.uniform(0.1, 1.0, m))
+    r, g = dk_ds_gradient(*d, sw)
+    dk, sp = dk_ds(*d)
+    assert np.allclose(r, sw * np.sqrt(sp) * dk, rtol=1e-14, atol=0)
+    for j in range(3):
+        for c in range(3):
+            dd = [x.astype(complex) for x in d]
+            dd[j][:, c] += 1e-30j
+            dkc, spc = dk_ds(*dd)
+            exact = (sw * np.sqrt(spc) * dkc).imag / 1e-30
+            assert np.max(np.abs(g[:, j, c] - exact)) <= 1e-13 * np.max(np.abs(exact))

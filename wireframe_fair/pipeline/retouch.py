@@ -15,8 +15,8 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
 
 * residual ``r_q = sqrt(w_q |x'_q|) dk/ds (u_q)`` at Gauss points (``F = |r|^2``); its
   Jacobian is exact: ``dk/ds`` depends on the poles only through ``x', x'', x'''``,
-  whose partial derivatives are taken in forward mode, as are those of the jump terms
-  at knots, and chained with the basis matrices (compiled: :mod:`.retouch_kernels`);
+  whose partial derivatives are taken in forward mode (:func:`dk_ds_gradient`; the
+  jump terms at knots by complex step) and chained with the basis matrices;
 * the step ``min |r + J d|^2 + lam s d^T K d`` subject to ``A d = b`` (``A`` the
   linear(ised) constraint rows, ``b`` their residuals: the first step makes them exact;
   ``K`` the smooth metric of the driver's final projection, ``int |x''|^2 du`` plus a
@@ -73,25 +73,100 @@ PIECES = 4
 REFINE, MAX_REFINED_POLES = 4, 64
 
 
-def _kernels():
-    """The compiled kernels, imported at the first retouch: numba and its cached machine
-    code take about half a second to load, which a run that retouches nothing skips."""
-    from . import retouch_kernels
-
-    return retouch_kernels
-
-
 def dense_params(curve: NurbsData) -> np.ndarray:
     """Parameters of the tube and speed checks: at least 200, 8 per pole."""
     return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
 
 
+def _cross(a, b):
+    """Row-wise cross product of (m, 3) arrays: ``np.cross``'s arithmetic without its
+    axis handling, which dominated these small calls."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
+def dk_ds(d1, d2, d3):
+    """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = _cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    cdot = np.sum(c * _cross(d1, d3), axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
+    return dk_du / sp, sp
+
+
+def _skew_rows(v):
+    """``(m, 3, 3)`` with row ``k`` the cross product ``e_k x v`` of each ``v (m, 3)``."""
+    out = np.zeros(v.shape[:1] + (3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
+def dk_ds_gradient(d1, d2, d3, sw):
+    """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
+    with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
+    g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
+    quadrature weights). With ``c = d1 x d2``, ``e = d1 x d3``:
+    ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
+    m = d1.shape[0]
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = _cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    e = _cross(d1, d3)
+    cdot = np.sum(c * e, axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    X1, X2, X3 = _skew_rows(d1), _skew_rows(d2), _skew_rows(d3)
+    # partials (m, 3) of c.e, |c|, d1.d2 and |d1| by d1, d2, d3 (rows: e_k x v = X(v)[k])
+    dc = (X2, -X1, None)          # d c / d(d_j)_k, as rows k
+    de = (X3, None, -X1)          # d e / d(d_j)_k
+    zero = np.zeros((m, 3))
+    dcdot, dcn = [], []
+    for j in range(3):
+        t = zero.copy()
+        if dc[j] is not None:
+            t += np.einsum("mkc,mc->mk", dc[j], e)
+            dcn.append(np.einsum("mkc,mc->mk", dc[j], c) / cn[:, None])
+        else:
+            dcn.append(zero)
+        if de[j] is not None:
+            t += np.einsum("mkc,mc->mk", de[j], c)
+        dcdot.append(t)
+    dd12 = (d2, d1, zero)
+    dsp = (d1 / sp[:, None], zero, zero)
+    sp3, sp5 = sp**3, sp**5
+    dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
+    a = (cdot / (cn * sp3))[:, None]
+    g = np.empty((m, 3, 3))
+    for j in range(3):
+        ddk = (dcdot[j] / (cn * sp3)[:, None] - a * (dcn[j] / cn[:, None] + 3.0 * dsp[j] / sp[:, None])
+               - 3.0 * (dcn[j] * d12[:, None] + cn[:, None] * dd12[j]) / sp5[:, None]
+               + (15.0 * cn * d12 / sp**6)[:, None] * dsp[j])
+        g[:, j, :] = sw[:, None] * (ddk / np.sqrt(sp)[:, None] - (0.5 * dk_du / sp**1.5)[:, None] * dsp[j])
+    return sw * dk_du / np.sqrt(sp), g
+
+
+def _jump_terms(dL, dR, h):
+    """Residuals of a knot where the curve is less than C2 in its parameter: the jumps of
+    the unit tangent and of the curvature vector, each weighted as if spread over the
+    length ``h`` (a tangent jump ``a`` so spread has ``int (dk/ds)^2 ds ~ a^2 / h^3``, a
+    curvature jump ``b``: ``b^2 / h``). (m, 6); complex-step safe."""
+    out = []
+    for d1, d2 in (dL, dR):
+        s2 = np.sum(d1 * d1, axis=1)
+        sp = np.sqrt(s2)
+        kv = (d2 * s2[:, None] - d1 * np.sum(d1 * d2, axis=1)[:, None]) / (s2**2)[:, None]
+        out.append((d1 / sp[:, None], kv))
+    (tL, kL), (tR, kR) = out
+    return np.concatenate([(tR - tL) / h[:, None] ** 1.5, (kR - kL) / np.sqrt(h)[:, None]], axis=1)
+
+
 class _Variation:
     """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
-    changes of the jumps at its knots that are less than C2, each of the unit tangent
-    jump ``a`` and curvature-vector jump ``b`` weighted as if spread over the mean length
-    ``h`` of the spans there (``a / h^1.5``, ``b / sqrt(h)``, as ``int (dk/ds)^2 ds`` of
-    such a spread jump is ``a^2 / h^3`` and ``b^2 / h``): the
+    changes of the jumps at its knots that are less than C2 (:func:`_jump_terms`): the
     integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
     alone turns an arc with C1 knots into circles of different radii meeting there. The
     input's own jumps (two arcs of different radii meeting G1) are its design: they are
@@ -123,13 +198,11 @@ class _Variation:
         K = 0.5 * (K + K.T)
         self.K = K / max(float(np.abs(K).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
+        self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
         self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
         # |basis| and |its derivative| at the dense parameters, for the sure bounds below
         self.P0, self.dense_abs = curve.poles.copy(), np.abs(basis_matrices(curve, dense_params(curve), 1))
-        self.sw = np.sqrt(self.w)
-        self.jumps0 = np.zeros((self.h.size, 6))
-        if self.h.size:
-            self.jumps0 = self.residual(curve.poles)[self.u.size:].reshape(-1, 6)
+        self.jumps0 = _jump_terms(*self._sides(curve.poles), self.h) if self.h.size else None
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -150,30 +223,58 @@ class _Variation:
 
     def smooth(self, A, b):
         """The smoothest correction ``d`` (coordinate-major) with ``A d = b``."""
-        return _kernels().smooth(self.Kinv, A, b)
+        n = self.n
+        WA = np.concatenate([self.Kinv @ A[:, c * n:(c + 1) * n].T for c in range(3)])
+        return WA @ np.linalg.lstsq(A @ WA, b, rcond=None)[0]
 
-    def _args(self):
-        return self.R, self.sw, self.RL, self.RR, self.h, self.jumps0
+    def _d(self, P):
+        return [self.R[j] @ P for j in (1, 2, 3)]
+
+    def _sides(self, P):
+        return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
 
     def residual(self, P) -> np.ndarray:
-        return _kernels().residual(*self._args(), np.ascontiguousarray(P, float))
+        dk, sp = dk_ds(*self._d(P))
+        r = np.sqrt(self.w * sp) * dk
+        if not self.h.size:
+            return r
+        return np.concatenate([r, (_jump_terms(*self._sides(P), self.h) - self.jumps0).ravel()])
 
     def value(self, P) -> float:
-        r = self.residual(P)
+        with np.errstate(all="ignore"):
+            r = self.residual(P)
         return float(r @ r) if np.all(np.isfinite(r)) else np.inf
 
-    def linearise(self, P):
-        """``(r, J)``: the residual and its Jacobian ``(rows, 3 n)``, columns ordered
-        coordinate-major (``c * n + i``); exact: forward mode through the first three
-        derivatives at the points, chained with the basis matrices."""
-        return _kernels().jacobian(*self._args(), np.ascontiguousarray(P, float))
-
     def jacobian(self, P) -> np.ndarray:
-        return self.linearise(P)[1]
+        """``(rows, 3 n)``, columns ordered coordinate-major (``c * n + i``); exact: the
+        residuals depend on the poles only through derivatives at points, whose
+        partials are taken by complex step and chained with the basis matrices."""
+        d = self._d(P)
+        h, n = 1e-30, self.n
+        J = np.zeros((self.u.size, 3 * n))
+        _, g = dk_ds_gradient(*d, np.sqrt(self.w))
+        for c in range(3):
+            J[:, c * n:(c + 1) * n] = sum(g[:, j, c][:, None] * self.R[j + 1] for j in range(3))
+        if not self.h.size:
+            return J
+        L, R = self._sides(P)
+        m = self.h.size
+        Jk = np.zeros((m, 6, 3 * n))
+        for side, mats in ((0, self.RL), (1, self.RR)):
+            for j in range(2):
+                for c in range(3):
+                    dd = [[x.astype(complex) for x in L], [x.astype(complex) for x in R]]
+                    dd[side][j][:, c] += 1j * h
+                    g = _jump_terms(dd[0], dd[1], self.h).imag / h  # (m, 6)
+                    Jk[:, :, c * n:(c + 1) * n] += g[:, :, None] * mats[j][:, None, :]
+        return np.concatenate([J, Jk.reshape(6 * m, 3 * n)])
 
     def length(self, P):
         """``(L, dL/dP)`` by the same quadrature."""
-        return _kernels().length(self.R[1], self.w, np.ascontiguousarray(P, float))
+        d1 = self.R[1] @ P
+        sp = np.linalg.norm(d1, axis=1)
+        g = np.concatenate([self.R[1].T @ (self.w * d1[:, c] / sp) for c in range(3)])
+        return float(self.w @ sp), g
 
 
 def _perp(d):
@@ -213,7 +314,6 @@ class _Rows:
                 self.targets.append(float(x[c]))
         self.A0 = np.array(rows).reshape(-1, 3 * n)
         self.targets = np.array(self.targets)
-        self._target = np.nan if length is None else float(length)
 
     def _unit(self, i, c):
         r = np.zeros(3 * self.n)
@@ -221,35 +321,50 @@ class _Rows:
         return r
 
     def at(self, P):
-        return _kernels().rows_at(self.A0, self.targets, self._target, self.F.R[1], self.F.w,
-                               np.ascontiguousarray(P, float))
+        z = P.T.ravel()
+        A, b = self.A0, self.targets - self.A0 @ z
+        if self.length is not None:
+            L, g = self.F.length(P)
+            A, b = np.vstack([A, g]), np.append(b, self.length - L)
+        return A, b
 
     def restore(self, P, rounds: int = 3):
         """Smoothest corrections making the (nonlinear) rows exact again."""
-        F = self.F
-        return _kernels().restore(self.A0, self.targets, self._target, F.R[1], F.w, F.Kinv,
-                               np.ascontiguousarray(P, float), rounds)
+        for _ in range(rounds):
+            A, b = self.at(P)
+            if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
+                break
+            P = P + self.F.smooth(A, b).reshape(3, self.n).T
+        return P
 
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
     in turn (a generator: the caller usually takes the first), or ``None`` if the
     residual is not finite."""
-    r, J = F.linearise(P)
+    n = F.n
+    with np.errstate(all="ignore"):
+        r, J = F.residual(P), F.jacobian(P)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
         return None
     A, b = rows.at(P)
     d0 = F.smooth(A, b)  # particular: the rows exact (linearised), smoothest
     Q, _ = np.linalg.qr(A.T, mode="complete")
-    Z = np.ascontiguousarray(Q[:, np.linalg.matrix_rank(A):])  # null space of the rows
-    H, g, KZ, Kd0, scale = _kernels().reduce_step(r, J, d0, Z, F.K)
+    Z = Q[:, np.linalg.matrix_rank(A):]  # null space of the rows
+    JZ = J @ Z
+    H = JZ.T @ JZ
+    g = JZ.T @ (r + J @ d0)
+    KZ = Z.T @ F.Kfull @ Z
+    Kd0 = Z.T @ (F.Kfull @ d0)
+    scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
 
     def damped():
         for lam_k in lam:
             try:
-                yield lam_k, _kernels().damped_step(P, d0, Z, H, g, KZ, Kd0, lam_k * scale)
+                y = np.linalg.solve(H + lam_k * scale * KZ, -g - lam_k * scale * Kd0)
             except np.linalg.LinAlgError:
                 continue
+            yield lam_k, P + (d0 + Z @ y).reshape(3, n).T
     return damped()
 
 
