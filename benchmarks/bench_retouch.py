@@ -51,25 +51,18 @@ def replay(calls_file: str, tree: str | None, out: str | None) -> int:
         import _peers  # noqa: F401
     from wireframe_fair.pipeline import retouch
     from wireframe_fair.quality import metrics as M
+    from threadpoolctl import threadpool_limits
     from wireframe_fair.quality.tube import distances
 
     with open(calls_file, "rb") as f:
         calls = pickle.load(f)
     rows, cpu = [], 0.0
-    for curve, ends, dirs, ref, tol, kw in calls:
-        t0 = time.process_time()
-        out_curve = retouch.retouch(curve, ends, dirs, lambda c, u, ref=ref: distances(c, ref, u),
-                                    tol, **kw)
-        dt = time.process_time() - t0
-        cpu += dt
-        f_in = M.curve_metrics(curve).curvature_variation
-        if out_curve is None:
-            rows.append({"cpu": dt, "F": None, "F_in": f_in, "less_fair": None})
-            continue
-        m = M.curve_metrics(out_curve)
-        ref_m = kw.get("reference")
-        rows.append({"cpu": dt, "F": m.curvature_variation, "F_in": f_in,
-                     "less_fair": bool(ref_m is not None and M.less_fair(m, ref_m))})
+    # one BLAS thread, as in a run (``fairing.BLAS_THREADS``): unlimited threads on these
+    # tiny systems doubled the replay's time on 2 cores
+    with threadpool_limits(limits=1, user_api="blas"):
+        for curve, ends, dirs, ref, tol, kw in calls:
+            rows.append(_replay_one(retouch, M, distances, curve, ends, dirs, ref, tol, kw))
+            cpu += rows[-1]["cpu"]
     got = [r for r in rows if r["F"] is not None]
     print(f"{retouch.__file__}: {len(calls)} calls, {cpu:.2f} s CPU, {len(got)} retouched, "
           f"{sum(r['less_fair'] for r in got)} of them less fair than their input")
@@ -77,6 +70,22 @@ def replay(calls_file: str, tree: str | None, out: str | None) -> int:
         with open(out, "w") as f:
             json.dump({"module": retouch.__file__, "cpu": cpu, "calls": rows}, f)
     return 0
+
+
+def _replay_one(retouch, M, distances, curve, ends, dirs, ref, tol, kw) -> dict:
+    """One recorded call: its CPU seconds, the result's ``int (dk/ds)^2 ds`` and the
+    input's, and whether the result is less fair than its input."""
+    t0 = time.process_time()
+    out_curve = retouch.retouch(curve, ends, dirs, lambda c, u, ref=ref: distances(c, ref, u),
+                                tol, **kw)
+    dt = time.process_time() - t0
+    f_in = M.curve_metrics(curve).curvature_variation
+    if out_curve is None:
+        return {"cpu": dt, "F": None, "F_in": f_in, "less_fair": None}
+    m = M.curve_metrics(out_curve)
+    ref_m = kw.get("reference")
+    return {"cpu": dt, "F": m.curvature_variation, "F_in": f_in,
+            "less_fair": bool(ref_m is not None and M.less_fair(m, ref_m))}
 
 
 def compare(a: str, b: str) -> int:
