@@ -12,7 +12,7 @@ files, and every file whose acceptance is worse than the base's.
 
 ``--write`` replaces ``## Fairing A/B`` in ``docs/performance.md``.
 
-    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--write] [--json out.json]
+    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--file occt/x.stp ...] [--write] [--json out.json]
 """
 
 from __future__ import annotations
@@ -185,6 +185,7 @@ def main(argv=None) -> int:
     ap.add_argument("--category", action="append", help="MANIFEST category (repeatable)")
     ap.add_argument("--limit", type=int, help="only the N smallest files")
     ap.add_argument("--max-kb", type=float, help="skip larger files")
+    ap.add_argument("--file", action="append", help="only this corpus file (its path as in MANIFEST.csv; repeatable)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per file and tree")
     ap.add_argument("--write", action="store_true", help="update docs/performance.md")
     ap.add_argument("--json", type=Path, help="also write every file's results here")
@@ -192,6 +193,11 @@ def main(argv=None) -> int:
     base = subprocess.run(["git", "-C", str(args.base), "rev-parse", "--short", "HEAD"],
                           capture_output=True, text=True).stdout.strip() or str(args.base)
     rows = corpus_rows(args.category, args.limit, args.max_kb)
+    if args.file:
+        rows = [r for r in rows if r["file"] in args.file]
+        missing = set(args.file) - {r["file"] for r in rows}
+        if missing:
+            ap.error(f"not in MANIFEST.csv: {', '.join(sorted(missing))}")
     load0, results = loadavg(), []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         for row in rows:

@@ -140,6 +140,73 @@ def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
     assert M.max_deviation(out, arc) <= 1e-4 * tol
 
 
+def _quintic_arc(r, sweep):
+    """A single-span quintic (no interior knot) through a circular arc of radius ``r`` and
+    ``sweep`` radians, its poles by least squares with the ends and end tangents held:
+    a near-arc as exporters write one, fair but not exact."""
+    from math import comb
+
+    a = np.linspace(0.0, sweep, 81)
+    pts = np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], axis=1)
+    u = a / sweep
+    B = np.stack([comb(5, i) * u**i * (1 - u) ** (5 - i) for i in range(6)], axis=1)
+    leg = r * sweep / 5
+    P = np.zeros((6, 3))
+    P[0], P[5] = pts[0], pts[-1]
+    P[1], P[4] = pts[0] + leg * np.array([0, 1, 0]), pts[-1] - leg * np.array([-np.sin(sweep), np.cos(sweep), 0])
+    rhs = pts - B[:, [0, 1, 4, 5]] @ P[[0, 1, 4, 5]]
+    P[2:4] = np.linalg.lstsq(B[:, 2:4], rhs, rcond=None)[0]
+    return NurbsData(5, np.r_[[0.0] * 6, [1.0] * 6], P, None)
+
+
+def _forced_case(curve, turn_deg, r):
+    """Ends turned ``turn_deg``: the targets, the tube, and a cubic state meeting them."""
+    m_in = M.curve_metrics(curve)
+    ends, dirs = _targets(curve, turn_deg, 0.0)
+    ref = reference(curve)
+    leg = 0.55 * r
+    state = NurbsData(3, np.r_[[0.0] * 4, [1.0] * 4],
+                      np.array([ends[0], ends[0] + leg * dirs[0], ends[1] + leg * dirs[1], ends[1]]), None)
+    return m_in, ends, dirs, (lambda c, u: distances(c, ref, u)), M.curve_metrics(state)
+
+
+def test_a_forced_c2_curve_gets_the_fairest_retouch_no_less_fair_than_its_state():
+    """A single-span near-arc whose ends are turned 5 deg with its length held: no curve of
+    its space is as fair as it (it is forced), so against the input alone there is no
+    result. Given the metrics of a state meeting the same rows with a wiggle (as a flow's
+    state can end), the retouch returns the fairest of its results that is no less fair
+    than that state, every row exact: before, the state stayed."""
+    arc = _quintic_arc(3.75, np.pi / 2)
+    assert R.c2_inside(arc)
+    m_in, ends, dirs, dist, _ = _forced_case(arc, 5.0, 3.75)
+    kw = dict(length=m_in.length, reference=m_in)
+    assert R.retouch(arc, ends, dirs, dist, 0.35, **kw) is None
+    rows = R._Rows(arc, R._Variation(arc), ends, dirs, m_in.length, [])
+    wiggle = 0.1 * np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1], [0, 0, -1], [0, 0, 0], [0, 0, 0.0]])
+    m_state = M.curve_metrics(R._with_poles(arc, rows.restore(arc.poles + wiggle, 6)))
+    out = R.retouch(arc, ends, dirs, dist, 0.35, fallback=m_state, **kw)
+    assert out is not None and out.degree == 5
+    m_out = M.curve_metrics(out)
+    assert M.less_fair(m_out, m_in) and not M.less_fair(m_out, m_state)
+    assert m_out.curvature_variation < 0.5 * m_state.curvature_variation
+    assert np.abs(out.end_points() - ends).max() <= 1e-12 * 3.75
+    t = out.end_tangents()
+    assert M.tangent_angle_deg(t[0], dirs[0]) <= 1e-9 and M.tangent_angle_deg(-t[1], dirs[1]) <= 1e-9
+    assert abs(m_out.length - m_in.length) <= 1e-11 * m_in.length
+
+
+def test_a_forced_curve_with_a_c1_knot_gets_no_fallback():
+    """Two quarter arcs meeting at a C1 knot: there the minimised ``F`` can drop by a
+    curvature jump that ``int (dk/ds)^2 ds`` does not see (on tough_second_order.stp such
+    results measured below their planar bound), so a forced curve of that space keeps
+    the run's state rather than such a retouch."""
+    arc = _half_circle(3.75, 0.0)
+    assert not R.c2_inside(arc)
+    m_in, ends, dirs, dist, m_state = _forced_case(arc, 2.0, 3.75 * 4 / 3)
+    kw = dict(length=m_in.length, reference=m_in)
+    assert R.retouch(arc, ends, dirs, dist, 0.35, fallback=m_state, **kw) is None
+
+
 def test_retouch_refuses_more_rows_than_the_poles_can_take():
     arc = _half_circle(3.75, 0.0)
     m_in = M.curve_metrics(arc)
