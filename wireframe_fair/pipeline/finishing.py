@@ -97,7 +97,7 @@ def retouch_less_fair(state):
         out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
                               lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
                               length=p.length_in if hold else None, fixed=fixed,
-                              reference=p.metrics_in, fallback=curve_metrics(p.curve))
+                              reference=p.metrics_in)
         if out is not None:
             p.retouched, p.fixed_in = out, fixed
 

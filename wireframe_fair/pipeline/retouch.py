@@ -53,7 +53,7 @@ import numpy as np
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
 
-__all__ = ["retouch", "retouchable", "c2_inside", "dense_params", "MAX_POLES"]
+__all__ = ["retouch", "retouchable", "dense_params", "MAX_POLES"]
 
 #: curves with more poles are not retouched (dense Jacobian: 3 n columns)
 MAX_POLES = 160
@@ -425,13 +425,6 @@ def _with_poles(curve: NurbsData, poles) -> NurbsData:
                      curve.domain)
 
 
-def c2_inside(curve: NurbsData) -> bool:
-    """No interior knot where the curve is less than C2 in its parameter (multiplicity
-    below ``degree - 1``): the retouch's objective then has no jump terms."""
-    k, t = curve.degree, curve.knots
-    return all(np.count_nonzero(t == x) < k - 1 for x in curve.breakpoints()[1:-1])
-
-
 def retouchable(curve: NurbsData) -> bool:
     """Clamped at both ends over its whole knot range (the end points are the end poles,
     the end tangents the first legs), with few enough poles."""
@@ -441,7 +434,7 @@ def retouchable(curve: NurbsData) -> bool:
 
 
 def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, fixed=(),
-            reference=None, fallback=None):
+            reference=None):
     """``curve`` moved to meet ``ends`` (2, 3), ``dirs`` (outgoing unit directions at the
     two ends, ``None`` for a free end), ``length`` (``None``: free) and ``fixed``
     (``[(u, point)]`` in ``curve``'s parameter) exactly, as fair as its space allows and
@@ -449,20 +442,13 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
 
     ``reference``: input metrics (:class:`metrics.CurveMetrics`); when given, a result
     that is less fair than them (``metrics.less_fair``) is not returned, and a curve with
-    few poles gets a second try with every span split into ``REFINE`` (exact).
-
-    ``fallback``: metrics of the curve's current state; when no result is as fair as
-    ``reference`` (the joins force the curve to be less fair than its input), the
-    fairest result no less fair than ``fallback`` is returned instead, or ``None``. Only
-    from a space with no knot below C2: there the minimised ``F`` is the whole measure,
-    while at a C1 knot a lower ``F`` can be bought with a curvature jump it does not see."""
+    few poles gets a second try with every span split into ``REFINE`` (exact)."""
     if not retouchable(curve):
         return None
     tries = [curve]
     spans = curve.breakpoints().size - 1
     if reference is not None and curve.n_poles + (REFINE - 1) * spans <= MAX_REFINED_POLES:
         tries.append(insert_knots(curve, REFINE))
-    best, best_f = None, np.inf
     for c in tries:  # knot insertion keeps the parametrisation: ``fixed`` holds for both
         rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
         if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
@@ -472,16 +458,10 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
         for cap in caps:
-            states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap)
-            out = _pick(states, reference)
+            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
             if out is not None and _exact(out, ends, dirs, length, fixed):
                 return out
-            alt = _pick(states, fallback) if fallback is not None and c2_inside(c) else None
-            if alt is not None and _exact(alt, ends, dirs, length, fixed):
-                f = M.curve_metrics(alt).curvature_variation
-                if f < best_f:
-                    best, best_f = alt, f
-    return best
+    return None
 
 
 def _exact(curve: NurbsData, ends, dirs, length, fixed) -> bool:
