@@ -140,6 +140,32 @@ def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
     assert M.max_deviation(out, arc) <= 1e-4 * tol
 
 
+def test_a_planar_input_is_retouched_in_its_plane():
+    """The half circle in z = 0 with end directions tilted 0.5 deg out of its plane (joins
+    G1 to neighbours that leave it within the tolerance): unconstrained, the retouch
+    spreads the tilt over its inner poles and the curve leaves its plane; given the
+    plane's normal, the poles between the end legs stay in it exactly, and every row
+    still holds."""
+    arc = insert_knots(_half_circle(3.75, 0.0), 4)  # 11 poles: room for the plane's rows
+    m_in = M.curve_metrics(arc)
+    ends, dirs = _targets(arc, 1.0, 0.0)
+    tilt = np.radians(0.5)
+    dirs = [np.array([d[0] * np.cos(tilt), d[1] * np.cos(tilt), np.sin(tilt)]) for d in dirs]
+    ref = reference(arc)
+    dist = lambda c, u: distances(c, ref, u)  # noqa: E731
+    kw = dict(length=m_in.length, reference=None)
+    free = R.retouch(arc, ends, dirs, dist, 0.35, **kw)
+    held = R.retouch(arc, ends, dirs, dist, 0.35, normal=np.array([0, 0, 1.0]), **kw)
+    assert free is not None and held is not None
+    n = held.n_poles
+    assert np.abs(free.poles[2:n - 2, 2]).max() > 1e-4  # it left the plane
+    assert np.abs(held.poles[2:n - 2, 2]).max() <= 1e-14
+    assert np.abs(held.end_points() - ends).max() <= 1e-12 * 3.75
+    t = held.end_tangents()
+    assert M.tangent_angle_deg(t[0], dirs[0]) <= 1e-9 and M.tangent_angle_deg(-t[1], dirs[1]) <= 1e-9
+    assert abs(M.length(held) - m_in.length) <= 1e-11 * m_in.length
+
+
 def test_retouch_refuses_more_rows_than_the_poles_can_take():
     arc = _half_circle(3.75, 0.0)
     m_in = M.curve_metrics(arc)

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..constraints import projection
 from ..curves.nurbs import NurbsData
+from ..quality.fairness_bound import PLANE_FRACTION, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import deviation, distances
 from . import retouch
@@ -72,7 +73,8 @@ def retouch_less_fair(state):
     itself, retouched (:mod:`.retouch`: its own poles moved, degree, knots and
     weights kept) to meet what the final state meets -- the same end points, the
     same end directions (so its joins stay exactly as G1 as they are), its fixed
-    points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube.
+    points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube; a
+    planar input (within ``PLANE_FRACTION`` of the tolerance) stays in its plane.
     Used when it is no less fair than the input; else the curve stays as it is (and
     is reported less fair)."""
     for i, p in state.plans.items():
@@ -94,10 +96,12 @@ def retouch_less_fair(state):
             dirs.append(outgoing(p.curve, e) if held else None)
         fixed = [(foot(g, x), x) for _, x in p.fixed]
         hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
+        frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
         out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
                               lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
                               length=p.length_in if hold else None, fixed=fixed,
-                              reference=p.metrics_in)
+                              reference=p.metrics_in,
+                              normal=None if frame is None else np.cross(frame[1], frame[2]))
         if out is not None:
             p.retouched, p.fixed_in = out, fixed
 

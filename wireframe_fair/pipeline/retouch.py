@@ -287,7 +287,7 @@ def _perp(d):
 class _Rows:
     """Constraint rows ``A d = b`` on the poles (coordinate-major) at a state ``P``."""
 
-    def __init__(self, curve: NurbsData, F: _Variation, ends, dirs, length, fixed):
+    def __init__(self, curve: NurbsData, F: _Variation, ends, dirs, length, fixed, normal=None):
         n = curve.n_poles
         self.n, self.F, self.length = n, F, length
         rows, self.targets = [], []
@@ -312,6 +312,12 @@ class _Rows:
                 r[c * n:(c + 1) * n] = R0
                 rows.append(r)
                 self.targets.append(float(x[c]))
+        if normal is not None:  # a planar input stays in its plane: the poles between
+            for i in range(2, n - 2):  # the end legs move only within it
+                r = np.zeros(3 * n)
+                r[[c * n + i for c in range(3)]] = normal
+                rows.append(r)
+                self.targets.append(float(normal @ curve.poles[i]))
         self.A0 = np.array(rows).reshape(-1, 3 * n)
         self.targets = np.array(self.targets)
 
@@ -373,11 +379,11 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
 
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
-              max_extrema: int | None = None) -> list:
+              max_extrema: int | None = None, normal=None) -> list:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
     ``max_extrema`` curvature extrema), in order."""
     F = _Variation(curve)
-    rows = _Rows(curve, F, ends, dirs, length, fixed)
+    rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
     room = TUBE * tol - distance(curve, dense_params(curve))
@@ -434,7 +440,7 @@ def retouchable(curve: NurbsData) -> bool:
 
 
 def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, fixed=(),
-            reference=None):
+            reference=None, normal=None):
     """``curve`` moved to meet ``ends`` (2, 3), ``dirs`` (outgoing unit directions at the
     two ends, ``None`` for a free end), ``length`` (``None``: free) and ``fixed``
     (``[(u, point)]`` in ``curve``'s parameter) exactly, as fair as its space allows and
@@ -442,7 +448,11 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
 
     ``reference``: input metrics (:class:`metrics.CurveMetrics`); when given, a result
     that is less fair than them (``metrics.less_fair``) is not returned, and a curve with
-    few poles gets a second try with every span split into ``REFINE`` (exact)."""
+    few poles gets a second try with every span split into ``REFINE`` (exact).
+
+    ``normal``: the unit normal of a planar input's plane; the poles between the two end
+    legs then move only within it, so the result is as planar as the input (its end legs
+    follow ``dirs``)."""
     if not retouchable(curve):
         return None
     tries = [curve]
@@ -451,6 +461,7 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         tries.append(insert_knots(curve, REFINE))
     for c in tries:  # knot insertion keeps the parametrisation: ``fixed`` holds for both
         rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
+        rows += 0 if normal is None else max(c.n_poles - 4, 0)
         if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
             continue
         # first the plain minimisation, then one whose steps may not add curvature
@@ -458,7 +469,7 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
         for cap in caps:
-            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap), reference)
+            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal), reference)
             if out is not None and _exact(out, ends, dirs, length, fixed):
                 return out
     return None
