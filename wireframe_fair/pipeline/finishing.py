@@ -74,7 +74,8 @@ def retouch_less_fair(state):
     weights kept) to meet what the final state meets -- the same end points, the
     same end directions (so its joins stay exactly as G1 as they are), its fixed
     points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube; a
-    planar input (within ``PLANE_FRACTION`` of the tolerance) stays in its plane.
+    planar input (within ``PLANE_FRACTION`` of the tolerance) in its plane where that
+    retouch is no less fair than the input, else free.
     Used when it is no less fair than the input; else the curve stays as it is (and
     is reported less fair)."""
     for i, p in state.plans.items():
@@ -97,11 +98,15 @@ def retouch_less_fair(state):
         fixed = [(foot(g, x), x) for _, x in p.fixed]
         hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
         frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
-        out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
-                              lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
-                              length=p.length_in if hold else None, fixed=fixed,
-                              reference=p.metrics_in,
-                              normal=None if frame is None else np.cross(frame[1], frame[2]))
+        # in its plane first; where that leaves no result as fair as the input, free
+        normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
+        for normal in normals:
+            out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
+                                  lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
+                                  length=p.length_in if hold else None, fixed=fixed,
+                                  reference=p.metrics_in, normal=normal)
+            if out is not None:
+                break
         if out is not None:
             p.retouched, p.fixed_in = out, fixed
 
