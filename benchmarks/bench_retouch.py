@@ -49,9 +49,10 @@ def replay(calls_file: str, tree: str | None, out: str | None) -> int:
         sys.path.insert(0, tree)
     else:
         import _peers  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
     from wireframe_fair.pipeline import retouch
     from wireframe_fair.quality import metrics as M
-    from threadpoolctl import threadpool_limits
     from wireframe_fair.quality.tube import distances
 
     with open(calls_file, "rb") as f:

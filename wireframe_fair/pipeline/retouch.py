@@ -199,9 +199,10 @@ class _Variation:
         self.K = K / max(float(np.abs(K).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
         self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
-        self.speed0 = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
+        dense = dense_params(curve)
+        self.speed0 = np.linalg.norm(curve(dense, 1), axis=1)
         # |basis| and |its derivative| at the dense parameters, for the sure bounds below
-        self.P0, self.dense_abs = curve.poles.copy(), np.abs(basis_matrices(curve, dense_params(curve), 1))
+        self.P0, self.dense_abs = curve.poles.copy(), np.abs(basis_matrices(curve, dense, 1))
         self.jumps0 = _jump_terms(*self._sides(curve.poles), self.h) if self.h.size else None
 
     def regular(self, curve) -> bool:
