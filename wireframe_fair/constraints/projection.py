@@ -115,11 +115,17 @@ def project_once(state, iterations: int):
     active = [i for i in state.plans if not state.plans[i].kept]
     if not active:
         return
-    W = None
+    W, last = None, None
     for _ in range(iterations):
         layout, rows, C, z, r = exact_residual(state, active)
+        if last is not None and not np.all(np.isfinite(r)):
+            # an iterate collapsed a leg to a point (no tangent left): keep the one
+            for i, c in last.items():  # before it; :func:`project` sees the collapse
+                state.plans[i].curve = c  # and spreads the correction
+            return
         if not r.size or np.max(np.abs(r)) <= 1e-15 * max(state.diag, 1.0):
             break  # nothing to hold (free ends, length free) or already exact
+        last = {i: state.plans[i].curve for i in active}
         import scipy.sparse as sp
         import scipy.sparse.linalg as spla
 
