@@ -48,10 +48,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 
 from ..curves.bspline import BSplineCurve, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
+from .lsq import held_ends, normal_equations
 
 __all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
 
@@ -193,10 +193,7 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
     """Step 4 of the module doc: least squares of the samples ``X`` (optionally
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve, ``rounds`` times."""
-    import scipy.sparse.linalg as spla
-
     a, b = curve.domain
-    n = curve.n_control
     for _ in range(rounds):
         u = foot_params(curve, X)
         for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
@@ -205,16 +202,9 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
             f = np.einsum("ij,ij->i", r, d1)
             fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
             u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
-        B = curve.basis_matrix(u).tocsc()
-        BW = B.T if weights is None else B.T @ sp.diags(weights)
-        H = (BW @ B).tocsc()
-        P = curve.control.copy()
-        rhs = BW @ X - H[:, [0, n - 1]] @ P[[0, n - 1]]
-        free = np.arange(1, n - 1)
-        sol = spla.spsolve(H[free][:, free].tocsc(), rhs[free])
-        if not np.all(np.isfinite(sol)):
+        P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
+        if P is None:
             return curve
-        P[free] = sol.reshape(-1, 3)
         curve = curve.with_control(P)
     return curve
 

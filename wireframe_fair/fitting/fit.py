@@ -34,6 +34,7 @@ from ..errors import FairingFailed, UsageError
 from ..model.graph import end_directions
 from ..model.wireframe import Wireframe
 from ..tolerances import TOL
+from . import lsq
 
 __all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact",
            "outside_tolerance", "clamp_to_domain"]
@@ -246,6 +247,14 @@ def _solve(pb: _Problem, knots: np.ndarray, s: np.ndarray, X: np.ndarray):
     k = pb.degree
     n = knots.size - k - 1
     tmpl = BSplineCurve.construct_fast(knots, np.zeros((n, 3)), k, False)
+    if pb.fixed_s.size == 0:  # the end rules alone: banded normal equations
+        out = lsq.end_legs(lsq.normal_equations(tmpl, s, X), (pb.ends - pb.center) / pb.scale,
+                           pb.tangents)
+        if out is None:
+            return None
+        P, alpha, beta = out
+        y = np.concatenate([[alpha, beta], P[2:n - 2].T.ravel()])
+        return _expand(pb, n, y), alpha, beta
     dense = n <= DENSE_MAX
     A = tmpl.basis_matrix(s)
     T, g0 = _expander(n, pb.tangents, pb.ends, pb.center, pb.scale)
