@@ -37,11 +37,13 @@ __all__ = ["JOBS", "get_job", "available_jobs", "fair_job", "convert_job",
 
 
 def fair_job(input_path, output_path, options, *, report_path=None, plots_dir=None) -> dict:
-    """Fair one file with :func:`wireframe_fair.pipeline.fair_file.fair_file`."""
+    """Fair one file with :func:`wireframe_fair.pipeline.fair_file.fair_file`, in this
+    process alone (the batch spreads files over the cores, and a batch worker may not
+    start processes of its own)."""
     from ..pipeline.fair_file import fair_file
 
     report = fair_file(input_path, output_path, dict(options), report_path=report_path,
-                       plots_dir=plots_dir)
+                       plots_dir=plots_dir, workers=1)
     _ensure_report(report, report_path)
     return report
 

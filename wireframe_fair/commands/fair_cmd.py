@@ -103,7 +103,20 @@ def add_parser(sub):
                           "(also the TOML key glb)")
     out.add_argument("--json", action="store_true", help="print the report summary as JSON")
     out.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--workers", type=_workers, metavar="N",
+                   help="processes for independent per-curve work (default: the usable cores, "
+                        "at most 8; 1: this process only); the result does not depend on it")
     return p
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
 
 
 def run(args) -> int:
@@ -118,7 +131,7 @@ def run(args) -> int:
     progress = None if args.quiet or args.json or not sys.stderr.isatty() else _progress
     report = fair_file(args.input, args.output, opts, report_path=args.report,
                        plots_dir=args.plots, html_path=args.html, glb_path=args.glb,
-                       progress=progress)
+                       progress=progress, workers=args.workers)
     if progress:
         print(file=sys.stderr)
     if args.json:

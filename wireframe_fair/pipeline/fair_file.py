@@ -39,9 +39,10 @@ HELD_ROUNDS = 3
 
 def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
               report_path=None, plots_dir=None, html_path=None, glb_path=None,
-              progress=None) -> dict:
+              progress=None, workers: int | None = None) -> dict:
     """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
-    ``glb_path`` (default ``options.glb``) also writes the 3-D scene as binary glTF.
+    ``glb_path`` (default ``options.glb``) also writes the 3-D scene as binary glTF;
+    ``workers`` as in :func:`.fairing.fair`.
 
     The reported deviation of every curve is measured by dense sampling of the curve as
     re-read from the WRITTEN file against the input curve; a curve outside the tolerance
@@ -57,7 +58,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
     t1 = _time.perf_counter()
     held: dict = {}
     for _ in range(HELD_ROUNDS):
-        res = fair(wf, opt, progress=progress, held=held)
+        res = fair(wf, opt, progress=progress, held=held, workers=workers)
         t2 = _time.perf_counter()
         vr = write_step(res.wireframe, output_path)
         t3 = _time.perf_counter()

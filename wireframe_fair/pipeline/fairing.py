@@ -31,6 +31,7 @@ from . import finishing, stages
 from .joins import join_outcomes
 from .options import FairOptions
 from .run_state import RunState
+from .workers import default_workers
 
 __all__ = ["FairResult", "fair", "BLAS_THREADS"]
 
@@ -65,11 +66,13 @@ class FairResult:
 
 
 def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
-         held: dict | None = None) -> FairResult:
+         held: dict | None = None, workers: int | None = None) -> FairResult:
     """Fair ``wireframe`` (a :class:`Wireframe`, or build123d / cadquery shapes).
 
     ``held``: curve index -> reason, curves kept as their input (their joins made exact
     to them), as :func:`fair_file` does with a curve whose faired state left the tube.
+    ``workers``: processes for independent per-curve work (default: the usable cores,
+    at most 8; 1 keeps everything in this process); the result does not depend on it.
     Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
     (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
     if not isinstance(wireframe, Wireframe):
@@ -79,7 +82,7 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
     with _blas_controller().limit(limits=BLAS_THREADS, user_api="blas"):
-        state = RunState(wireframe, opt, held)
+        state = RunState(wireframe, opt, held, default_workers() if workers is None else workers)
         out, curves, info = finishing.finish(state, *stages.run(state, progress))
     joins = join_outcomes(state.graph, wireframe, out, state.partner, state.targets, state.end_targets)
     info["options"] = opt.to_dict()

@@ -17,8 +17,10 @@ from . import retouch
 from .options import LengthMode
 from .run_state import outgoing
 from .starting import foot
+from .workers import map_jobs
 
-__all__ = ["finish", "no_less_fair", "retouch_less_fair", "CurveOutcome", "HISTORY_TRIED"]
+__all__ = ["finish", "no_less_fair", "retouch_less_fair", "run_retouch", "RetouchJob", "CurveOutcome",
+           "HISTORY_TRIED"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,38 +79,73 @@ def retouch_less_fair(state):
     planar input (within ``PLANE_FRACTION`` of the tolerance) in its plane where that
     retouch is no less fair than the input, else free.
     Used when it is no less fair than the input; else the curve stays as it is (and
-    is reported less fair)."""
-    for i, p in state.plans.items():
-        if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
-            continue
-        g = state.wf.curves[i].geometry
-        if not retouch.retouchable(g):
-            continue
-        dirs = []
-        for e in (0, 1):
-            v = int(state.graph.curve_ends[i, e])
-            mate = state.partner.get((i, e))
-            if mate is not None and state.boundary(mate[0]):
-                # the partner is exact boundary data: continue its tangent, not the
-                # final state's (whose G1 row may not have closed at a micro-hooked edge)
-                dirs.append(-state.fixed_outgoing(*mate))
-                continue
-            held = mate is not None or state.graph.valence[v] > 1
-            dirs.append(outgoing(p.curve, e) if held else None)
-        fixed = [(foot(g, x), x) for _, x in p.fixed]
-        hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
-        frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
-        # in its plane first; where that leaves no result as fair as the input, free
-        normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
-        for normal in normals:
-            out = retouch.retouch(g, p.curve.control[[0, -1]], dirs,
-                                  lambda c, u, ref=p.ref: distances(c, ref, u), state.tol,
-                                  length=p.length_in if hold else None, fixed=fixed,
-                                  reference=p.metrics_in, normal=normal)
-            if out is not None:
-                break
+    is reported less fair). The curves' retouches are independent: with many of them
+    they run in ``state.workers`` processes (:mod:`.workers`), with the same results."""
+    jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
+    for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers, cost=_poles)):
         if out is not None:
-            p.retouched, p.fixed_in = out, fixed
+            p = state.plans[job.index]
+            p.retouched, p.fixed_in = out, list(job.fixed)
+
+
+@dataclass(frozen=True, eq=False)
+class RetouchJob:
+    """One less-fair curve's retouch (:func:`run_retouch`): its input, the end points,
+    directions, fixed points and length the final state meets, its tube (reference
+    polyline and tolerance), its input's metrics, and the planes to try (``None``: free)."""
+
+    index: int
+    curve: NurbsData
+    ends: np.ndarray
+    dirs: tuple
+    fixed: tuple
+    length: float | None
+    ref: tuple
+    tol: float
+    reference: object
+    normals: tuple
+
+
+def run_retouch(job: RetouchJob):
+    """The first retouch of ``job`` that succeeds, plane by plane, or ``None``."""
+    for normal in job.normals:
+        out = retouch.retouch(job.curve, job.ends, list(job.dirs),
+                              lambda c, u, ref=job.ref: distances(c, ref, u), job.tol,
+                              length=job.length, fixed=list(job.fixed),
+                              reference=job.reference, normal=normal)
+        if out is not None:
+            return out
+    return None
+
+
+def _poles(job: RetouchJob) -> int:
+    return job.curve.n_poles
+
+
+def _retouch_job(state, i, p) -> RetouchJob | None:
+    if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+        return None
+    g = state.wf.curves[i].geometry
+    if not retouch.retouchable(g):
+        return None
+    dirs = []
+    for e in (0, 1):
+        v = int(state.graph.curve_ends[i, e])
+        mate = state.partner.get((i, e))
+        if mate is not None and state.boundary(mate[0]):
+            # the partner is exact boundary data: continue its tangent, not the
+            # final state's (whose G1 row may not have closed at a micro-hooked edge)
+            dirs.append(-state.fixed_outgoing(*mate))
+            continue
+        held = mate is not None or state.graph.valence[v] > 1
+        dirs.append(outgoing(p.curve, e) if held else None)
+    fixed = [(foot(g, x), x) for _, x in p.fixed]
+    hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
+    frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
+    # in its plane first; where that leaves no result as fair as the input, free
+    normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
+    return RetouchJob(i, g, p.curve.control[[0, -1]], tuple(dirs), tuple(fixed),
+                      p.length_in if hold else None, p.ref, state.tol, p.metrics_in, tuple(normals))
 
 
 def finish(state, steps, t, steady, message):
@@ -169,7 +206,7 @@ def finish(state, steps, t, steady, message):
     run = dict(flow=state.flow.paper_id, flow_name=state.flow.name, time=t, steps=steps,
                stage_steps=list(state.stage_steps), smallest_step=float(state.smallest_step),
                steady=bool(steady), message=message, tolerance=state.tol,
-               fit_tolerance=state.fit_tol, unit=state.wf.unit,
+               fit_tolerance=state.fit_tol, unit=state.wf.unit, workers=state.workers,
                frozen=sum(1 for p in state.plans.values() if p.frozen),
                reverted=state.reverted,
                kept_input=sum(1 for p in state.plans.values() if p.kept),

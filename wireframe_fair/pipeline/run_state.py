@@ -9,15 +9,13 @@ import numpy as np
 
 from ..curves.bspline import BSplineCurve
 from ..errors import FairingFailed, UsageError
-from ..fitting import denoise
 from ..flows import get_flow
 from ..model import join_targets
 from ..model.graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
-from ..quality.metrics import curve_metrics, length
-from ..quality.tube import reference
-from .options import Denoise, FairOptions, G1Mode, LengthMode, Only
-from .starting import Plan, assign_fix_points, start_denoised, start_fit
+from .options import FairOptions, G1Mode, LengthMode, Only
+from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
+from .workers import map_jobs
 
 __all__ = ["RunState", "end_indices", "outgoing", "FREEFORM_KINDS", "KEEP_G1_DEG"]
 
@@ -27,6 +25,10 @@ FREEFORM_KINDS = ("bspline", "other")
 #: acceptance bound itself (:data:`.acceptance.BOUNDS`), since a kept curve is written
 #: back to 16 digits and reads back at its input angle (docs/fairing.md)
 KEEP_G1_DEG = 1e-6
+
+
+def _poles(job) -> int:
+    return job.rec.geometry.n_poles
 
 
 def end_indices(n: int):
@@ -45,10 +47,12 @@ def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
 class RunState:
     """One run's curves, joins and targets (see the module's docstring)."""
 
-    def __init__(self, wf: Wireframe, options: FairOptions, held: dict | None = None):
+    def __init__(self, wf: Wireframe, options: FairOptions, held: dict | None = None,
+                 workers: int = 1):
         """``held``: curve index -> why it is kept as its input (boundary data), for
-        curves whose faired state left the tolerance tube in an earlier run."""
-        self.wf, self.opt = wf, options
+        curves whose faired state left the tolerance tube in an earlier run;
+        ``workers``: processes for independent per-curve work (:mod:`.workers`)."""
+        self.wf, self.opt, self.workers = wf, options, int(workers)
         self.held = dict(held or {})
         self.flow = get_flow(options.flow)
         self.graph = build_graph(wf, angle_deg=options.angle)
@@ -78,38 +82,21 @@ class RunState:
         self.plans = {}
         #: curve index -> why no fit matched it: kept exactly as read, as boundary data
         self.kept_exact = {}
-        for i in self.faired:
-            if i in self.held:
-                continue
-            rec = wf.curves[i]
-            fix = fixes.get(i, np.zeros((0, 3)))
-            ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), self.tol)
-            noisy = None
-            if options.denoise == Denoise.AUTO and denoise.is_noisy(rec.geometry):
-                noisy = start_denoised(rec, options, self.tol, fix, ref)
-            try:
-                curve, fixed, sigma = noisy or (*start_fit(rec, options, self.fit_tol, fix, self.tol), 0.0)
-            except FairingFailed as exc:
+        starting = [i for i in self.faired if i not in self.held]
+        jobs = [StartJob(wf.curves[i], options, self.tol, self.fit_tol, fixes.get(i, np.zeros((0, 3))),
+                         self.mode, self.band) for i in starting]
+        for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers, cost=_poles)):
+            if st.failure is not None:
                 if options.strict:
-                    raise FairingFailed(f"{exc.message} (--strict)") from exc
-                self.kept_exact[i] = exc.message.split(": ", 1)[-1]
+                    raise FairingFailed(f"{st.failure} (--strict)")
+                self.kept_exact[i] = st.failure.split(": ", 1)[-1]
                 continue
-            # the input's metrics (adaptive: the length the report measures); a denoised
-            # curve is not compared with its noise (finishing.no_less_fair), so it needs them
-            # only when its length is held: else the fixed 8-point rule per span (the exact
-            # metrics of a noisy interpolant are costly: near-cusps in every span)
-            m_in, L = None, None
-            if sigma:
-                L = length(rec.geometry, subdivide=1)
-                if self.mode != LengthMode.FREE and not self.length_allowed(curve.length(), L):
-                    # the input's length is mostly noise: holding it would put the noise back
-                    self.noisy_length_released.add(i)
-            if not sigma or (self.mode != LengthMode.FREE and i not in self.noisy_length_released):
-                m_in = curve_metrics(rec.geometry)
-                L = m_in.length
+            if st.length_released:
+                self.noisy_length_released.add(i)
+            rec, curve, L = wf.curves[i], st.curve, st.length_in
             T = (L / (2 * np.pi)) ** self.flow.order if options.steady else 1.0
-            p = Plan(i, curve, rec.geometry, fixed, L, ref, T, noise=sigma)
-            p.metrics_in = m_in
+            p = Plan(i, curve, rec.geometry, st.fixed, L, st.ref, T, noise=st.sigma)
+            p.metrics_in = st.metrics_in
             p.ctx = self.flow.prepare(curve)
             self.plans[i] = p
         self.faired = [i for i in self.faired if i not in self.kept_exact and i not in self.held]
@@ -188,8 +175,7 @@ class RunState:
     def length_allowed(self, L, L_in) -> bool:
         """Whether length ``L`` meets the length option for a curve of input length ``L_in``
         (``keep``: to 1e-9)."""
-        band = self.band if self.mode == LengthMode.BAND else 1e-9
-        return self.mode == LengthMode.FREE or abs(L - L_in) <= band * L_in
+        return length_within(self.mode, self.band, L, L_in)
 
     def names(self, indices, shown: int = 5) -> str:
         """Labels of the first ``shown`` curves of ``indices`` and how many more."""

@@ -14,11 +14,12 @@ from ..errors import FairingFailed, UsageError
 from ..fitting import denoise
 from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
-from ..quality.tube import deviation, distances
-from .options import FairOptions
+from ..quality.metrics import curve_metrics, length
+from ..quality.tube import deviation, distances, reference
+from .options import Denoise, FairOptions, LengthMode
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
-           "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
+           "StartJob", "Start", "start_curve", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
 #: fewest control points of a faired cubic (more where interior fixed points need them)
 MIN_CONTROL = 8
@@ -51,6 +52,70 @@ class Plan:
     retouched: NurbsData = None      # the input itself, retouched (:mod:`.retouch`)
     fixed_in: list = None            # fixed points in the retouched input's parameter
     ctx: dict = field(default_factory=dict)
+
+
+def length_within(mode: LengthMode, band: float, L: float, L_in: float) -> bool:
+    """Whether length ``L`` meets the length option for input length ``L_in``
+    (``keep``: to 1e-9, ``band``: within ``band`` relative, ``free``: always)."""
+    band = band if mode == LengthMode.BAND else 1e-9
+    return mode == LengthMode.FREE or abs(L - L_in) <= band * L_in
+
+
+@dataclass(frozen=True, eq=False)
+class StartJob:
+    """What one faired curve's start needs (:func:`start_curve`): the input record, the
+    options, the tolerance and the fit's, the user's fixed points on it, the length rule."""
+
+    rec: object
+    options: FairOptions
+    tol: float
+    fit_tol: float
+    fix: np.ndarray
+    mode: LengthMode
+    band: float
+
+
+@dataclass(frozen=True, eq=False)
+class Start:
+    """A faired curve's start: its tube reference, starting curve and fixed points, the
+    noise of a denoised input (0 if not), the input's metrics and length, whether a
+    noisy input's length is released, or (``failure``) why no fit matches it."""
+
+    ref: tuple = None
+    curve: BSplineCurve = None
+    fixed: list = None
+    sigma: float = 0.0
+    metrics_in: object = None
+    length_in: float = None
+    length_released: bool = False
+    failure: str = None
+
+
+def start_curve(job: StartJob) -> Start:
+    """The start of one curve (independent of every other: run in worker processes for
+    a big part)."""
+    rec, options = job.rec, job.options
+    ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), job.tol)
+    noisy = None
+    if options.denoise == Denoise.AUTO and denoise.is_noisy(rec.geometry):
+        noisy = start_denoised(rec, options, job.tol, job.fix, ref)
+    try:
+        curve, fixed, sigma = noisy or (*start_fit(rec, options, job.fit_tol, job.fix, job.tol), 0.0)
+    except FairingFailed as exc:
+        return Start(failure=exc.message)
+    # the input's metrics (adaptive: the length the report measures); a denoised
+    # curve is not compared with its noise (finishing.no_less_fair), so it needs them
+    # only when its length is held: else the fixed 8-point rule per span (the exact
+    # metrics of a noisy interpolant are costly: near-cusps in every span)
+    m_in, L, released = None, None, False
+    if sigma:
+        L = length(rec.geometry, subdivide=1)
+        # the input's length is mostly noise: holding it would put the noise back
+        released = job.mode != LengthMode.FREE and not length_within(job.mode, job.band, curve.length(), L)
+    if not sigma or (job.mode != LengthMode.FREE and not released):
+        m_in = curve_metrics(rec.geometry)
+        L = m_in.length
+    return Start(ref, curve, fixed, sigma, m_in, L, released)
 
 
 def foot(curve: NurbsData, x) -> float:
