@@ -117,7 +117,8 @@ def project_once(state, iterations: int):
         return
     W, last = None, None
     for _ in range(iterations):
-        layout, rows, C, z, r = exact_residual(state, active)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a collapsed leg: checked next
+            layout, rows, C, z, r = exact_residual(state, active)
         if last is not None and not np.all(np.isfinite(r)):
             # an iterate collapsed a leg to a point (no tangent left): keep the one
             for i, c in last.items():  # before it; :func:`project` sees the collapse
