@@ -237,17 +237,15 @@ def _expander(n: int, tangents, ends, center, scale):
     return T, g.ravel()
 
 
-#: Up to this many control points the KKT system is assembled and solved dense.
-DENSE_MAX = 0
-
-
 def _solve(pb: _Problem, knots: np.ndarray, s: np.ndarray, X: np.ndarray):
     """Constrained least squares on samples ``(s, X)`` (X scaled) for one knot vector:
-    ``(control (n, 3) in model coordinates, alpha, beta)``, ``None`` when singular."""
+    ``(control (n, 3) in model coordinates, alpha, beta)``, ``None`` when singular.
+    The end rules alone: banded normal equations (:mod:`.lsq`); with interior fixed
+    points, the KKT system of the legs' and interior unknowns and the fixed rows."""
     k = pb.degree
     n = knots.size - k - 1
     tmpl = BSplineCurve.construct_fast(knots, np.zeros((n, 3)), k, False)
-    if pb.fixed_s.size == 0:  # the end rules alone: banded normal equations
+    if pb.fixed_s.size == 0:
         out = lsq.end_legs(lsq.normal_equations(tmpl, s, X), (pb.ends - pb.center) / pb.scale,
                            pb.tangents)
         if out is None:
@@ -255,52 +253,36 @@ def _solve(pb: _Problem, knots: np.ndarray, s: np.ndarray, X: np.ndarray):
         P, alpha, beta = out
         y = np.concatenate([[alpha, beta], P[2:n - 2].T.ravel()])
         return _expand(pb, n, y), alpha, beta
-    dense = n <= DENSE_MAX
     A = tmpl.basis_matrix(s)
     T, g0 = _expander(n, pb.tangents, pb.ends, pb.center, pb.scale)
     G0 = g0.reshape(3, n).T
-    if dense:
-        A, T = A.toarray(), T.toarray()
-        H = T.T @ np.kron(np.eye(3), A.T @ A) @ T
-    else:
-        H = (T.T @ sp.kron(sp.identity(3), (A.T @ A).tocsr()) @ T).tocsc()
-    rhs = T.T @ (A.T @ (X - A @ G0)).T.ravel()
-    nf = pb.fixed_s.size
-    BT = d = None
-    if nf:
-        Bf = tmpl.basis_matrix(pb.fixed_s)
-        Bf = Bf.toarray() if dense else Bf
-        BT = (np.kron(np.eye(3), Bf) if dense else sp.kron(sp.identity(3), Bf, format="csr")) @ T
-        d = (((pb.fixed_p - pb.center) / pb.scale) - Bf @ G0).T.ravel()
-        rhs = np.concatenate([rhs, d])
-    sol = _kkt(H, BT, rhs, dense)
+    H = (T.T @ sp.kron(sp.identity(3), (A.T @ A).tocsr()) @ T).tocsc()
+    Bf = tmpl.basis_matrix(pb.fixed_s)
+    BT = sp.kron(sp.identity(3), Bf, format="csr") @ T
+    d = (((pb.fixed_p - pb.center) / pb.scale) - Bf @ G0).T.ravel()
+    rhs = np.concatenate([T.T @ (A.T @ (X - A @ G0)).T.ravel(), d])
+    sol = _kkt(H, BT, rhs)
     if sol is None:
         return None
     y = sol[: T.shape[1]]
-    if nf and np.max(np.abs(BT @ y - d)) > 1e-9:
+    if np.max(np.abs(BT @ y - d)) > 1e-9:
         return None
     return _expand(pb, n, y), y[0], y[1]
 
 
-def _kkt(H, BT, rhs, dense: bool):
-    """Solve ``[[H, BT'], [BT, 0]] z = rhs`` (``BT`` may be None) with one step of
-    iterative refinement; ``None`` when singular or not finite."""
-    if dense:
-        K = H if BT is None else np.block([[H, BT.T], [BT, np.zeros((BT.shape[0],) * 2)]])
-        solve = lambda r: np.linalg.solve(K, r)  # noqa: E731
-        err = np.linalg.LinAlgError
-    else:
-        K = H if BT is None else sp.bmat([[H, BT.T], [BT, None]], format="csc")
-        try:
-            solve = spla.splu(K).solve
-        except RuntimeError:
-            return None
-        err = RuntimeError
+def _kkt(H, BT, rhs):
+    """Solve ``[[H, BT'], [BT, 0]] z = rhs`` (sparse LU) with one step of iterative
+    refinement; ``None`` when singular or not finite."""
+    K = sp.bmat([[H, BT.T], [BT, None]], format="csc")
+    try:
+        solve = spla.splu(K).solve
+    except RuntimeError:
+        return None
     try:
         with np.errstate(all="ignore"):
             sol = solve(rhs)
             sol = sol + solve(rhs - K @ sol)
-    except err:
+    except RuntimeError:
         return None
     return sol if np.all(np.isfinite(sol)) else None
 

@@ -82,7 +82,8 @@ def retouch_less_fair(state):
     is reported less fair). The curves' retouches are independent: with many of them
     they run in ``state.workers`` processes (:mod:`.workers`), with the same results."""
     jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
-    for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers, cost=_poles)):
+    for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers,
+                                           cost=lambda job: job.curve.n_poles)):
         if out is not None:
             p = state.plans[job.index]
             p.retouched, p.fixed_in = out, list(job.fixed)
@@ -116,10 +117,6 @@ def run_retouch(job: RetouchJob):
         if out is not None:
             return out
     return None
-
-
-def _poles(job: RetouchJob) -> int:
-    return job.curve.n_poles
 
 
 def _retouch_job(state, i, p) -> RetouchJob | None:

@@ -27,10 +27,6 @@ FREEFORM_KINDS = ("bspline", "other")
 KEEP_G1_DEG = 1e-6
 
 
-def _poles(job) -> int:
-    return job.rec.geometry.n_poles
-
-
 def end_indices(n: int):
     """``((end, neighbour), (end, neighbour))``: of ``n`` control points, the ones that
     carry each end's position and tangent."""
@@ -85,7 +81,8 @@ class RunState:
         starting = [i for i in self.faired if i not in self.held]
         jobs = [StartJob(wf.curves[i], options, self.tol, self.fit_tol, fixes.get(i, np.zeros((0, 3))),
                          self.mode, self.band) for i in starting]
-        for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers, cost=_poles)):
+        for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers,
+                                                 cost=lambda job: job.rec.geometry.n_poles)):
             if st.failure is not None:
                 if options.strict:
                     raise FairingFailed(f"{st.failure} (--strict)")

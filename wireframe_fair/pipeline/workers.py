@@ -2,8 +2,8 @@
 
 Each job is a pure function of its arguments (one curve's retouch, say), so running the
 jobs in worker processes gives the same results, bit for bit, as running them here;
-only the wall time changes. Starting workers and sending them the jobs costs some
-tenths of a second, so few jobs stay in this process.
+only the wall time changes. Starting workers and sending them the jobs has a cost of
+its own, so few jobs stay in this process.
 """
 
 from __future__ import annotations
@@ -63,8 +63,8 @@ def map_jobs(fn, jobs, workers: int, cost=None) -> list:
 def _context():
     """A fork of this process where that is safe (Linux, no other Python thread that
     could hold a lock at the fork): it starts in milliseconds with everything imported.
-    Else a fresh interpreter per worker (about a second to import; macOS's system
-    libraries do not survive a fork)."""
+    Else a fresh interpreter per worker, which imports numpy and scipy itself (macOS's
+    system libraries do not survive a fork)."""
     methods = multiprocessing.get_all_start_methods()
     if sys.platform.startswith("linux") and "fork" in methods and threading.active_count() == 1:
         return multiprocessing.get_context("fork")
