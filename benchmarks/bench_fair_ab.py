@@ -10,9 +10,11 @@ less fair than their input, and any bound not met; then the median and maximum
 fair / (read + write) over the files with faired curves, the speed-up of the largest
 files, and every file whose acceptance is worse than the base's.
 
+``--base-options`` / ``--options`` (JSON) compare options instead of, or as well as, trees.
 ``--write`` replaces ``## Fairing A/B`` in ``docs/performance.md``.
 
     python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--file occt/x.stp ...] [--write] [--json out.json]
+    python benchmarks/bench_fair_ab.py --options '{"flow": "mv"}'     # two flows, this tree
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ FAIR_CHILD = r"""
 import json, os, sys
 
 if __name__ == "__main__":  # (the STEP reader's forkserver re-imports this file)
-    root, src, dst, rep_path = sys.argv[1:5]
+    root, src, dst, rep_path, options = sys.argv[1:6]
     sys.path.insert(0, root)
     # each tree's own fair_file, chosen by its files (the venv's editable finder would
     # otherwise hand an older tree this checkout's modules)
@@ -52,7 +54,7 @@ if __name__ == "__main__":  # (the STEP reader's forkserver re-imports this file
         from wireframe_fair.fairing import fair_file
     from wireframe_fair.errors import WireframeFairError
     try:
-        rep = fair_file(src, dst, None)
+        rep = fair_file(src, dst, json.loads(options) or None)
     except WireframeFairError as exc:
         print(json.dumps({"error": f"{type(exc).__name__}: {exc}"}))
         sys.exit(0)
@@ -101,11 +103,12 @@ def _child(code: str, tmp: str, name: str, args, timeout: float) -> dict:
     return out
 
 
-def fair_and_measure(tree: Path, row, tmp: str, timeout: float) -> dict:
-    """Fair one corpus file with ``tree``'s code; measure the written file with this tree's."""
+def fair_and_measure(tree: Path, row, tmp: str, timeout: float, options: str = "{}") -> dict:
+    """Fair one corpus file with ``tree``'s code and ``options`` (JSON); measure the
+    written file with this tree's."""
     src, dst, rep = CORPUS / row["file"], f"{tmp}/out.step", f"{tmp}/report.json"
     Path(dst).unlink(missing_ok=True)
-    r = _child(FAIR_CHILD, tmp, "fair", [tree, src, dst, rep], timeout)
+    r = _child(FAIR_CHILD, tmp, "fair", [tree, src, dst, rep, options], timeout)
     if "error" not in r and r.get("faired_curves"):
         r["acc"] = _child(MEASURE_CHILD, tmp, "measure", [ROOT, src, dst, rep], timeout)
     return r
@@ -181,7 +184,9 @@ def table(results) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--base", required=True, type=Path, help="source tree of the older commit")
+    ap.add_argument("--base", type=Path, default=ROOT, help="source tree of the older commit (default: this one)")
+    ap.add_argument("--base-options", default="{}", help="fairing options of the base run, JSON (default: none)")
+    ap.add_argument("--options", default="{}", help="fairing options of this tree's run, JSON, e.g. '{\"flow\": \"mv\"}'")
     ap.add_argument("--category", action="append", help="MANIFEST category (repeatable)")
     ap.add_argument("--limit", type=int, help="only the N smallest files")
     ap.add_argument("--max-kb", type=float, help="skip larger files")
@@ -201,13 +206,13 @@ def main(argv=None) -> int:
     load0, results = loadavg(), []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         for row in rows:
-            a = fair_and_measure(args.base, row, tmp, args.timeout)
-            b = fair_and_measure(ROOT, row, tmp, args.timeout)
+            a = fair_and_measure(args.base, row, tmp, args.timeout, args.base_options)
+            b = fair_and_measure(ROOT, row, tmp, args.timeout, args.options)
             results.append((row, a, b))
             print(f"{row['file']:48} base {_s(a, 'fair_seconds')} now {_s(b, 'fair_seconds')} "
                   f"{'; '.join(worse(a, b))}", flush=True)
-    lines = table(results) + ["", f"Base: {base} ({args.base}). Default options, each file and "
-                                  f"tree in a fresh interpreter, base first. 1-minute load "
+    lines = table(results) + ["", f"Base: {base} ({args.base}). Options: base {args.base_options}, now "
+                                  f"{args.options}; each file and tree in a fresh interpreter, base first. 1-minute load "
                                   f"average at start / end: {load0[0]} / {loadavg()[0]}."]
     print("\n".join(lines))
     if args.json:

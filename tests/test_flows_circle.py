@@ -33,9 +33,9 @@ def law_4_18(eps, t):
     return float(sol.y[0, -1])
 
 
-def test_registry_has_all_nine_flows_by_id_and_name():
-    ids = ["3.1", "3.4", "3.5", "3.6", "4.3", "4.4", "4.6", "4.12", "4.18"]
-    assert sorted(wf.FLOWS, key=lambda s: tuple(map(int, s.split(".")))) == ids
+def test_registry_has_all_ten_flows_by_id_and_name():
+    ids = ["3.1", "3.4", "3.5", "3.6", "4.3", "4.4", "4.6", "4.12", "4.18", "mv"]
+    assert sorted(wf.FLOWS, key=lambda s: (s == "mv", s != "mv" and tuple(map(int, s.split("."))))) == ids
     for fid, flow in wf.FLOWS.items():
         assert flow.paper_id == fid
         assert wf.get_flow(flow.name) is flow

@@ -11,7 +11,8 @@ from ..pipeline.options import (DEFAULT_FLOW, Denoise, FairOptions, G1Mode, Only
                                 checked_codepage)
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
-             "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18); "
+             "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18, "
+             "mv minimal-variation); "
              f"default {DEFAULT_FLOW}")
 
 

@@ -1,4 +1,5 @@
-"""The nine geometric flows of Xu & Yang (2014) as semi-implicit Galerkin steps.
+"""The nine geometric flows of Xu & Yang (2014), and the minimal-variation flow, as
+semi-implicit Galerkin steps.
 
 Each flow builds the linear system of one semi-implicit (Dziuk-type) Euler step of size
 ``tau`` on the current curve ``x^m``: every geometric coefficient (``|x'|``, ``t``, ``k``,
@@ -63,7 +64,8 @@ def oriented_normal(q: QuadData, plane, eps: float):
 
 @dataclass(frozen=True)
 class Flow:
-    """One flow of Xu & Yang (2014). ``paper_id`` is the equation number, ``order`` 2 or 4,
+    """One flow. ``paper_id`` is the equation number in Xu & Yang (2014) (``"mv"`` for the
+    minimal-variation flow), ``order`` 2, 4 or 6,
     ``eps`` the regularisation of ``n_eps = kvec / (k + eps)`` and ``1 / (k + eps)`` (in units
     of curvature, relative to ``1 / L`` when ``eps_relative``)."""
 
@@ -250,6 +252,30 @@ def _minimal_curvature(self, q, P, tau, ctx):
     return _simple(q, P, tau, forms.bilaplace(q, 1.0 / (q.k + eps)), force)
 
 
+#: weights of the implicit lower-order terms of the minimal-variation step (see there)
+MV_STABILISE = (40.0, 80.0)
+
+
+def _minimal_variation(self, q, P, tau, ctx):
+    """mv ``x_t = -grad E``, ``E = int |(d_s kvec)^perp|^2 ds = int (k_s^2 + k^2 tau^2) ds``
+    (minimum-variation curves; on plane curves ``int (dk/ds)^2 ds``). The exact gradient
+    ``g`` of the discrete energy is explicit; an operator ``A`` that bounds its Hessian
+    is implicit: ``(M + tau A) P^{m+1} = M P^m + tau (A P^m - g)``, so a steady state is a
+    stationary point of the discrete energy. ``A`` is the sixth-order part
+    (:func:`.forms.trilaplace`) plus ``a int k^2 lap_c N lap_c N + b int k^4 d_s N d_s N``
+    (:data:`MV_STABILISE`): the curvature-weighted lower orders of the Hessian, so that
+    large steps stay stable (docs/theory.md). Needs degree >= 3 (third derivatives)."""
+    if q.N.shape[1] < 4:
+        from ..errors import UsageError
+        raise UsageError(f"the minimal-variation flow needs curves of degree >= 3 (third "
+                         f"derivatives), got degree {q.N.shape[1] - 1}")
+    a, b = MV_STABILISE
+    k2 = q.k**2
+    A = forms.trilaplace(q) + a * forms.bilaplace(q, k2) + b * forms.stiffness(q, k2 * k2)
+    g = forms.variation_gradient(q)[1]
+    return _simple(q, P, tau, A, A @ P - g)
+
+
 _SYSTEMS = {
     "3.1": _curvature_flow,
     "3.4": _averaged_curvature,
@@ -260,6 +286,7 @@ _SYSTEMS = {
     "4.6": _projective,
     "4.12": _elastic,
     "4.18": _minimal_curvature,
+    "mv": _minimal_variation,
 }
 
 _DEFS = [
@@ -275,6 +302,7 @@ _DEFS = [
     Flow("4.6", "projective-quasi-diffusion", 4, "x_t = -(I - t t^T) lap_c kvec"),
     Flow("4.12", "minimal-squared-curvature", 4, "x_t = -2 lap_c kvec - 3 k^2 kvec"),
     Flow("4.18", "minimal-curvature", 4, "x_t = -(lap_c n + k kvec), n ~ kvec/(k+eps)", eps=0.1),
+    Flow("mv", "minimal-variation", 6, "x_t = -grad int (k_s^2 + k^2 tau^2) ds"),
 ]
 
 for _f in _DEFS:

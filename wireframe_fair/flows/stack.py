@@ -28,7 +28,7 @@ __all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "Tube", "stack", "step_syste
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
 #: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
-BATCHED_FLOWS = frozenset({"3.1", "4.4", "4.6", "4.12", "4.18"})
+BATCHED_FLOWS = frozenset({"3.1", "4.4", "4.6", "4.12", "4.18", "mv"})
 
 
 class StackLayout:

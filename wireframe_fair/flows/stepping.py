@@ -80,12 +80,14 @@ class Constraints:
 
 
 def end_constraints(curve: BSplineCurve, order: int) -> Constraints:
-    """Open curves: ends held (position for second order flows; position and tangent for
-    fourth order ones: the two outermost control points at each end)."""
+    """Open curves: ends held: position for second order flows, position and tangent for
+    fourth order ones, and the curvature too for sixth order ones (the ``order / 2``
+    outermost control points at each end)."""
     n = curve.n_control
     if curve.closed:
         return Constraints.none(n)
-    idx = [0, n - 1] if order == 2 else [0, 1, n - 2, n - 1]
+    h = order // 2
+    idx = list(range(h)) + list(range(n - h, n))
     return Constraints.fix_points(n, idx, curve.control[idx])
 
 
@@ -229,7 +231,7 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     keep their ends (:func:`end_constraints`) unless ``constraints`` are given.
     ``scheme``: ``"extrapolated"`` (order 2, default) or ``"euler"`` (order 1).
     ``redistribute_ratio``: re-parametrise (:func:`redistribute`) when ``max|x'|/min|x'|``
-    exceeds it (default ``TOL.speed_ratio``; ``0`` disables). ``project``: keep the flow's
+    exceeds it (default ``TOL.speed_ratio``, none for sixth-order flows; ``0`` disables). ``project``: keep the flow's
     exact invariant (:meth:`Flow.invariant`) by projection after each step.
     """
     flow = get_flow(flow)
@@ -238,7 +240,9 @@ def steps(curve: BSplineCurve, flow, *, rtol: float | None = None, dt: float | N
     if dt is None and rtol is None:
         rtol = TOL.rtol
     cons = end_constraints(curve, flow.order) if constraints is None else constraints
-    ratio = TOL.speed_ratio if redistribute_ratio is None else redistribute_ratio
+    ratio = redistribute_ratio
+    if ratio is None:  # a refit moves third derivatives by more than a sixth-order step does
+        ratio = 0 if flow.order == 6 else TOL.speed_ratio
     ctx = flow.prepare(curve)
     inv = flow.invariant(quad_data(curve), ctx) if project else None
     invariant0 = None if inv is None else inv[0]
