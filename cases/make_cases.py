@@ -31,6 +31,9 @@ HERE = Path(__file__).resolve().parent
 
 #: acceptance bound on the G1 join angle after fairing (degrees)
 G1_ANGLE_MAX = 1e-6
+#: acceptance bound on the curvature jump at G1 joins with ``continuity = "g2"`` (CATIA's
+#: measure, report ``max_g2_jump_rel``; the tools designers use accept 2e-2)
+G2_JUMP_MAX = 1e-6
 #: acceptance bound on fixed points, x model diagonal
 FIXED_REL = 1e-9
 #: acceptance bound on the relative length change when ``length = "keep"``
@@ -337,8 +340,29 @@ def fixed_points() -> Spec:
                 "curves with interior fixed points that must hold to 1e-9 x diagonal")
 
 
+def car_body_g2() -> Spec:
+    """:func:`car_body` with curvature-continuous joins: every smooth join made G2, the
+    fender and rear belt ends taking each other's curvature vectors."""
+    return dataclasses.replace(car_body(), name="car_body_g2",
+                               options={**car_body().options, "continuity": "g2"},
+                               about="car-body feature lines and sections with G2 joins "
+                                     "(curvature vectors equal), corners where sections meet")
+
+
+def ship_lines_g2() -> Spec:
+    """:func:`ship_lines` with curvature-continuous joins: at every crossing both pairs
+    of a section or waterline continue with equal curvature vectors. G2 through the
+    lofting noise needs more room than G1: at the G1 case's 10 mm one waterline's faired
+    state leaves the tube (it is then kept as its input), from 15 mm all 17 are faired."""
+    return dataclasses.replace(ship_lines(), name="ship_lines_g2",
+                               options={**ship_lines().options, "continuity": "g2",
+                                        "tolerance": 15.0},
+                               about="ship lines with G2 joins: sections and waterlines "
+                                     "curvature-continuous through their crossings")
+
+
 CASES = {f.__name__: f for f in (car_body, noisy_network, ship_lines, closed_loops,
-                                 filleted_part, fixed_points)}
+                                 filleted_part, fixed_points, car_body_g2, ship_lines_g2)}
 
 #: Bounds set from measured runs (``wireframe-fair check cases/ --json``, flow 4.12,
 #: fairing.py of 2025-12-13; measured values in the comments, margin about 1.5x on
@@ -416,6 +440,8 @@ def acceptance_bounds(spec: Spec, wf) -> dict:
          "max_position_error": {"max": _sig(POSITION_REL * diag)}}
     if g1:
         s["max_g1_angle_deg"] = {"max": G1_ANGLE_MAX}
+        if spec.options.get("continuity") == "g2":
+            s["max_g2_jump_rel"] = {"max": G2_JUMP_MAX}
     if corners and spec.options.get("tangent") == "fixed":
         # corners keep their own tangents; with tangent = "free" a G1 pair through the
         # same vertex may turn, which changes the corner's angle to it

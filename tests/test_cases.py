@@ -44,11 +44,11 @@ def inputs(cases):
 # --------------------------------------------------------------------------- validity
 
 
-def test_discovery_finds_the_six_cases(cases):
+def test_discovery_finds_the_eight_cases(cases):
     names = {c.name for c in cases}
     assert {"car_body", "noisy_network", "ship_lines", "closed_loops", "filleted_part",
-            "fixed_points"} <= names
-    assert len(cases) >= 6
+            "fixed_points", "car_body_g2", "ship_lines_g2"} <= names
+    assert len(cases) >= 8
     for c in cases:
         assert c.input.is_file() and c.expected["summary"]
 
@@ -59,6 +59,8 @@ def test_cases_carry_the_acceptance_bounds(cases, inputs):
         assert s["curves"] == {"eq": len(wf.curves)}, c.name
         if s["g1_joins"]["eq"]:
             assert s["max_g1_angle_deg"]["max"] <= 1e-6, c.name
+            if c.options.continuity == "g2":
+                assert s["max_g2_jump_rel"]["max"] <= 1e-6, c.name
         assert s["max_position_error"]["max"] <= 1e-9 * wf.diagonal() * (1 + 1e-5), c.name
         assert c.options.tolerance is not None, c.name
         assert s["max_deviation"]["max"] <= c.options.tolerance, c.name

@@ -351,3 +351,29 @@ def test_verdict_comes_first_and_says_which_bound_fails(rep):
         assert {k: st for k, _, st in verdict(band)}["length"] == want
     ok = dict(rep, run=dict(rep["run"], g1_angle_tol_deg=90.0))
     assert "FAIL" not in render_html(ok).split('id="wf-verdict"')[1].split("</section>")[0]
+
+
+def test_curvature_jumps_in_both_designers_measures_at_real_joins():
+    """Two arcs of radii 1 and 2 meeting tangent, bending the same way: CATIA's vector
+    measure 0.5, Alias's radius measure 1/3; bending opposite ways 1.5 and 1/3; a line on
+    a line 0. The same numbers come out of ``join_outcomes`` on a wireframe of them."""
+    from wireframe_fair.model.graph import build_graph
+    from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+    from wireframe_fair.pipeline.joins import join_outcomes
+    from wireframe_fair.quality.metrics import curvature_jumps
+
+    assert curvature_jumps([0, 1, 0], [0, 0.5, 0]) == pytest.approx((0.5, 1 / 3))
+    assert curvature_jumps([0, 1, 0], [0, -0.5, 0]) == pytest.approx((1.5, 1 / 3))
+    assert curvature_jumps([0, 0, 0], [0, 0, 0]) == (0.0, 0.0)
+
+    def arc(r, t0, t1, centre):
+        t = np.linspace(t0, t1, 40)
+        return BSplineCurve.interpolate(np.c_[centre[0] + r * np.cos(t), centre[1] + r * np.sin(t), 0 * t],
+                                        degree=5)
+    # radius 1 about the origin from -90 to 0 degrees, then radius 2 about (-1, 0) onwards
+    a, b = arc(1.0, -np.pi / 2, 0.0, (0.0, 0.0)), arc(2.0, 0.0, np.pi / 3, (-1.0, 0.0))
+    wf = Wireframe([CurveRecord(f"c{i}", None, "bspline", NurbsData.from_bspline(c)) for i, c in enumerate((a, b))])
+    graph = build_graph(wf)
+    (j,) = [o for o in join_outcomes(graph, wf, wf, {}) if len(o.ends) == 2]
+    assert j.g2_jump_in == pytest.approx(0.5, rel=1e-4) and j.radius_jump_in == pytest.approx(1 / 3, rel=1e-4)
+    assert j.g2_jump_out == j.g2_jump_in

@@ -7,13 +7,13 @@ import json
 import sys
 
 from ..errors import UsageError
-from ..pipeline.options import (DEFAULT_FLOW, Denoise, FairOptions, G1Mode, Only, Tangent,
-                                checked_codepage)
+from ..pipeline.options import (DEFAULT_FLOW, G2_FLOW, Continuity, Denoise, FairOptions, G1Mode, Only,
+                                Tangent, checked_codepage)
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
              "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18, "
              "mv minimal-variation); "
-             f"default {DEFAULT_FLOW}")
+             f"default {DEFAULT_FLOW}, with --continuity g2 {G2_FLOW}")
 
 
 def _point(text: str):
@@ -36,6 +36,9 @@ def add_fair_options(p: argparse.ArgumentParser) -> None:
     t.add_argument("--time", type=float, metavar="T", help="evolve to time T (physical)")
     t.add_argument("--steady", action="store_true", default=None, help="run to a steady state (default)")
     g.add_argument("--g1", choices=[m.value for m in G1Mode], help="make smooth joins G1 (default auto)")
+    g.add_argument("--continuity", choices=[m.value for m in Continuity],
+                   help="smooth joins (by --angle) made G1 (default) or G1 and G2: equal "
+                        "curvature vectors (needs a sixth-order flow: mv)")
     g.add_argument("--tangent", choices=[m.value for m in Tangent],
                    help="a G1 join's shared tangent may turn (free, default) or is held")
     g.add_argument("--length", metavar="keep|free|P%", help="curve lengths kept (default), free, or within P%%")
@@ -78,7 +81,7 @@ def options_from_args(args) -> FairOptions:
     """FairOptions from ``--config`` overridden by explicit command-line options."""
     base = FairOptions.from_toml(args.config) if getattr(args, "config", None) else FairOptions()
     given = {}
-    for name in ("flow", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
+    for name in ("flow", "continuity", "time", "g1", "tangent", "length", "tolerance", "fix_every", "only",
                  "denoise", "angle", "max_steps", "keep_going", "strict", "codepage"):
         v = getattr(args, name, None)
         if v is not None:
@@ -158,6 +161,9 @@ def _print_summary(report, args):
     print(f"  max G1 angle {fmt(s['max_g1_angle_deg'])} deg, max deviation {fmt(s['max_deviation'])} {unit} "
           f"(tolerance {fmt(r.get('tolerance'))}), max length change {fmt(s['max_length_change_rel'])}, "
           f"max fixed-point error {fmt(s['max_fixed_point_error'])} {unit}")
+    if s.get("max_g2_jump_rel") is not None:
+        print(f"  curvature jump at the G1 joins up to {fmt(s['max_g2_jump_rel'])} "
+              "(|k1 - k2| / max |k|; 0 = G2)")
     if s.get("max_g1_angle_unfaired_deg") is not None:
         print(f"  G1 joins between curves kept exactly (lines, arcs): input angle up to "
               f"{fmt(s['max_g1_angle_unfaired_deg'])} deg, unchanged")

@@ -1,5 +1,6 @@
 """The constraint rows of a network step or of the final projection, from a run's state:
-join positions, G1 (coupled pairs, or a kept partner's tangent continued), corner and
+join positions, G1 (coupled pairs, or a kept partner's tangent continued), G2 with
+``continuity = "g2"`` (equal curvature vectors, or a kept partner's), corner and
 free-end tangents, fixed points and lengths (:class:`.network.Rows`)."""
 
 from __future__ import annotations
@@ -7,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..flows import network as net
-from ..pipeline.options import LengthMode, Tangent
+from ..pipeline.options import Continuity, LengthMode, Tangent
 from ..pipeline.run_state import end_indices, outgoing
 
-__all__ = ["rows", "tangent_rows", "length_row"]
+__all__ = ["rows", "tangent_rows", "curvature_rows", "length_row"]
 
 
 def rows(state, active, layout, exact: bool, lengths=None):
@@ -18,7 +19,8 @@ def rows(state, active, layout, exact: bool, lengths=None):
     and current lengths when already computed for the whole network (a stacked step)."""
     rows = net.Rows(layout)
     pos = {i: k for k, i in enumerate(active)}
-    done = set()
+    done, done_g2 = set(), set()
+    g2 = state.opt.continuity == Continuity.G2
     for i in active:
         p, c = state.plans[i], pos[i]
         if p.kept:
@@ -28,6 +30,8 @@ def rows(state, active, layout, exact: bool, lengths=None):
             if state.flow.order == 2:
                 continue
             tangent_rows(state, rows, pos, i, e, end, nb, exact, done)
+            if g2:
+                curvature_rows(state, rows, pos, i, e, done_g2)
         for u, target in p.fixed:
             rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
         length_row(state, rows, c, p, exact, None if lengths is None else
@@ -64,6 +68,27 @@ def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
     sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
     sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])
     rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
+
+
+def curvature_rows(state, rows, pos, i, e, done):
+    """G2 at the smooth join of end ``e`` of curve ``i``: its curvature vector equal to its
+    partner's (both faired: once per pair), or to a kept partner's end curvature."""
+    mate = state.partner.get((i, e))
+    if mate is None:
+        return
+    j, f = mate
+    p = state.plans[i]
+    d = outgoing(p.curve, e)
+    if j not in pos:
+        kv = state.fixed_curvature(j, f) if state.boundary(j) else \
+            net.end_curvature(state.plans[j].curve, f)[0]
+        rows.curvature_line(pos[i], p.curve, e, kv, d, f"g2:{i}:{e}")
+        return
+    key = tuple(sorted([(i, e), (j, f)]))
+    if key in done:
+        return
+    done.add(key)
+    rows.curvature_coupled((pos[i], p.curve, e), (pos[j], state.plans[j].curve, f), d, f"g2:{i}:{e}")
 
 
 def length_row(state, rows, c, p, exact: bool = False, known=None):

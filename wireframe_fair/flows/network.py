@@ -11,6 +11,9 @@ in blocked order ``[P[:, 0], P[:, 1], P[:, 2]]`` followed by the flow's extra un
   (two rows on the plane normal to ``d``): G1 to a fixed curve, or a held tangent;
 * ``g1_coupled``: two ends whose unit tangents have opposite components normal to the
   lagged common direction ``d``: a G1 join that may turn (linearised about ``d``);
+* ``curvature_coupled`` / ``curvature_line``: two ends' curvature vectors equal, or one
+  end's equal to a given vector, in the plane normal to the joint tangent (G2,
+  linearised about the lagged state: :func:`end_curvature` gives the Jacobian);
 * ``length``: the linearised length of a curve equal to its target (Gauss-Newton).
 
 Every step solves ``[[S, C^T], [C, 0]]`` (Lagrange multipliers), so linear constraints
@@ -31,7 +34,7 @@ from ..quality.metrics import quadrature
 from .assembly import quad_data
 
 __all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient", "length_rule",
-           "singular_message"]
+           "singular_message", "end_curvature"]
 
 
 def perp_basis(d):
@@ -47,6 +50,24 @@ def perp_basis(d):
     m = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
     e = (e[0] / m, e[1] / m, e[2] / m)
     return e, (y * e[2] - z * e[1], z * e[0] - x * e[2], x * e[1] - y * e[0])
+
+
+def end_curvature(curve: BSplineCurve, end: int):
+    """``(kvec, J, idx)``: the curvature vector at end ``end`` (0 or 1) of ``curve``, its
+    Jacobian ``J[:, k, j] = d kvec / d P[idx[j], k]`` and the poles ``idx`` it depends on
+    (``kvec = (I - t t^T) x'' / |x'|^2``)."""
+    _, ders, index = curve.local_basis(np.array([curve.domain[end]]), 2)
+    N1, N2, idx = ders[0, 1], ders[0, 2], index[0]
+    P = curve.control[idx]
+    d1, d2 = N1 @ P, N2 @ P
+    a, b = float(d1 @ d1), float(d1 @ d2)
+    I = np.eye(3)
+    kv = (d2 - d1 * (b / a)) / a
+    dk2 = (I - np.outer(d1, d1) / a) / a
+    dk1 = (-(b / a) * I - np.outer(d1, d2) / a + 2 * b * np.outer(d1, d1) / a**2) / a \
+        - 2 * np.outer(kv, d1) / a
+    J = dk1[:, :, None] * N1[None, None, :] + dk2[:, :, None] * N2[None, None, :]
+    return kv, J, idx
 
 
 class Layout:
@@ -123,6 +144,30 @@ class Rows:
             ent += [(cb, nb, k, e[k] / scale_b) for k in range(3)]
             ent += [(cb, eb, k, -e[k] / scale_b) for k in range(3)]
             self.add(ent, 0.0, label)
+
+    def curvature_line(self, c: int, curve: BSplineCurve, end: int, target, d, label: str):
+        """End ``end`` of curve ``c``: curvature vector ``target`` (its components normal to
+        the tangent direction ``d``), linearised about the current poles."""
+        kv, J, idx = end_curvature(curve, end)
+        for e in perp_basis(np.asarray(d, float)):
+            g = np.einsum("r,rkj->kj", np.asarray(e), J)
+            self.add([(c, int(i), k, g[k, j]) for j, i in enumerate(idx) for k in range(3)],
+                     float(np.dot(e, np.asarray(target, float) - kv)) + float(np.sum(g.T * curve.control[idx])),
+                     label)
+
+    def curvature_coupled(self, a: tuple, b: tuple, d, label: str):
+        """``a``, ``b``: ``(row curve, curve, end)``; their end curvature vectors equal in
+        the plane normal to ``d`` (linearised about both curves' current poles)."""
+        (ca, A, ea), (cb, B, eb) = a, b
+        ka, Ja, ia = end_curvature(A, ea)
+        kb, Jb, ib = end_curvature(B, eb)
+        for e in perp_basis(np.asarray(d, float)):
+            ga, gb = np.einsum("r,rkj->kj", np.asarray(e), Ja), np.einsum("r,rkj->kj", np.asarray(e), Jb)
+            ent = [(ca, int(i), k, ga[k, j]) for j, i in enumerate(ia) for k in range(3)]
+            ent += [(cb, int(i), k, -gb[k, j]) for j, i in enumerate(ib) for k in range(3)]
+            rhs = (float(np.sum(ga.T * A.control[ia])) - float(np.dot(e, ka))
+                   - float(np.sum(gb.T * B.control[ib])) + float(np.dot(e, kb)))
+            self.add(ent, rhs, label)
 
     def length(self, c: int, curve: BSplineCurve, target: float, label: str, basis=None,
                precise: bool = True, gradient=None, current=None):

@@ -83,7 +83,10 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
     joins = [dict(vertex=list(j.vertex), curves=[wf.curves[c].label for c, _ in j.ends], kind=j.kind,
                   faired=any(c in faired for c, _ in j.ends), hooked=j.hooked,
                   angle_in_deg=j.angle_in_deg, angle_out_deg=j.angle_out_deg,
-                  position_error=j.position_error, same_sense=j.same_sense) for j in res.joins]
+                  position_error=j.position_error, same_sense=j.same_sense,
+                  g2_jump_in=j.g2_jump_in, g2_jump_out=j.g2_jump_out,
+                  radius_jump_in=j.radius_jump_in, radius_jump_out=j.radius_jump_out)
+             for j in res.joins]
     run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)
     report = make_report(curves, joins, run, dict(read_seconds=t1 - t0, fair_seconds=t2 - t1,
                                                   write_seconds=t3 - t2))

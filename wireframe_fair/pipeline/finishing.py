@@ -14,7 +14,7 @@ from ..quality.fairness_bound import PLANE_FRACTION, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import deviation, distances
 from . import retouch
-from .options import LengthMode
+from .options import Continuity, LengthMode
 from .run_state import outgoing
 from .starting import foot
 from .workers import map_jobs
@@ -64,6 +64,8 @@ def no_less_fair(state):
         reverted += 1
         if state.can_keep_input(i):  # already fairer than any result: written back unchanged
             continue
+        if _g2_joined(state, i):  # its joins had to be made G2: the faired state it is
+            continue              # (an earlier state or its start would not meet them)
         earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
         p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
                        p.curve.with_control(p.anchor))
@@ -119,12 +121,19 @@ def run_retouch(job: RetouchJob):
     return None
 
 
+def _g2_joined(state, i) -> bool:
+    """Curve ``i`` has a smooth join that ``continuity = "g2"`` makes curvature continuous."""
+    return state.opt.continuity == Continuity.G2 and any((i, e) in state.partner for e in (0, 1))
+
+
 def _retouch_job(state, i, p) -> RetouchJob | None:
     if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
         return None
     g = state.wf.curves[i].geometry
     if not retouch.retouchable(g):
         return None
+    if _g2_joined(state, i):
+        return None  # the retouch holds tangents, not curvature: a G2 join stays as faired
     dirs = []
     for e in (0, 1):
         v = int(state.graph.curve_ends[i, e])

@@ -1,6 +1,6 @@
 """What happened at each join of a faired network: its kind (G1 or corner), the tangent
-angle before and after, whether the two ends keep their sense, and how far the curve
-ends are from their targets (measured on the faired wireframe)."""
+angle and the curvature jump before and after, whether the two ends keep their sense, and
+how far the curve ends are from their targets (measured on the faired wireframe)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,9 @@ class JoinOutcome:
     """One join after fairing: its vertex, the curve ends meeting there, ``kind``
     (``"g1"`` or ``"corner"``), whether a micro-hook sits there, the tangent angle
     before and after (degrees), the largest distance of an end from its target, and
-    whether the ends keep their sense (angle below 90 degrees)."""
+    whether the ends keep their sense (angle below 90 degrees). ``g2_jump_in/out`` and
+    ``radius_jump_in/out`` are :func:`.metrics.curvature_jumps` of a two-curve join, with
+    curvatures below 1 / the model's diagonal counted as straight (None at other joins)."""
 
     vertex: tuple
     ends: tuple
@@ -29,6 +31,10 @@ class JoinOutcome:
     angle_out_deg: float
     position_error: float
     same_sense: bool
+    g2_jump_in: float | None = None
+    g2_jump_out: float | None = None
+    radius_jump_in: float | None = None
+    radius_jump_out: float | None = None
 
 
 def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, targets=None,
@@ -36,9 +42,10 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     """A :class:`JoinOutcome` per join of ``graph``: kind, tangent angle in and out
     (degrees, atan2-accurate), same sense, position error of the curve ends to their
     targets (``end_targets`` per end, else ``targets`` per vertex, else the vertex)."""
-    from ..quality.metrics import tangent_angle_deg
+    from ..quality.metrics import curvature_jumps, curvature_vectors, tangent_angle_deg
 
     hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
+    floor = 1.0 / max(before.diagonal(), 1e-300)  # curvature below 1 / diagonal: straight
 
     def outdir(wf, c, e, past_hook=False):
         g = wf.curves[c].geometry
@@ -61,6 +68,12 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
             ang = max(ang, tangent_angle_deg(outdir(wf, a, ea, True), -outdir(wf, b, eb, True)))
         return ang
 
+    def jumps(wf, a, ea, b, eb):
+        def kvec(c, e):
+            g = wf.curves[c].geometry
+            return curvature_vectors(g, np.array([g.domain[e]]))[0]
+        return curvature_jumps(kvec(a, ea), kvec(b, eb), floor)
+
     def target(c, e, vertex):
         if end_targets and (c, e) in end_targets:
             return end_targets[(c, e)]
@@ -72,8 +85,10 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
         ends = j.ends
         pos_err = max(float(np.linalg.norm(after.curves[c].geometry.end_points()[e]
                                            - target(c, e, j.vertex))) for c, e in ends)
+        jin = jout = (None, None)
         if j.is_pair:
             (a, ea), (b, eb) = ends
+            jin, jout = jumps(before, a, ea, b, eb), jumps(after, a, ea, b, eb)
             g1 = (a, ea) in partner
             kind = "g1" if g1 else "corner"
             hooked = j.hooked and not g1
@@ -91,5 +106,7 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
                                kind=kind, hooked=bool(j.hooked),
                                angle_in_deg=float(ang_in), angle_out_deg=float(ang_out),
                                position_error=pos_err,
-                               same_sense=bool(not np.isfinite(ang_out) or ang_out < 90)))
+                               same_sense=bool(not np.isfinite(ang_out) or ang_out < 90),
+                               g2_jump_in=jin[0], g2_jump_out=jout[0],
+                               radius_jump_in=jin[1], radius_jump_out=jout[1]))
     return out

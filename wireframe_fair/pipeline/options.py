@@ -3,7 +3,8 @@
 Every option can be given on the command line or in a TOML file (``--config case.toml``)
 with the same names (dashes or underscores), e.g.::
 
-    flow = "4.12"
+    flow = "4.12"          # default: 4.12 with continuity g1, mv with g2
+    continuity = "g1"      # g1 | g2: smooth joins tangent, or curvature continuous too
     steady = true
     g1 = "auto"            # auto | none
     tangent = "free"       # free | fixed
@@ -29,8 +30,8 @@ from pathlib import Path
 
 from ..errors import UsageError
 
-__all__ = ["FairOptions", "DEFAULT_FLOW", "checked_codepage", "G1Mode", "Tangent", "Only",
-           "Denoise", "LengthMode"]
+__all__ = ["FairOptions", "DEFAULT_FLOW", "G2_FLOW", "checked_codepage", "G1Mode", "Tangent",
+           "Only", "Denoise", "LengthMode", "Continuity"]
 
 
 #: ``g1``: smooth joins (by ``angle``) made G1, or only positions held
@@ -41,19 +42,26 @@ Tangent = StrEnum("Tangent", [("FREE", "free"), ("FIXED", "fixed")])
 Only = StrEnum("Only", [("FREEFORM", "freeform"), ("ALL", "all")])
 #: ``denoise``: noisy curves start from a smoothing estimate, or from a plain fit
 Denoise = StrEnum("Denoise", [("AUTO", "auto"), ("OFF", "off")])
+#: ``continuity``: smooth joins made G1, or G1 and G2 (equal curvature vectors)
+Continuity = StrEnum("Continuity", [("G1", "g1"), ("G2", "g2")])
 #: how ``length`` treats each faired curve's length: held, free, or in a band
 LengthMode = StrEnum("LengthMode", [("KEEP", "keep"), ("FREE", "free"), ("BAND", "band")])
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).
 DEFAULT_FLOW = "4.12"
+#: the default flow with ``continuity = "g2"``: a join holds curvature only under a
+#: sixth-order flow (docs/theory.md, "The minimal-variation flow")
+G2_FLOW = "mv"
 
 
 @dataclass(frozen=True)
 class FairOptions:
-    """Options of one fairing run (see the module docstring and docs/fairing.md)."""
+    """Options of one fairing run (see the module docstring and docs/fairing.md).
+    ``flow`` None: the default of the ``continuity`` (:attr:`flow_id`)."""
 
-    flow: str = DEFAULT_FLOW
+    flow: str | None = None
+    continuity: str = "g1"
     time: float | None = None
     steady: bool = True
     g1: str = "auto"
@@ -79,11 +87,18 @@ class FairOptions:
     def __post_init__(self):
         from ..flows import get_flow
 
-        try:
-            flow = get_flow(self.flow)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-        object.__setattr__(self, "flow", flow.paper_id)
+        object.__setattr__(self, "continuity", _choice("continuity", self.continuity, Continuity))
+        if self.flow is not None:
+            try:
+                flow = get_flow(self.flow)
+            except ValueError as exc:
+                raise UsageError(str(exc)) from None
+            object.__setattr__(self, "flow", flow.paper_id)
+            if self.continuity == Continuity.G2 and flow.order < 6:
+                able = ", ".join(f"{f.paper_id} ({f.name})" for f in _flows() if f.order >= 6)
+                raise UsageError(f"--continuity g2 needs a sixth-order flow (curvature held at the "
+                                 f"joins); flow {flow.paper_id} ({flow.name}) is order {flow.order}; "
+                                 f"flows that can: {able}")
         for name, mode in (("g1", G1Mode), ("tangent", Tangent), ("only", Only), ("denoise", Denoise)):
             object.__setattr__(self, name, _choice(name, getattr(self, name), mode))
         self.length_mode()  # validates
@@ -112,6 +127,13 @@ class FairOptions:
         if self.codepage is not None:
             object.__setattr__(self, "codepage", checked_codepage(self.codepage))
 
+    @property
+    def flow_id(self) -> str:
+        """The flow's paper id: the one given, else the continuity's default."""
+        if self.flow is not None:
+            return self.flow
+        return G2_FLOW if self.continuity == Continuity.G2 else DEFAULT_FLOW
+
     def length_mode(self) -> tuple[LengthMode, float | None]:
         """``(KEEP, None)``, ``(FREE, None)`` or ``(BAND, fraction)``."""
         s = str(self.length).strip().lower()
@@ -128,9 +150,13 @@ class FairOptions:
 
     # ------------------------------------------------------------------ conversion
     def to_dict(self) -> dict:
-        """Plain dict; ``glb`` only when set (an output path is no fairing setting, so
-        default runs keep the keys, and batch option hashes, they had)."""
+        """Plain dict with the flow resolved; ``glb`` only when set (an output path is no
+        fairing setting) and ``continuity`` only when g2, so default runs keep the keys,
+        and batch option hashes, they had."""
         d = dataclasses.asdict(self)
+        d["flow"] = self.flow_id
+        if self.continuity == Continuity.G1:
+            del d["continuity"]
         d["fix_points"] = [list(p) for p in self.fix_points]
         if d["glb"] is None:
             del d["glb"]
@@ -164,6 +190,11 @@ class FairOptions:
         data = data.get("fair", data)  # a [fair] table or top-level keys
         data = {k: v for k, v in data.items() if not isinstance(v, dict)}
         return cls.from_dict(data, base)
+
+
+def _flows():
+    from ..flows import FLOWS
+    return FLOWS.values()
 
 
 def checked_codepage(name) -> str:

@@ -13,11 +13,12 @@ from ..flows import get_flow
 from ..model import join_targets
 from ..model.graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
-from .options import FairOptions, G1Mode, LengthMode, Only
+from ..quality.metrics import curvature_jumps, curvature_vectors
+from .options import Continuity, FairOptions, G1Mode, LengthMode, Only
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
 
-__all__ = ["RunState", "end_indices", "outgoing", "FREEFORM_KINDS", "KEEP_G1_DEG"]
+__all__ = ["RunState", "end_indices", "outgoing", "FREEFORM_KINDS", "KEEP_G1_DEG", "KEEP_G2_JUMP"]
 
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
@@ -25,6 +26,9 @@ FREEFORM_KINDS = ("bspline", "other")
 #: acceptance bound itself (:data:`.acceptance.BOUNDS`), since a kept curve is written
 #: back to 16 digits and reads back at its input angle (docs/fairing.md)
 KEEP_G1_DEG = 1e-6
+#: and, with ``continuity = "g2"``, G2 when the curvature vectors differ by at most this
+#: (CATIA's measure, :func:`.metrics.curvature_jumps`; the acceptance asks 1e-6)
+KEEP_G2_JUMP = 1e-7
 
 
 def end_indices(n: int):
@@ -50,7 +54,7 @@ class RunState:
         ``workers``: processes for independent per-curve work (:mod:`.workers`)."""
         self.wf, self.opt, self.workers = wf, options, int(workers)
         self.held = dict(held or {})
-        self.flow = get_flow(options.flow)
+        self.flow = get_flow(options.flow_id)
         self.graph = build_graph(wf, angle_deg=options.angle)
         self.diag = wf.diagonal()
         self.tol = options.tolerance if options.tolerance is not None else options.tolerance_rel * self.diag
@@ -71,6 +75,7 @@ class RunState:
         self.length_released = set()  # curves whose length could not be held (see projection.project)
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self.fixed_dirs = {}  # input end directions of curves kept as they are
+        self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
         self.mu = 0.0  # the fidelity weight of the current stage
         self.stage_steps, self.smallest_step, self.reverted = [], np.inf, 0
@@ -169,6 +174,14 @@ class RunState:
             self.fixed_dirs[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
         return self.fixed_dirs[j][f]
 
+    def fixed_curvature(self, j, f):
+        """Curvature vector of input curve ``j`` at end ``f`` (cached like the directions)."""
+        key = (j, f)
+        if key not in self.fixed_kvec:
+            g = self.wf.curves[j].geometry
+            self.fixed_kvec[key] = curvature_vectors(g, np.array([g.domain[f]]))[0]
+        return self.fixed_kvec[key]
+
     def length_allowed(self, L, L_in) -> bool:
         """Whether length ``L`` meets the length option for a curve of input length ``L_in``
         (``keep``: to 1e-9)."""
@@ -183,7 +196,8 @@ class RunState:
     def can_keep_input(self, i) -> bool:
         """Whether the input curve itself can stay, unchanged, as boundary data: at each
         G1 join its partner is still faired (it will continue this curve's tangent) or
-        the input join is already G1 (``KEEP_G1_DEG``); each end is its vertex's target
+        the input join is already G1 (``KEEP_G1_DEG``; with ``continuity = "g2"`` every
+        smooth join must already be G2 within ``KEEP_G2_JUMP``); each end is its vertex's target
         or can become it: a vertex pinned by another curve kept as it is accepts this one
         within the input's own gap there (:meth:`input_gap`, which the graph already counts
         as meeting; the faired curves there still meet the pinned end exactly). On success
@@ -195,6 +209,12 @@ class RunState:
             if mate is None:
                 continue
             j, f = mate
+            # G2: a faired partner would have to take this input's curvature as well as its
+            # tangent, which the tolerance rarely leaves room for; keep only a G2 input join
+            if self.opt.continuity == Continuity.G2 and \
+                    curvature_jumps(self.fixed_curvature(i, e), self.fixed_curvature(j, f),
+                                    1.0 / self.diag)[0] > KEEP_G2_JUMP:
+                return False
             if not self.boundary(j):
                 continue
             if pair_angle_deg(dirs[e], self.fixed_outgoing(j, f)) > KEEP_G1_DEG:

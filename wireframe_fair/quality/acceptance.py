@@ -7,6 +7,9 @@ fairing driver and of its report:
 * every G1 join (a pair classified smooth on the input at the run's ``angle``): the
   tangent angle of the output curves' end tangents, in degrees, and whether the sense is
   kept (the curves continue rather than fold back);
+* with ``continuity = "g2"``, every such G1 join: the curvature jump of the output ends
+  (CATIA's measure, :func:`~wireframe_fair.quality.metrics.curvature_jumps`), and the
+  joins that could not be made G2, by reason;
 * every join with a faired curve: the largest distance of a faired curve's end from its
   target (the exact end of a curve kept as it is at that vertex, else the other faired
   ends there); gaps between two curves that were not faired are the input's own; a
@@ -43,7 +46,7 @@ __all__ = ["measure", "violations", "BOUNDS"]
 #: acceptance bounds: G1 angle (degrees), join positions and untouched curves
 #: (fraction of the model diagonal), relative length change under length = keep
 BOUNDS = {"g1_angle_deg": 1e-6, "position_rel": 1e-9, "untouched_rel": 1e-9,
-          "length_rel": 1e-9}
+          "length_rel": 1e-9, "g2_jump": 1e-6}
 
 
 #: growth of a gap between two ends (fraction of the diagonal) that is round-off of the
@@ -78,8 +81,11 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         oi = dirs[ci, ei] * (1.0 if ei == 0 else -1.0)
         oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
         angle = pair_angle_deg(oi, oj)
+        kv = [metrics.curvature_vectors(g, np.array([g.domain[e]]))[0]
+              for g, e in ((wf_out.curves[ci].geometry, ei), (wf_out.curves[cj].geometry, ej))]
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
-                       angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0)))
+                       angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0),
+                       g2_jump_out=metrics.curvature_jumps(*kv, 1.0 / diag)[0]))
     positions, spread = [], 0
     for v in range(graph.n_vertices):
         ends = list(zip(*np.nonzero(graph.curve_ends == v)))
@@ -136,6 +142,9 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         length_mode=str(opts.get("length", "keep")), curves=curves, g1=g1,
         length_released=list(report["run"].get("length_released") or []),
         max_g1_angle_deg=mx([j["angle_out_deg"] for j in g1 if j["faired"]]),
+        continuity=str(opts.get("continuity", "g1")),
+        max_g2_jump=mx([j["g2_jump_out"] for j in g1 if j["faired"]]),
+        g2_not_made={"both curves kept as they are": sum(1 for j in g1 if not j["faired"])},
         g1_sense_flips=sum(1 for j in g1 if not j["same_sense"]),
         max_position_rel=mx(positions) / diag if positions else None,
         max_deviation=mx([c["deviation"] for c in fc]),
@@ -188,6 +197,9 @@ def violations(m: dict) -> list[str]:
     out = []
     if m["max_g1_angle_deg"] is not None and m["max_g1_angle_deg"] > BOUNDS["g1_angle_deg"]:
         out.append(f"G1 angle {m['max_g1_angle_deg']:.3g} deg > {BOUNDS['g1_angle_deg']:g}")
+    if (m.get("continuity") == "g2" and m["max_g2_jump"] is not None
+            and m["max_g2_jump"] > BOUNDS["g2_jump"]):
+        out.append(f"curvature jump {m['max_g2_jump']:.3g} at a G2 join > {BOUNDS['g2_jump']:g}")
     if m["g1_sense_flips"]:
         out.append(f"{m['g1_sense_flips']} G1 join(s) folded back")
     if m["max_position_rel"] is not None and m["max_position_rel"] > BOUNDS["position_rel"]:

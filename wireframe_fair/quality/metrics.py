@@ -49,7 +49,7 @@ __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
     "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
-    "arc_length_params", "project", "quadrature",
+    "arc_length_params", "project", "quadrature", "curvature_jumps",
 ]
 
 #: Gauss points per quadrature piece.
@@ -582,3 +582,20 @@ def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:
         raise ValueError(f"tangent vectors must be non-zero, got norms {na} and {nb}")
     a, b = a / na, b / nb
     return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
+
+
+def curvature_jumps(ka, kb, floor: float = 0.0) -> tuple[float, float]:
+    """The curvature jump between two curve ends with curvature vectors ``ka``, ``kb``,
+    in the two measures designers know: CATIA's ``|ka - kb| / max(|ka|, |kb|)`` (the
+    vectors) and Alias's ``||Ra| - |Rb|| / (|Ra| + |Rb|)`` (the radii, ``R = 1 / k``, i.e.
+    ``| |ka| - |kb| | / (|ka| + |kb|)``). ``floor`` (a curvature, e.g. 1 / the model's
+    diagonal) bounds both denominators from below, so that a straight end next to a
+    nearly straight one does not count as a full jump. Both are 0 for two straight ends;
+    the radius measure is at most 1, the vector measure at most 2 (opposite bends)."""
+    ka, kb = np.asarray(ka, float), np.asarray(kb, float)
+    na, nb = float(np.linalg.norm(ka)), float(np.linalg.norm(kb))
+    if not (np.isfinite(na) and np.isfinite(nb)):
+        return float("nan"), float("nan")
+    if max(na, nb, floor) == 0.0:
+        return 0.0, 0.0
+    return float(np.linalg.norm(ka - kb)) / max(na, nb, floor), abs(na - nb) / max(na + nb, floor)

@@ -42,10 +42,11 @@ CURVE_KEYS = ("name", "kind", "entity_id", "faired", "kept", "retouched", "lengt
               "less_fair_reason", "fairness_ratio", "kept_exact", "held_by_tube")
 #: Keys of ``report["joins"][i]``.
 JOIN_KEYS = ("vertex", "curves", "kind", "faired", "hooked", "angle_in_deg", "angle_out_deg",
-             "same_sense", "position_error")
+             "same_sense", "position_error", "g2_jump_in", "g2_jump_out", "radius_jump_in",
+             "radius_jump_out")
 #: Keys of ``report["summary"]``.
 SUMMARY_KEYS = ("curves", "faired_curves", "joins", "g1_joins", "corner_joins",
-                "max_g1_angle_deg", "max_g1_angle_unfaired_deg",
+                "max_g1_angle_deg", "max_g1_angle_unfaired_deg", "max_g2_jump_rel",
                 "max_corner_angle_change_deg", "max_position_error", "max_fixed_point_error",
                 "max_length_change_rel", "max_deviation", "curves_less_fair",
                 "curves_kept_exact", "curves_held_by_tube", "read_seconds",
@@ -157,7 +158,9 @@ def join_entry(j: dict, index: int = 0) -> dict:
     return to_json_value({"vertex": vertex, "curves": [str(n) for n in j["curves"]],
                           "kind": j["kind"], "faired": bool(j.get("faired", True)),
                           "hooked": bool(j.get("hooked", False)), "angle_in_deg": a_in, "angle_out_deg": a_out,
-                          "same_sense": same, "position_error": _num(j["position_error"])})
+                          "same_sense": same, "position_error": _num(j["position_error"]),
+                          **{k: _num(j.get(k)) for k in ("g2_jump_in", "g2_jump_out",
+                                                          "radius_jump_in", "radius_jump_out")}})
 
 
 # --------------------------------------------------------------------------- summary
@@ -184,6 +187,7 @@ def summarise(curves: list[dict], joins: list[dict], timings: dict, unit) -> dic
         "max_g1_angle_deg": _max(j["angle_out_deg"] for j in g1 if j.get("faired", True)),
         "max_g1_angle_unfaired_deg": _max(j["angle_out_deg"] for j in g1
                                           if not j.get("faired", True)),
+        "max_g2_jump_rel": _max(j.get("g2_jump_out") for j in g1 if j.get("faired", True)),
         "max_corner_angle_change_deg": _max(turn),
         "max_position_error": _max(j["position_error"] for j in joins),
         "max_fixed_point_error": _max(c["fixed_point_error"] for c in curves),
