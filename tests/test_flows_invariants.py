@@ -53,7 +53,7 @@ def averaged_deviation(c, power):
 
 
 def run(curve, fid, t_rel, rtol=1e-6, **kw):
-    T = time_scale(curve, int(fid[0]))
+    T = time_scale(curve, wf.FLOWS[fid].order)
     return list(steps(curve, fid, rtol=rtol, t_end=t_rel * T, **kw))
 
 
@@ -124,12 +124,12 @@ def open_curve():
 def test_open_curves_keep_ends_and_end_tangents(fid):
     c = open_curve()
     size = np.linalg.norm(np.ptp(c.control, axis=0))
-    out = wf.evolve(c, fid, 0.02 * time_scale(c, int(fid[0])), rtol=1e-5)
+    out = wf.evolve(c, fid, 0.02 * time_scale(c, wf.FLOWS[fid].order), rtol=1e-5)
     a, b = c.domain
     ends_in, ends_out = c(np.array([a, b])), out(np.array([a, b]))
     assert np.abs(ends_out - ends_in).max() <= 1e-12 * size
     assert np.abs(out.control - c.control).max() > 1e-4 * size  # interior moved
-    if wf.FLOWS[fid].order == 4:
+    if wf.FLOWS[fid].order >= 4:
         t_in, t_out = c.tangent(np.array([a, b])), out.tangent(np.array([a, b]))
         ang = np.arctan2(np.linalg.norm(np.cross(t_in, t_out), axis=1), np.sum(t_in * t_out, axis=1))
         assert ang.max() <= 1e-10
@@ -152,7 +152,7 @@ def test_long_runs_stay_regular_and_finite(fid):
     max|x'| / min|x'| <= 10. (4.4 and 4.6 shrink a closed curve to a point in finite
     time, like 3.1: that end is a FlowBlowUp, tested below.)"""
     c = plane_nonconvex()
-    T = time_scale(c, int(fid[0]))
+    T = time_scale(c, wf.FLOWS[fid].order)
     worst, n = 1.0, 0
     for st in steps(c, fid, rtol=1e-5, t_end=(3.0 if fid != "4.12" else 1.0) * T):
         P = st.curve.control
