@@ -77,7 +77,7 @@ if __name__ == "__main__":
     with open(rep_path, encoding="utf-8") as fh:
         rep = json.load(fh)
     m = measure(src, dst, rep)
-    print(json.dumps(dict(g1=m["max_g1_angle_deg"], dev=m["max_deviation"], tol=m["tolerance"],
+    print(json.dumps(dict(g1=m["max_g1_angle_deg"], g2=m.get("max_g2_jump"), dev=m["max_deviation"], tol=m["tolerance"],
                           less=m["less_fair"], less_g1=m["less_fair_at_imposed_g1"],
                           why=m["less_fair_reasons"], ratios=m["fairness_ratios"],
                           released=len(m["length_released"]),
@@ -187,6 +187,8 @@ def main(argv=None) -> int:
     ap.add_argument("--base", type=Path, default=ROOT, help="source tree of the older commit (default: this one)")
     ap.add_argument("--base-options", default="{}", help="fairing options of the base run, JSON (default: none)")
     ap.add_argument("--options", default="{}", help="fairing options of this tree's run, JSON, e.g. '{\"flow\": \"mv\"}'")
+    ap.add_argument("--no-base", action="store_true", help="run this tree only (no A/B: the "
+                    "acceptance of one set of options over the corpus)")
     ap.add_argument("--category", action="append", help="MANIFEST category (repeatable)")
     ap.add_argument("--limit", type=int, help="only the N smallest files")
     ap.add_argument("--max-kb", type=float, help="skip larger files")
@@ -206,7 +208,8 @@ def main(argv=None) -> int:
     load0, results = loadavg(), []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         for row in rows:
-            a = fair_and_measure(args.base, row, tmp, args.timeout, args.base_options)
+            a = {"error": "not run (--no-base)"} if args.no_base else \
+                fair_and_measure(args.base, row, tmp, args.timeout, args.base_options)
             b = fair_and_measure(ROOT, row, tmp, args.timeout, args.options)
             results.append((row, a, b))
             print(f"{row['file']:48} base {_s(a, 'fair_seconds')} now {_s(b, 'fair_seconds')} "
