@@ -377,3 +377,14 @@ def test_curvature_jumps_in_both_designers_measures_at_real_joins():
     (j,) = [o for o in join_outcomes(graph, wf, wf, {}) if len(o.ends) == 2]
     assert j.g2_jump_in == pytest.approx(0.5, rel=1e-4) and j.radius_jump_in == pytest.approx(1 / 3, rel=1e-4)
     assert j.g2_jump_out == j.g2_jump_in
+
+
+def test_a_g2_join_is_one_line_in_the_curvature_plot_and_a_jump_breaks_it():
+    from wireframe_fair.report.plots import chain_profile
+
+    s = np.linspace(0, 1, 5)
+    profiles = {0: (s, np.full(5, 2.0)), 1: (s, np.full(5, 2.0)), 2: (s, np.full(5, 3.0))}
+    _, k, joins = chain_profile(profiles, [(0, False), (1, False)])
+    assert not np.isnan(k).any() and joins == [1.0]
+    _, k, _ = chain_profile(profiles, [(0, False), (2, False)])
+    assert np.isnan(k).sum() == 1

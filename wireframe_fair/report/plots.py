@@ -23,7 +23,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from ..quality import metrics
 
-__all__ = ["plot_curvature_chains", "plot_combs_3d", "plot_all", "page_paths",
+__all__ = ["chain_profile", "plot_curvature_chains", "plot_combs_3d", "plot_all", "page_paths",
            "CHAINS_PER_PAGE", "MAX_PAGES"]
 
 #: Chains per curvature PNG, and PNGs at most (the least fair chains are kept).
@@ -58,17 +58,26 @@ def _profiles(curves, chains, state, samples):
     return {i: metrics.curvature_profile(curves[i][state], samples, newton=0) for i in used}
 
 
-def _chain_profile(profiles, chain):
+#: relative curvature difference at a join below which the chain's line runs through it
+G2_LINE_REL = 1e-6
+
+
+def chain_profile(profiles, chain):
     """``(s, k, joins)``: curvature along the chain, arc length from its start, and the
-    arc lengths of the interior joins (NaN breaks the line between curves)."""
-    s_all, k_all, joins, offset = [], [], [], 0.0
+    arc lengths of the interior joins. NaN breaks the line at a join where the curvature
+    jumps; a curvature-continuous (G2) join shows as one line."""
+    s_all, k_all, joins, offset, last = [], [], [], 0.0, None
     for index, rev in chain:
         s, k = profiles[index]
         L = float(s[-1])
         if rev:
             s, k = L - s[::-1], k[::-1]
-        s_all += [offset + s, [np.nan]]
-        k_all += [k, [np.nan]]
+        if last is not None and not abs(k[0] - last) <= G2_LINE_REL * max(abs(k[0]), abs(last), 1e-300):
+            s_all.append([np.nan])
+            k_all.append([np.nan])
+        s_all.append(offset + s)
+        k_all.append(k)
+        last = float(k[-1])
         offset += L
         joins.append(offset)
     return np.concatenate(s_all), np.concatenate(k_all), joins[:-1]
@@ -151,7 +160,7 @@ def _chain_page(curves, profiles, chains, numbers, path, unit, title):
     fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.65 / height, bottom=0.4 / height,
                         hspace=0.6)
     for ax, chain, number in zip(axes, chains, numbers):
-        (s0, k0, _), (s1, k1, joins) = (_chain_profile(p, chain) for p in profiles)
+        (s0, k0, _), (s1, k1, joins) = (chain_profile(p, chain) for p in profiles)
         ax.plot(s0, k0, **BEFORE)
         ax.plot(s1, k1, **AFTER)
         for x in joins:
