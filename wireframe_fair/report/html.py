@@ -240,14 +240,15 @@ def _join_row(k: int, j: dict, g1_tol) -> str:
     sense_cls = "" if j["same_sense"] is None else ("pass" if j["same_sense"] else "fail")
     return (f'<tr data-join="{k}">' + _cell(" / ".join(j["curves"]), text=True) + _cell(j["kind"], text=True)
             + _cell(j["vertex"]) + _cell(j["angle_in_deg"]) + _cell(j["angle_out_deg"], angle_cls)
-            + _cell(j["same_sense"], sense_cls) + _cell(j["position_error"]) + "</tr>")
+            + _cell(j["same_sense"], sense_cls) + _cell(j["position_error"])
+            + _cell(j.get("g2_jump_in")) + _cell(j.get("g2_jump_out")) + "</tr>")
 
 
 def _joins_section(report: dict) -> str:
     g1_tol = report.get("run", {}).get("g1_angle_tol_deg", G1_ANGLE_TOL_DEG)
     rows = [_join_row(k, j, g1_tol) for k, j in enumerate(report["joins"])]
     header = ["curves", "kind", "vertex", "angle_in_deg", "angle_out_deg", "same_sense",
-              "position_error"]
+              "position_error", "g2_jump_in", "g2_jump_out"]
     return ('<section id="wf-joins"><h2>Joins</h2>\n' + _table(header, rows, sortable=True)
             + "</section>")
 
