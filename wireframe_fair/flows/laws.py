@@ -20,6 +20,7 @@ from types import MappingProxyType
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import UsageError
 from . import forms
 from .assembly import QuadData, torsion
 
@@ -266,7 +267,6 @@ def _minimal_variation(self, q, P, tau, ctx):
     (:data:`MV_STABILISE`): the curvature-weighted lower orders of the Hessian, so that
     large steps stay stable (docs/theory.md). Needs degree >= 3 (third derivatives)."""
     if q.N.shape[1] < 4:
-        from ..errors import UsageError
         raise UsageError(f"the minimal-variation flow needs curves of degree >= 3 (third "
                          f"derivatives), got degree {q.N.shape[1] - 1}")
     a, b = MV_STABILISE
