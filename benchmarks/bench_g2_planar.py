@@ -156,7 +156,8 @@ def measure(curve, case) -> dict:
             "ang": [M.tangent_angle_deg(ta, t[0]), M.tangent_angle_deg(t[1], tb)],
             "jump": [M.curvature_jumps(_kvec(a0, s0), _kvec(curve, u0))[0],
                      M.curvature_jumps(_kvec(curve, u1), _kvec(a2, s1))[0]],
-            "length": M.length(curve) / case["length"] - 1.0, "poles": curve.n_poles, "degree": curve.degree}
+            "length": M.length(curve) / case["length"] - 1.0, "poles": curve.n_poles, "degree": curve.degree,
+            "dev": M.max_deviation(curve, case["free"])}
 
 
 # --------------------------------------------------------------------------- ours
@@ -274,7 +275,7 @@ def case_row(i, c, o, x):
         ours = ["failed"] * 2
     else:
         ours = [f"{o['cv']:.4g}", f"{_e(max(o['ang']))} / {_e(max(o['jump']))} / {_e(abs(o['length']))}"]
-    ratio = f"{o['cv'] / x['cv']:.3f}" if "error" not in o else "--"
+    ratio = f"{o['cv'] / x['cv']:.4g}" if "error" not in o else "--"
     tr = f"{o['seconds'] / x['seconds']:.2f}" if "error" not in o else "--"
     return [i, f"{c['turn_deg']:.0f} {c['shape']}", f"{c['ratio']:.1f}",
             f"{c['k1'] * CHORD:+.2f} / {c['k2'] * CHORD:+.2f}", ours[0], f"{x['cv']:.4g}", ratio,
@@ -290,8 +291,10 @@ def report_lines(cases, rows, load0):
     short = [(i, x) for i, (_, x) in enumerate(rows) if not x["solved"]]
     times = [o["seconds"] / x["seconds"] for o, x in rows if "error" not in o]
     times_s = [o["seconds"] / x["search_seconds"] for o, x in rows if "error" not in o]
-    msgs = sorted({o.get("message", o.get("error")) for o, _ in rows})
     n = len(rows)
+    statuses = [t[1] for _, x in rows for t in x["tries"]]
+    shapes = lambda who: ", ".join(sorted({f"degree {r['degree']} / {r['poles']} poles" for r in who if "poles" in r}))
+    devs = [o["dev"] for o, _ in rows if "dev" in o]
     lines = [
         f"{n} seeded cases (seed {SEED}) of planar arc - free curve - arc chains, chord "
         f"{CHORD:g} mm: end tangents turning 10-170 deg (C and S shapes), |k| chord in "
@@ -307,13 +310,20 @@ def report_lines(cases, rows, load0):
         "",
         f"- both solved: {len(both)} / {n} (ours G2 on {ok_ours} / {n}, OCCT on {n - len(short)} / {n});",
         f"- `int (dk/ds)^2 ds` ours / OCCT where both solved: median {np.median(ratios):.3f}, "
-        f"range {min(ratios):.3f} - {max(ratios):.3f}; ours <= OCCT's on "
-        f"{sum(r <= 1 for r in ratios)} / {len(both)}" if ratios else "- no case solved by both",
+        f"range {min(ratios):.3g} - {max(ratios):.3g}; ours <= OCCT's on "
+        f"{sum(r <= 1 for r in ratios)} / {len(both)};" if ratios else "- no case solved by both",
         f"- time per curve ours / OCCT (same run, interleaved): median {np.median(times):.2f} against "
-        f"its one final `Compute`, {np.median(times_s):.2f} against its whole length search"
+        f"its one final `Compute`, {np.median(times_s):.2f} against its whole length search;"
         if times else "- no times",
-        f"- our run messages: {'; '.join(str(m) for m in msgs)}",
+        f"- curves: ours {shapes([o for o, _ in rows])}; OCCT {shapes([x for _, x in rows])};",
+        f"- largest distance from the input curve: ours {max(devs):.2f} mm, OCCT "
+        f"{max(x['dev'] for _, x in rows):.2f} mm (our tolerance {TOL_REL * CHORD:g} mm);" if devs else "",
+        f"- OCCT statuses over all {len(statuses)} height searches: "
+        + ", ".join(f"{s} {statuses.count(s)}" for s in sorted(set(statuses))) + ";",
     ]
+    for i, (o, _) in enumerate(rows):
+        if o.get("message", "steady state reached") != "steady state reached":
+            lines.append(f"- our run message on case {i}: \"{o['message']}\"")
     for i, x in short:
         miss = [f"status {x['status']}"] if x["status"] != "Ok" else []
         miss += [f"angle {max(x['ang']):.2g} deg"] if max(x["ang"]) > 1e-3 else []
