@@ -17,7 +17,7 @@ from ..flows import network as net
 from ..flows import stack
 from ..flows.assembly import basis_at_gauss, quad_data
 from ..quality.tube import deviation, tube_params
-from .options import LengthMode
+from .options import Continuity, LengthMode
 from .run_state import end_indices
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
@@ -133,6 +133,11 @@ def run(state, progress=None):
         return (0, 0.0, True, "no curve to flow")
     if not state.opt.steady:
         return run_time(state, progress)
+    if state.opt.continuity == Continuity.G2:
+        # the start made G2 by the smoothest change first: the curvature rows, linearised
+        # about a start far from them, would otherwise move a curve in one step by more
+        # than any step size controls, and the tube would stop it there
+        projection.project_once(state, projection.NEWTON_ITERATIONS)
     steps, t, tau = 0, 0.0, TAU0
     message = ""
     for mu in FIDELITY_STAGES if state.opt.fidelity else (0.0,):

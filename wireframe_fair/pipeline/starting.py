@@ -19,9 +19,10 @@ from ..quality.tube import deviation, distances, reference
 from .options import Denoise, FairOptions, LengthMode
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
-           "StartJob", "Start", "start_curve", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
+           "StartJob", "Start", "start_curve", "start_degree", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
-#: fewest control points of a faired cubic (more where interior fixed points need them)
+#: fewest control points of a faired cubic (two more per degree above, and more where
+#: interior fixed points need them)
 MIN_CONTROL = 8
 #: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
 #: tube, and the reweightings of its refinement that pull it back into the tube
@@ -132,23 +133,32 @@ def foot(curve: NurbsData, x) -> float:
     return t
 
 
+def start_degree(options: FairOptions) -> int:
+    """Degree of the starting fits: cubic for flows up to fourth order, quintic for the
+    sixth-order one (its energy is in third derivatives: a cubic's are piecewise
+    constant, and its steady states converge only at second order in the span)."""
+    from ..flows import get_flow
+    return 5 if get_flow(options.flow_id).order >= 6 else 3
+
+
 def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
     """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
     curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
     the curve exactly as read unless ``strict``)."""
     g = rec.geometry
+    degree = start_degree(options)
     try:
-        r = fit_curve(g, tolerance=fit_tol, degree=3, fixed_every=options.fix_every or None,
+        r = fit_curve(g, tolerance=fit_tol, degree=degree, fixed_every=options.fix_every or None,
                       fixed_points=fix_points if len(fix_points) else None)
     except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     if not r.max_deviation <= tol:
         raise FairingFailed(f"curve {rec.label}: {outside_tolerance(r, tol)}")
     curve = r.curve
-    need = MIN_CONTROL + 3 * max(len(r.fixed_params) - 2, 0)
+    need = MIN_CONTROL + 2 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
         try:  # the fit places knots at the input's kinks: not every count fits them
-            r = fit_curve(g, tolerance=fit_tol, degree=3, n_control=n,
+            r = fit_curve(g, tolerance=fit_tol, degree=degree, n_control=n,
                           fixed_every=options.fix_every or None,
                           fixed_points=fix_points if len(fix_points) else None)
         except UsageError:
