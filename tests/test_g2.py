@@ -59,6 +59,7 @@ def test_a_faired_end_takes_a_kept_lines_zero_and_a_kept_arcs_curvature():
     assert np.linalg.norm(k(free_in, 0.0)) > 1e-3 and abs(np.linalg.norm(k(free_in, 1.0)) - 1 / 8) > 1e-3
     res = fair(wf, {"continuity": "g2", "tolerance": 0.5}, workers=1)
     out = res.wireframe.curves[1].geometry
+    assert out.degree == 5 and out.n_poles >= 12     # mv starts from quintics
     a, b = out.domain
     assert np.linalg.norm(k(out, a)) <= 1e-9 / 8                       # the line's zero
     ka = k(out, b)
