@@ -21,6 +21,9 @@ __all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "pro
 
 #: Newton iterations of one projection onto the exact rows
 NEWTON_ITERATIONS = 8
+#: growth of the largest residual from one Newton iterate to the next that counts as
+#: diverging (the iterate before is kept)
+DIVERGED = 10.0
 
 
 def project(state, iterations: int = NEWTON_ITERATIONS):
@@ -115,15 +118,18 @@ def project_once(state, iterations: int):
     active = [i for i in state.plans if not state.plans[i].kept]
     if not active:
         return
-    W, last = None, None
+    W, last, r_last = None, None, np.inf
     for _ in range(iterations):
-        with np.errstate(invalid="ignore", divide="ignore"):  # a collapsed leg: checked next
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked next
             layout, rows, C, z, r = exact_residual(state, active)
-        if last is not None and not np.all(np.isfinite(r)):
-            # an iterate collapsed a leg to a point (no tangent left): keep the one
-            for i, c in last.items():  # before it; :func:`project` sees the collapse
-                state.plans[i].curve = c  # and spreads the correction
+        r_max = float(np.max(np.abs(r))) if r.size else 0.0
+        if last is not None and not (r_max <= DIVERGED * r_last):
+            # an iterate collapsed a leg to a point (no tangent left, non-finite rows) or
+            # Newton diverged (far from linear rows: G2): keep the iterate before it;
+            for i, c in last.items():  # :func:`project` sees what is left and spreads
+                state.plans[i].curve = c  # the correction or releases the length
             return
+        r_last = r_max
         if not r.size or np.max(np.abs(r)) <= 1e-15 * max(state.diag, 1.0):
             break  # nothing to hold (free ends, length free) or already exact
         last = {i: state.plans[i].curve for i in active}

@@ -60,7 +60,7 @@ def end_curvature(curve: BSplineCurve, end: int):
     N1, N2, idx = ders[0, 1], ders[0, 2], index[0]
     P = curve.control[idx]
     d1, d2 = N1 @ P, N2 @ P
-    a, b = float(d1 @ d1), float(d1 @ d2)
+    a, b = d1 @ d1, d1 @ d2   # numpy scalars: a diverging iterate gives inf, not OverflowError
     I = np.eye(3)
     kv = (d2 - d1 * (b / a)) / a
     dk2 = (I - np.outer(d1, d1) / a) / a
