@@ -22,8 +22,9 @@ __all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "pro
 #: Newton iterations of one projection onto the exact rows
 NEWTON_ITERATIONS = 8
 #: growth of the largest residual from one Newton iterate to the next that counts as
-#: diverging (the iterate before is kept)
-DIVERGED = 10.0
+#: diverging (the iterate before is kept); Newton from a far start may grow it a little
+#: before it converges, so only a blow-up counts
+DIVERGED = 1e6
 
 
 def project(state, iterations: int = NEWTON_ITERATIONS):
