@@ -351,9 +351,9 @@ def car_body_g2() -> Spec:
 
 def ship_lines_g2() -> Spec:
     """:func:`ship_lines` with curvature-continuous joins: at every crossing both pairs
-    of a section or waterline continue with equal curvature vectors. G2 through the
-    lofting noise needs more room than G1: at the G1 case's 10 mm one waterline's faired
-    state leaves the tube (it is then kept as its input), from 15 mm all 17 are faired."""
+    of a section or waterline continue with equal curvature vectors; a wider tolerance
+    than the G1 case's, since G2 through the lofting noise needs more room
+    (docs/cases.md)."""
     return dataclasses.replace(ship_lines(), name="ship_lines_g2",
                                options={**ship_lines().options, "continuity": "g2",
                                         "tolerance": 15.0},

@@ -131,7 +131,7 @@ def project_once(state, iterations: int):
                 state.plans[i].curve = c  # the correction or releases the length
             return
         r_last = r_max
-        if not r.size or np.max(np.abs(r)) <= 1e-15 * max(state.diag, 1.0):
+        if r_max <= 1e-15 * max(state.diag, 1.0):
             break  # nothing to hold (free ends, length free) or already exact
         last = {i: state.plans[i].curve for i in active}
         import scipy.sparse as sp

@@ -42,7 +42,7 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     """A :class:`JoinOutcome` per join of ``graph``: kind, tangent angle in and out
     (degrees, atan2-accurate), same sense, position error of the curve ends to their
     targets (``end_targets`` per end, else ``targets`` per vertex, else the vertex)."""
-    from ..quality.metrics import curvature_jumps, curvature_vectors, tangent_angle_deg
+    from ..quality.metrics import curvature_jumps, end_curvature_vectors, tangent_angle_deg
 
     hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
     floor = 1.0 / max(before.diagonal(), 1e-300)  # curvature below 1 / diagonal: straight
@@ -69,10 +69,9 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
         return ang
 
     def jumps(wf, a, ea, b, eb):
-        def kvec(c, e):
-            g = wf.curves[c].geometry
-            return curvature_vectors(g, np.array([g.domain[e]]))[0]
-        return curvature_jumps(kvec(a, ea), kvec(b, eb), floor)
+        ka = end_curvature_vectors(wf.curves[a].geometry)[ea]
+        kb = end_curvature_vectors(wf.curves[b].geometry)[eb]
+        return curvature_jumps(ka, kb, floor)
 
     def target(c, e, vertex):
         if end_targets and (c, e) in end_targets:

@@ -13,7 +13,7 @@ from ..flows import get_flow
 from ..model import join_targets
 from ..model.graph import build_graph, end_directions, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
-from ..quality.metrics import curvature_jumps, curvature_vectors
+from ..quality.metrics import curvature_jumps, end_curvature_vectors
 from .options import Continuity, FairOptions, G1Mode, LengthMode, Only
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
@@ -176,11 +176,9 @@ class RunState:
 
     def fixed_curvature(self, j, f):
         """Curvature vector of input curve ``j`` at end ``f`` (cached like the directions)."""
-        key = (j, f)
-        if key not in self.fixed_kvec:
-            g = self.wf.curves[j].geometry
-            self.fixed_kvec[key] = curvature_vectors(g, np.array([g.domain[f]]))[0]
-        return self.fixed_kvec[key]
+        if j not in self.fixed_kvec:
+            self.fixed_kvec[j] = end_curvature_vectors(self.wf.curves[j].geometry)
+        return self.fixed_kvec[j][f]
 
     def length_allowed(self, L, L_in) -> bool:
         """Whether length ``L`` meets the length option for a curve of input length ``L_in``

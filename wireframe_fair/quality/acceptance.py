@@ -81,8 +81,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         oi = dirs[ci, ei] * (1.0 if ei == 0 else -1.0)
         oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
         angle = pair_angle_deg(oi, oj)
-        kv = [metrics.curvature_vectors(g, np.array([g.domain[e]]))[0]
-              for g, e in ((wf_out.curves[ci].geometry, ei), (wf_out.curves[cj].geometry, ej))]
+        kv = (metrics.end_curvature_vectors(wf_out.curves[ci].geometry)[ei],
+              metrics.end_curvature_vectors(wf_out.curves[cj].geometry)[ej])
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0),
                        g2_jump_out=metrics.curvature_jumps(*kv, 1.0 / diag)[0]))

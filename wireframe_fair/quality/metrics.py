@@ -48,7 +48,7 @@ from ..curves.nurbs import NurbsData
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
+    "end_curvature_vectors", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "project", "quadrature", "curvature_jumps",
 ]
 
@@ -173,6 +173,11 @@ def curvature_vectors(curve, u) -> np.ndarray:
     dot = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
         return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
+
+
+def end_curvature_vectors(curve) -> np.ndarray:
+    """``(2, 3)``: the curvature vectors at the start and the end of ``curve``."""
+    return curvature_vectors(curve, np.asarray(curve.domain, float))
 
 
 # --------------------------------------------------------------------------- integrals
