@@ -351,12 +351,10 @@ def car_body_g2() -> Spec:
 
 def ship_lines_g2() -> Spec:
     """:func:`ship_lines` with curvature-continuous joins: at every crossing both pairs
-    of a section or waterline continue with equal curvature vectors; a wider tolerance
-    than the G1 case's, since G2 through the lofting noise needs more room
-    (docs/cases.md)."""
+    of a section or waterline continue with equal curvature vectors, within the G1
+    case's tolerance."""
     return dataclasses.replace(ship_lines(), name="ship_lines_g2",
-                               options={**ship_lines().options, "continuity": "g2",
-                                        "tolerance": 15.0},
+                               options={**ship_lines().options, "continuity": "g2"},
                                about="ship lines with G2 joins: sections and waterlines "
                                      "curvature-continuous through their crossings")
 
