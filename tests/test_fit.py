@@ -294,3 +294,40 @@ def test_slow_end_curve_fits_within_tolerance_quickly():
     assert deviation(r.curve, g, per_span=60) <= 2.29e-6 * 1.05
     assert r.fixed_error <= 1e-12 and r.n_control < 200
     assert elapsed < 5.0, elapsed  # it ran > 150 s and out of memory before the fix
+
+
+def _with_micro_end_span(length: float, turn: float = 1e-3) -> tuple[NurbsData, NurbsData]:
+    """A planar arc-like cubic and the same curve with a last span ``length`` long
+    after a C0 knot, turned by ``turn`` rad (as CAD exports leave at trimmed ends)."""
+    P = np.array([[0, 0, 0], [1, 0, 0], [2, 0.6, 0], [3, 1.5, 0]], float)
+    body = NurbsData(3, np.r_[[0.0] * 4, [1.0] * 4], P, None)
+    t = P[3] - P[2]
+    t /= np.linalg.norm(t)
+    c, s = np.cos(turn), np.sin(turn)
+    d = np.array([c * t[0] - s * t[1], s * t[0] + c * t[1], 0.0])
+    tail = P[3] + np.outer([1 / 3, 2 / 3, 1.0], d) * length
+    knots = np.r_[[0.0] * 4, [1.0] * 3, [1.0 + length] * 4]
+    return body, NurbsData(3, knots, np.vstack([P, tail]), None)
+
+
+@pytest.mark.parametrize("degree", [3, 5])
+def test_micro_end_span_is_the_end_not_a_break(degree):
+    """A span at an end shorter than 1 % of the tolerance is the end itself: the fit's end
+    curvature is the body's to the fit's accuracy (a break there made the last fitted
+    span that short, and its end curvature round-off), the end knot is not repeated
+    beyond ``degree + 1``, and the fit stays within the tolerance; a tail of half the
+    tolerance is still a break."""
+    from wireframe_fair.quality.metrics import end_curvature_vectors
+
+    tol = 1e-3
+    body, micro = _with_micro_end_span(1e-7)
+    r = fit_curve(micro, tolerance=tol, degree=degree)
+    k_body = np.linalg.norm(end_curvature_vectors(body)[1])
+    k_fit = np.linalg.norm(end_curvature_vectors(r.curve)[1])
+    assert abs(k_fit - k_body) < 0.1 * k_body
+    assert np.sum(r.curve.knots == r.curve.knots[-1]) == degree + 1
+    assert r.max_deviation <= tol
+    _, longer = _with_micro_end_span(0.5 * tol, turn=0.05)
+    r = fit_curve(longer, tolerance=tol, degree=degree)
+    assert np.sum(r.curve.knots == r.curve.knots[-1]) == degree + 1
+    assert np.sum(np.isclose(r.curve.knots, r.curve.knots[-1], rtol=0, atol=tol)) > degree + 1

@@ -54,6 +54,10 @@ MAX_RETRIES, MAX_PER_SPAN = 6, 48
 #: Breaks and fixed points closer than this (normalised arc length) to an end or to each
 #: other are one.
 END_GAP = 1e-9
+#: A break of the input closer to an end than this fraction of the fit tolerance (arc
+#: length) is the end itself: the input beyond it lies that close to the end point, and
+#: a fitted span that short has end derivatives (tangent, curvature) of round-off.
+MICRO_END = 1e-2
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,10 +145,10 @@ def _insert_knot(t, P, k, x):
     return np.insert(t, span + 1, x), Q
 
 
-def _breaks(g: NurbsData, arc: ArcLength) -> tuple[np.ndarray, np.ndarray]:
+def _breaks(g: NurbsData, arc: ArcLength, end_gap: float = END_GAP) -> tuple[np.ndarray, np.ndarray]:
     """Interior geometric breaks of the input at knots of parametric continuity <= C1:
     ``(s (normalised arc length), is_kink, u)``; a kink is a tangent jump > KINK_RAD, a
-    curvature jump |dk| x length > CURVATURE_JUMP."""
+    curvature jump |dk| x length > CURVATURE_JUMP; none within ``end_gap`` of an end."""
     k, t = g.degree, g.knots
     a, b = g.domain
     vals, mult = np.unique(t[(t > a) & (t < b)], return_counts=True)
@@ -162,16 +166,16 @@ def _breaks(g: NurbsData, arc: ArcLength) -> tuple[np.ndarray, np.ndarray]:
         jump = np.linalg.norm(_curvature_vector(l1, l2) - _curvature_vector(r1, r2), axis=1)
     kink = ~(ang <= KINK_RAD)
     keep = kink | ~(jump * arc.length <= CURVATURE_JUMP)
-    return _distinct_breaks(arc.s_of_u(cand[keep]) / arc.length, kink[keep], cand[keep])
+    return _distinct_breaks(arc.s_of_u(cand[keep]) / arc.length, kink[keep], cand[keep], end_gap)
 
 
-def _distinct_breaks(s, kink, u):
+def _distinct_breaks(s, kink, u, end_gap: float = END_GAP):
     """Breaks at distinct arc lengths, away from the ends: input knots a zero-length span
     apart (its poles coincide, as at the seam of a closed curve assembled from pieces)
     are one break of the curve, a kink if either is; a break within
-    :data:`END_GAP` of an end is the end itself. Two fitted breaks at one ``s`` would give
+    ``end_gap`` of an end is the end itself. Two fitted breaks at one ``s`` would give
     a knot of multiplicity up to ``2 degree``, where no fit exists at any count."""
-    inside = (s > END_GAP) & (s < 1.0 - END_GAP)
+    inside = (s > end_gap) & (s < 1.0 - end_gap)
     s, kink, u = s[inside], kink[inside], u[inside]
     if s.size < 2:
         return s, kink, u
@@ -392,7 +396,7 @@ class Fitter:
                  fixed_every: int | None = None, fixed_params=None, fixed_points=None):
         g = _check(geometry, tolerance, degree, None, fixed_every)
         self.tolerance = float(tolerance)
-        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points)
+        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points, self.tolerance)
         self._pool = None
 
     def pool(self) -> _Pool:
@@ -507,13 +511,13 @@ def _check(geometry, tolerance, degree, n_control, fixed_every) -> NurbsData:
     return geometry
 
 
-def _problem(g, degree, fixed_every, fixed_params, fixed_points) -> _Problem:
+def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _Problem:
     arc = ArcLength(g)
     if not arc.length > 0:
         raise UsageError(f"cannot fit a curve of length {arc.length}")
     ends = g.end_points()
     base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
-    breaks, kinks, ub = _breaks(g, arc)
+    breaks, kinks, ub = _breaks(g, arc, max(END_GAP, MICRO_END * tolerance / arc.length))
     fu = np.concatenate([_fixed_input_params(g, arc, base, fixed_every, fixed_params,
                                              fixed_points), ub[kinks]])
     fs = arc.s_of_u(fu) / arc.length
