@@ -370,3 +370,28 @@ def test_less_fair_ignores_round_off_of_a_straight_line_but_not_a_bend():
     assert not less_fair(CurveMetrics(10.0, 0.4, 2e-3 * (1 + 1e-10), 3), curve)
     assert less_fair(CurveMetrics(10.0, 0.4, 2e-3 * (1 + 1e-8), 3), curve)
     assert less_fair(CurveMetrics(10.0, 0.4, 1e-3, 4), curve)
+
+
+@pytest.mark.parametrize("offset, size", [(0.0, 1.0), (60.0, 1e-2), (1e3, 1e-3)])
+def test_end_curvature_round_off_bounds_the_change_from_pole_round_off(offset, size):
+    """``end_curvature_round_off`` bounds the end curvature's change when every pole
+    coordinate moves by ``POLE_PRECISION`` of the largest (first order: a relative
+    change of 1e-3 of that size), and is not loose (the worst of 400 random moves
+    reaches a tenth of it); it grows as a short curve moves away from the origin."""
+    rng = np.random.default_rng(7)
+    base = np.array([[0, 0, 0], [1, 0, 0], [2, 0.4, 0.1], [3, 1.2, 0.3], [3.5, 2.0, 0.2],
+                     [3.8, 3.0, 0.0]], float)
+    P = offset + size * base
+    curve = NurbsData(5, np.r_[[0.0] * 6, [1.0] * 6], P, None)
+    floor = M.end_curvature_round_off(curve)
+    k0 = np.linalg.norm(M.end_curvature_vectors(curve), axis=1)
+    d = 1e-3 * float(np.abs(P).max())
+    worst = np.zeros(2)
+    for _ in range(400):
+        moved = NurbsData(5, curve.knots, P + d * rng.choice([-1.0, 1.0], P.shape), None)
+        worst = np.maximum(worst, np.abs(np.linalg.norm(M.end_curvature_vectors(moved), axis=1) - k0))
+    scaled = floor * 1e-3 / M.POLE_PRECISION
+    assert np.all(worst <= scaled * 1.05) and np.all(worst >= 0.1 * scaled)
+    if offset:
+        ref = M.end_curvature_round_off(NurbsData(5, curve.knots, size * base, None))
+        assert np.all(floor > ref)

@@ -9,7 +9,9 @@ fairing driver and of its report:
   kept (the curves continue rather than fold back);
 * with ``continuity = "g2"``, every such G1 join: the curvature jump of the output ends
   (CATIA's measure, :func:`~wireframe_fair.quality.metrics.curvature_jumps`), and the
-  joins that could not be made G2, by reason;
+  joins that could not be made G2, by reason; where the bound is below what the ends'
+  poles determine (a short curve far from the origin), the jump is held to that
+  round-off instead;
 * every join with a faired curve: the largest distance of a faired curve's end from its
   target (the exact end of a curve kept as it is at that vertex, else the other faired
   ends there); gaps between two curves that were not faired are the input's own; a
@@ -81,11 +83,12 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         oi = dirs[ci, ei] * (1.0 if ei == 0 else -1.0)
         oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
         angle = pair_angle_deg(oi, oj)
-        kv = (metrics.end_curvature_vectors(wf_out.curves[ci].geometry)[ei],
-              metrics.end_curvature_vectors(wf_out.curves[cj].geometry)[ej])
+        ga, gb = wf_out.curves[ci].geometry, wf_out.curves[cj].geometry
+        kv = (metrics.end_curvature_vectors(ga)[ei], metrics.end_curvature_vectors(gb)[ej])
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0),
-                       g2_jump_out=metrics.curvature_jumps(*kv, 1.0 / diag)[0]))
+                       g2_jump_out=metrics.curvature_jumps(*kv, 1.0 / diag)[0],
+                       g2_round_off=_jump_round_off(ga, ei, gb, ej, kv, diag)))
     positions, spread = [], 0
     for v in range(graph.n_vertices):
         ends = list(zip(*np.nonzero(graph.curve_ends == v)))
@@ -143,8 +146,15 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         length_released=list(report["run"].get("length_released") or []),
         max_g1_angle_deg=mx([j["angle_out_deg"] for j in g1 if j["faired"]]),
         continuity=str(opts.get("continuity", "g1")),
-        max_g2_jump=mx([j["g2_jump_out"] for j in g1 if j["faired"]]),
-        g2_not_made={"both curves kept as they are": sum(1 for j in g1 if not j["faired"])},
+        max_g2_jump=mx([j["g2_jump_out"] for j in g1 if j["faired"]
+                        and j["g2_round_off"] <= BOUNDS["g2_jump"]]),
+        max_g2_jump_round_off=mx([j["g2_jump_out"] / j["g2_round_off"] for j in g1 if j["faired"]
+                                  and j["g2_round_off"] > BOUNDS["g2_jump"]]),
+        g2_not_made={r: n for r, n in (
+            ("both curves kept as they are", sum(1 for j in g1 if not j["faired"])),
+            ("the bound is below the poles' round-off", sum(
+                1 for j in g1 if j["faired"] and j["g2_jump_out"] > BOUNDS["g2_jump"]
+                and j["g2_round_off"] > BOUNDS["g2_jump"]))) if n},
         g1_sense_flips=sum(1 for j in g1 if not j["same_sense"]),
         max_position_rel=mx(positions) / diag if positions else None,
         max_deviation=mx([c["deviation"] for c in fc]),
@@ -192,6 +202,15 @@ def _label(entry: dict) -> str:
     return CurveRecord.label_of(entry.get("name") or "", entry.get("entity_id"))
 
 
+def _jump_round_off(ga, ea, gb, eb, kv, diag) -> float:
+    """The curvature jump at a join (CATIA's measure, floored at ``1 / diag``) that the
+    two ends' poles determine: their curvatures' round-off
+    (:func:`~wireframe_fair.quality.metrics.end_curvature_round_off`) over the measure's
+    denominator. Above the bound, the join is G2 only to that round-off."""
+    floor = metrics.end_curvature_round_off(ga)[ea] + metrics.end_curvature_round_off(gb)[eb]
+    return float(floor / max(float(np.linalg.norm(kv[0])), float(np.linalg.norm(kv[1])), 1.0 / diag))
+
+
 def violations(m: dict) -> list[str]:
     """The acceptance bounds ``m`` (from :func:`measure`) does not meet, one line each."""
     out = []
@@ -200,6 +219,10 @@ def violations(m: dict) -> list[str]:
     if (m.get("continuity") == "g2" and m["max_g2_jump"] is not None
             and m["max_g2_jump"] > BOUNDS["g2_jump"]):
         out.append(f"curvature jump {m['max_g2_jump']:.3g} at a G2 join > {BOUNDS['g2_jump']:g}")
+    if (m.get("continuity") == "g2" and m.get("max_g2_jump_round_off") is not None
+            and m["max_g2_jump_round_off"] > 1.0):
+        out.append(f"curvature jump {m['max_g2_jump_round_off']:.3g} x its poles' round-off "
+                   "at a G2 join of a short curve")
     if m["g1_sense_flips"]:
         out.append(f"{m['g1_sense_flips']} G1 join(s) folded back")
     if m["max_position_rel"] is not None and m["max_position_rel"] > BOUNDS["position_rel"]:

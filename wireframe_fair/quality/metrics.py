@@ -43,12 +43,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..curves.bspline import BSplineCurve, gauss_legendre
-from ..curves.nurbs import NurbsData
+from ..curves.nurbs import NurbsData, basis_matrices
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "end_curvature_vectors", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
+    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "project", "quadrature", "curvature_jumps",
 ]
 
@@ -178,6 +178,33 @@ def curvature_vectors(curve, u) -> np.ndarray:
 def end_curvature_vectors(curve) -> np.ndarray:
     """``(2, 3)``: the curvature vectors at the start and the end of ``curve``."""
     return curvature_vectors(curve, np.asarray(curve.domain, float))
+
+
+#: relative precision of a pole coordinate: 16 significant digits as written, a few
+#: float64 round-offs as computed
+POLE_PRECISION = 1e-15
+
+
+def end_curvature_round_off(curve) -> np.ndarray:
+    """``(2,)``: how far the end curvature vectors of ``curve`` are determined by its
+    poles, ``d = POLE_PRECISION`` of their largest coordinate: the curvature's first-order
+    change when each pole moves by up to ``d`` per coordinate,
+    ``|dk| <= sqrt(3) d (sum |R''_i| / |x'|^2 + (|x''| / |x'|^3 + 3 k / |x'|) sum |R'_i|)``.
+    A short curve far from the origin has no end curvature below it: a tiny end leg
+    divides the round-off of its poles by its square."""
+    u = np.asarray(curve.domain, float)
+    R = basis_matrices(curve, u, 2)
+    P = np.asarray(curve.poles, float)
+    out = np.empty(2)
+    for e in (0, 1):
+        used = np.nonzero(R[1, e] != 0.0)[0].tolist() + np.nonzero(R[2, e] != 0.0)[0].tolist()
+        d = POLE_PRECISION * float(np.abs(P[sorted(set(used))]).max()) if used else 0.0
+        d1, d2 = R[1, e] @ P, R[2, e] @ P
+        s = float(np.linalg.norm(d1))
+        k = float(np.linalg.norm(np.cross(d1, d2))) / s**3 if s > 0 else np.inf
+        out[e] = np.sqrt(3.0) * d * (np.abs(R[2, e]).sum() / s**2 + (float(np.linalg.norm(d2)) / s**3
+                                     + 3 * k / s) * np.abs(R[1, e]).sum()) if s > 0 else np.inf
+    return out
 
 
 # --------------------------------------------------------------------------- integrals
