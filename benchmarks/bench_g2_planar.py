@@ -15,7 +15,7 @@ along the arcs' tangents turned by 1-2 degrees, so both joins are smooth (below 
   tension term) with constraint order 2 at both ends, the arcs' angles and signed
   curvatures, NbIterations 1000, Tolerance 1e-6, imposed sliding. Its length is a soft
   penalty (tension ``H (|C'| - SlidingFactor x SlidingOfReference)^2``), so the sliding
-  factor is searched (secant) until the length it reaches is the input's within 1e-5, for
+  factor is searched (secant) until the length it reaches is the input's within 1e-9, for
   heights H = 0.03, 0.01, 0.003 x chord; the result kept is the one of least
   ``int (dk/ds)^2 ds`` among those with status Ok and the length matched (else the last).
   Its status is read from ``Dump`` (OCP's ``Compute`` does not hand back its code).
@@ -49,7 +49,7 @@ from wireframe_fair.quality import metrics as M
 HEADING = "## G2 against OCCT's minimal variation"
 SEED, CHORD, TOL_REL = 20261218, 100.0, 0.10
 HEIGHTS = (0.03, 0.01, 0.003)          # x chord
-OCCT_ITER, OCCT_TOL, LENGTH_MATCH = 1000, 1e-6, 1e-5
+OCCT_ITER, OCCT_TOL, LENGTH_MATCH = 1000, 1e-6, 1e-9
 
 
 # --------------------------------------------------------------------------- cases
@@ -227,7 +227,7 @@ def _occt_height(case, height):
     """Secant search on the sliding factor until the length reached is the input's."""
     L, hist, total = case["length"], [], 0.0
     factor = None
-    for _ in range(10):
+    for _ in range(20):
         curve, status, ok, sec, factor = _occt_once(case, height, factor)
         total += sec
         length = M.length(curve)

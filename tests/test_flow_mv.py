@@ -57,7 +57,7 @@ def test_the_gradient_is_the_exact_derivative_of_the_discrete_energy():
 
 def test_a_circle_is_stationary():
     c = wf.BSplineCurve.circle(1.0, 64, degree=5)
-    out = wf.evolve(c, "mv", 0.1, rtol=1e-8)
+    out = wf.evolve(c, "mv", 0.1, rtol=1e-9)  # time error well below the bound
     u = np.linspace(*c.domain, 720, endpoint=False)
     assert np.abs(np.linalg.norm(out(u), axis=1) - np.linalg.norm(c(u), axis=1)).max() <= 1e-10
 
@@ -132,7 +132,7 @@ def test_time_convergence_order(scheme, order):
     """Fixed steps against a fine-step reference with the same space discretisation; a
     sixth-order flow reaches the asymptotic range at smaller steps than the others."""
     c, t_end = _closed(12), 2e-4
-    fine = np.array([64, 128, 256, 512])
+    fine = np.array([128, 256, 512, 1024])
     for st in steps(c, "mv", dt=t_end / (8 * fine[-1]), t_end=t_end, scheme="extrapolated"):
         ref = st.curve
     errs = []

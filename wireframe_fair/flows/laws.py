@@ -255,6 +255,11 @@ def _minimal_curvature(self, q, P, tau, ctx):
 
 #: weights of the implicit lower-order terms of the minimal-variation step (see there)
 MV_STABILISE = (40.0, 80.0)
+#: factor on the minimal-variation step's implicit operator: a large step is the
+#: quasi-Newton step ``-A^-1 g``, whose iteration converges at the rate
+#: ``max |1 - lambda(A^-1 H)|``; with the operator at ~2x the Hessian it does not
+#: oscillate (docs/theory.md)
+MV_DAMPING = 3.0
 
 
 def _minimal_variation(self, q, P, tau, ctx):
@@ -265,13 +270,14 @@ def _minimal_variation(self, q, P, tau, ctx):
     stationary point of the discrete energy. ``A`` is the sixth-order part
     (:func:`.forms.trilaplace`) plus ``a int k^2 lap_c N lap_c N + b int k^4 d_s N d_s N``
     (:data:`MV_STABILISE`): the curvature-weighted lower orders of the Hessian, so that
-    large steps stay stable (docs/theory.md). Needs degree >= 3 (third derivatives)."""
+    large steps stay stable, all times :data:`MV_DAMPING`, so that they do not
+    overshoot (docs/theory.md). Needs degree >= 3 (third derivatives)."""
     if q.N.shape[1] < 4:
         raise UsageError(f"the minimal-variation flow needs curves of degree >= 3 (third "
                          f"derivatives), got degree {q.N.shape[1] - 1}")
     a, b = MV_STABILISE
     k2 = q.k**2
-    A = forms.trilaplace(q) + a * forms.bilaplace(q, k2) + b * forms.stiffness(q, k2 * k2)
+    A = MV_DAMPING * (forms.trilaplace(q) + a * forms.bilaplace(q, k2) + b * forms.stiffness(q, k2 * k2))
     g = forms.variation_gradient(q)[1]
     return _simple(q, P, tau, A, A @ P - g)
 
