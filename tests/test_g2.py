@@ -87,3 +87,63 @@ def test_car_body_with_g2_is_measured_g2_on_the_written_file(tmp_path):
     jumps_in = [j["g2_jump_in"] for j in rep["joins"] if j["kind"] == "g1" and j["faired"]]
     assert min(jumps_in) > 0.1          # every smooth join had to be made G2
     assert rep["summary"]["max_g2_jump_rel"] <= 1e-6
+
+
+def _signed_end_curvatures(curve):
+    c = curve.to_bspline() if isinstance(curve, NurbsData) else curve
+    _, d1, d2 = c.derivatives(np.array(c.domain), 2)
+    return (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3
+
+
+def _discrete_optimum(curve):
+    """The least discrete energy ``E_h`` of ``curve``'s B-spline space (planar poles) with
+    its end points, end tangent lines, signed end curvatures and length held: scipy's
+    SLSQP from ``curve`` on the exact gradient, an optimiser independent of the flow."""
+    from scipy.optimize import minimize
+
+    from wireframe_fair.flows import forms
+    from wireframe_fair.flows.assembly import basis_at_gauss, quad_data
+
+    c0 = curve.to_bspline()
+    P0, basis = c0.control.copy(), basis_at_gauss(c0)
+    k0, L = _signed_end_curvatures(curve), M.length(curve)
+    t0, t1 = P0[1] - P0[0], P0[-2] - P0[-1]
+
+    def at(x):
+        P = P0.copy()
+        P[1:-1, :2] = x.reshape(-1, 2)
+        return c0.with_control(P)
+
+    def energy(x):
+        e, g = forms.variation_gradient(quad_data(at(x), basis))
+        return e, g[1:-1, :2].ravel()
+
+    def rows(x):
+        c = at(x)
+        P = c.control
+        return np.r_[np.cross(P[1] - P[0], t0)[2], np.cross(P[-2] - P[-1], t1)[2],
+                     _signed_end_curvatures(c) - k0, c.length() / L - 1]
+
+    x0 = P0[1:-1, :2].ravel()
+    res = minimize(energy, x0, jac=True, constraints=[dict(type="eq", fun=rows)], method="SLSQP",
+                   options=dict(ftol=1e-16, maxiter=300))
+    assert np.abs(rows(res.x)).max() < 1e-9
+    return res.fun, energy(x0)[0]
+
+
+def test_the_g2_steady_state_is_the_discrete_optimum(monkeypatch):
+    """The faired curve between a kept line and a kept arc against scipy's SLSQP on the
+    same space and constraints: within 2e-5 of the least energy. Without the
+    accelerated polish of the last stage the steady state stops 1e-4 or more above it
+    (the stabilised step contracts slowly in the low-frequency modes)."""
+    from wireframe_fair import fair
+    from wireframe_fair.pipeline import polish
+
+    wf, _ = line_curve_arc()
+    gaps, n = {}, polish.POLISH_STEPS
+    for steps in (n, 0):
+        monkeypatch.setattr(polish, "POLISH_STEPS", steps)
+        out = fair(wf, {"continuity": "g2", "tolerance": 0.5}, workers=1).wireframe.curves[1].geometry
+        best, ours = _discrete_optimum(out)
+        gaps[steps] = ours / best - 1
+    assert abs(gaps[n]) < 2e-5 and gaps[0] > 1e-4, gaps

@@ -18,7 +18,7 @@ from .options import Continuity, FairOptions, G1Mode, LengthMode, Only
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
 
-__all__ = ["RunState", "end_indices", "outgoing", "FREEFORM_KINDS", "KEEP_G1_DEG", "KEEP_G2_JUMP"]
+__all__ = ["RunState", "end_indices", "outgoing", "control_size", "FREEFORM_KINDS", "KEEP_G1_DEG", "KEEP_G2_JUMP"]
 
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
@@ -35,6 +35,13 @@ def end_indices(n: int):
     """``((end, neighbour), (end, neighbour))``: of ``n`` control points, the ones that
     carry each end's position and tangent."""
     return ((0, 1), (n - 1, n - 2))
+
+
+def control_size(curve: BSplineCurve) -> float:
+    """The diagonal of the control points' bounding box (1 for a point): the scale of a
+    curve's pole changes."""
+    c = curve.control
+    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
 
 
 def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:

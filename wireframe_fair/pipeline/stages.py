@@ -18,7 +18,8 @@ from ..flows import stack
 from ..flows.assembly import basis_at_gauss, quad_data
 from ..quality.tube import deviation, tube_params
 from .options import Continuity, LengthMode
-from .run_state import end_indices
+from . import polish
+from .run_state import control_size, end_indices
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
            "FIDELITY_STAGES", "TAU0", "GROWTH", "OVERSHOOT", "TAU_MIN",
@@ -117,7 +118,7 @@ def advance(state, active, tau):
     fine = step(state, active, tau / 2)
     for i in active:
         state.plans[i].curve = old[i]
-    err = max(float(np.abs(f - c).max()) / _size(old[i]) for i, f, c in zip(active, fine, coarse))
+    err = max(float(np.abs(f - c).max()) / control_size(old[i]) for i, f, c in zip(active, fine, coarse))
     new = [2 * f - c for f, c in zip(fine, coarse)]
     return new, err
 
@@ -147,6 +148,8 @@ def run(state, progress=None):
         saved = {i: state.plans[i].curve for i in active}
         state.mu = mu
         n, dt, tau, done = stage(state, active, tau, progress, steps)
+        if done and mu == 0.0 and state.flow.paper_id in polish.SATURATING:
+            n += polish.polish(state, active, step, overshoots, flipped_curves)
         state.stage_steps.append(n)
         steps, t = steps + n, t + dt
         if not done:
@@ -333,7 +336,7 @@ def accept(state, active, new, tau, devs=None, factors=None):
         if dev > 0.9 * state.tol:
             cand = blend_to_tube(state, p, old, cand)
             p.frozen = True
-        vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * f[k] * _size(old)))
+        vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * f[k] * control_size(old)))
         p.curve = cand
     return vel
 
@@ -397,6 +400,3 @@ def _shrink(tau, factor, scale, cause=None):
     return tau
 
 
-def _size(curve):
-    c = curve.control
-    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0

@@ -21,8 +21,9 @@ from .options import Denoise, FairOptions, LengthMode
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
            "StartJob", "Start", "start_curve", "start_degree", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
-#: fewest control points of a faired cubic (two more per degree above, and more where
-#: interior fixed points need them)
+#: fewest control points of a faired cubic (four more per degree above: the sixth-order
+#: energy of a quintic needs the span count to reach its optimum, docs/theory.md; and
+#: more where interior fixed points need them)
 MIN_CONTROL = 8
 #: smoothing weights a noisy curve's estimate tries (half a decade apart) to stay in the
 #: tube, and the reweightings of its refinement that pull it back into the tube
@@ -155,7 +156,7 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
     if not r.max_deviation <= tol:
         raise FairingFailed(f"curve {rec.label}: {outside_tolerance(r, tol)}")
     curve = r.curve
-    need = MIN_CONTROL + 2 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
+    need = MIN_CONTROL + 4 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
         try:  # the fit places knots at the input's kinks: not every count fits them
             r = fit_curve(g, tolerance=fit_tol, degree=degree, n_control=n,
