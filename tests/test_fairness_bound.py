@@ -165,3 +165,35 @@ def test_at_a_knot_the_bound_keeps_the_inputs_own_curvature_jump():
     two = _two_arcs(2.0, 1.0)
     d2 = end_directions(two)
     assert fairest_planar(two, d2[0], d2[1], breaks=(2.0 / 3.0,))[0] < 1e-12
+
+
+def test_held_end_curvatures_an_arc_costs_nothing_and_a_change_costs_quadratically():
+    """With its own ends, directions and end curvatures an arc is still the fairest
+    curve (zero); a change of one end curvature by ``dk`` costs ``dk^2`` to leading order
+    (4x per doubling), and the input is feasible with its own curvatures."""
+    from wireframe_fair.quality.fairness_bound import signed_end_curvatures
+
+    arc = quarter_ellipse(2.0, 2.0)
+    d, frame = end_directions(arc), planar_frame(quarter_ellipse(2.0, 2.0))
+    k = signed_end_curvatures(arc, frame)
+    assert np.allclose(np.abs(k), 0.5, rtol=1e-12)
+    assert fairest_planar(arc, d[0], d[1], curvatures=k)[0] < 1e-12
+    cost = [fairest_planar(arc, d[0], d[1], curvatures=(k[0] + dk, k[1]))[0] for dk in (0.01, 0.02, 0.04)]
+    assert cost[0] > 1e-8
+    assert cost[1] / cost[0] == pytest.approx(4.0, rel=0.03)
+    assert cost[2] / cost[1] == pytest.approx(4.0, rel=0.03)
+
+
+def test_held_end_curvatures_bound_between_the_g1_bound_and_the_input():
+    """An ellipse with its own ends, directions and end curvatures (G2 to itself): the
+    bound with the curvatures held is above the one with them free (more constraints)
+    and not above the input's own cost (the input meets them)."""
+    from wireframe_fair.quality.fairness_bound import signed_end_curvatures
+
+    g = quarter_ellipse(3.0, 1.0)
+    d, frame = end_directions(g), planar_frame(g)
+    free, own = fairest_planar(g, d[0], d[1])
+    held, own2 = fairest_planar(g, d[0], d[1], curvatures=signed_end_curvatures(g, frame))
+    one, _ = fairest_planar(g, d[0], d[1], curvatures=(signed_end_curvatures(g, frame)[0], None))
+    assert own2 == own
+    assert free < one < held <= own * (1 + 1e-9), (free, one, held, own)

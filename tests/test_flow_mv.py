@@ -210,3 +210,37 @@ def test_steady_state_with_held_ends_directions_and_length_reaches_the_planar_bo
         ratios.append(M.curvature_variation(c) / bound)
     assert ratios[-1] <= 1.001 and ratios[-1] < ratios[0], ratios
     assert min(ratios) >= 1 - 1e-4, ratios
+
+
+def test_a_c1_knot_keeps_its_curvature_jump(monkeypatch):
+    """A quintic whose two pieces meet C1 at a knot (its curvature jumps there, as the
+    fit keeps an input's jump) faired with ``mv``: the jump stays the start's, to the
+    final projection's round-off. The energy does not see a jump at a knot; without the
+    rows holding it (:func:`.rows.knot_jump_rows`) the flow grows it and hides the
+    curvature variation there."""
+    from wireframe_fair import fair
+    from wireframe_fair.constraints import rows as R
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.flows import network as net
+    from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+    from wireframe_fair.pipeline import starting
+    from wireframe_fair.pipeline.options import FairOptions
+
+    P = np.array([[0, 0], [10, 6], [20, 17], [30, 19], [40, 20], [50, 18.02], [60, 12], [70, 2],
+                  [80, 1], [90, 0]], float)
+    g = NurbsData(5, np.r_[[0.0] * 6, [0.5] * 4, [1.0] * 6], np.c_[P, np.zeros(10)], None)
+    wf_ = Wireframe((CurveRecord("c", None, "bspline", g),), unit="mm")
+    opts = {"flow": "mv", "tolerance": 5.0}
+
+    def jumps(curve):  # (the written curve has the input's parameter range)
+        c = curve.to_bspline() if isinstance(curve, NurbsData) else curve
+        return [net.knot_curvature(c, u, 1)[0] - net.knot_curvature(c, u, 0)[0] for u in net.c1_knots(c)]
+
+    start = jumps(starting.start_fit(wf_.curves[0], FairOptions(**opts), 1.0, np.zeros((0, 3)))[0])
+    held = jumps(fair(wf_, opts, workers=1).wireframe.curves[0].geometry)
+    monkeypatch.setattr(R, "knot_jump_rows", lambda rows, c, p: None)
+    free = jumps(fair(wf_, opts, workers=1).wireframe.curves[0].geometry)
+    assert len(start) == len(held) == len(free) == 1
+    j0 = np.linalg.norm(start[0])  # the jump turns with the tangent: its size is held
+    assert abs(np.linalg.norm(held[0]) - j0) <= 1e-9 * j0
+    assert np.linalg.norm(free[0]) > 3 * j0

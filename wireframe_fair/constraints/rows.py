@@ -1,7 +1,8 @@
 """The constraint rows of a network step or of the final projection, from a run's state:
 join positions, G1 (coupled pairs, or a kept partner's tangent continued), G2 with
 ``continuity = "g2"`` (equal curvature vectors, or a kept partner's), corner and
-free-end tangents, fixed points and lengths (:class:`.network.Rows`)."""
+free-end tangents, fixed points, lengths, and for sixth-order flows the curvature jumps
+at C1 knots (:class:`.network.Rows`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from ..flows import network as net
 from ..pipeline.options import Continuity, LengthMode, Tangent
 from ..pipeline.run_state import end_indices, outgoing
 
-__all__ = ["rows", "tangent_rows", "curvature_rows", "length_row"]
+__all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_row"]
 
 
 def rows(state, active, layout, exact: bool, lengths=None):
@@ -34,6 +35,8 @@ def rows(state, active, layout, exact: bool, lengths=None):
                 curvature_rows(state, rows, pos, i, e, done_g2)
         for u, target in p.fixed:
             rows.interpolate(p.curve, c, u, target, f"fixed point:{i}")
+        if state.flow.order >= 6:
+            knot_jump_rows(rows, c, p)
         length_row(state, rows, c, p, exact, None if lengths is None else
                          (lengths[0][c], float(lengths[1][c])))
     return rows
@@ -89,6 +92,33 @@ def curvature_rows(state, rows, pos, i, e, done):
         return
     done.add(key)
     rows.curvature_coupled((pos[i], p.curve, e), (pos[j], state.plans[j].curve, f), d, f"g2:{i}:{e}")
+
+
+def knot_jump_rows(rows, c, p):
+    """At each interior C1 knot of curve ``p`` (an input's curvature jump kept by the
+    fit), the jump its start had, turned with the tangent there: a sixth-order energy
+    does not see a jump at a knot, and would otherwise grow it freely."""
+    jumps = p.ctx.get("knot_jumps")
+    if jumps is None:  # the first rows of a run: the curve is its start
+        jumps = p.ctx["knot_jumps"] = {
+            float(u): (_unit(p.curve(np.array([u]), 1)[0]),
+                       net.knot_curvature(p.curve, u, 1)[0] - net.knot_curvature(p.curve, u, 0)[0])
+            for u in net.c1_knots(p.curve)}
+    for u, (t0, jump) in jumps.items():
+        rows.curvature_knot(c, p.curve, u, _turned(jump, t0, _unit(p.curve(np.array([u]), 1)[0])),
+                            f"knot curvature:{p.index}")
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def _turned(v, a, b):
+    """``v`` turned by the least rotation taking unit ``a`` to unit ``b``."""
+    w, c = np.cross(a, b), float(a @ b)
+    if c <= -1.0 + 1e-12:
+        return -v
+    return v + np.cross(w, v) + np.cross(w, np.cross(w, v)) / (1.0 + c)
 
 
 def length_row(state, rows, c, p, exact: bool = False, known=None):

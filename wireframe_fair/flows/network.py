@@ -57,7 +57,33 @@ def end_curvature(curve: BSplineCurve, end: int):
     Jacobian ``J[:, k, j] = d kvec / d P[idx[j], k]`` and the poles ``idx`` it depends on
     (``kvec = (I - t t^T) x'' / |x'|^2``)."""
     _, ders, index = curve.local_basis(np.array([curve.domain[end]]), 2)
-    N1, N2, idx = ders[0, 1], ders[0, 2], index[0]
+    return _curvature(curve, ders[0, 1], ders[0, 2], index[0])
+
+
+def knot_curvature(curve: BSplineCurve, u: float, side: int):
+    """As :func:`end_curvature`, at the interior knot ``u`` from the left (``side`` 0) or
+    the right (1): the two limits differ where the knot leaves the curve only C1."""
+    from ..curves.bspline import basis_functions, find_spans
+
+    t, k = curve.knots, curve.degree
+    span = find_spans(t, k, curve.n_control, np.array([u]))
+    if side == 0:
+        span = np.array([int(np.searchsorted(t, u, side="left")) - 1])
+    ders = basis_functions(t, k, np.array([u]), span, 2)
+    return _curvature(curve, ders[0, 1], ders[0, 2], int(span[0]) - k + np.arange(k + 1))
+
+
+def c1_knots(curve: BSplineCurve) -> np.ndarray:
+    """The interior knots of open ``curve`` of multiplicity ``degree - 1`` (C1: its
+    curvature may jump there)."""
+    t, k = np.asarray(curve.knots), curve.degree
+    if curve.closed or k < 3:
+        return np.zeros(0)
+    vals, mult = np.unique(t[k + 1:curve.n_control], return_counts=True)
+    return vals[mult == k - 1]
+
+
+def _curvature(curve, N1, N2, idx):
     P = curve.control[idx]
     d1, d2 = N1 @ P, N2 @ P
     a, b = d1 @ d1, d1 @ d2   # numpy scalars: a diverging iterate gives inf, not OverflowError
@@ -154,6 +180,20 @@ class Rows:
             self.add([(c, int(i), k, g[k, j]) for j, i in enumerate(idx) for k in range(3)],
                      float(np.dot(e, np.asarray(target, float) - kv)) + float(np.sum(g.T * curve.control[idx])),
                      label)
+
+    def curvature_knot(self, c: int, curve: BSplineCurve, u: float, jump, label: str):
+        """The curvature vector of curve ``c`` jumps by ``jump`` (right less left) at its
+        interior knot ``u``, in the plane normal to its tangent there (linearised)."""
+        kl, Jl, il = knot_curvature(curve, u, 0)
+        kr, Jr, ir = knot_curvature(curve, u, 1)
+        d = curve(np.array([u]), 1)[0]
+        for e in perp_basis(d):
+            gl, gr = np.einsum("r,rkj->kj", np.asarray(e), Jl), np.einsum("r,rkj->kj", np.asarray(e), Jr)
+            ent = [(c, int(i), k, gr[k, j]) for j, i in enumerate(ir) for k in range(3)]
+            ent += [(c, int(i), k, -gl[k, j]) for j, i in enumerate(il) for k in range(3)]
+            rhs = (float(np.dot(e, np.asarray(jump, float))) - float(np.dot(e, kr - kl))
+                   + float(np.sum(gr.T * curve.control[ir])) - float(np.sum(gl.T * curve.control[il])))
+            self.add(ent, rhs, label)
 
     def curvature_coupled(self, a: tuple, b: tuple, d, label: str):
         """``a``, ``b``: ``(row curve, curve, end)``; their end curvature vectors equal in

@@ -10,15 +10,18 @@ import time as _time
 from ..errors import FairingFailed
 from ..model.wireframe import Wireframe
 from .fairing import FairResult, fair
-from .options import FairOptions
+from .options import Continuity, FairOptions
 
 __all__ = ["fair_file", "HELD_ROUNDS"]
 
 
-def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
+def _written_curves(wf: Wireframe, res: FairResult, vr, g2: bool = False) -> list:
     """Per input curve, the report's curve dict with its deviation measured on the curve
-    as re-read from the WRITTEN file."""
+    as re-read from the WRITTEN file (and, with ``g2``, which of its ends are at joins
+    made curvature continuous: the fairness bound holds their curvature)."""
     from ..quality.metrics import max_deviation
+
+    g2_ends = {end for j in res.joins if g2 and j.kind == "g1" and len(j.ends) == 2 for end in j.ends}
 
     written = vr.reread if vr.reread is not None else res.wireframe
     curves = []
@@ -29,7 +32,7 @@ def _written_curves(wf: Wireframe, res: FairResult, vr) -> list:
                            after=after, deviation=dev, fixed_point_error=oc.fixed_point_error,
                            control_points=oc.control_points, faired=oc.faired, kept=oc.kept,
                            retouched=oc.retouched, kept_exact=oc.kept_exact,
-                           held_by_tube=oc.held_by_tube))
+                           held_by_tube=oc.held_by_tube, g2_ends=((i, 0) in g2_ends, (i, 1) in g2_ends)))
     return curves
 
 
@@ -62,7 +65,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
         t2 = _time.perf_counter()
         vr = write_step(res.wireframe, output_path)
         t3 = _time.perf_counter()
-        curves = _written_curves(wf, res, vr)
+        curves = _written_curves(wf, res, vr, opt.continuity == Continuity.G2)
         tol = res.run["tolerance"]
         over = {i: c["deviation"] for i, c in enumerate(curves) if c["deviation"] > tol * (1 + 1e-6)}
         if not over:

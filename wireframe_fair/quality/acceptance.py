@@ -24,7 +24,8 @@ fairing driver and of its report:
   and named, ``length_released``) and whether it is less fair than its input
   (:func:`~wireframe_fair.quality.metrics.less_fair`), and if so why
   (:func:`~wireframe_fair.quality.fairness_bound.why_less_fair`: e.g. every planar curve meeting
-  its joins would be);
+  its joins would be; under ``continuity = "g2"`` with the end curvatures at its G2 joins
+  held as well);
 * every curve that was not faired (lines, circles, conics, exact lines and arcs written
   as B-splines): the largest distance between input and output at the same parameters;
 * every pair of curve ends the graph joins at one vertex: how much farther apart they
@@ -74,11 +75,14 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
     dirs = np.array([end_directions(c.geometry) for c in wf_out.curves])  # (C, 2, 3) unit
     out_ends = np.array([c.geometry.end_points() for c in wf_out.curves])
 
-    g1 = []
+    g1, g2_ends = [], set()
+    g2 = str(opts.get("continuity", "g1")) == "g2"
     for j in graph.joins:
         if not (j.smooth and j.is_pair):
             continue
         (ci, ei), (cj, ej) = j.ends
+        if g2:
+            g2_ends |= {(ci, ei), (cj, ej)}
         # outgoing directions: the start tangent points away, the end tangent inwards
         oi = dirs[ci, ei] * (1.0 if ei == 0 else -1.0)
         oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
@@ -115,8 +119,8 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         if faired[i]:
             mi, mo = metrics.curve_metrics(a.geometry), metrics.curve_metrics(b.geometry)
             grew = metrics.less_fair(mo, mi)
-            verdict = assess(a.geometry, b.geometry, mi, mo,
-                             PLANE_FRACTION * report["run"]["tolerance"]) if grew else None
+            verdict = assess(a.geometry, b.geometry, mi, mo, PLANE_FRACTION * report["run"]["tolerance"],
+                             ((i, 0) in g2_ends, (i, 1) in g2_ends)) if grew else None
             entry.update(deviation=metrics.max_deviation(b.geometry, a.geometry,
                                                          samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,

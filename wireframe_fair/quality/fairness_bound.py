@@ -45,13 +45,14 @@ designer drew.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import metrics as M
 
-__all__ = ["planar_frame", "tangent_angles", "fairest_planar", "why_less_fair", "assess", "Verdict",
+__all__ = ["planar_frame", "tangent_angles", "signed_end_curvatures", "fairest_planar", "why_less_fair", "assess", "Verdict",
            "REASONS", "NODES", "PLANAR_RTOL", "PLANE_FRACTION"]
 
 #: nodes uniform in arc length (second order: 1.1e-3 relative at 256 on a 3:1 ellipse)
@@ -89,6 +90,16 @@ def tangent_angles(curve, frame, m: int = NODES):
     return np.unwrap(np.arctan2(d @ e2, d @ e1)), float(s[-1])
 
 
+def signed_end_curvatures(curve, frame) -> np.ndarray:
+    """``(2,)``: the curvature at the start and the end of ``curve``, signed about the
+    normal ``e1 x e2`` of ``frame`` (positive turning from ``e1`` to ``e2``)."""
+    n = np.cross(frame[1], frame[2])
+    k = M.end_curvature_vectors(curve)
+    t = np.array([M.derivatives3(curve, np.array([u]), 1)[1][0] for u in curve.domain])
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    return np.einsum("ij,ij->i", k, np.cross(n, t))
+
+
 def _angle_near(direction, frame, near: float) -> float:
     _, e1, e2 = frame
     a = float(np.arctan2(np.dot(direction, e2), np.dot(direction, e1)))
@@ -112,7 +123,7 @@ def _cost(phi, D, w, h, offset):
 
 
 def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks=(),
-                   length: float | None = None, ends=None):
+                   length: float | None = None, ends=None, curvatures=(None, None)):
     """Lower bound of ``int (dk/ds)^2 ds`` over the curves in the plane of ``curve``
     with its end points (or ``ends`` (2, 3): a faired curve's, where the run closed a gap
     at a join; their components out of the plane are dropped), its length (or
@@ -125,7 +136,9 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     and the fairing keeps the input's jumps but makes no new ones): ``(bound, own)``
     where ``own`` is the same discretisation of the input itself, or ``None`` when the
     curve is not planar (:func:`planar_frame`) or Newton does not converge, even turning
-    the ends in :data:`HOMOTOPY` stages."""
+    the ends in :data:`HOMOTOPY` stages. ``curvatures``: the signed curvature (about the
+    frame's normal ``e1 x e2``) held at the start and the end (G2 joins), or None where
+    it is free."""
     frame = planar_frame(curve) if frame is None else frame
     if frame is None:
         return None
@@ -147,17 +160,28 @@ def fairest_planar(curve, start_dir, end_dir, m: int = NODES, frame=None, breaks
     if ends is not None:
         moved = np.diff(np.asarray(ends, float), axis=0)[0] - np.diff(curve.end_points(), axis=0)[0]
         target = target + np.array([moved @ frame[1], moved @ frame[2]]) / Lb
+    rates = [None if k is None else float(k) * Lb for k in curvatures]  # d phi / d(s / L)
     for stages in (1, HOMOTOPY):
-        phi = _newton(phi0, a, b, target, D, w, h, offset, stages)
+        phi = _newton(phi0, a, b, target, D, w, h, offset, stages, rates)
         if phi is not None:
             return _cost(phi, D, w, h, offset) / Lb ** 3, _cost(phi0, D, w, h, offset) / L ** 3
     return None
 
 
-def _newton(phi0, a, b, target, D, w, h, offset, stages):
+def _end_rates(h, m):
+    """``(2, m - 1)`` rows on the free angles and ``(2, 2)`` on the end angles of the
+    one-sided (second order) ``phi'`` at the start and the end."""
+    C, E = np.zeros((2, m - 1)), np.zeros((2, 2))
+    C[0, :2], E[0, 0] = np.array([4.0, -1.0]) / (2 * h), -3.0 / (2 * h)
+    C[1, -2:], E[1, 1] = np.array([1.0, -4.0]) / (2 * h), 3.0 / (2 * h)
+    return C, E
+
+
+def _newton(phi0, a, b, target, D, w, h, offset, stages, rates=(None, None)):
     """The stationary point of the discrete problem, the end angles moved from the
     input's to ``a``, ``b`` in ``stages`` equal steps (each from the last solution);
-    the chord moves to ``target`` in the first."""
+    the chord moves to ``target`` in the first; the end rates ``phi'`` held in
+    ``rates`` (None: free) move with the angles from the input's own."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
@@ -168,25 +192,33 @@ def _newton(phi0, a, b, target, D, w, h, offset, stages):
     A, Ab = Q[1:-1, 1:-1], Q[1:-1][:, [0, -1]].toarray()  # Hessian in the free angles
     g_offset = ((2.0 / h ** 4) * (Ds.T @ (w * offset)))[1:-1]  # the offset's part of the gradient
     wi, n = w[1:-1], m - 1
-    lam = np.zeros(2)
+    Cr, Er = _end_rates(h, m)
+    held = [e for e in (0, 1) if rates[e] is not None]
+    Cr, Er = Cr[held], Er[held]
+    own = Cr @ phi0[1:-1] + Er @ phi0[[0, -1]]
+    want = np.array([rates[e] for e in held], float)
+    lam, mu = np.zeros(2), np.zeros(len(held))
     phi = phi0.copy()
     for k in range(1, stages + 1):
         ends = phi0[[0, -1]] + (k / stages) * (np.array([a, b]) - phi0[[0, -1]])
         phi = phi + (ends[0] - phi[0]) * (1.0 - t) + (ends[1] - phi[-1]) * t
+        d = own + (k / stages) * (want - own) - Er @ phi[[0, -1]]
         for _ in range(40):
             x = phi[1:-1]
             c, s = np.cos(x), np.sin(x)
-            g = np.array([w @ np.cos(phi), w @ np.sin(phi)]) - target
-            J = np.vstack([-wi * s, wi * c])
+            g = np.r_[w @ np.cos(phi) - target[0], w @ np.sin(phi) - target[1], Cr @ x - d]
+            J = np.vstack([-wi * s, wi * c, Cr])
             grad = A @ x + Ab @ phi[[0, -1]] - g_offset
             K = sp.bmat([[A + sp.diags(-lam[0] * wi * c - lam[1] * wi * s), sp.csr_matrix(J.T)],
                          [sp.csr_matrix(J), None]], format="csc")
-            with np.errstate(all="ignore"):
-                step = spla.spsolve(K, -np.concatenate([grad + J.T @ lam, g]))
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", spla.MatrixRankWarning)  # checked next
+                step = spla.spsolve(K, -np.concatenate([grad + J.T @ np.r_[lam, mu], g]))
             if not np.all(np.isfinite(step)):
                 return None
             phi[1:-1] += step[:n]
-            lam += step[n:]
+            lam += step[n:n + 2]
+            mu += step[n + 2:]
             if np.max(np.abs(step[:n])) < 1e-9 and np.max(np.abs(g)) < 1e-13:
                 break
         else:
@@ -222,12 +254,14 @@ class Verdict:
     ratio: float | None = None
 
 
-def why_less_fair(before, after, metrics_before, metrics_after, plane_tol: float = 0.0) -> str:
+def why_less_fair(before, after, metrics_before, metrics_after, plane_tol: float = 0.0,
+                  g2_ends=(False, False)) -> str:
     """The reason of :func:`assess` alone."""
-    return assess(before, after, metrics_before, metrics_after, plane_tol).reason
+    return assess(before, after, metrics_before, metrics_after, plane_tol, g2_ends).reason
 
 
-def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0) -> Verdict:
+def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0,
+           g2_ends=(False, False)) -> Verdict:
     """Why faired curve ``after`` is less fair than its input ``before`` (NurbsData or
     BSplineCurve each; :func:`.metrics.less_fair` true), and its ratio to the bound:
 
@@ -242,7 +276,9 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0)
       directions (projected into the plane) and length (its curvature jumping, by the
       input's own jump, only where ``after`` has knots of multiplicity >= degree - 1) is
       above what :func:`.metrics.less_fair` allows the input, so *every*
-      such curve of the plane with those ends, directions and length is less fair;
+      such curve of the plane with those ends, directions and length is less fair; at
+      the ends flagged in ``g2_ends`` (joins made curvature continuous) with ``after``'s
+      end curvature as well;
     * ``not forced``: it is not, so a fairer planar curve exists (the driver fell short);
     * ``no planar solution``: the bound did not converge (a near-straight curve whose
       length leaves almost no room to turn an end).
@@ -265,8 +301,10 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0)
     tilt = max(1e-8, plane_tol / max(metrics_after.length, 1e-300))
     if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > tilt:
         return Verdict("joins leave the plane")
+    k = signed_end_curvatures(after, frame) if any(g2_ends) else (None, None)
     res = fairest_planar(before, d[0], d[1], frame=frame, length=metrics_after.length,
-                         breaks=_breaks(after, max(after.degree - 1, 1)), ends=after.end_points())
+                         breaks=_breaks(after, max(after.degree - 1, 1)), ends=after.end_points(),
+                         curvatures=tuple(k[e] if g2_ends[e] else None for e in (0, 1)))
     if res is None:
         return Verdict("no planar solution")
     ratio = metrics_after.curvature_variation / res[0] if res[0] > 0 else None

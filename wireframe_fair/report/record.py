@@ -119,7 +119,8 @@ def curve_entry(c: dict, index: int = 0, tolerance: float | None = None) -> dict
     # file it differs by the last written digit, which on a micro-span moves
     # int (dk/ds)^2 ds by a factor (round-off of the measure, not of the curve)
     grew = bool(c["faired"]) and not c.get("kept", False) and metrics.less_fair(mo, mi)
-    verdict = assess(c["before"], c["after"], mi, mo, PLANE_FRACTION * (tolerance or 0.0)) if grew else None
+    verdict = assess(c["before"], c["after"], mi, mo, PLANE_FRACTION * (tolerance or 0.0),
+                     tuple(c.get("g2_ends", (False, False)))) if grew else None
     return to_json_value({
         "name": str(c["name"]), "kind": str(c["kind"]), "entity_id": c["entity_id"],
         "faired": bool(c["faired"]), "kept": bool(c.get("kept", False)),
@@ -209,7 +210,8 @@ def make_report(curves, joins, run: dict, timings: dict) -> dict:
     curves : dicts with name, kind, entity_id, before, after (NurbsData or BSplineCurve),
         deviation (max distance after -> before, measured by the caller on the written
         file; None -> null), fixed_point_error, control_points (after), faired, kept
-        (optional, default False).
+        (optional, default False), g2_ends (optional: its start and end at joins made
+        curvature continuous, whose curvature the fairness bound holds).
     joins : dicts with vertex (3 floats), curves (names), kind ('g1' | 'corner'),
         angle_in_deg, angle_out_deg, position_error (optional same_sense; optional faired,
         default True: a free-form curve at the join was faired, kept or not).
