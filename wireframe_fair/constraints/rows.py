@@ -100,13 +100,19 @@ def knot_jump_rows(rows, c, p):
     does not see a jump at a knot, and would otherwise grow it freely."""
     jumps = p.ctx.get("knot_jumps")
     if jumps is None:  # the first rows of a run: the curve is its start
-        jumps = p.ctx["knot_jumps"] = {
-            float(u): (_unit(p.curve(np.array([u]), 1)[0]),
-                       net.knot_curvature(p.curve, u, 1)[0] - net.knot_curvature(p.curve, u, 0)[0])
-            for u in net.c1_knots(p.curve)}
-    for u, (t0, jump) in jumps.items():
-        rows.curvature_knot(c, p.curve, u, _turned(jump, t0, _unit(p.curve(np.array([u]), 1)[0])),
+        jumps = p.ctx["knot_jumps"] = []
+        for u in net.c1_knots(p.curve):
+            basis = net.knot_basis(p.curve, u)
+            jumps.append((basis, _tangent(p.curve, basis), net.knot_curvature(p.curve, u, 1, basis[1])[0]
+                          - net.knot_curvature(p.curve, u, 0, basis[0])[0]))
+    for basis, t0, jump in jumps:
+        rows.curvature_knot(c, p.curve, basis, _turned(jump, t0, _tangent(p.curve, basis)),
                             f"knot curvature:{p.index}")
+
+
+def _tangent(curve, basis):
+    N1, _, idx = basis[1]
+    return _unit(N1 @ curve.control[idx])
 
 
 def _unit(v):

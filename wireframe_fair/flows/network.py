@@ -60,17 +60,27 @@ def end_curvature(curve: BSplineCurve, end: int):
     return _curvature(curve, ders[0, 1], ders[0, 2], index[0])
 
 
-def knot_curvature(curve: BSplineCurve, u: float, side: int):
+def knot_curvature(curve: BSplineCurve, u: float, side: int, basis=None):
     """As :func:`end_curvature`, at the interior knot ``u`` from the left (``side`` 0) or
-    the right (1): the two limits differ where the knot leaves the curve only C1."""
+    the right (1): the two limits differ where the knot leaves the curve only C1.
+    ``basis``: that side's :func:`knot_basis` (it depends on the knots only)."""
+    N1, N2, idx = knot_basis(curve, u)[side] if basis is None else basis
+    return _curvature(curve, N1, N2, idx)
+
+
+def knot_basis(curve: BSplineCurve, u: float) -> tuple:
+    """``((N1, N2, idx) left, (N1, N2, idx) right)``: the first and second derivatives of
+    the basis functions at the knot ``u`` from either side, and their poles."""
     from ..curves.bspline import basis_functions, find_spans
 
     t, k = curve.knots, curve.degree
-    span = find_spans(t, k, curve.n_control, np.array([u]))
-    if side == 0:
-        span = np.array([int(np.searchsorted(t, u, side="left")) - 1])
-    ders = basis_functions(t, k, np.array([u]), span, 2)
-    return _curvature(curve, ders[0, 1], ders[0, 2], int(span[0]) - k + np.arange(k + 1))
+    right = find_spans(t, k, curve.n_control, np.array([u]))
+    left = np.array([int(np.searchsorted(t, u, side="left")) - 1])
+    out = []
+    for span in (left, right):
+        ders = basis_functions(t, k, np.array([u]), span, 2)
+        out.append((ders[0, 1], ders[0, 2], int(span[0]) - k + np.arange(k + 1)))
+    return tuple(out)
 
 
 def c1_knots(curve: BSplineCurve) -> np.ndarray:
@@ -181,12 +191,13 @@ class Rows:
                      float(np.dot(e, np.asarray(target, float) - kv)) + float(np.sum(g.T * curve.control[idx])),
                      label)
 
-    def curvature_knot(self, c: int, curve: BSplineCurve, u: float, jump, label: str):
-        """The curvature vector of curve ``c`` jumps by ``jump`` (right less left) at its
-        interior knot ``u``, in the plane normal to its tangent there (linearised)."""
-        kl, Jl, il = knot_curvature(curve, u, 0)
-        kr, Jr, ir = knot_curvature(curve, u, 1)
-        d = curve(np.array([u]), 1)[0]
+    def curvature_knot(self, c: int, curve: BSplineCurve, basis, jump, label: str):
+        """The curvature vector of curve ``c`` jumps by ``jump`` (right less left) at an
+        interior knot (``basis``: its :func:`knot_basis`), in the plane normal to its
+        tangent there (linearised)."""
+        kl, Jl, il = _curvature(curve, *basis[0])
+        kr, Jr, ir = _curvature(curve, *basis[1])
+        d = basis[1][0] @ curve.control[ir]
         for e in perp_basis(d):
             gl, gr = np.einsum("r,rkj->kj", np.asarray(e), Jl), np.einsum("r,rkj->kj", np.asarray(e), Jr)
             ent = [(c, int(i), k, gr[k, j]) for j, i in enumerate(ir) for k in range(3)]
