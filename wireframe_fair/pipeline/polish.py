@@ -19,22 +19,21 @@ from ..flows import forms
 from ..flows.assembly import quad_data
 from .run_state import control_size
 
-__all__ = ["polish", "SATURATING", "POLISH_STEPS", "MEMORY", "SATURATED", "CONVERGED"]
+__all__ = ["polish", "SATURATING", "POLISH_STEPS", "MEMORY", "CONVERGED"]
 
 #: flows whose steady mode ends with :func:`polish` (their energy: ``forms.variation_gradient``)
 SATURATING = frozenset({"mv"})
 
 #: most accelerated steps, and how many earlier steps each combines
 POLISH_STEPS, MEMORY = 30, 5
-#: the step size (each curve's time scales) at which a step is the saturated one
-SATURATED = 1e6
 #: largest pole change (relative to each curve's size) at which the polish has converged
 CONVERGED = 1e-10
 
 
 def polish(state, active, step, overshoots, flipped) -> int:
-    """Accelerated saturated steps of the ``active`` curves that are not frozen (``step``,
-    ``overshoots`` and ``flipped`` as in :mod:`.stages`); returns the steps taken."""
+    """Accelerated saturated steps of the ``active`` curves that are not frozen
+    (``step(state, curves)``: the new poles after one largest step; ``overshoots`` and
+    ``flipped`` as in :mod:`.stages`); returns the steps taken."""
     act = [i for i in active if not state.plans[i].frozen]
     if not act:
         return 0
@@ -44,7 +43,7 @@ def polish(state, active, step, overshoots, flipped) -> int:
     x = _flat(state, act)
     X, F = [], []
     for n in range(POLISH_STEPS):
-        plain = np.concatenate([P.ravel() for P in step(state, act, SATURATED)])
+        plain = np.concatenate([P.ravel() for P in step(state, act)])
         fx = plain - x
         if not np.all(np.isfinite(fx)) or float(np.max(np.abs(fx) / sizes)) < CONVERGED:
             return n

@@ -22,7 +22,7 @@ from . import polish
 from .run_state import control_size, end_indices
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
-           "FIDELITY_STAGES", "TAU0", "GROWTH", "OVERSHOOT", "TAU_MIN",
+           "FIDELITY_STAGES", "TAU0", "GROWTH", "TAU_MAX", "OVERSHOOT", "TAU_MIN",
            "MAX_FLIP_RETRIES"]
 
 #: fidelity weights (1 / pseudo-time) of the steady-mode continuation, last = plain flow
@@ -30,6 +30,9 @@ FIDELITY_STAGES = (1e4, 1e3, 1e2, 1e1, 1.0, 1e-1, 1e-2, 0.0)
 #: first pseudo-time step of a stage (units of each curve's own time scale) and its growth
 #: per accepted step
 TAU0, GROWTH = 1e-2, 8.0
+#: the largest pseudo-time step (each curve's time scales): far past the slowest mode,
+#: where the step of a flow like ``mv`` saturates
+TAU_MAX = 1e6
 #: a step taking a curve beyond OVERSHOOT x tolerance from its input is retried 4x
 #: smaller, down to TAU_MIN (then the curve stops on the tube as usual)
 OVERSHOOT, TAU_MIN = 1.5, 1e-8
@@ -149,7 +152,8 @@ def run(state, progress=None):
         state.mu = mu
         n, dt, tau, done = stage(state, active, tau, progress, steps)
         if done and mu == 0.0 and state.flow.paper_id in polish.SATURATING:
-            n += polish.polish(state, active, step, overshoots, flipped_curves)
+            n += polish.polish(state, active, lambda st, act: step(st, act, TAU_MAX),
+                               overshoots, flipped_curves)
         state.stage_steps.append(n)
         steps, t = steps + n, t + dt
         if not done:
@@ -230,7 +234,7 @@ def pseudo_time_steps(state, active, tau):
             factor[i] = min(1.0, factor[i] * GROWTH)
         state.smallest_step = min(state.smallest_step, tau * float(f.min()))
         n, t = n + 1, t + tau
-        nxt = min(GROWTH * tau, 1e6)
+        nxt = min(GROWTH * tau, TAU_MAX)
         yield NetworkStep(n, t, tau, nxt, vel)
         tau = nxt
 
