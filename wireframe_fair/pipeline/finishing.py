@@ -67,8 +67,14 @@ def no_less_fair(state):
         if _g2_joined(state, i):  # its joins had to be made G2: the faired state it is
             continue              # (an earlier state or its start would not meet them)
         earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
-        p.curve = next((c for c in earlier if not _less_fair(c, p.metrics_in)),
-                       p.curve.with_control(p.anchor))
+        fair_enough = next((c for c in earlier if not _less_fair(c, p.metrics_in)), None)
+        if fair_enough is None:  # its joins force it to be less fair than its input:
+            # the yardstick is the fairest curve meeting them, so the fairest state
+            cands = [p.curve, *earlier, p.curve.with_control(p.anchor)]
+            fair_enough = min(cands, key=lambda c: _metrics(c).curvature_variation)
+            if fair_enough is p.curve:  # kept as it is: nothing to project again
+                reverted -= 1
+        p.curve = fair_enough
     return reverted
 
 
@@ -234,10 +240,14 @@ def _less_fair(curve, ref) -> bool:
     """More curvature variation ``int (dk/ds)^2 ds`` (1e-9 relative) or more curvature
     extrema than the input's metrics ``ref`` (the report's ``less_fair``). Metrics are
     cached per curve state (the rounds of the final check see the same states again)."""
+    return less_fair(_metrics(curve), ref)
+
+
+def _metrics(curve):
     key = (curve.knots.tobytes(), curve.control.tobytes())
     m = _METRICS.get(key)
     if m is None:
         if len(_METRICS) > 20000:
             _METRICS.clear()
         m = _METRICS[key] = curve_metrics(curve)
-    return less_fair(m, ref)
+    return m
