@@ -220,3 +220,43 @@ def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
             dkc, spc = dk_ds(*dd)
             exact = (sw * np.sqrt(spc) * dkc).imag / 1e-30
             assert np.max(np.abs(g[:, j, c] - exact)) <= 1e-13 * np.max(np.abs(exact))
+
+
+def _two_arcs():
+    """A quarter circle of radius 1 and, G1 at a C1 knot, a quarter of radius 2 (its
+    curvature jumps by -0.5 there: its design), every span split in four."""
+    s2 = np.sqrt(0.5)
+    w, t = np.array([1, s2, 1, s2, 1.0]), np.r_[0, 0, 0, 0.5, 0.5, 1, 1, 1.0]
+    P = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-2, 1, 0], [-2, -1, 0.0]])
+    return insert_knots(NurbsData(2, t, P, w), 4)
+
+
+def _knot_jump(curve, u=0.5, eps=1e-9):
+    k = M.curvature(curve, np.array([u - eps, u + eps]))
+    return float(k[1] - k[0])
+
+
+def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_its_jumps():
+    """The two arcs with both end directions turned 2 deg (joins made G1): no curve
+    meeting that is as fair as two exact arcs, so :func:`retouch` finds nothing, and
+    :func:`retouch_forced` returns the fairest result no less fair than the run's state
+    (here the first iterate), with every row exact. Its curvature jump at the C1 knot
+    stays the input's, as the fairness bound holds it; minimised with the jumps only
+    penalised as in :func:`retouch`, the jump is traded for a lower integral."""
+    arc, normal = _two_arcs(), np.array([0, 0, 1.0])
+    m_in = M.curve_metrics(arc)
+    ends, dirs = _targets(arc, 2.0, 0.0)
+    ref = reference(arc)
+    dist = lambda c, u: distances(c, ref, u)  # noqa: E731
+    assert R.retouch(arc, ends, dirs, dist, 0.2, length=m_in.length, reference=m_in, normal=normal) is None
+    held = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, R.JUMP_HELD)
+    state = M.curve_metrics(held[0])
+    out = R.retouch_forced(arc, ends, dirs, dist, 0.2, state, length=m_in.length, normal=normal)
+    assert out is not None and R._exact(out, ends, dirs, m_in.length, [])
+    m_out = M.curve_metrics(out)
+    assert not M.less_fair(m_out, state) and m_out.curvature_variation < 0.1 * state.curvature_variation
+    assert M.less_fair(m_out, m_in)  # forced: the joins cost fairness
+    assert np.abs(out.poles[:, 2]).max() <= 1e-14
+    assert abs(_knot_jump(out) + 0.5) <= 0.01 * 0.5
+    traded = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, 1.0)[-1]
+    assert abs(_knot_jump(traded) + 0.5) > 0.02 * 0.5

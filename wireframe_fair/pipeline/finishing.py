@@ -101,7 +101,8 @@ def retouch_less_fair(state):
 class RetouchJob:
     """One less-fair curve's retouch (:func:`run_retouch`): its input, the end points,
     directions, fixed points and length the final state meets, its tube (reference
-    polyline and tolerance), its input's metrics, and the planes to try (``None``: free)."""
+    polyline and tolerance), its input's metrics, the planes to try (``None``: free) and
+    the metrics of the run's state."""
 
     index: int
     curve: NurbsData
@@ -113,15 +114,28 @@ class RetouchJob:
     tol: float
     reference: object
     normals: tuple
+    current: object
 
 
 def run_retouch(job: RetouchJob):
-    """The first retouch of ``job`` that succeeds, plane by plane, or ``None``."""
+    """The first retouch of ``job`` that is as fair as its input, plane by plane; else
+    (its joins force it to be less fair) its forced retouch, no less fair than the run's
+    state (:func:`.retouch.retouch_forced`; a planar input in its plane); else ``None``."""
+    def distance(c, u, ref=job.ref):
+        return distances(c, ref, u)
     for normal in job.normals:
-        out = retouch.retouch(job.curve, job.ends, list(job.dirs),
-                              lambda c, u, ref=job.ref: distances(c, ref, u), job.tol,
+        out = retouch.retouch(job.curve, job.ends, list(job.dirs), distance, job.tol,
                               length=job.length, fixed=list(job.fixed),
                               reference=job.reference, normal=normal)
+        if out is not None:
+            return out
+    # a free or released length is held at the state's: the run settled it, and the
+    # state's ends, directions and length are what force the curve to be less fair
+    length = job.current.length if job.length is None else job.length
+    for normal in job.normals[:1]:  # a planar input in its plane only
+        out = retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
+                                     job.current, length=length, fixed=list(job.fixed),
+                                     normal=normal)
         if out is not None:
             return out
     return None
@@ -157,7 +171,8 @@ def _retouch_job(state, i, p) -> RetouchJob | None:
     # in its plane first; where that leaves no result as fair as the input, free
     normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
     return RetouchJob(i, g, p.curve.control[[0, -1]], tuple(dirs), tuple(fixed),
-                      p.length_in if hold else None, p.ref, state.tol, p.metrics_in, tuple(normals))
+                      p.length_in if hold else None, p.ref, state.tol, p.metrics_in, tuple(normals),
+                      _metrics(p.curve))
 
 
 def finish(state, steps, t, steady, message):

@@ -53,7 +53,7 @@ import numpy as np
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
 
-__all__ = ["retouch", "retouchable", "dense_params", "MAX_POLES"]
+__all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLES", "JUMP_HELD"]
 
 #: curves with more poles are not retouched (dense Jacobian: 3 n columns)
 MAX_POLES = 160
@@ -71,6 +71,9 @@ PICKED = 7
 PIECES = 4
 #: split of every span for the second try, and the most poles it may reach
 REFINE, MAX_REFINED_POLES = 4, 64
+#: weight of the jump terms when a forced curve is retouched: its curvature jumps at C1
+#: knots are then held (as the fairness bound holds them), not traded for a lower F
+JUMP_HELD = 100.0
 
 
 def dense_params(curve: NurbsData) -> np.ndarray:
@@ -172,7 +175,8 @@ class _Variation:
     input's own jumps (two arcs of different radii meeting G1) are its design: they are
     the zero of the term, not something to remove."""
 
-    def __init__(self, curve: NurbsData):
+    def __init__(self, curve: NurbsData, jump_weight: float = 1.0):
+        self.jump_weight = jump_weight
         g = max(6, curve.degree + 3)
         self.u, self.w = M.quadrature(curve, g, PIECES)
         self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
@@ -239,7 +243,8 @@ class _Variation:
         r = np.sqrt(self.w * sp) * dk
         if not self.h.size:
             return r
-        return np.concatenate([r, (_jump_terms(*self._sides(P), self.h) - self.jumps0).ravel()])
+        jumps = _jump_terms(*self._sides(P), self.h) - self.jumps0
+        return np.concatenate([r, self.jump_weight * jumps.ravel()])
 
     def value(self, P) -> float:
         with np.errstate(all="ignore"):
@@ -268,7 +273,7 @@ class _Variation:
                     dd[side][j][:, c] += 1j * h
                     g = _jump_terms(dd[0], dd[1], self.h).imag / h  # (m, 6)
                     Jk[:, :, c * n:(c + 1) * n] += g[:, :, None] * mats[j][:, None, :]
-        return np.concatenate([J, Jk.reshape(6 * m, 3 * n)])
+        return np.concatenate([J, self.jump_weight * Jk.reshape(6 * m, 3 * n)])
 
     def length(self, P):
         """``(L, dL/dP)`` by the same quadrature."""
@@ -380,10 +385,10 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
 
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
-              max_extrema: int | None = None, normal=None) -> list:
+              max_extrema: int | None = None, normal=None, jump_weight: float = 1.0) -> list:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
     ``max_extrema`` curvature extrema), in order."""
-    F = _Variation(curve)
+    F = _Variation(curve, jump_weight)
     rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
@@ -454,17 +459,7 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
     ``normal``: the unit normal of a planar input's plane; the poles between the two end
     legs then move only within it, so the result is as planar as the input (its end legs
     follow ``dirs``)."""
-    if not retouchable(curve):
-        return None
-    tries = [curve]
-    spans = curve.breakpoints().size - 1
-    if reference is not None and curve.n_poles + (REFINE - 1) * spans <= MAX_REFINED_POLES:
-        tries.append(insert_knots(curve, REFINE))
-    for c in tries:  # knot insertion keeps the parametrisation: ``fixed`` holds for both
-        rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
-        rows += 0 if normal is None else max(c.n_poles - 4, 0)
-        if rows >= 3 * c.n_poles - 3:  # (almost) no freedom left: nothing to minimise
-            continue
+    for c in _spaces(curve, dirs, fixed, length, normal, reference is not None):
         # first the plain minimisation, then one whose steps may not add curvature
         # extrema (each finds cases the other misses: the extremum-free trajectory can
         # be blocked at its first step, the plain one can end with an extremum too many)
@@ -474,6 +469,48 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
             if out is not None and _exact(out, ends, dirs, length, fixed):
                 return out
     return None
+
+
+def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, *,
+                   length=None, fixed=(), normal=None):
+    """For a curve whose joins force it to be less fair than its input (:func:`retouch`
+    found nothing as fair as the input): the fairest result, in the input's own spaces,
+    that is no less fair than ``current`` (the metrics of the run's state), or ``None``.
+    Its curvature jumps at knots below C2 are held (``JUMP_HELD``), as the fairness bound
+    it is measured against holds them. Given ``normal``, only spaces with poles held
+    to the plane count (a planar input stays planar: a space curve can keep its
+    curvature nearly constant and so be fairer than any curve of the plane)."""
+    best, best_f = None, np.inf
+    for c in _spaces(curve, dirs, fixed, length, normal, True):
+        if normal is not None and c.n_poles <= 4:
+            continue
+        for cap in (None, current.curvature_extrema):
+            states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD)
+            out = _pick(states, current)
+            if out is not None and _exact(out, ends, dirs, length, fixed):
+                f = M.curve_metrics(out).curvature_variation
+                if f < best_f:
+                    best, best_f = out, f
+    return best
+
+
+def _spaces(curve: NurbsData, dirs, fixed, length, normal, refine: bool) -> list:
+    """The input's own space and, for few poles and ``refine``, every span split into
+    ``REFINE`` (knot insertion keeps the parametrisation: ``fixed`` holds for both); only
+    spaces with freedom left beyond the rows."""
+    if not retouchable(curve):
+        return []
+    tries = [curve]
+    spans = curve.breakpoints().size - 1
+    if refine and curve.n_poles + (REFINE - 1) * spans <= MAX_REFINED_POLES:
+        tries.append(insert_knots(curve, REFINE))
+    out = []
+    for c in tries:
+        rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
+        rows += 0 if normal is None else max(c.n_poles - 4, 0)
+        if rows < 3 * c.n_poles - 3:  # else (almost) no freedom left: nothing to minimise
+            out.append(c)
+    return out
 
 
 def _exact(curve: NurbsData, ends, dirs, length, fixed) -> bool:
