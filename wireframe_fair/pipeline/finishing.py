@@ -101,8 +101,9 @@ def retouch_less_fair(state):
 class RetouchJob:
     """One less-fair curve's retouch (:func:`run_retouch`): its input, the end points,
     directions, fixed points and length the final state meets, its tube (reference
-    polyline and tolerance), its input's metrics, the planes to try (``None``: free) and
-    the metrics of the run's state."""
+    polyline and tolerance), its input's metrics, the planes to try (``None``: free),
+    the metrics of the run's state and, for a planar input, ``(point, normal, distance)``
+    of its plane and how far a forced retouch may leave it."""
 
     index: int
     curve: NurbsData
@@ -115,12 +116,14 @@ class RetouchJob:
     reference: object
     normals: tuple
     current: object
+    plane: tuple | None
 
 
 def run_retouch(job: RetouchJob):
     """The first retouch of ``job`` that is as fair as its input, plane by plane; else
     (its joins force it to be less fair) its forced retouch, no less fair than the run's
-    state (:func:`.retouch.retouch_forced`; a planar input in its plane); else ``None``."""
+    state (:func:`.retouch.retouch_forced`; a planar input within ``PLANE_FRACTION`` of
+    the tolerance of its plane); else ``None``."""
     def distance(c, u, ref=job.ref):
         return distances(c, ref, u)
     for normal in job.normals:
@@ -132,10 +135,10 @@ def run_retouch(job: RetouchJob):
     # a free or released length is held at the state's: the run settled it, and the
     # state's ends, directions and length are what force the curve to be less fair
     length = job.current.length if job.length is None else job.length
-    for normal in job.normals[:1]:  # a planar input in its plane only
+    for normal in job.normals:  # a planar input stays planar to within PLANE_FRACTION
         out = retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
                                      job.current, length=length, fixed=list(job.fixed),
-                                     normal=normal)
+                                     normal=normal, plane=job.plane)
         if out is not None:
             return out
     return None
@@ -172,7 +175,7 @@ def _retouch_job(state, i, p) -> RetouchJob | None:
     normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
     return RetouchJob(i, g, p.curve.control[[0, -1]], tuple(dirs), tuple(fixed),
                       p.length_in if hold else None, p.ref, state.tol, p.metrics_in, tuple(normals),
-                      _metrics(p.curve))
+                      _metrics(p.curve), None if frame is None else (frame[0], normals[0], PLANE_FRACTION * state.tol))
 
 
 def finish(state, steps, t, steady, message):

@@ -472,26 +472,32 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
 
 
 def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, *,
-                   length=None, fixed=(), normal=None):
+                   length=None, fixed=(), normal=None, plane=None):
     """For a curve whose joins force it to be less fair than its input (:func:`retouch`
     found nothing as fair as the input): the fairest result, in the input's own spaces,
     that is no less fair than ``current`` (the metrics of the run's state), or ``None``.
     Its curvature jumps at knots below C2 are held (``JUMP_HELD``), as the fairness bound
-    it is measured against holds them. Given ``normal``, only spaces with poles held
-    to the plane count (a planar input stays planar: a space curve can keep its
-    curvature nearly constant and so be fairer than any curve of the plane)."""
+    it is measured against holds them. ``plane``: ``(point, unit normal, distance)`` for
+    a planar input, whose result must stay within that distance of its plane (as close
+    as the acceptance calls a curve planar)."""
     best, best_f = None, np.inf
     for c in _spaces(curve, dirs, fixed, length, normal, True):
-        if normal is not None and c.n_poles <= 4:
-            continue
         for cap in (None, current.curvature_extrema):
             states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD)
             out = _pick(states, current)
-            if out is not None and _exact(out, ends, dirs, length, fixed):
+            if out is not None and _exact(out, ends, dirs, length, fixed) and _near(out, plane):
                 f = M.curve_metrics(out).curvature_variation
                 if f < best_f:
                     best, best_f = out, f
     return best
+
+
+def _near(curve: NurbsData, plane) -> bool:
+    """Every dense sample of ``curve`` within ``plane``'s distance of it (``None``: any)."""
+    if plane is None:
+        return True
+    x0, n, dist = plane
+    return bool(np.max(np.abs((curve(dense_params(curve)) - x0) @ n)) <= dist)
 
 
 def _spaces(curve: NurbsData, dirs, fixed, length, normal, refine: bool) -> list:
