@@ -53,8 +53,10 @@ def no_less_fair(state):
     """A faired curve must not be less fair than its input (more curvature variation
     ``int (dk/ds)^2 ds`` or more curvature extrema): such a curve is kept as the input
     itself when its ends and joins allow (:meth:`.RunState.can_keep_input`), else goes back to
-    its last stage state that is no less fair, else to its starting representation;
-    then the final projection restores the joins."""
+    its last stage state that is no less fair; where there is none its joins force it to
+    be less fair, and it takes the fairest of its states (its current one, the last stage
+    states and its start, by ``int (dk/ds)^2 ds``); then the final projection restores
+    the joins. Returns how many curves changed state or were kept as their input."""
     reverted = 0
     for i, p in state.plans.items():
         # a denoised curve is not reverted: its input is noise (the report still
@@ -86,8 +88,9 @@ def retouch_less_fair(state):
     points and its length -- with ``int (dk/ds)^2 ds`` minimised, inside the tube; a
     planar input (within ``PLANE_FRACTION`` of the tolerance) in its plane where that
     retouch is no less fair than the input, else free.
-    Used when it is no less fair than the input; else the curve stays as it is (and
-    is reported less fair). The curves' retouches are independent: with many of them
+    Used when it is no less fair than the input; else (its joins force it to be less
+    fair) its forced retouch (:func:`run_retouch`) where that exists, else the curve stays
+    as it is; either is reported less fair, with its ratio to the bound. The curves' retouches are independent: with many of them
     they run in ``state.workers`` processes (:mod:`.workers`), with the same results."""
     jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
     for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers,

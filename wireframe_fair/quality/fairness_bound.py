@@ -33,7 +33,7 @@ minimum).
 The measure ``int (dk/ds)^2 ds`` leaves out the curvature jumps at knots, and with jumps
 allowed anywhere, arcs joined with G1 (biarcs) would meet any ends and directions at
 zero cost. The fairing makes no new curvature jumps (the retouch penalises any change of
-the input's own, :mod:`wireframe_fair.pipeline.retouch`), so the bound lets the
+the input's own and a forced retouch holds them, :mod:`wireframe_fair.pipeline.retouch`), so the bound lets the
 curvature jump only where the faired output has knots that allow it (``breaks``), and
 there only by the input's own jump: two arcs of different radii stay two arcs, a
 curvature-continuous curve stays curvature-continuous.
