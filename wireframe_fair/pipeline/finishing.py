@@ -90,8 +90,9 @@ def retouch_less_fair(state):
     retouch is no less fair than the input, else free.
     Used when it is no less fair than the input; else (its joins force it to be less
     fair) its forced retouch (:func:`run_retouch`) where that exists, else the curve stays
-    as it is; either is reported less fair, with its ratio to the bound. The curves' retouches are independent: with many of them
-    they run in ``state.workers`` processes (:mod:`.workers`), with the same results."""
+    as it is; either is reported less fair, with its ratio to the bound. The curves'
+    retouches are independent: with many of them they run in ``state.workers``
+    processes (:mod:`.workers`), with the same results."""
     jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
     for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers,
                                            cost=lambda job: job.curve.n_poles)):
@@ -176,9 +177,10 @@ def _retouch_job(state, i, p) -> RetouchJob | None:
     frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
     # in its plane first; where that leaves no result as fair as the input, free
     normals = ([] if frame is None else [np.cross(frame[1], frame[2])]) + [None]
+    plane = None if frame is None else (frame[0], normals[0], PLANE_FRACTION * state.tol)
     return RetouchJob(i, g, p.curve.control[[0, -1]], tuple(dirs), tuple(fixed),
-                      p.length_in if hold else None, p.ref, state.tol, p.metrics_in, tuple(normals),
-                      _metrics(p.curve), None if frame is None else (frame[0], normals[0], PLANE_FRACTION * state.tol))
+                      p.length_in if hold else None, p.ref, state.tol, p.metrics_in,
+                      tuple(normals), _metrics(p.curve), plane)
 
 
 def finish(state, steps, t, steady, message):
