@@ -10,7 +10,7 @@ import numpy as np
 
 from ..constraints import projection
 from ..curves.nurbs import NurbsData
-from ..quality.fairness_bound import PLANE_FRACTION, planar_frame
+from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import deviation, distances
 from . import retouch
@@ -127,7 +127,8 @@ def run_retouch(job: RetouchJob):
     """The first retouch of ``job`` that is as fair as its input, plane by plane; else
     (its joins force it to be less fair) its forced retouch, no less fair than the run's
     state (:func:`.retouch.retouch_forced`; a planar input within ``PLANE_FRACTION`` of
-    the tolerance of its plane); else ``None``."""
+    the tolerance of its plane; a free or released length free where the result is still
+    forced at its own length, else held at the state's); else ``None``."""
     def distance(c, u, ref=job.ref):
         return distances(c, ref, u)
     for normal in job.normals:
@@ -136,16 +137,24 @@ def run_retouch(job: RetouchJob):
                               reference=job.reference, normal=normal)
         if out is not None:
             return out
-    # a free or released length is held at the state's: the run settled it, and the
-    # state's ends, directions and length are what force the curve to be less fair
-    length = job.current.length if job.length is None else job.length
-    for normal in job.normals:  # a planar input stays planar to within PLANE_FRACTION
-        out = retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
-                                     job.current, length=length, fixed=list(job.fixed),
-                                     normal=normal, plane=job.plane)
-        if out is not None:
-            return out
+    # a free or released length is first left free; where the bound at that result's
+    # length is no longer above the input's measure (a fairer curve of that length
+    # exists, which the minimiser missed) it is held at the state's instead
+    lengths = [job.length] if job.length is not None else [None, job.current.length]
+    for length in lengths:
+        for normal in job.normals:  # a planar input stays planar to within PLANE_FRACTION
+            out = retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
+                                         job.current, length=length, fixed=list(job.fixed),
+                                         normal=normal, plane=job.plane)
+            if out is not None and (length is not None or _still_forced(job, out)):
+                return out
     return None
+
+
+def _still_forced(job, out) -> bool:
+    """A free-length forced result whose own bound is still above the input's measure."""
+    v = assess(job.curve, out, job.reference, curve_metrics(out), PLANE_FRACTION * job.tol)
+    return v.reason != "not forced"
 
 
 def _g2_joined(state, i) -> bool:
