@@ -14,18 +14,22 @@ diagonal): a join never opens.
 A curve may be left less fair than its input only at a join that had to be made G1 (how
 many, and why: docs/performance.md and docs/fairing.md, "Already fair inputs"), and
 never "not forced" (a fairer planar curve with the same end points, directions and
-length exists).
+length exists); the curves forced in the plane end with a median ratio to that bound
+of at most ``FORCED_MEDIAN``.
 """
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from conftest import corpus_dir, corpus_manifest
 
 from wireframe_fair.quality.acceptance import BOUNDS, measure
 
+#: the largest median ratio to the fairness bound of a file's forced curves
+FORCED_MEDIAN = 1.2
 #: the largest files (1800+ curves, minutes each) run in the benchmark, not here
 SLOW = {"occt/trj4_pm2-ec-214.stp", "gmsh/tough_second_order.step"}
 
@@ -65,6 +69,11 @@ def test_fairing_a_real_part_meets_the_acceptance_bounds(name, tmp_path):
     assert m["less_fair"] == m["less_fair_at_imposed_g1"], loose
     # and never where a fairer planar curve meets the same constraints (issue 12)
     assert "not forced" not in m["less_fair_reasons"], loose
+    # a curve its joins force to be less fair ends near the fairest curve meeting them
+    # (issue 13 asks a corpus median of 1.1; per file the median is held to 1.2)
+    forced = [c["fairness_ratio"] for c in m["curves"]
+              if c.get("less_fair_reason") == "forced in the plane"]
+    assert not forced or float(np.median(forced)) <= FORCED_MEDIAN, sorted(forced)
     released = [c for c in m["curves"] if c.get("length_released")]
     assert len(released) == len(m["length_released"])  # each released curve is named
     if m["length_released"]:
