@@ -1,6 +1,7 @@
 """The retouch of less-fair curves, replayed: record the calls one file's fairing makes
-to :func:`~wireframe_fair.pipeline.retouch.retouch`, then replay them with this tree's
-retouch (or another tree's) and report CPU seconds, results and their fairness.
+to :func:`~wireframe_fair.pipeline.retouch.retouch` and ``retouch_forced`` (in one
+process: ``workers=1``), then replay them with this tree's retouch (or another tree's)
+and report CPU seconds, results and their fairness.
 
     python benchmarks/bench_retouch.py record ../shared/real-step/analysissitus/repatch-hpdc.stp /tmp/calls.pkl
     python benchmarks/bench_retouch.py replay /tmp/calls.pkl [--tree /path/to/other/checkout] [--json out.json]
@@ -19,6 +20,9 @@ import pickle
 import sys
 import time
 
+#: the retouch functions recorded and replayed
+KINDS = ("retouch", "retouch_forced")
+
 
 def record(step_file: str, out: str) -> int:
     import _peers  # noqa: F401  (this checkout first on sys.path)
@@ -26,18 +30,22 @@ def record(step_file: str, out: str) -> int:
     from wireframe_fair.pipeline import retouch
     from wireframe_fair.step import read_step
 
-    calls, original = [], retouch.retouch
+    calls, originals = [], {name: getattr(retouch, name) for name in KINDS}
 
-    def recording(curve, ends, dirs, distance, tol, **kw):
-        ref = distance.__defaults__[0]  # finishing passes ``lambda c, u, ref=...``
-        calls.append((curve, ends, dirs, ref, tol, kw))
-        return original(curve, ends, dirs, distance, tol, **kw)
+    def recorder(name):
+        def recording(curve, ends, dirs, distance, tol, *args, **kw):
+            ref = distance.__defaults__[0]  # finishing passes ``lambda c, u, ref=...``
+            calls.append((name, curve, ends, dirs, ref, tol, args, kw))
+            return originals[name](curve, ends, dirs, distance, tol, *args, **kw)
+        return recording
 
-    retouch.retouch = recording
+    for name in KINDS:
+        setattr(retouch, name, recorder(name))
     try:
-        fair(read_step(step_file), {})
+        fair(read_step(step_file), {}, workers=1)
     finally:
-        retouch.retouch = original
+        for name, f in originals.items():
+            setattr(retouch, name, f)
     with open(out, "wb") as f:
         pickle.dump(calls, f)
     print(f"{step_file}: {len(calls)} retouch calls recorded in {out}")
@@ -61,31 +69,35 @@ def replay(calls_file: str, tree: str | None, out: str | None) -> int:
     # one BLAS thread, as in a run (``fairing.BLAS_THREADS``): unlimited threads on these
     # tiny systems doubled the replay's time on 2 cores
     with threadpool_limits(limits=1, user_api="blas"):
-        for curve, ends, dirs, ref, tol, kw in calls:
-            rows.append(_replay_one(retouch, M, distances, curve, ends, dirs, ref, tol, kw))
+        for call in calls:
+            rows.append(_replay_one(retouch, M, distances, *call))
             cpu += rows[-1]["cpu"]
     got = [r for r in rows if r["F"] is not None]
     print(f"{retouch.__file__}: {len(calls)} calls, {cpu:.2f} s CPU, {len(got)} retouched, "
           f"{sum(r['less_fair'] for r in got)} of them less fair than their input")
+    for name in KINDS:
+        mine = [r for r in rows if r["kind"] == name]
+        print(f"  {name}: {len(mine)} calls, {sum(r['cpu'] for r in mine):.2f} s CPU, "
+              f"{sum(r['F'] is not None for r in mine)} returned a curve")
     if out:
         with open(out, "w") as f:
             json.dump({"module": retouch.__file__, "cpu": cpu, "calls": rows}, f)
     return 0
 
 
-def _replay_one(retouch, M, distances, curve, ends, dirs, ref, tol, kw) -> dict:
+def _replay_one(retouch, M, distances, name, curve, ends, dirs, ref, tol, args, kw) -> dict:
     """One recorded call: its CPU seconds, the result's ``int (dk/ds)^2 ds`` and the
     input's, and whether the result is less fair than its input."""
     t0 = time.process_time()
-    out_curve = retouch.retouch(curve, ends, dirs, lambda c, u, ref=ref: distances(c, ref, u),
-                                tol, **kw)
+    out_curve = getattr(retouch, name)(curve, ends, dirs, lambda c, u, ref=ref: distances(c, ref, u),
+                                       tol, *args, **kw)
     dt = time.process_time() - t0
     f_in = M.curve_metrics(curve).curvature_variation
     if out_curve is None:
-        return {"cpu": dt, "F": None, "F_in": f_in, "less_fair": None}
+        return {"kind": name, "cpu": dt, "F": None, "F_in": f_in, "less_fair": None}
     m = M.curve_metrics(out_curve)
     ref_m = kw.get("reference")
-    return {"cpu": dt, "F": m.curvature_variation, "F_in": f_in,
+    return {"kind": name, "cpu": dt, "F": m.curvature_variation, "F_in": f_in,
             "less_fair": bool(ref_m is not None and M.less_fair(m, ref_m))}
 
 
