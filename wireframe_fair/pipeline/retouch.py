@@ -71,6 +71,9 @@ PICKED = 7
 PIECES = 4
 #: split of every span for the second try, and the most poles it may reach
 REFINE, MAX_REFINED_POLES = 4, 64
+#: the smallest eigenvalue of the fixed rows' Gram matrix, and the length row's Schur
+#: complement, relative to the largest, for which their solve is reused (else lstsq)
+WELL_POSED = 1e-10
 #: weight of the jump terms when a forced curve is retouched: its curvature jumps at C1
 #: knots are then held (as the fairness bound holds them), not traded for a lower F
 JUMP_HELD = 100.0
@@ -180,6 +183,7 @@ class _Variation:
         g = max(6, curve.degree + 3)
         self.u, self.w = M.quadrature(curve, g, PIECES)
         self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
+        self.R123 = np.ascontiguousarray(self.R[1:].transpose(1, 0, 2))  # (m, 3, n)
         self.n = curve.n_poles
         k, t = curve.degree, curve.knots
         br = curve.breakpoints()
@@ -202,7 +206,6 @@ class _Variation:
         K = 0.5 * (K + K.T)
         self.K = K / max(float(np.abs(K).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
-        self.Kfull = np.kron(np.eye(3), self.K)  # coordinate-major blocks
         dense = dense_params(curve)
         self.speed0 = np.linalg.norm(curve(dense, 1), axis=1)
         # |basis| and |its derivative| at the dense parameters, for the sure bounds below
@@ -226,14 +229,23 @@ class _Variation:
         input's less the bound on the change of ``x'``."""
         return bool(np.all(self.speed0 - moved[1] >= SPEED_FLOOR * self.speed0))
 
+    def metric(self, X) -> np.ndarray:
+        """``K X`` for coordinate-major ``X`` (3 n, ...): ``K`` on each coordinate block."""
+        n = self.n
+        return np.concatenate([self.K @ X[c * n:(c + 1) * n] for c in range(3)])
+
+    def weigh(self, A) -> np.ndarray:
+        """``K^-1 A^T`` per coordinate block: the smoothest corrections of rows ``A``."""
+        n = self.n
+        return np.concatenate([self.Kinv @ A[:, c * n:(c + 1) * n].T for c in range(3)])
+
     def smooth(self, A, b):
         """The smoothest correction ``d`` (coordinate-major) with ``A d = b``."""
-        n = self.n
-        WA = np.concatenate([self.Kinv @ A[:, c * n:(c + 1) * n].T for c in range(3)])
+        WA = self.weigh(A)
         return WA @ np.linalg.lstsq(A @ WA, b, rcond=None)[0]
 
     def _d(self, P):
-        return [self.R[j] @ P for j in (1, 2, 3)]
+        return self.R[1:] @ P  # (3, m, 3): the first three derivatives at the Gauss points
 
     def _sides(self, P):
         return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
@@ -257,10 +269,9 @@ class _Variation:
         partials are taken by complex step and chained with the basis matrices."""
         d = self._d(P)
         h, n = 1e-30, self.n
-        J = np.zeros((self.u.size, 3 * n))
         _, g = dk_ds_gradient(*d, np.sqrt(self.w))
-        for c in range(3):
-            J[:, c * n:(c + 1) * n] = sum(g[:, j, c][:, None] * self.R[j + 1] for j in range(3))
+        # J[q, c n + i] = sum_j g[q, j, c] R[j + 1][q, i], one small product per point
+        J = np.matmul(g.transpose(0, 2, 1), self.R123).reshape(self.u.size, 3 * n)
         if not self.h.size:
             return J
         L, R = self._sides(P)
@@ -278,8 +289,8 @@ class _Variation:
     def length(self, P):
         """``(L, dL/dP)`` by the same quadrature."""
         d1 = self.R[1] @ P
-        sp = np.linalg.norm(d1, axis=1)
-        g = np.concatenate([self.R[1].T @ (self.w * d1[:, c] / sp) for c in range(3)])
+        sp = np.sqrt(np.sum(d1 * d1, axis=1))
+        g = (self.R[1].T @ ((self.w / sp)[:, None] * d1)).T.ravel()
         return float(self.w @ sp), g
 
 
@@ -326,6 +337,16 @@ class _Rows:
                 self.targets.append(float(normal @ curve.poles[i]))
         self.A0 = np.array(rows).reshape(-1, 3 * n)
         self.targets = np.array(self.targets)
+        # the fixed rows' part of every smoothest correction, once: only the length row
+        # changes from state to state (a bordered solve then; lstsq where ill-posed)
+        self.WA0 = F.weigh(self.A0)
+        G0 = self.A0 @ self.WA0
+        G0 = 0.5 * (G0 + G0.T)
+        ev = np.linalg.eigvalsh(G0) if G0.size else np.ones(1)
+        self.G0inv = np.linalg.inv(G0) if ev[0] > WELL_POSED * ev[-1] else None
+        Q, _ = np.linalg.qr(self.A0.T, mode="complete")
+        self.Z0 = Q[:, np.linalg.matrix_rank(self.A0):]  # null space of the fixed rows
+        self.KZ0 = self.Z0.T @ F.metric(self.Z0)
 
     def _unit(self, i, c):
         r = np.zeros(3 * self.n)
@@ -333,20 +354,53 @@ class _Rows:
         return r
 
     def at(self, P):
-        z = P.T.ravel()
-        A, b = self.A0, self.targets - self.A0 @ z
-        if self.length is not None:
-            L, g = self.F.length(P)
-            A, b = np.vstack([A, g]), np.append(b, self.length - L)
-        return A, b
+        """``(g, b)`` at state ``P``: the length row (``None`` without a length) and the
+        residuals of all rows, the fixed ones first."""
+        b = self.targets - self.A0 @ P.T.ravel()
+        if self.length is None:
+            return None, b
+        L, g = self.F.length(P)
+        return g, np.append(b, self.length - L)
+
+    def smooth(self, g, b):
+        """The smoothest correction with residuals ``b`` of the fixed rows and length row
+        ``g`` from :meth:`at`: the fixed rows' solve reused, bordered by the length row
+        (its Schur complement); lstsq where either is ill-posed."""
+        Gi = self.G0inv
+        if Gi is not None and g is None:
+            return self.WA0 @ (Gi @ b)
+        if Gi is not None:
+            Kg = self.F.weigh(g[None, :])[:, 0]
+            c = self.A0 @ Kg
+            Gc = Gi @ c
+            gKg = float(g @ Kg)
+            schur = gKg - float(c @ Gc)
+            if schur > WELL_POSED * gKg:
+                y1 = (b[-1] - Gc @ b[:-1]) / schur
+                return self.WA0 @ (Gi @ b[:-1] - Gc * y1) + Kg * y1
+        return self.F.smooth(self.A0 if g is None else np.vstack([self.A0, g]), b)
+
+    def null_space(self, g):
+        """An orthonormal basis of the null space of the rows: the fixed rows' one, less
+        the direction of the length row ``g`` in it (a Householder reflection)."""
+        if g is None:
+            return self.Z0
+        v = self.Z0.T @ g
+        nv = float(np.linalg.norm(v))
+        if not nv > WELL_POSED * float(np.linalg.norm(g)):
+            return self.Z0
+        u = v.copy()
+        u[0] += np.copysign(nv, v[0])
+        u /= np.linalg.norm(u)
+        return (self.Z0 - 2.0 * np.outer(self.Z0 @ u, u))[:, 1:]
 
     def restore(self, P, rounds: int = 3):
         """Smoothest corrections making the (nonlinear) rows exact again."""
         for _ in range(rounds):
-            A, b = self.at(P)
+            g, b = self.at(P)
             if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
                 break
-            P = P + self.F.smooth(A, b).reshape(3, self.n).T
+            P = P + self.smooth(g, b).reshape(3, self.n).T
         return P
 
 
@@ -359,15 +413,14 @@ def _step(F, rows, P, lam):
         r, J = F.residual(P), F.jacobian(P)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
         return None
-    A, b = rows.at(P)
-    d0 = F.smooth(A, b)  # particular: the rows exact (linearised), smoothest
-    Q, _ = np.linalg.qr(A.T, mode="complete")
-    Z = Q[:, np.linalg.matrix_rank(A):]  # null space of the rows
+    gl, b = rows.at(P)
+    d0 = rows.smooth(gl, b)  # particular: the rows exact (linearised), smoothest
+    Z = rows.null_space(gl)
     JZ = J @ Z
     H = JZ.T @ JZ
     g = JZ.T @ (r + J @ d0)
-    KZ = Z.T @ F.Kfull @ Z
-    Kd0 = Z.T @ (F.Kfull @ d0)
+    KZ = rows.KZ0 if Z is rows.Z0 else Z.T @ F.metric(Z)
+    Kd0 = Z.T @ F.metric(d0)
     scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
 
     def damped():
