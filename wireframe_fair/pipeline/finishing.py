@@ -139,16 +139,25 @@ def run_retouch(job: RetouchJob):
             return out
     # a free or released length is first left free; where the bound at that result's
     # length is no longer above the input's measure (a fairer curve of that length
-    # exists, which the minimiser missed) it is held at the state's instead
-    lengths = [job.length] if job.length is not None else [None, job.current.length]
-    for length in lengths:
-        for normal in job.normals:  # a planar input stays planar to within PLANE_FRACTION
-            out = retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
-                                         job.current, length=length, fixed=list(job.fixed),
-                                         normal=normal, plane=job.plane)
-            if out is not None and (length is not None or _still_forced(job, out)):
-                return out
+    # exists, which the minimiser missed) it is held at the state's instead. Where the
+    # free try finds nothing, the held one (a special case of it) is not run.
+    rejected = False
+    for normal in job.normals:  # a planar input stays planar to within PLANE_FRACTION
+        out = _forced(job, distance, job.length, normal)
+        if out is not None and (job.length is not None or _still_forced(job, out)):
+            return out
+        rejected |= out is not None
+    for normal in job.normals if rejected else ():
+        out = _forced(job, distance, job.current.length, normal)
+        if out is not None:
+            return out
     return None
+
+
+def _forced(job, distance, length, normal):
+    return retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
+                                  job.current, length=length, fixed=list(job.fixed),
+                                  normal=normal, plane=job.plane)
 
 
 def _still_forced(job, out) -> bool:
