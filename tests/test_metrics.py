@@ -230,9 +230,16 @@ def test_max_deviation_projects_onto_the_ends_of_open_curves():
 
 @pytest.mark.parametrize("theta", [1e-12, 1e-9, 1e-3, 1.0, np.pi / 2, np.pi - 1e-9])
 def test_tangent_angle_is_accurate_at_all_angles(theta):
+    from wireframe_fair.model.graph import pair_angle_deg
+
     a = np.array([2.0, 0, 0])
     b = np.array([np.cos(theta), np.sin(theta), 0.0]) * 0.5
     assert M.tangent_angle_deg(a, b) == pytest.approx(np.degrees(theta), rel=1e-9)
+    # in any orientation, and as the angle of two outgoing directions at a vertex
+    Q = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]
+    assert M.tangent_angle_deg(Q @ a, Q @ b) == pytest.approx(np.degrees(theta), rel=1e-6)
+    assert pair_angle_deg(-(Q @ a), Q @ b) == pytest.approx(np.degrees(theta), rel=1e-6)
+    assert np.isnan(pair_angle_deg([np.nan, 0, 0], b))
 
 
 def test_bad_inputs_raise_with_messages():

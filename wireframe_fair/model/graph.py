@@ -13,6 +13,7 @@ other smoothly when ``o_i = -o_j``; the tangent angle of a pair is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -265,11 +266,15 @@ def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
 
 
 def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
-    """Tangent angle of two outgoing directions: 0 smooth continuation, 180 cusp."""
-    a, b = -np.asarray(o_i, float), np.asarray(o_j, float)
-    # atan2 of |a x b| and a . b: exact to round-off near 0 (arccos loses half the digits)
-    ang = np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b))
-    return float(np.degrees(ang)) if np.isfinite(ang) else float("nan")
+    """Tangent angle of two outgoing directions: 0 smooth continuation, 180 cusp.
+    ``atan2(|a x b|, a . b)`` with ``a = -o_i``, ``b = o_j``: exact to round-off near 0,
+    where arccos loses half the digits. Scalar arithmetic: it runs for every pair of
+    curve ends at every vertex, where numpy's calls cost more than the sums."""
+    ax, ay, az = np.asarray(o_i, float).reshape(3).tolist()
+    bx, by, bz = np.asarray(o_j, float).reshape(3).tolist()
+    cx, cy, cz = az * by - ay * bz, ax * bz - az * bx, ay * bx - ax * by  # (-o_i) x o_j
+    ang = math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), -(ax * bx + ay * by + az * bz))
+    return math.degrees(ang) if math.isfinite(ang) else float("nan")
 
 
 # --------------------------------------------------------------------------- joins

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..curves.bspline import BSplineCurve, gauss_legendre
 from ..curves.nurbs import NurbsData, basis_matrices
+from ..model.graph import pair_angle_deg
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -609,11 +610,9 @@ def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:
     """
     a = np.asarray(a_end_tangent, float).reshape(3)
     b = np.asarray(b_start_tangent, float).reshape(3)
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
-    if not (na > 0 and nb > 0):
-        raise ValueError(f"tangent vectors must be non-zero, got norms {na} and {nb}")
-    a, b = a / na, b / nb
-    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
+    if not (a.any() and b.any()):
+        raise ValueError(f"tangent vectors must be non-zero, got {a} and {b}")
+    return pair_angle_deg(-a, b)
 
 
 def curvature_jumps(ka, kb, floor: float = 0.0) -> tuple[float, float]:
