@@ -342,7 +342,7 @@ class _Rows:
         self.WA0 = F.weigh(self.A0)
         G0 = self.A0 @ self.WA0
         G0 = 0.5 * (G0 + G0.T)
-        ev = np.linalg.eigvalsh(G0) if G0.size else np.ones(1)
+        ev = np.linalg.eigvalsh(G0)  # the end points' six rows are always there
         self.G0inv = np.linalg.inv(G0) if ev[0] > WELL_POSED * ev[-1] else None
         Q, _ = np.linalg.qr(self.A0.T, mode="complete")
         self.Z0 = Q[:, np.linalg.matrix_rank(self.A0):]  # null space of the fixed rows

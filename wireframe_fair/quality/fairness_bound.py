@@ -33,10 +33,10 @@ minimum).
 The measure ``int (dk/ds)^2 ds`` leaves out the curvature jumps at knots, and with jumps
 allowed anywhere, arcs joined with G1 (biarcs) would meet any ends and directions at
 zero cost. The fairing makes no new curvature jumps (the retouch penalises any change of
-the input's own and a forced retouch holds them, :mod:`wireframe_fair.pipeline.retouch`), so the bound lets the
-curvature jump only where the faired output has knots that allow it (``breaks``), and
-there only by the input's own jump: two arcs of different radii stay two arcs, a
-curvature-continuous curve stays curvature-continuous.
+the input's own and a forced retouch holds them, :mod:`wireframe_fair.pipeline.retouch`),
+so the bound lets the curvature jump only where the faired output has knots that allow
+it (``breaks``), and there only by the input's own jump: two arcs of different radii
+stay two arcs, a curvature-continuous curve stays curvature-continuous.
 
 Curves leaving their plane are not covered: with torsion, a curve of constant curvature
 (``dk/ds = 0``) can meet any end directions, but it is no longer the planar edge the

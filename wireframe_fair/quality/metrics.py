@@ -610,8 +610,9 @@ def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:
     """
     a = np.asarray(a_end_tangent, float).reshape(3)
     b = np.asarray(b_start_tangent, float).reshape(3)
-    if not (a.any() and b.any()):
-        raise ValueError(f"tangent vectors must be non-zero, got {a} and {b}")
+    na, nb = float(np.sqrt(a @ a)), float(np.sqrt(b @ b))
+    if not (na > 0 and nb > 0):  # zero or NaN
+        raise ValueError(f"tangent vectors must be non-zero, got norms {na} and {nb}")
     return pair_angle_deg(-a, b)
 
 
