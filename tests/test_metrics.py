@@ -245,6 +245,8 @@ def test_tangent_angle_is_accurate_at_all_angles(theta):
 def test_bad_inputs_raise_with_messages():
     with pytest.raises(ValueError, match="non-zero"):
         M.tangent_angle_deg([0, 0, 0], [1, 0, 0])
+    with pytest.raises(ValueError, match="non-zero"):
+        M.tangent_angle_deg([np.nan, 0, 0], [1, 0, 0])
     with pytest.raises(TypeError, match="ndarray"):
         M.length(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="m >= 2"):
