@@ -10,6 +10,7 @@ full flat knot vector of length ``n + degree + 1``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from math import comb
 
 import numpy as np
@@ -127,13 +128,39 @@ class NurbsData:
         a, b = self.domain
         return self(np.linspace(a, b, m))
 
+    @cached_property
+    def end_jet(self) -> np.ndarray:
+        """``(4, 2, 3)`` read-only: points and first three derivatives at the start and
+        the end (:meth:`derivatives` at the domain's ends). The value is immutable and
+        the graph, the joins and the reports ask for its ends many times."""
+        jet = self.derivatives(np.array(self.domain, float), 3)
+        jet.setflags(write=False)
+        return jet
+
+    @cached_property
+    def arc_length(self):
+        """The curve's :class:`~.arclength.ArcLength` (default grid): the fit and the
+        tolerance tube of one curve both measure along it."""
+        from .arclength import ArcLength  # (arclength evaluates NurbsData)
+
+        return ArcLength(self)
+
+    @cached_property
+    def sample_box(self) -> np.ndarray:
+        """``(2, 3)`` read-only: the box of :meth:`sample` at its default 64 points, the
+        wireframe's bounding box per curve."""
+        p = self.sample(64)
+        box = np.array([p.min(axis=0), p.max(axis=0)])
+        box.setflags(write=False)
+        return box
+
     def end_points(self) -> np.ndarray:
         """``(2, 3)``: start and end point."""
-        return self(np.array(self.domain))
+        return self.end_jet[0].copy()
 
     def end_tangents(self) -> np.ndarray:
         """``(2, 3)`` unit tangents at start and end, in the curve's direction."""
-        d = self(np.array(self.domain), 1)
+        d = self.end_jet[1]
         return d / np.linalg.norm(d, axis=1)[:, None]
 
     def is_finite(self) -> bool:

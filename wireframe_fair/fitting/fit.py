@@ -512,7 +512,7 @@ def _check(geometry, tolerance, degree, n_control, fixed_every) -> NurbsData:
 
 
 def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _Problem:
-    arc = ArcLength(g)
+    arc = g.arc_length
     if not arc.length > 0:
         raise UsageError(f"cannot fit a curve of length {arc.length}")
     ends = g.end_points()
@@ -524,9 +524,9 @@ def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _
     fp = g(fu) if fu.size else np.zeros((0, 3))
     keep = (fs > END_GAP) & (fs < 1 - END_GAP)
     fs, idx = np.unique(fs[keep], return_index=True)
-    box = g.sample(64)
-    center = 0.5 * (box.min(0) + box.max(0))
-    scale = max(float(np.linalg.norm(np.ptp(box, axis=0))), arc.length * 1e-3)
+    lo, hi = g.sample_box
+    center = 0.5 * (lo + hi)
+    scale = max(float(np.linalg.norm(hi - lo)), arc.length * 1e-3)
     return _Problem(g, arc, int(degree), ends, end_directions(g), fs, fp[keep][idx],
                     breaks, kinks, center, scale, base)
 
@@ -553,7 +553,7 @@ def _keep(g: NurbsData, tol, fixed_every, fixed_params, fixed_points) -> FitResu
     """The input itself (clamped to its domain); fixed points lie on it."""
     c = clamp_to_domain(g)
     curve = BSplineCurve(c.knots, c.poles, c.degree, closed=False)
-    arc = ArcLength(g)
+    arc = g.arc_length
     base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
     u = np.sort(np.concatenate([[g.domain[0]], _fixed_input_params(
         g, arc, base, fixed_every, fixed_params, fixed_points), [g.domain[1]]]))

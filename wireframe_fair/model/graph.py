@@ -173,7 +173,7 @@ def end_directions(geometry: NurbsData) -> np.ndarray:
     second derivative, then to the secant to a point 1e-6 of the domain inside.
     """
     a, b = geometry.domain
-    _, d1, d2 = geometry.derivatives(np.array([a, b]), 2)
+    _, d1, d2, _ = geometry.end_jet
     scale = max(float(np.linalg.norm(np.ptp(geometry.poles, axis=0))), 1e-300) / max(b - a, 1e-300)
     out = np.empty((2, 3))
     for i, sign in ((0, 1.0), (1, -1.0)):

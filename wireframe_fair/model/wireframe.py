@@ -84,6 +84,9 @@ class Wireframe:
         """``(2, 3)`` box over dense samples of every curve."""
         if not self.curves:
             return np.zeros((2, 3))
+        if samples == 64:
+            boxes = np.array([c.geometry.sample_box for c in self.curves])
+            return np.array([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
         pts = np.vstack([c.geometry.sample(samples) for c in self.curves])
         return np.array([pts.min(axis=0), pts.max(axis=0)])
 

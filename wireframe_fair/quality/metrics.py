@@ -170,6 +170,10 @@ def curvature_vectors(curve, u) -> np.ndarray:
     """``(m, 3)`` curvature vectors ``k N = (x'' |x'|^2 - x' (x'.x'')) / |x'|^4``
     (NaN where ``x' = 0``)."""
     _, d1, d2, _ = derivatives3(curve, u)
+    return _curvature_vectors(d1, d2)
+
+
+def _curvature_vectors(d1, d2) -> np.ndarray:
     s2 = np.einsum("qc,qc->q", d1, d1)
     dot = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -178,6 +182,9 @@ def curvature_vectors(curve, u) -> np.ndarray:
 
 def end_curvature_vectors(curve) -> np.ndarray:
     """``(2, 3)``: the curvature vectors at the start and the end of ``curve``."""
+    if isinstance(curve, NurbsData):
+        _, d1, d2, _ = curve.end_jet
+        return _curvature_vectors(d1, d2)
     return curvature_vectors(curve, np.asarray(curve.domain, float))
 
 

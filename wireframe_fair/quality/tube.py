@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..curves.arclength import ArcLength
 from ..curves.bspline import BSplineCurve
 from ..curves.nurbs import NurbsData
 from ..flows import stack
@@ -24,7 +23,7 @@ def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
     Uniform in arc length, not in the parameter: where the parametric speed varies a lot
     (a digitised curve's interpolant), parameter-uniform chords cut corners by more than
     the tolerance (docs/fairing.md "The tolerance is a bound")."""
-    arc = ArcLength(geometry)
+    arc = geometry.arc_length
     if tol is not None and arc.length > 0:
         m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
     pts = geometry(arc.u_of_s(np.linspace(0.0, arc.length, m)))
