@@ -8,7 +8,6 @@ import pytest
 from scipy.integrate import quad
 
 from wireframe_fair.curves.nurbs import NurbsData
-from wireframe_fair.model.graph import end_directions
 from wireframe_fair.quality.fairness_bound import fairest_planar, planar_frame
 
 W = np.sqrt(0.5)
@@ -34,7 +33,7 @@ def rotated(d, deg, axis=(0.0, 0.0, 1.0)):
 
 def test_a_circular_arc_is_the_fairest_curve_with_its_own_ends_and_directions():
     arc = quarter_ellipse(2.0, 2.0)
-    d = end_directions(arc)
+    d = arc.end_directions
     bound, own = fairest_planar(arc, d[0], d[1])
     # (dk/ds)^2 of radius 2 scales as 1 / 2^3: both zero to round-off
     assert 0 <= bound < 1e-12 and 0 <= own < 1e-12
@@ -43,7 +42,7 @@ def test_a_circular_arc_is_the_fairest_curve_with_its_own_ends_and_directions():
 def test_the_input_costs_its_own_curvature_variation_to_second_order():
     a, b = 3.0, 1.0
     g, exact = quarter_ellipse(a, b), exact_curvature_variation(a, b)
-    d = end_directions(g)
+    d = g.end_directions
     errs = [abs(fairest_planar(g, d[0], d[1], m=m)[1] - exact) / exact for m in (128, 256)]
     assert errs[1] < 2e-3, errs
     assert errs[0] / errs[1] > 3.0, errs  # second order: 4x per halving
@@ -53,7 +52,7 @@ def test_the_input_costs_its_own_curvature_variation_to_second_order():
 
 def test_turning_an_end_costs_quadratically_and_only_in_the_plane():
     arc = quarter_ellipse(2.0, 2.0)
-    d = end_directions(arc)
+    d = arc.end_directions
     cost = [fairest_planar(arc, rotated(d[0], deg), d[1])[0] for deg in (0.25, 0.5, 1.0)]
     assert cost[0] > 1e-9
     assert cost[1] / cost[0] == pytest.approx(4.0, rel=0.02)
@@ -68,7 +67,7 @@ def test_moving_an_end_costs_quadratically_and_the_own_ends_cost_nothing():
     an arc can no longer stay an arc, and a bound over the input's own end points would
     not see it."""
     arc = quarter_ellipse(2.0, 2.0)
-    d, P = end_directions(arc), arc.end_points()
+    d, P = arc.end_directions, arc.end_points()
     assert fairest_planar(arc, d[0], d[1], ends=P)[0] < 1e-12
     along = (P[1] - P[0]) / np.linalg.norm(P[1] - P[0])
     cost = [fairest_planar(arc, d[0], d[1], ends=P + np.array([[0, 0, 0], delta * along]))[0]
@@ -86,7 +85,7 @@ def test_a_curve_out_of_its_plane_has_no_frame():
     from wireframe_fair.curves.bspline import BSplineCurve
     helix = NurbsData.from_bspline(BSplineCurve.interpolate(np.c_[np.cos(t), np.sin(t), 0.2 * t]))
     assert planar_frame(helix) is None
-    assert fairest_planar(helix, *end_directions(helix)) is None
+    assert fairest_planar(helix, *helix.end_directions) is None
     assert planar_frame(quarter_ellipse(3.0, 1.0)) is not None
 
 
@@ -100,7 +99,7 @@ def test_why_a_curve_is_less_fair():
     from wireframe_fair.quality.metrics import curve_metrics
 
     arc = quarter_ellipse(2.0, 2.0)
-    (p0, p1), d = arc.end_points(), end_directions(arc)
+    (p0, p1), d = arc.end_points(), arc.end_directions
     mi = curve_metrics(arc)
     turned = _bezier_with_directions(p0, rotated(d[0], 2.0), p1, d[1], 1.1)
     assert why_less_fair(arc, turned, mi, curve_metrics(turned)) == "forced in the plane"
@@ -132,7 +131,7 @@ def test_planarity_is_judged_against_the_tolerance_and_the_ratio_is_to_the_bound
     P = arc.poles.copy()
     P[1, 2] += 3e-5  # the middle pole out of the plane: the arc bows by ~1e-5 x its length
     bowed = NurbsData(2, arc.knots, P, arc.weights)
-    (p0, p1), d = bowed.end_points(), end_directions(bowed)
+    (p0, p1), d = bowed.end_points(), bowed.end_directions
     turned = _bezier_with_directions(p0, rotated(d[0], 2.0), p1, d[1], 1.1)
     mi, mo = curve_metrics(bowed), curve_metrics(turned)
     assert assess(bowed, turned, mi, mo).reason in ("not planar", "joins leave the plane")
@@ -158,12 +157,12 @@ def test_at_a_knot_the_bound_keeps_the_inputs_own_curvature_jump():
     arcs of different radii with their own ends still cost nothing."""
     arc = _two_arcs(2.0, 2.0)
     br = (0.5,)  # the knot, as a fraction of the arc length
-    d = end_directions(arc)
+    d = arc.end_directions
     held = fairest_planar(arc, rotated(d[0], 1.0), d[1], breaks=br)[0]
     smooth = fairest_planar(arc, rotated(d[0], 1.0), d[1])[0]
     assert held > 1e-6 and held == pytest.approx(smooth, rel=0.05)
     two = _two_arcs(2.0, 1.0)
-    d2 = end_directions(two)
+    d2 = two.end_directions
     assert fairest_planar(two, d2[0], d2[1], breaks=(2.0 / 3.0,))[0] < 1e-12
 
 
@@ -174,7 +173,7 @@ def test_held_end_curvatures_an_arc_costs_nothing_and_a_change_costs_quadratical
     from wireframe_fair.quality.fairness_bound import signed_end_curvatures
 
     arc = quarter_ellipse(2.0, 2.0)
-    d, frame = end_directions(arc), planar_frame(quarter_ellipse(2.0, 2.0))
+    d, frame = arc.end_directions, planar_frame(quarter_ellipse(2.0, 2.0))
     k = signed_end_curvatures(arc, frame)
     assert np.allclose(np.abs(k), 0.5, rtol=1e-12)
     assert fairest_planar(arc, d[0], d[1], curvatures=k)[0] < 1e-12
@@ -191,7 +190,7 @@ def test_held_end_curvatures_bound_between_the_g1_bound_and_the_input():
     from wireframe_fair.quality.fairness_bound import signed_end_curvatures
 
     g = quarter_ellipse(3.0, 1.0)
-    d, frame = end_directions(g), planar_frame(g)
+    d, frame = g.end_directions, planar_frame(g)
     free, own = fairest_planar(g, d[0], d[1])
     held, own2 = fairest_planar(g, d[0], d[1], curvatures=signed_end_curvatures(g, frame))
     one, _ = fairest_planar(g, d[0], d[1], curvatures=(signed_end_curvatures(g, frame)[0], None))

@@ -75,7 +75,7 @@ def test_g1_joins_on_short_legs_far_from_the_origin_survive_writing(tmp_path):
     carried by 0.01 mm legs: with OCCT's default reals (13 significant digits above
     1000: up to 5e-10 mm off) a written join reads back up to ~3e-6 deg off; with 16
     digits (5e-13 mm) below 1e-7 deg. The fairing's G1 bound is 1e-6 deg."""
-    from wireframe_fair.model.graph import end_directions, pair_angle_deg
+    from wireframe_fair.model.graph import pair_angle_deg
 
     rng = np.random.default_rng(3)
     recs, before = [], []
@@ -88,11 +88,11 @@ def test_g1_joins_on_short_legs_far_from_the_origin_survive_writing(tmp_path):
         b = NurbsData(3, [0, 0, 0, 0, 1, 1, 1, 1], np.array([x0, x0 + 1e-2 * d, x0 + 3 * d + (0, 1, 0),
                                                             x0 + 6 * d + (1, 2, 0)]))
         recs += [CurveRecord(f"a{k}", None, "bspline", a), CurveRecord(f"b{k}", None, "bspline", b)]
-        before.append(pair_angle_deg(-end_directions(a)[1], end_directions(b)[0]))
+        before.append(pair_angle_deg(-a.end_directions[1], b.end_directions[0]))
     out = tmp_path / "g1.step"
     write_step(Wireframe(tuple(recs), unit="mm", unit_mm=1.0), out)
     got = [c.geometry for c in read_step(out).curves]
-    after = [pair_angle_deg(-end_directions(got[2 * k])[1], end_directions(got[2 * k + 1])[0]) for k in range(20)]
+    after = [pair_angle_deg(-got[2 * k].end_directions[1], got[2 * k + 1].end_directions[0]) for k in range(20)]
     assert max(before) < 1e-7 and max(after) < 1e-7
 
 

@@ -138,6 +138,30 @@ class NurbsData:
         return jet
 
     @cached_property
+    def end_directions(self) -> np.ndarray:
+        """``(2, 3)`` read-only unit tangents at start and end, in the curve's sense.
+
+        Robust to a vanishing first derivative (repeated end poles): falls back to the
+        second derivative, then to the secant to a point 1e-6 of the domain inside.
+        """
+        a, b = self.domain
+        _, d1, d2, _ = self.end_jet
+        scale = max(float(np.linalg.norm(np.ptp(self.poles, axis=0))), 1e-300) / max(b - a, 1e-300)
+        out = np.empty((2, 3))
+        for i, sign in ((0, 1.0), (1, -1.0)):
+            v = d1[i]
+            if np.linalg.norm(v) <= 1e-12 * scale:
+                v = sign * d2[i]
+            if np.linalg.norm(v) <= 1e-12 * scale / max(b - a, 1e-300):
+                h = 1e-6 * (b - a)
+                p = self(np.array([a, a + h] if i == 0 else [b - h, b]))
+                v = p[1] - p[0]
+            nv = np.linalg.norm(v)
+            out[i] = v / nv if nv > 0 else np.nan
+        out.setflags(write=False)
+        return out
+
+    @cached_property
     def arc_length(self):
         """The curve's :class:`~.arclength.ArcLength` (default grid): the fit and the
         tolerance tube of one curve both measure along it."""

@@ -31,7 +31,6 @@ from ..curves.arclength import (ArcLength, UnitSpeed, derivs_on_span, deviation,
 from ..curves.bspline import BSplineCurve, find_spans
 from ..curves.nurbs import NurbsData
 from ..errors import FairingFailed, UsageError
-from ..model.graph import end_directions
 from ..model.wireframe import Wireframe
 from ..tolerances import TOL
 from . import lsq
@@ -527,7 +526,7 @@ def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _
     lo, hi = g.sample_box
     center = 0.5 * (lo + hi)
     scale = max(float(np.linalg.norm(hi - lo)), arc.length * 1e-3)
-    return _Problem(g, arc, int(degree), ends, end_directions(g), fs, fp[keep][idx],
+    return _Problem(g, arc, int(degree), ends, g.end_directions, fs, fp[keep][idx],
                     breaks, kinks, center, scale, base)
 
 

@@ -27,7 +27,7 @@ from ..tolerances import TOL
 from .wireframe import Wireframe
 
 __all__ = ["Join", "Chain", "WireframeGraph", "build_graph", "chains", "exact_shape",
-           "default_merge_tol", "end_directions", "hooked_directions", "pair_angle_deg"]
+           "default_merge_tol", "hooked_directions", "pair_angle_deg"]
 
 #: Absolute merge distance in millimetres (CATIA's default merging distance).
 MERGE_MM = 1e-3
@@ -166,29 +166,6 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
 # --------------------------------------------------------------------------- directions
 
 
-def end_directions(geometry: NurbsData) -> np.ndarray:
-    """``(2, 3)`` unit tangents at start and end, in the curve's sense.
-
-    Robust to a vanishing first derivative (repeated end poles): falls back to the
-    second derivative, then to the secant to a point 1e-6 of the domain inside.
-    """
-    a, b = geometry.domain
-    _, d1, d2, _ = geometry.end_jet
-    scale = max(float(np.linalg.norm(np.ptp(geometry.poles, axis=0))), 1e-300) / max(b - a, 1e-300)
-    out = np.empty((2, 3))
-    for i, sign in ((0, 1.0), (1, -1.0)):
-        v = d1[i]
-        if np.linalg.norm(v) <= 1e-12 * scale:
-            v = sign * d2[i]
-        if np.linalg.norm(v) <= 1e-12 * scale / max(b - a, 1e-300):
-            h = 1e-6 * (b - a)
-            p = geometry(np.array([a, a + h] if i == 0 else [b - h, b]))
-            v = p[1] - p[0]
-        nv = np.linalg.norm(v)
-        out[i] = v / nv if nv > 0 else np.nan
-    return out
-
-
 #: an end is a micro-hook when its tangent turns by more than HOOK_DEG within the merge
 #: distance of the end and by HOOK_RATIO times more there than over the next 9 merge
 #: distances (an arc of any radius turns 9x more over the second stretch than the first)
@@ -209,7 +186,7 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
         return None
     a, b = geometry.domain
     f = np.geomspace(1e-13, 1.0, 79)
-    out, hooked, ends = end_directions(geometry), False, geometry.end_points()
+    out, hooked, ends = geometry.end_directions.copy(), False, geometry.end_points()
     for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
         x, d1 = geometry.derivatives(u, 1)
         dist = np.linalg.norm(x - ends[e], axis=1)
@@ -326,7 +303,7 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
         raise UsageError(f"merge_tol must be finite and >= 0, got {tol}")
     n = len(wireframe.curves)
     ends = np.array([c.geometry.end_points() for c in wireframe.curves]).reshape(2 * n, 3)
-    dirs = np.array([end_directions(c.geometry) * np.array([[1.0], [-1.0]])
+    dirs = np.array([c.geometry.end_directions * np.array([[1.0], [-1.0]])
                      for c in wireframe.curves]).reshape(n, 2, 3)
     verts, index = merge_points(ends, tol) if n else (np.zeros((0, 3)), np.zeros(0, np.int64))
     curve_ends = index.reshape(n, 2)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.graph import end_directions, hooked_directions
+from ..model.graph import hooked_directions
 from ..model.wireframe import Wireframe
 
 __all__ = ["join_outcomes", "JoinOutcome"]
@@ -57,7 +57,7 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
             if h is not None:
                 return h[e] * (1.0 if e == 0 else -1.0)
         if key not in dirs:
-            dirs[key] = end_directions(g)
+            dirs[key] = g.end_directions
         return dirs[key][e] * (1.0 if e == 0 else -1.0)
 
     def pair_angle(wf, a, ea, b, eb, hooked):

@@ -11,7 +11,7 @@ from ..curves.bspline import BSplineCurve
 from ..errors import FairingFailed, UsageError
 from ..flows import get_flow
 from ..model import join_targets
-from ..model.graph import build_graph, end_directions, exact_shape, pair_angle_deg
+from ..model.graph import build_graph, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
 from ..quality.metrics import curvature_jumps, end_curvature_vectors
 from .options import Continuity, FairOptions, G1Mode, LengthMode, Only
@@ -178,7 +178,7 @@ class RunState:
         """Outgoing unit direction of input curve ``j`` at end ``f`` (cached: inputs do
         not change, and every step's rows ask again)."""
         if j not in self.fixed_dirs:
-            self.fixed_dirs[j] = end_directions(self.wf.curves[j].geometry) * np.array([[1.0], [-1.0]])
+            self.fixed_dirs[j] = self.wf.curves[j].geometry.end_directions * np.array([[1.0], [-1.0]])
         return self.fixed_dirs[j][f]
 
     def fixed_curvature(self, j, f):

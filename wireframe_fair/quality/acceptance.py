@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.graph import build_graph, end_directions, pair_angle_deg
+from ..model.graph import build_graph, pair_angle_deg
 from . import metrics
 from .fairness_bound import PLANE_FRACTION, REASONS, assess
 
@@ -72,7 +72,7 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
     opts = report["run"].get("options", {})
     graph = build_graph(wf_in, angle_deg=opts.get("angle"))
     faired = [bool(c["faired"]) and not c.get("kept") for c in report["curves"]]
-    dirs = np.array([end_directions(c.geometry) for c in wf_out.curves])  # (C, 2, 3) unit
+    dirs = np.array([c.geometry.end_directions for c in wf_out.curves])  # (C, 2, 3) unit
     out_ends = np.array([c.geometry.end_points() for c in wf_out.curves])
 
     g1, g2_ends = [], set()

@@ -283,7 +283,6 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0,
     * ``no planar solution``: the bound did not converge (a near-straight curve whose
       length leaves almost no room to turn an end).
     """
-    from ..model.graph import end_directions
     from ..curves.nurbs import NurbsData
 
     before, after = (c if isinstance(c, NurbsData) else NurbsData.from_bspline(c)
@@ -297,7 +296,7 @@ def assess(before, after, metrics_before, metrics_after, plane_tol: float = 0.0,
     frame = planar_frame(before, atol=plane_tol)
     if frame is None:
         return Verdict("not planar")
-    d = end_directions(after)
+    d = after.end_directions
     tilt = max(1e-8, plane_tol / max(metrics_after.length, 1e-300))
     if float(np.max(np.abs(d @ np.cross(frame[1], frame[2])))) > tilt:
         return Verdict("joins leave the plane")
