@@ -7,8 +7,8 @@ import json
 import sys
 
 from ..errors import UsageError
-from ..pipeline.options import (DEFAULT_FLOW, G2_FLOW, Continuity, Denoise, FairOptions, G1Mode, Only,
-                                Tangent, checked_codepage)
+from ..modes import Continuity, Denoise, G1Mode, Only, Tangent
+from ..pipeline.options import DEFAULT_FLOW, G2_FLOW, FairOptions, checked_codepage
 
 FLOW_HELP = ("flow by paper id or name (3.1 curvature, 3.4, 3.5, 3.6, 4.3 curve-diffusion, "
              "4.4 quasi-curve-diffusion, 4.6, 4.12 minimal-squared-curvature, 4.18, "

@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, end_indices
 from ..errors import ConstraintError
 from ..flows import network as net
 from ..flows.assembly import quad_data
-from ..pipeline.options import LengthMode
-from ..pipeline.run_state import end_indices
+from ..modes import LengthMode
 from ..quality.tube import deviation
 from . import rows as constraint_rows
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..curves.bspline import end_indices, outgoing
 from ..flows import network as net
-from ..pipeline.options import Continuity, LengthMode, Tangent
-from ..pipeline.run_state import end_indices, outgoing
+from ..modes import Continuity, LengthMode, Tangent
 
 __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_row"]
 

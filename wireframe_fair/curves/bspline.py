@@ -21,7 +21,8 @@ import scipy.sparse as sp
 from scipy.interpolate import BSpline as _BSpline
 import scipy.sparse.linalg as spla
 
-__all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots"]
+__all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
+           "end_indices", "control_size", "outgoing"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -400,6 +401,29 @@ def uniform_clamped_knots(n: int, k: int) -> np.ndarray:
     """Clamped knots of ``n`` control points of degree ``k``, uniform on [0, 1]."""
     inner = np.linspace(0.0, 1.0, n - k + 1)
     return np.concatenate([np.zeros(k), inner, np.ones(k)])
+
+
+# --------------------------------------------------------------------------- end legs
+
+
+def end_indices(n: int):
+    """``((end, neighbour), (end, neighbour))``: of ``n`` control points, the ones that
+    carry each end's position and tangent."""
+    return ((0, 1), (n - 1, n - 2))
+
+
+def control_size(curve: BSplineCurve) -> float:
+    """The diagonal of the control points' bounding box (1 for a point): the scale of a
+    curve's pole changes."""
+    c = curve.control
+    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+
+
+def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
+    """Unit direction of the first control-polygon leg at ``end``, pointing into the curve."""
+    (i, nb) = end_indices(curve.n_control)[end]
+    v = curve.control[nb] - curve.control[i]
+    return v / np.linalg.norm(v)
 
 
 def _averaged_knots(u, k, n):

@@ -23,8 +23,7 @@ from ..errors import ConstraintError
 from . import forms
 from .assembly import Basis, QuadData, quad_from_basis
 
-__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "Tube", "stack", "step_system", "solve_kkt",
-           "refine_to_segments"]
+__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "stack", "step_system", "solve_kkt"]
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
 #: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
@@ -115,52 +114,6 @@ def stack(bases, length_rules, samples) -> Stack:
     B = sp.block_diag(samples, format="csr")
     sc = np.repeat(np.arange(len(bases)), [b.shape[0] for b in samples])
     return Stack(layout, basis, point_curve, row_curve, D, w, lc, B, sc)
-
-
-def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
-    """Distances of points ``p`` to a polyline ``pts`` whose nearest vertex to each is
-    ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
-    segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
-    polyline)."""
-    for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
-        seg = pts[j] - pts[i]
-        ss = np.einsum("qc,qc->q", seg, seg)
-        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
-                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
-        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
-    return best
-
-
-class Tube:
-    """The tolerance tubes of a stack's curves: distances of sample points to each
-    curve's own dense input polyline (its KD-tree, refined to the two neighbouring
-    segments), every curve at once but for the tree queries."""
-
-    def __init__(self, refs):
-        """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input."""
-        self.trees = [t for t, _ in refs]
-        self.points = np.vstack([p for _, p in refs])
-        self.offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
-
-    def distances(self, p: np.ndarray, point_curve: np.ndarray) -> np.ndarray:
-        """Distance of each point ``p (m, 3)`` (of curve ``point_curve``) to its input."""
-        best = np.empty(len(p))
-        i = np.empty(len(p), np.int64)
-        bounds = np.searchsorted(point_curve, np.arange(len(self.trees) + 1))
-        for c, tree in enumerate(self.trees):
-            a, b = bounds[c], bounds[c + 1]
-            if b > a:
-                best[a:b], i[a:b] = tree.query(p[a:b])
-        lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
-        return refine_to_segments(p, self.points, i + lo, best, lo, hi)
-
-    def deviations(self, st: Stack, P: np.ndarray) -> np.ndarray:
-        """Largest distance of each curve of ``st`` (control points ``P (N, 3)``) to its
-        input, at its sample points: ``(C,)``."""
-        d = self.distances(st.sample_B @ P, st.sample_curve)
-        out = np.zeros(len(self.trees))
-        np.maximum.at(out, st.sample_curve, d)
-        return out
 
 
 def step_system(flow, st: Stack, q: QuadData, P: np.ndarray, tau_rows: np.ndarray,

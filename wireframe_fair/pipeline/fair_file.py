@@ -9,8 +9,9 @@ import time as _time
 
 from ..errors import FairingFailed
 from ..model.wireframe import Wireframe
+from ..modes import Continuity
 from .fairing import FairResult, fair
-from .options import Continuity, FairOptions
+from .options import FairOptions
 
 __all__ = ["fair_file", "HELD_ROUNDS"]
 

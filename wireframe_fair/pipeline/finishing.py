@@ -9,13 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints import projection
+from ..curves.bspline import outgoing
 from ..curves.nurbs import NurbsData
+from ..modes import Continuity, LengthMode
 from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import deviation, distances
 from . import retouch
-from .options import Continuity, LengthMode
-from .run_state import outgoing
 from .starting import foot
 from .workers import map_jobs
 

@@ -25,27 +25,14 @@ from __future__ import annotations
 import dataclasses
 import tomllib
 from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 
 from ..errors import UsageError
+from ..modes import Continuity, Denoise, G1Mode, LengthMode, Only, Tangent
 
 __all__ = ["FairOptions", "DEFAULT_FLOW", "G2_FLOW", "checked_codepage", "G1Mode", "Tangent",
            "Only", "Denoise", "LengthMode", "Continuity"]
 
-
-#: ``g1``: smooth joins (by ``angle``) made G1, or only positions held
-G1Mode = StrEnum("G1Mode", [("AUTO", "auto"), ("NONE", "none")])
-#: ``tangent``: the common tangent line of a G1 join may turn, or is held
-Tangent = StrEnum("Tangent", [("FREE", "free"), ("FIXED", "fixed")])
-#: ``only``: fair the free-form curves (lines, circles, conics kept), or all
-Only = StrEnum("Only", [("FREEFORM", "freeform"), ("ALL", "all")])
-#: ``denoise``: noisy curves start from a smoothing estimate, or from a plain fit
-Denoise = StrEnum("Denoise", [("AUTO", "auto"), ("OFF", "off")])
-#: ``continuity``: smooth joins made G1, or G1 and G2 (equal curvature vectors)
-Continuity = StrEnum("Continuity", [("G1", "g1"), ("G2", "g2")])
-#: how ``length`` treats each faired curve's length: held, free, or in a band
-LengthMode = StrEnum("LengthMode", [("KEEP", "keep"), ("FREE", "free"), ("BAND", "band")])
 
 #: default flow: 4.12, the gradient flow of the bending energy int k^2 ds; with the length
 #: held and ends/tangents clamped its steady states are elasticae (see docs/fairing.md).

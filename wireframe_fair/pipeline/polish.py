@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..curves.bspline import control_size
 from ..flows import forms
 from ..flows.assembly import quad_data
-from .run_state import control_size
 
 __all__ = ["polish", "SATURATING", "POLISH_STEPS", "MEMORY", "CONVERGED"]
 

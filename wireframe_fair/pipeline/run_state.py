@@ -7,18 +7,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import end_indices, outgoing
 from ..errors import FairingFailed, UsageError
 from ..flows import get_flow
 from ..model import join_targets
 from ..model.graph import build_graph, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
+from ..modes import Continuity, G1Mode, LengthMode, Only
 from ..quality.metrics import curvature_jumps, end_curvature_vectors
-from .options import Continuity, FairOptions, G1Mode, LengthMode, Only
+from .options import FairOptions
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
 
-__all__ = ["RunState", "end_indices", "outgoing", "control_size", "FREEFORM_KINDS", "KEEP_G1_DEG", "KEEP_G2_JUMP"]
+__all__ = ["RunState", "FREEFORM_KINDS", "KEEP_G1_DEG", "KEEP_G2_JUMP"]
 
 #: kinds faired under ``only="freeform"``; the others are kept exactly as they are
 FREEFORM_KINDS = ("bspline", "other")
@@ -29,26 +30,6 @@ KEEP_G1_DEG = 1e-6
 #: and, with ``continuity = "g2"``, G2 when the curvature vectors differ by at most this
 #: (CATIA's measure, :func:`.metrics.curvature_jumps`; the acceptance asks 1e-6)
 KEEP_G2_JUMP = 1e-7
-
-
-def end_indices(n: int):
-    """``((end, neighbour), (end, neighbour))``: of ``n`` control points, the ones that
-    carry each end's position and tangent."""
-    return ((0, 1), (n - 1, n - 2))
-
-
-def control_size(curve: BSplineCurve) -> float:
-    """The diagonal of the control points' bounding box (1 for a point): the scale of a
-    curve's pole changes."""
-    c = curve.control
-    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
-
-
-def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:
-    """Unit direction of the first control-polygon leg at ``end``, pointing into the curve."""
-    (i, nb) = end_indices(curve.n_control)[end]
-    v = curve.control[nb] - curve.control[i]
-    return v / np.linalg.norm(v)
 
 
 class RunState:

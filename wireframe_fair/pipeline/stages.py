@@ -12,14 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints import projection, rows as constraint_rows
+from ..curves.bspline import control_size, end_indices
 from ..errors import ConstraintError, FlowBlowUp
 from ..flows import network as net
 from ..flows import stack
 from ..flows.assembly import basis_at_gauss, quad_data
-from ..quality.tube import deviation, tube_params
-from .options import Continuity, LengthMode
+from ..modes import Continuity, LengthMode
+from ..quality.tube import Tube, deviation, tube_params
 from . import polish
-from .run_state import control_size, end_indices
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
            "FIDELITY_STAGES", "TAU0", "GROWTH", "TAU_MAX", "OVERSHOOT", "TAU_MIN",
@@ -61,7 +61,7 @@ def stacked(state, active):
         samples = [c.basis_matrix(tube_params(c)) for c in curves]
         st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
         T = np.array([state.plans[i].T for i in active])
-        hit = (st, T[st.row_curve], stack.Tube([state.plans[i].ref for i in active]))
+        hit = (st, T[st.row_curve], Tube([state.plans[i].ref for i in active]))
         state.stack_cache = {key: hit}  # the active set only shrinks
     return hit
 

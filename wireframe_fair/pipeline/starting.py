@@ -14,9 +14,10 @@ from ..errors import FairingFailed, UsageError
 from ..fitting import denoise
 from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
+from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
 from ..quality.tube import deviation, distances, reference
-from .options import Denoise, FairOptions, LengthMode
+from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
            "StartJob", "Start", "start_curve", "start_degree", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]

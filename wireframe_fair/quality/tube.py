@@ -9,9 +9,9 @@ from scipy.spatial import cKDTree
 
 from ..curves.bspline import BSplineCurve
 from ..curves.nurbs import NurbsData
-from ..flows import stack
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "REFERENCE_MAX"]
+__all__ = ["reference", "deviation", "tube_params", "distances", "refine_to_segments", "Tube",
+           "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
 REFERENCE_MAX = 100000
@@ -47,4 +47,50 @@ def distances(curve: BSplineCurve, ref, u) -> np.ndarray:
     tree, pts = ref
     p = curve(u)
     d, i = tree.query(p)
-    return stack.refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
+    return refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
+
+
+def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
+    """Distances of points ``p`` to a polyline ``pts`` whose nearest vertex to each is
+    ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
+    segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
+    polyline)."""
+    for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
+        seg = pts[j] - pts[i]
+        ss = np.einsum("qc,qc->q", seg, seg)
+        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
+                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
+        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+    return best
+
+
+class Tube:
+    """The tolerance tubes of a stack's curves: distances of sample points to each
+    curve's own dense input polyline (its KD-tree, refined to the two neighbouring
+    segments), every curve at once but for the tree queries."""
+
+    def __init__(self, refs):
+        """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input."""
+        self.trees = [t for t, _ in refs]
+        self.points = np.vstack([p for _, p in refs])
+        self.offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
+
+    def distances(self, p: np.ndarray, point_curve: np.ndarray) -> np.ndarray:
+        """Distance of each point ``p (m, 3)`` (of curve ``point_curve``) to its input."""
+        best = np.empty(len(p))
+        i = np.empty(len(p), np.int64)
+        bounds = np.searchsorted(point_curve, np.arange(len(self.trees) + 1))
+        for c, tree in enumerate(self.trees):
+            a, b = bounds[c], bounds[c + 1]
+            if b > a:
+                best[a:b], i[a:b] = tree.query(p[a:b])
+        lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
+        return refine_to_segments(p, self.points, i + lo, best, lo, hi)
+
+    def deviations(self, st, P: np.ndarray) -> np.ndarray:
+        """Largest distance of each curve of the stack ``st`` (a :class:`.flows.stack.Stack`,
+        control points ``P (N, 3)``) to its input, at its sample points: ``(C,)``."""
+        d = self.distances(st.sample_B @ P, st.sample_curve)
+        out = np.zeros(len(self.trees))
+        np.maximum.at(out, st.sample_curve, d)
+        return out
