@@ -22,6 +22,7 @@ from scipy.interpolate import BSpline as _BSpline
 import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
+           "span_breaks", "split_spans", "gauss_rule", "span_quadrature",
            "end_indices", "control_size", "outgoing"]
 
 
@@ -95,6 +96,40 @@ def gauss_legendre(n: int):
     """Gauss-Legendre nodes and weights on ``[0, 1]``."""
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
+
+
+# --------------------------------------------------------------------------- quadrature
+#: Every integral along a curve (lengths, forms, metrics, the retouch's objective) is a
+#: Gauss rule on the curve's spans, each cut into equal pieces: the functions below.
+
+
+def span_breaks(knots, domain) -> np.ndarray:
+    """The spans' breakpoints: the distinct knots inside ``domain`` and its two ends."""
+    a, b = domain
+    t = np.asarray(knots)
+    return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+
+
+def split_spans(breaks, per_span: int) -> np.ndarray:
+    """``breaks`` with every span cut into ``per_span`` equal pieces (sorted)."""
+    br = np.asarray(breaks, float)
+    f = np.linspace(0.0, 1.0, per_span + 1)[:-1]
+    inner = (br[:-1, None] + np.diff(br)[:, None] * f[None, :]).ravel()
+    return np.append(inner, br[-1])
+
+
+def gauss_rule(breaks, n_gauss: int):
+    """``(u, w)``: ``n_gauss``-point Gauss-Legendre on every piece between ``breaks``
+    (weights in ``du``)."""
+    xg, wg = gauss_legendre(n_gauss)
+    h = np.diff(breaks)
+    return (breaks[:-1, None] + h[:, None] * xg[None, :]).ravel(), (h[:, None] * wg[None, :]).ravel()
+
+
+def span_quadrature(curve, n_gauss: int, pieces: int = 1):
+    """``n_gauss``-point Gauss on every span of ``curve`` (a :class:`BSplineCurve` or a
+    NURBS value: anything with ``knots`` and ``domain``) cut into ``pieces``."""
+    return gauss_rule(split_spans(span_breaks(curve.knots, curve.domain), pieces), n_gauss)
 
 
 # --------------------------------------------------------------------------- curve
@@ -233,13 +268,7 @@ class BSplineCurve:
 
     def quadrature(self, n_gauss: int | None = None):
         """Gauss points ``u`` and weights ``w`` (in ``du``) over every knot span."""
-        g = self._k + 1 if n_gauss is None else int(n_gauss)
-        xg, wg = gauss_legendre(g)
-        br = self.breakpoints
-        h = np.diff(br)
-        u = (br[:-1, None] + h[:, None] * xg[None, :]).ravel()
-        w = (h[:, None] * wg[None, :]).ravel()
-        return u, w
+        return gauss_rule(self.breakpoints, self._k + 1 if n_gauss is None else int(n_gauss))
 
     # ----------------------------------------------------------------- geometry
     def speed(self, u) -> np.ndarray:

@@ -16,7 +16,7 @@ from math import comb
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+from .bspline import BSplineCurve, basis_functions, find_spans, span_breaks, span_quadrature
 
 __all__ = ["NurbsData", "basis_matrices", "insert_knots"]
 
@@ -104,21 +104,13 @@ class NurbsData:
         return _BSpline.construct_fast(self.knots, self.poles, self.degree, extrapolate=False)
 
     def breakpoints(self) -> np.ndarray:
-        a, b = self.domain
-        t = self.knots
-        return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+        return span_breaks(self.knots, self.domain)
 
     def quadrature(self, n_gauss: int | None = None, subdivide: int | None = None):
         """Gauss points and weights over every span; rational spans are subdivided
         (their integrands are not polynomial)."""
-        g = self.degree + 3 if n_gauss is None else n_gauss
-        xg, wg = gauss_legendre(g)
-        br = self.breakpoints()
-        s = subdivide or (16 if self.is_rational else 1)
-        if s > 1:
-            br = np.unique(np.concatenate([np.linspace(a, b, s + 1) for a, b in zip(br[:-1], br[1:])]))
-        h = np.diff(br)
-        return ((br[:-1, None] + h[:, None] * xg).ravel(), (h[:, None] * wg).ravel())
+        return span_quadrature(self, self.degree + 3 if n_gauss is None else n_gauss,
+                               subdivide or (16 if self.is_rational else 1))
 
     def length(self) -> float:
         u, w = self.quadrature()

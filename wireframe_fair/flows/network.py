@@ -28,9 +28,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, span_quadrature
 from ..errors import ConstraintError
-from ..quality.metrics import quadrature
 from .assembly import quad_data
 
 __all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient", "length_rule",
@@ -272,7 +271,7 @@ def length_rule(curve: BSplineCurve, n_gauss: int = 12, pieces: int = 1):
     if rule is None:
         if len(_LENGTH_RULES) > 4096:
             _LENGTH_RULES.clear()
-        u, w = quadrature(curve, n_gauss, pieces)
+        u, w = span_quadrature(curve, n_gauss, pieces)
         rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
     return rule
 

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..curves.bspline import span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
 
@@ -181,7 +182,7 @@ class _Variation:
     def __init__(self, curve: NurbsData, jump_weight: float = 1.0):
         self.jump_weight = jump_weight
         g = max(6, curve.degree + 3)
-        self.u, self.w = M.quadrature(curve, g, PIECES)
+        self.u, self.w = span_quadrature(curve, g, PIECES)
         self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
         self.R123 = np.ascontiguousarray(self.R[1:].transpose(1, 0, 2))  # (m, 3, n)
         self.n = curve.n_poles

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, gauss_legendre
+from ..curves.bspline import BSplineCurve, gauss_legendre, span_breaks, span_quadrature, split_spans
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 
@@ -50,7 +50,8 @@ __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
     "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
-    "arc_length_params", "project", "quadrature", "curvature_jumps",
+    "arc_length_params", "project", "quadrature", "curvature_jumps", "cumulative_length",
+    "extrema_params",
 ]
 
 #: Gauss points per quadrature piece.
@@ -102,17 +103,12 @@ def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
 
 
 def _breaks(curve) -> np.ndarray:
-    a, b = curve.domain
-    t = curve.knots
-    return np.unique(np.concatenate([[a, b], t[(t > a) & (t < b)]]))
+    return span_breaks(curve.knots, curve.domain)
 
 
 def _pieces(curve, per_span: int) -> np.ndarray:
     """Breakpoints with every span cut into ``per_span`` equal pieces (sorted, unique)."""
-    br = _breaks(curve)
-    f = np.linspace(0.0, 1.0, per_span + 1)[:-1]
-    inner = (br[:-1, None] + np.diff(br)[:, None] * f[None, :]).ravel()
-    return np.append(inner, br[-1])
+    return split_spans(_breaks(curve), per_span)
 
 
 def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
@@ -122,10 +118,7 @@ def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
     s = SUBDIVIDE[_is_rational(curve)] if subdivide is None else int(subdivide)
     if g < 1 or s < 1:
         raise ValueError(f"n_gauss and subdivide must be >= 1, got {g} and {s}")
-    xg, wg = gauss_legendre(g)
-    br = _pieces(curve, s)
-    h = np.diff(br)
-    return (br[:-1, None] + h[:, None] * xg).ravel(), (h[:, None] * wg).ravel()
+    return span_quadrature(curve, g, s)
 
 
 @dataclass(frozen=True)
@@ -394,7 +387,9 @@ def _zigzag(v, delta):
     return count
 
 
-def _extrema_params(curve, per_span=None):
+def extrema_params(curve, per_span=None):
+    """The parameters where curvature extrema are counted: ``per_span`` (default
+    :data:`EXTREMA_SAMPLES`) equal pieces per span, four times as many when rational."""
     n = EXTREMA_SAMPLES if per_span is None else int(per_span)
     return _pieces(curve, n * (4 if _is_rational(curve) else 1))
 
@@ -416,7 +411,7 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     Samples where ``k`` is undefined (``x' = 0``) are left out.
     """
     _check_curve(curve)
-    u = _extrema_params(curve, per_span)
+    u = extrema_params(curve, per_span)
     k = curvature(curve, u)
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
         u, k = u[np.isfinite(k)], k[np.isfinite(k)]
@@ -433,7 +428,9 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
 # --------------------------------------------------------------------------- profile
 
 
-def _cumulative_length(curve, grid, n_gauss=N_GAUSS):
+def cumulative_length(curve, grid, n_gauss=N_GAUSS):
+    """Arc length from the start to every node of ``grid`` (``n_gauss``-point Gauss per
+    cell)."""
     xg, wg = gauss_legendre(n_gauss)
     h = np.diff(grid)
     u = (grid[:-1, None] + h[:, None] * xg).ravel()
@@ -451,7 +448,7 @@ def arc_length_params(curve, m: int, newton: int = 3,
     nearest grid node (to ~1e-12 relative on smooth curves).
     """
     grid = _pieces(curve, per_span * (4 if _is_rational(curve) else 1))
-    S = _cumulative_length(curve, grid)
+    S = cumulative_length(curve, grid)
     target = np.linspace(0.0, S[-1], m)
     u = np.interp(target, S, grid)
     for _ in range(newton):
