@@ -150,19 +150,32 @@ def solve_kkt(L, rhs, C, d):
     dl = np.sqrt(np.abs(L.diagonal()))
     if not np.all(dl > 0):
         raise ConstraintError("the network's step matrix has a zero diagonal")
-    Ls = sp.diags(1.0 / dl) @ L @ sp.diags(1.0 / dl)
-    S = sp.block_diag([Ls, Ls, Ls], format="csr")
+    # the saddle-point matrix assembled from coordinates in one conversion (scipy's
+    # products and block stacking cost more than the factorisation); entries that are
+    # zero are left out, as sparse products leave them out
+    inv = 1.0 / dl
+    Lc = L.tocoo()
+    lv = inv[Lc.row] * Lc.data * inv[Lc.col]
+    nz = lv != 0
+    lr, lc, lv = Lc.row[nz], Lc.col[nz], lv[nz]
     dz = np.tile(dl, 3)
     r = rhs.T.ravel() / dz
+    off = (np.arange(3) * n)[:, None]
+    rows, cols, vals = [(lr + off).ravel()], [(lc + off).ravel()], [np.tile(lv, 3)]
     if m:
-        Cs = C.tocsr() @ sp.diags(1.0 / dz)
-        rn = np.sqrt(np.asarray(Cs.multiply(Cs).sum(axis=1)).ravel())
+        Cc = C.tocoo()
+        cv = Cc.data * (1.0 / dz)[Cc.col]
+        nz = cv != 0
+        cr, cc, cv = Cc.row[nz], Cc.col[nz], cv[nz]
+        rn = np.sqrt(np.asarray(sp.csr_matrix((cv * cv, (cr, cc)), shape=C.shape).sum(axis=1)).ravel())
         rn[rn == 0] = 1.0
-        Cs = (sp.diags(1.0 / rn) @ Cs).tocsr()
-        K = sp.bmat([[S, Cs.T], [Cs, -1e-13 * sp.identity(m)]], format="csc")
+        cv = (1.0 / rn)[cr] * cv
+        rows += [cc, 3 * n + cr, 3 * n + np.arange(m)]
+        cols += [3 * n + cr, cc, 3 * n + np.arange(m)]
+        vals += [cv, cv, np.full(m, -1e-13)]
         r = np.concatenate([r, d / rn])
-    else:
-        K = S.tocsc()
+    K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * n + m,) * 2).tocsc()
     try:
         z = spla.splu(K).solve(r)
     except RuntimeError as exc:
