@@ -15,6 +15,7 @@ from ..model.graph import build_graph, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
 from ..modes import Continuity, G1Mode, LengthMode, Only
 from ..quality.metrics import curvature_jumps, end_curvature_vectors
+from ..quality.tube import TubeBounds
 from .options import FairOptions
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
@@ -65,6 +66,7 @@ class RunState:
         self.fixed_dirs = {}  # input end directions of curves kept as they are
         self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
+        self.tube_bounds = TubeBounds()  # sure bounds of the curves' tube distances
         self.mu = 0.0  # the fidelity weight of the current stage
         self.stage_steps, self.smallest_step, self.reverted = [], np.inf, 0
         fixes = assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}

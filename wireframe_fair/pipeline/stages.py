@@ -161,7 +161,9 @@ def run(state, progress=None):
             break
         for i in active:
             p = state.plans[i]
-            if not p.frozen and deviation(p.curve, p.ref) > 0.9 * state.tol:
+            b = state.tube_bounds.bound(i, p.curve)
+            if (not p.frozen and not state.tube_bounds.inside(i, p.ref, b, 0.9 * state.tol)
+                    and deviation(p.curve, p.ref) > 0.9 * state.tol):
                 p.curve, p.frozen = saved[i], True
             p.history.append(p.curve)  # inside the tube: a candidate to return to
         tau = max(TAU0, tau / 100)
@@ -318,12 +320,23 @@ def overshoots(state, active, new) -> list:
     """Deviation of each candidate from its input; one beyond ``OVERSHOOT`` x tolerance
     took a step too large for the lagged linearisation (noisy input at the first
     steps), to be retried smaller rather than stopped on the tube."""
+    known = state.tube_bounds
+    devs = []
+    for i, P in zip(active, new):  # a step that surely stays inside needs no query
+        b = known.bound(i, state.plans[i].curve.with_control(P))
+        devs.append(b if known.inside(i, state.plans[i].ref, b, 0.9 * state.tol) else None)
+    todo = [k for k, d in enumerate(devs) if d is None]
+    if not todo:
+        return devs
     hit = stacked(state, active)
     if hit is not None:
-        devs = list(hit[2].deviations(hit[0], np.vstack(new)))
+        exact = hit[2].deviations(hit[0], np.vstack(new), todo)
+        for k in todo:
+            devs[k] = float(exact[k])
     else:
-        devs = [deviation(state.plans[i].curve.with_control(P), state.plans[i].ref)
-                for i, P in zip(active, new)]
+        for k in todo:
+            p = state.plans[active[k]]
+            devs[k] = deviation(p.curve.with_control(new[k]), p.ref)
     return devs
 
 
@@ -340,6 +353,8 @@ def accept(state, active, new, tau, devs=None, factors=None):
         if dev > 0.9 * state.tol:
             cand = blend_to_tube(state, p, old, cand)
             p.frozen = True
+        else:
+            state.tube_bounds.record(i, cand, dev)
         vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * f[k] * control_size(old)))
         p.curve = cand
     return vel

@@ -11,7 +11,7 @@ from ..curves.bspline import BSplineCurve
 from ..curves.nurbs import NurbsData
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "refine_to_segments", "Tube",
-           "REFERENCE_MAX"]
+           "TubeBounds", "spacing", "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
 REFERENCE_MAX = 100000
@@ -87,10 +87,57 @@ class Tube:
         lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
         return refine_to_segments(p, self.points, i + lo, best, lo, hi)
 
-    def deviations(self, st, P: np.ndarray) -> np.ndarray:
+    def deviations(self, st, P: np.ndarray, curves=None) -> np.ndarray:
         """Largest distance of each curve of the stack ``st`` (a :class:`.flows.stack.Stack`,
-        control points ``P (N, 3)``) to its input, at its sample points: ``(C,)``."""
-        d = self.distances(st.sample_B @ P, st.sample_curve)
+        control points ``P (N, 3)``) to its input, at its sample points: ``(C,)``; only
+        for the stack's ``curves`` (positions) when given, the others left 0."""
+        p, pc = st.sample_B @ P, st.sample_curve
+        if curves is not None:
+            keep = np.isin(pc, np.asarray(curves, np.int64))
+            p, pc = p[keep], pc[keep]
         out = np.zeros(len(self.trees))
-        np.maximum.at(out, st.sample_curve, d)
+        np.maximum.at(out, pc, self.distances(p, pc))
         return out
+
+
+def spacing(ref) -> float:
+    """The longest segment of a reference polyline ``ref``: the tube's computed distance
+    (the nearest vertex, refined to its two segments) is at most half of it above the
+    distance to the polyline."""
+    d = np.diff(ref[1], axis=0)
+    return float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d)))) if len(d) else 0.0
+
+
+class TubeBounds:
+    """Sure upper bounds of the faired curves' distances to their tubes, so that a step
+    that surely stays inside needs no query. A B-spline's points are convex
+    combinations of its poles, so moving each pole by at most ``D`` moves each point by
+    at most ``D``, and its distance to the polyline (1-Lipschitz) by at most ``D``."""
+
+    def __init__(self):
+        self._known = {}  # curve index -> (curve, bound on its distance to the polyline)
+        self._half = {}   # curve index -> half its polyline's longest segment
+
+    def record(self, i: int, curve, bound: float):
+        """``curve`` (curve ``i``'s state) is at most ``bound`` from its polyline: a
+        computed tube deviation, or a bound from :meth:`bound`."""
+        self._known[i] = (curve, float(bound))
+
+    def bound(self, i: int, curve) -> float | None:
+        """An upper bound of the polyline distance of ``curve`` (a state of curve ``i``),
+        or None when no state of it with the same knots is recorded."""
+        rec = self._known.get(i)
+        if rec is None or not (rec[0].knots is curve.knots or np.array_equal(rec[0].knots, curve.knots)):
+            return None
+        control = curve.control
+        d = control - rec[0].control
+        return rec[1] + float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+
+    def inside(self, i: int, ref, bound: float | None, limit: float) -> bool:
+        """Whether a state of curve ``i`` within ``bound`` of its polyline ``ref`` has a
+        computed tube deviation surely at most ``limit`` (round-off aside)."""
+        if bound is None:
+            return False
+        if i not in self._half:
+            self._half[i] = 0.5 * spacing(ref)
+        return bound + self._half[i] <= limit * (1.0 - 1e-9)
