@@ -12,7 +12,6 @@ from ..errors import ConstraintError
 from ..flows import network as net
 from ..flows.assembly import quad_data
 from ..modes import LengthMode
-from ..quality.tube import deviation
 from . import rows as constraint_rows
 
 __all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once",
@@ -48,7 +47,7 @@ def project(state, iterations: int = NEWTON_ITERATIONS):
         # first leg (it carries the tangent): a curve it breaks takes a more local
         # correction (its spread grows) and the projection repeats
         out = [i for i, p in state.plans.items() if not p.kept
-               and (deviation(p.curve, p.ref) > 0.95 * state.tol
+               and (state.tube_bounds.exceeds(i, p.curve, p.ref, 0.95 * state.tol)
                     or leg_collapsed(start[i], p.curve))]
         if not out:
             return

@@ -161,9 +161,7 @@ def run(state, progress=None):
             break
         for i in active:
             p = state.plans[i]
-            b = state.tube_bounds.bound(i, p.curve)
-            if (not p.frozen and not state.tube_bounds.inside(i, p.ref, b, 0.9 * state.tol)
-                    and deviation(p.curve, p.ref) > 0.9 * state.tol):
+            if not p.frozen and state.tube_bounds.exceeds(i, p.curve, p.ref, 0.9 * state.tol):
                 p.curve, p.frozen = saved[i], True
             p.history.append(p.curve)  # inside the tube: a candidate to return to
         tau = max(TAU0, tau / 100)

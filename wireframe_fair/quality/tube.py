@@ -141,3 +141,8 @@ class TubeBounds:
         if i not in self._half:
             self._half[i] = 0.5 * spacing(ref)
         return bound + self._half[i] <= limit * (1.0 - 1e-9)
+
+    def exceeds(self, i: int, curve, ref, limit: float) -> bool:
+        """``deviation(curve, ref) > limit`` for a state of curve ``i``, without the query
+        where the recorded bound says it surely does not."""
+        return not self.inside(i, ref, self.bound(i, curve), limit) and deviation(curve, ref) > limit
