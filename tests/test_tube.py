@@ -70,3 +70,38 @@ def test_noise_beyond_the_tolerance_is_held_by_the_tube_not_fatal(tmp_path):
     held = [c["name"] for c in report["curves"] if c["held_by_tube"]]
     assert held and report["summary"]["curves_held_by_tube"] == len(held)
     assert all(c["held_by_tube"] is None or isinstance(c["held_by_tube"], str) for c in report["curves"])
+
+
+# --------------------------------------------------------------------------- sure bounds
+
+
+def test_a_recorded_tube_distance_bounds_every_moved_state():
+    """:class:`TubeBounds`: a curve's computed tube deviation plus its farthest pole move
+    bounds the moved curve's distance to the polyline (the convex-hull property), so a
+    state it calls surely inside is inside when measured. Moves of every size, from far
+    inside to far outside the limit."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.quality.tube import TubeBounds, deviation, reference, spacing
+
+    rng = np.random.default_rng(3)
+    n = 12
+    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 3, n)), np.zeros(n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    ref = reference(NurbsData.from_bspline(curve), 400)  # coarse: the spacing matters
+    half = 0.5 * spacing(ref)
+    known = TubeBounds()
+    known.record(0, curve, deviation(curve, ref))
+    limit, said_inside = 1.0, 0
+    for size in np.geomspace(1e-3, 3.0, 40):
+        moved = curve.with_control(P + size * rng.normal(size=P.shape))
+        b = known.bound(0, moved)
+        d = deviation(moved, ref)
+        assert d <= b + half + 1e-12
+        if known.inside(0, ref, b, limit):
+            said_inside += 1
+            assert d <= limit
+    assert 0 < said_inside < 40
+    # a state with other knots has no bound
+    other = BSplineCurve(uniform_clamped_knots(n + 1, 3), np.vstack([P, P[-1] + 1]), 3, closed=False)
+    assert known.bound(0, other) is None
