@@ -67,6 +67,7 @@ class RunState:
         self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
         self.tube_bounds = TubeBounds()  # sure bounds of the curves' tube distances
+        self.tube_all = None  # (plan indices, the tube of all of them): :func:`.stages.stacked`
         self.mu = 0.0  # the fidelity weight of the current stage
         self.stage_steps, self.smallest_step, self.reverted = [], np.inf, 0
         fixes = assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}

@@ -52,16 +52,24 @@ def stacked(state, active):
         curves = [state.plans[i].curve for i in active]
         if len({c.degree for c in curves}) != 1:
             return None
-        bases = []
+        bases, samples = [], []
         for i, c in zip(active, curves):
-            b = state.plans[i].ctx.get("basis")
+            ctx = state.plans[i].ctx
+            b = ctx.get("basis")
             if b is None or not b.matches(c):
-                b = state.plans[i].ctx["basis"] = basis_at_gauss(c)
+                b = ctx["basis"] = basis_at_gauss(c)
             bases.append(b)
-        samples = [c.basis_matrix(tube_params(c)) for c in curves]
+            if ctx.get("tube_samples", (None,))[0] is not b:  # (knots fixed with the basis)
+                ctx["tube_samples"] = (b, c.basis_matrix(tube_params(c)))
+            samples.append(ctx["tube_samples"][1])
         st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
         T = np.array([state.plans[i].T for i in active])
-        hit = (st, T[st.row_curve], Tube([state.plans[i].ref for i in active]))
+        if state.tube_all is None:  # every faired curve's tube, the active sets' from it
+            tubed = [i for i, p in state.plans.items() if p.ref is not None]
+            state.tube_all = ({i: k for k, i in enumerate(tubed)},
+                              Tube([state.plans[i].ref for i in tubed]))
+        pos, whole = state.tube_all
+        hit = (st, T[st.row_curve], whole.subset([pos[i] for i in active]))
         state.stack_cache = {key: hit}  # the active set only shrinks
     return hit
 

@@ -72,8 +72,18 @@ class Tube:
     def __init__(self, refs):
         """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input."""
         self.trees = [t for t, _ in refs]
-        self.points = np.vstack([p for _, p in refs])
-        self.offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
+        self.points = np.vstack([p for _, p in refs]) if refs else np.zeros((0, 3))
+        offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
+        self.starts, self.ends = offsets[:-1], offsets[1:]
+
+    def subset(self, curves) -> "Tube":
+        """The tubes of ``curves`` (positions in this one), sharing its points: a run
+        builds the tube of all its curves once and one for each active set from it."""
+        out = Tube([])
+        c = np.asarray(curves, np.int64)
+        out.trees = [self.trees[k] for k in c]
+        out.points, out.starts, out.ends = self.points, self.starts[c], self.ends[c]
+        return out
 
     def distances(self, p: np.ndarray, point_curve: np.ndarray) -> np.ndarray:
         """Distance of each point ``p (m, 3)`` (of curve ``point_curve``) to its input."""
@@ -84,7 +94,7 @@ class Tube:
             a, b = bounds[c], bounds[c + 1]
             if b > a:
                 best[a:b], i[a:b] = tree.query(p[a:b])
-        lo, hi = self.offsets[point_curve], self.offsets[point_curve + 1] - 1
+        lo, hi = self.starts[point_curve], self.ends[point_curve] - 1
         return refine_to_segments(p, self.points, i + lo, best, lo, hi)
 
     def deviations(self, st, P: np.ndarray, curves=None) -> np.ndarray:
