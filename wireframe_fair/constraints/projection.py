@@ -10,7 +10,8 @@ import numpy as np
 from ..curves.bspline import BSplineCurve, end_indices
 from ..errors import ConstraintError
 from ..flows import network as net
-from ..flows.assembly import quad_data
+from ..flows import stack
+from ..flows.assembly import basis_at_gauss, quad_data
 from ..modes import LengthMode
 from . import rows as constraint_rows
 
@@ -62,11 +63,13 @@ def project(state, iterations: int = NEWTON_ITERATIONS):
             state.plans[i].spread *= 8.0
 
 
-def exact_residual(state, active):
+def exact_residual(state, active, lengths=None):
     """The exact constraint rows of the ``active`` curves at their current state:
-    ``(layout, rows, C, z, r)`` with ``r = d - C z``."""
+    ``(layout, rows, C, z, r)`` with ``r = d - C z``; ``lengths``: their
+    :class:`.stack.ExactLengths`, when the rows are built again and again."""
     layout = net.Layout(tuple(state.plans[i].curve.n_control for i in active), (0,) * len(active))
-    rows = constraint_rows.rows(state, active, layout, exact=True)
+    known = None if lengths is None else lengths([state.plans[i].curve for i in active])
+    rows = constraint_rows.rows(state, active, layout, exact=True, lengths=known)
     C, d = rows.matrix()
     z = np.concatenate([np.zeros(0)] + [state.plans[i].curve.control.T.ravel() for i in active])
     return layout, rows, C, z, d - C @ z
@@ -118,9 +121,10 @@ def project_once(state, iterations: int):
     if not active:
         return
     W, last, r_last = None, None, np.inf
+    lengths = exact_lengths(state, active)
     for _ in range(iterations):
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked next
-            layout, rows, C, z, r = exact_residual(state, active)
+            layout, rows, C, z, r = exact_residual(state, active, lengths)
         r_max = float(np.max(np.abs(r))) if r.size else 0.0
         if last is not None and not (r_max <= DIVERGED * r_last):
             # an iterate collapsed a leg to a point (no tangent left, non-finite rows) or
@@ -156,6 +160,19 @@ def project_once(state, iterations: int):
         for k, i in enumerate(active):
             o, n = layout.offsets[k], layout.ns[k]
             state.plans[i].curve = state.plans[i].curve.with_control(z[o: o + 3 * n].reshape(3, n).T)
+
+
+def exact_lengths(state, active):
+    """The :class:`.stack.ExactLengths` of the ``active`` curves (on the Gauss bases
+    their length rows use), or None where the run holds no length."""
+    if state.mode == LengthMode.FREE:
+        return None
+    curves = [state.plans[i].curve for i in active]
+    bases = []
+    for i, c in zip(active, curves):
+        b = state.plans[i].ctx.get("basis")
+        bases.append(b if b is not None and b.matches(c) else basis_at_gauss(c))
+    return stack.ExactLengths(curves, bases)
 
 
 def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:

@@ -21,9 +21,11 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ConstraintError
 from . import forms
+from . import network as net
 from .assembly import Basis, QuadData, quad_from_basis
 
-__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "stack", "step_system", "solve_kkt"]
+__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis",
+           "step_system", "solve_kkt"]
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
 #: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
@@ -87,10 +89,9 @@ class Stack:
         return g
 
 
-def stack(bases, length_rules, samples) -> Stack:
-    """Stack per-curve :class:`~.assembly.Basis` values (one degree), length rules
-    ``(D, w)`` and sample matrices (``B @ P``: points where the tube is measured) into
-    one :class:`Stack`."""
+def stacked_basis(bases) -> tuple[StackLayout, Basis]:
+    """Per-curve :class:`~.assembly.Basis` values of one degree as one, with global
+    control indices (curve after curve)."""
     degrees = {b.ders.shape[2] for b in bases}
     if len(degrees) != 1:
         raise ValueError(f"a stack needs one degree, got {sorted(d - 1 for d in degrees)}")
@@ -98,7 +99,7 @@ def stack(bases, length_rules, samples) -> Stack:
     starts = layout.starts
     nnz = np.concatenate([[0], np.cumsum([b.nnz for b in bases])])
     indptr = [np.zeros(1, np.int64)] + [b.indptr[1:].astype(np.int64) + nnz[c] for c, b in enumerate(bases)]
-    basis = Basis(
+    return layout, Basis(
         knots=None, n=layout.n,
         u=np.concatenate([b.u for b in bases]), w=np.concatenate([b.w for b in bases]),
         ders=np.concatenate([b.ders for b in bases]),
@@ -106,6 +107,55 @@ def stack(bases, length_rules, samples) -> Stack:
         slot=np.concatenate([b.slot + nnz[c] for c, b in enumerate(bases)]),
         indices=np.concatenate([b.indices.astype(np.int64) + starts[c] for c, b in enumerate(bases)]),
         indptr=np.concatenate(indptr), nnz=int(nnz[-1]))
+
+
+class ExactLengths:
+    """The exact lengths (:func:`.network.precise_length`) and length gradients
+    (:func:`.network.length_gradient`) of many curves at once, for the final
+    projection's length rows: their per-curve rules stacked, with the same sums per
+    curve, so each value is the per-curve one to the last bit. Curves whose two first
+    rules disagree take the per-curve refinement."""
+
+    def __init__(self, curves, bases):
+        """``curves``: B-splines with fixed knots; ``bases``: their Gauss bases."""
+        self.n = len(curves)
+        self.rules = []
+        for pieces in (1, 2):
+            rules = [net.length_rule(c, 12, pieces) for c in curves]
+            cuts = np.concatenate([[0], np.cumsum([w.size for _, w in rules])])
+            self.rules.append((sp.block_diag([D for D, _ in rules], format="csr"),
+                               np.concatenate([w for _, w in rules]), cuts))
+        self.groups = []  # one stacked basis per degree
+        for k in sorted({c.degree for c in curves}):
+            idx = [j for j, c in enumerate(curves) if c.degree == k]
+            self.groups.append((idx, *stacked_basis([bases[j] for j in idx])))
+
+    def __call__(self, curves) -> tuple[list, np.ndarray]:
+        """``(gradients (n_c, 3) per curve, lengths (C,))`` of ``curves`` (the same
+        knots, new poles)."""
+        P = np.vstack([c.control for c in curves])
+        L = []
+        for D, w, cuts in self.rules:
+            s = w * np.linalg.norm(D @ P, axis=1)  # each curve's sum on its own: np.sum's order
+            L.append(np.array([float(np.sum(s[a:b])) for a, b in zip(cuts[:-1], cuts[1:])]))
+        lengths = L[1].copy()
+        for j in np.nonzero(~(np.abs(L[1] - L[0]) <= 1e-13 * np.abs(L[1])))[0]:
+            lengths[j] = net.precise_length(curves[j])
+        grads = [None] * self.n
+        for idx, layout, basis in self.groups:
+            q = quad_from_basis(basis, np.vstack([curves[j].control for j in idx]))
+            g = np.zeros((layout.n, 3))
+            np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
+            for k, j in enumerate(idx):
+                grads[j] = g[layout.starts[k]: layout.starts[k + 1]]
+        return grads, lengths
+
+
+def stack(bases, length_rules, samples) -> Stack:
+    """Stack per-curve :class:`~.assembly.Basis` values (one degree), length rules
+    ``(D, w)`` and sample matrices (``B @ P``: points where the tube is measured) into
+    one :class:`Stack`."""
+    layout, basis = stacked_basis(bases)
     point_curve = np.repeat(np.arange(len(bases)), [b.u.size for b in bases])
     row_curve = np.repeat(np.arange(len(bases)), layout.ns)
     D = sp.block_diag([d for d, _ in length_rules], format="csr")
