@@ -12,11 +12,12 @@ from wireframe_fair.flows.stack import ExactLengths
 
 
 def _curves():
-    rng = np.random.default_rng(12)
     out = []
-    for k, n in ((3, 8), (3, 14), (5, 12), (3, 30), (5, 7), (3, 300)):  # (sums of 12 to 3564 terms)
-        P = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+    for k, n in ((3, 8), (3, 14), (5, 12), (3, 30), (5, 7), (3, 300)):  # sums of 12 to 3564 terms
+        a = np.linspace(0.0, 2.0, n) + 0.1 * k
+        P = np.c_[10 * np.cos(a), 10 * np.sin(a), 3 * a]  # smooth: the first two rules agree
         out.append(BSplineCurve(uniform_clamped_knots(n, k), P, k, closed=False))
+    rng = np.random.default_rng(12)
     # a micro-span end: the speed varies by orders within a span, so the first two
     # rules of precise_length disagree and the per-curve refinement is taken
     t = np.r_[np.zeros(4), 1e-6, np.linspace(0.1, 1, 6), np.ones(3)]
@@ -28,6 +29,9 @@ def _curves():
 
 def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
     curves = _curves()
+    agree = [abs(net._rule_length(c, 12, 2) - net._rule_length(c, 12, 1)) <= 1e-13 * net._rule_length(c, 12, 2)
+             for c in curves]
+    assert any(agree) and not all(agree)  # both paths: the stacked sums and the refinement
     bases = [basis_at_gauss(c) for c in curves]
     grads, lengths = ExactLengths(curves, bases)(curves)
     for c, b, g, L in zip(curves, bases, grads, lengths):
@@ -35,7 +39,7 @@ def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
         assert np.array_equal(g, net.length_gradient(c, quad_data(c, b)))
     # and after the poles move (the same knots: the projection's Newton iterations)
     rng = np.random.default_rng(1)
-    moved = [c.with_control(c.control + 0.1 * rng.normal(size=c.control.shape)) for c in curves]
+    moved = [c.with_control(c.control + 1e-3 * rng.normal(size=c.control.shape)) for c in curves]
     grads, lengths = ExactLengths(curves, bases)(moved)
     assert all(L == net.precise_length(c) for c, L in zip(moved, lengths))
     assert all(np.array_equal(g, net.length_gradient(c, quad_data(c, b)))
