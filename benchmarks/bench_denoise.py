@@ -23,12 +23,6 @@ seconds per curve. Medians over cases; the table goes to ``docs/benchmarks.md`` 
 
     python benchmarks/bench_denoise.py [--quick] [--peers-only] [--write]
     python benchmarks/bench_denoise.py --holdout [--write]   (edges of other parts, N = 400)
-    python benchmarks/bench_denoise.py --validation [--write]   (edges of yet other parts)
-
-The validation set is for checking only, never for choosing parameters: its files are
-the first four of ``../shared/real-step/MANIFEST.csv`` (in its order) with at least four
-eligible edges that are neither in the tuning nor in the held-out set nor another export
-of a part there (the s1 shell: ``trj3_s1-*``, ``trj4_s1-*``).
 """
 
 from __future__ import annotations
@@ -55,11 +49,6 @@ HOLDOUT_HEADING = "## Denoising on curves it was not tuned on"
 HOLDOUT_FILES = ("occt/ec_soapbox-A.stp", "gmsh/U_Joint_2.stp", "analysissitus/40mm_capot.stp",
                  "occt/bug27693_cornetta-step.stp")
 HOLDOUT_PER_FILE, HOLDOUT_SEED, HOLDOUT_N, HOLDOUT_NOISE = 4, 20261217, 400, 0.005
-VALIDATION_HEADING = "## Denoising on a validation set"
-#: the validation set (``--validation``, rule in the module doc): N = 400, noise 0.5 and 2 %
-VALIDATION_FILES = ("occt/trj4_pm2-ec-214.stp", "occt/trj6_b1-ec-214.stp", "occt/t4mec.stp",
-                    "occt/bug32596_abc_0_13.step")
-VALIDATION_PER_FILE, VALIDATION_SEED, VALIDATION_N, VALIDATION_NOISE = 3, 20261219, 400, (0.005, 0.02)
 STEP_FILES = ("gmsh/wing_fuselage.step", "occt/ec_turbine-A.stp", "occt/trj3_s1-ct-203.stp",
               "gmsh/submarine.stp", "analysissitus/ANC101-ill.stp")
 METHODS = ("wireframe_fair", "occt", "splprep", "input")
@@ -215,16 +204,14 @@ def _warm_up():
     splprep_smooth(pts, 1e-4)
 
 
-def run(curves, sizes, noise, peers_only, seed0=0):
-    """Every case of ``curves`` x ``sizes`` x ``noise``, its noise seeded by its indices
-    (plus ``seed0``: a set's own seeds)."""
+def run(curves, sizes, noise, peers_only):
     _warm_up()
     cases = []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         for ci, (label, clean) in enumerate(curves):
             for n in sizes:
                 for fi, frac in enumerate(noise):
-                    pts, sigma = noisy_samples(clean, n, frac, seed=seed0 + 1000 * ci + 10 * fi + n)
+                    pts, sigma = noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
                     res = run_case(clean, pts, sigma, tmp, peers_only)
                     cases.append({"curve": label, "n": n, "noise": frac, "sigma": sigma,
                                   "results": res})
@@ -301,20 +288,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="also write all case results to this file")
     ap.add_argument("--holdout", action="store_true",
                     help="the held-out set instead: seeded edges of other parts, N = 400, noise 0.5 %%")
-    ap.add_argument("--validation", action="store_true",
-                    help="the validation set instead: seeded edges of yet other parts, N = 400, noise 0.5 and 2 %%")
     args = ap.parse_args(argv)
     load0 = loadavg()
-    seed0, heading = 0, HOLDOUT_HEADING if args.holdout else HEADING
-    if args.validation:
-        curves = holdout_curves(VALIDATION_FILES, VALIDATION_PER_FILE, VALIDATION_SEED)
-        sizes, noise, seed0, heading = (VALIDATION_N,), VALIDATION_NOISE, VALIDATION_SEED, VALIDATION_HEADING
-        about = (f"{VALIDATION_PER_FILE} drawn (seed {VALIDATION_SEED}) from the free-form edges of each "
-                 f"of {', '.join(VALIDATION_FILES)} (neither tuning nor held-out files; never used to "
-                 f"choose parameters), N = {VALIDATION_N}, noise "
-                 f"{' and '.join(f'{100 * x:.1f}' for x in VALIDATION_NOISE)} % of each curve's diagonal, "
-                 "tolerance 3 sigma")
-    elif args.holdout:
+    if args.holdout:
         curves, sizes, noise = holdout_curves(HOLDOUT_FILES, HOLDOUT_PER_FILE, HOLDOUT_SEED), (HOLDOUT_N,), (HOLDOUT_NOISE,)
         about = (f"{HOLDOUT_PER_FILE} drawn (seed {HOLDOUT_SEED}) from the free-form edges of each "
                  f"of {', '.join(HOLDOUT_FILES)} (none of them a file of the tuning set above), "
@@ -327,7 +303,7 @@ def main(argv=None) -> int:
         sizes, noise = ((200,) if args.quick else SIZES), NOISE
         about = "curves: " + "; ".join(f"{lab}" for lab, _ in curves)
     try:
-        cases = run(curves, sizes, noise, args.peers_only, seed0)
+        cases = run(curves, sizes, noise, args.peers_only)
     except FairingMissing as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -342,7 +318,8 @@ def main(argv=None) -> int:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(cases, fh, indent=1)
     if args.write:
-        update_section(ROOT / "docs" / "benchmarks.md", heading, lines, command_line("bench_denoise.py", argv))
+        update_section(ROOT / "docs" / "benchmarks.md", HOLDOUT_HEADING if args.holdout else HEADING,
+                       lines, command_line("bench_denoise.py", argv))
     return 0
 
 

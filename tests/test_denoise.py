@@ -80,7 +80,7 @@ def test_gcv_weight_is_the_brute_force_minimum():
     sigma = 0.01
     g = NurbsData.from_bspline(_noisy(clean, 60, sigma, seed=3))
     n = 20
-    est = denoise.smooth_estimate(g, n_control=n, rounds=0).curve()
+    est = denoise.smooth_estimate(g, n_control=n).curve()
     X = denoise.samples(g)
     d = np.r_[0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
     B = est.basis_matrix(d / d[-1]).toarray()
@@ -116,39 +116,6 @@ def test_estimate_recovers_the_clean_curve_and_the_noise(n, bound):
     assert 0.8 * sigma < s_hat < 1.2 * sigma
     a, b = g.end_points()
     assert np.allclose(est.control[[0, -1]], [a, b], atol=1e-12)
-
-
-def test_arc_params_of_samples_on_the_curve_are_their_arc_lengths():
-    """Points of a curve uniform in its arc length get parameters ``s / L``: the foot
-    point of a point on the curve is itself."""
-    clean = _clean()
-    u, s = M.arc_length_params(clean, 101)
-    curve = BSplineCurve(clean.knots, clean.poles, clean.degree, closed=False)
-    got = denoise.arc_params(curve, clean(u))
-    assert np.abs(got - s / s[-1]).max() <= 1e-7
-
-
-@pytest.mark.parametrize("rounds", [0, 1, 2])
-def test_noise_estimate_counts_the_residual_dimensions(rounds):
-    """With chord parameters the residual has three components per sample; with
-    foot-point parameters it is normal to the curve (two): either way sigma comes out
-    within 10 % (counting three for foot points would give sqrt(2/3) = 0.82 sigma)."""
-    sigma = 0.01
-    g = NurbsData.from_bspline(_noisy(_clean(), 1000, sigma, seed=5))
-    s_hat = denoise.smooth_estimate(g, rounds=rounds).sigma
-    assert 0.9 * sigma < s_hat < 1.1 * sigma
-
-
-def test_estimate_in_foot_point_arc_length_is_closer():
-    """The chord lengths of noisy samples carry the noise; the P-spline in the arc length
-    of the samples' foot points on the first estimate is closer to the clean curve
-    and has fewer curvature extrema (same samples, same knots count)."""
-    clean = _clean()
-    g = NurbsData.from_bspline(_noisy(clean, 400, 0.01, seed=9))
-    chord, arc = (denoise.smooth_estimate(g, rounds=r).curve() for r in (0, 1))
-    assert _rms(arc, clean) < 0.8 * _rms(chord, clean)
-    extra = [M.curvature_extrema(NurbsData.from_bspline(c)) - M.curvature_extrema(clean) for c in (chord, arc)]
-    assert extra[1] < extra[0]
 
 
 # --------------------------------------------------------------------------- end to end

@@ -20,15 +20,11 @@ inputs"):
    that scale; tests on the differences of the samples fail because the knot layout of
    industrial curves makes their third differences alternate like white noise.)
 2. :func:`smooth_estimate` samples the input at its Greville abscissae (for an
-   interpolant, about its data points) and fits a penalised spline (:func:`pspline`:
-   cubic, uniform knots, fourth-difference penalty, ends interpolated) whose weight
-   minimises generalised cross-validation (exact trace through one symmetric
-   eigendecomposition, so every trial weight costs O(n)); first in the samples' chord
-   length, then (:data:`REPARAM_ROUNDS`) in the arc length of their foot points on that
-   estimate (:func:`arc_params`): the chord lengths of noisy samples carry the noise,
-   and a difference penalty in a noisy parameter takes the speed's noise for shape. The
-   noise ``sigma`` is estimated from the residual, ``RSS / (dims N - 3 trace)`` (``dims``
-   = 2 with foot-point parameters, whose residuals are normal to the curve);
+   interpolant, about its data points) and fits a penalised spline (P-spline: cubic,
+   uniform knots in the chord length of the samples, fourth-difference penalty, ends
+   interpolated) whose weight minimises generalised cross-validation (exact trace through
+   one symmetric eigendecomposition, so every trial weight costs O(n)); the noise
+   ``sigma`` is estimated from its residual, ``RSS / (3 (N - trace))``;
 3. :func:`reduce` refits the estimate with the fewest control points of degree
    :data:`DEGREE` that stay within :data:`REDUCE` x ``sigma`` of it (bisection on the
    count, :func:`.fit.fit_curve`, fixed points interpolated): model selection, since a
@@ -39,8 +35,11 @@ inputs"):
    reduction chose the space, the data place the curve in it. Skipped when the curve has
    interior fixed points (the reduction interpolates them).
 
-Measurements of each step and of the choices (``REDUCE``, ``REPARAM_ROUNDS``):
-``docs/fairing.md`` "Noisy inputs" and ``docs/benchmarks.md``.
+Measured on the denoising benchmark's 28 inputs (same run; docs/benchmarks.md has the
+committed table), median rms error / extra curvature extrema: reduction within
+0.5 / 1.0 / 1.5 / 2.0 sigma alone 0.23 / 0.32 / 0.44 / 0.50 sigma and +3 / +0.5 / +0.5 /
++1; with the refinement 0.18 / 0.18 / 0.19 / 0.22 sigma and +4.5 / +1 / +0.5 / +0.5;
+OCCT's variational smoothing 0.24 and +0.5.
 """
 
 from __future__ import annotations
@@ -54,20 +53,17 @@ from ..curves.bspline import BSplineCurve, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REPARAM_ROUNDS", "reduce", "refine",
-           "foot_points", "foot_params", "pspline", "chord_params", "arc_params"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
 #: curvature extrema per pole from which a curve counts as noisy
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
-DEGREE, REDUCE = 5, 0.5
+DEGREE, REDUCE = 5, 1.5
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
-#: rounds of the estimate in the arc length of its own foot points (:func:`arc_params`)
-REPARAM_ROUNDS = 1
 
 
 def _greville(g: NurbsData) -> np.ndarray:
@@ -126,55 +122,16 @@ class Estimate:
         return self.template.with_control(P)
 
 
-def smooth_estimate(g: NurbsData, n_control: int | None = None, rounds: int | None = None) -> Estimate:
+def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     """Penalised cubic splines through the Greville samples of ``g``, ends interpolated,
     with the weight of generalised cross-validation and the noise estimated from its
-    residual (step 2 of the module doc): first in the samples' chord length, then
-    ``rounds`` (default :data:`REPARAM_ROUNDS`) times in the arc length of their foot
-    points on the last estimate."""
+    residual (step 2 of the module doc)."""
     X = samples(g)
     N = X.shape[0]
     n = n_control or int(min(N // 2, max(100, N // 10)))
-    est = pspline(X, chord_params(X), n, dims=3)
-    for _ in range(REPARAM_ROUNDS if rounds is None else rounds):
-        est = pspline(X, arc_params(est.curve(), X), n, dims=2)
-    return est
-
-
-def chord_params(X: np.ndarray) -> np.ndarray:
-    """Chord length of the points ``X`` ``(N, 3)`` from the first, over the whole, in [0, 1]."""
     d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
-    return d / d[-1]
-
-
-def arc_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
-    """Arc length of the foot points of ``X`` on ``curve`` over its length, in [0, 1]:
-    the samples' parameters once the noise across the curve is told from the distance
-    along it (chord lengths of noisy samples carry the noise, and a difference penalty
-    in a noisy parameter penalises the speed's noise as if it were shape)."""
-    from ..curves.arclength import ArcLength
-
-    arc = ArcLength(NurbsData.from_bspline(curve))
-    u = np.clip(arc.s_of_u(foot_points(curve, X)) / arc.length, 0.0, 1.0)
-    u[0], u[-1] = 0.0, 1.0
-    return u
-
-
-def pspline(X: np.ndarray, u: np.ndarray, n: int, dims: int = 3) -> Estimate:
-    """The P-splines (``n`` cubic poles, uniform knots on [0, 1], ends at ``X[0]`` and
-    ``X[-1]``) of the samples ``X`` at parameters ``u`` for every weight of
-    :data:`LOG_WEIGHTS`, the weight of generalised cross-validation and the noise from
-    its residual, both with ``dims N - 3 trace`` residual degrees of freedom: ``dims`` = 3
-    for parameters independent of the noise, 2 for foot-point parameters (their
-    residuals are normal to the curve: the parameters took the third)."""
+    u = d / d[-1]
     curve = BSplineCurve(uniform_clamped_knots(n, 3), np.zeros((n, 3)), 3, closed=False)
-    return penalised(curve, X, u, dims)
-
-
-def penalised(curve: BSplineCurve, X: np.ndarray, u: np.ndarray, dims: int = 3) -> Estimate:
-    """:func:`pspline` in the space of ``curve`` (its degree and knots; the penalty on the
-    :data:`PENALTY_ORDER`-th differences of its poles)."""
-    N, n = X.shape[0], curve.n_control
     B = curve.basis_matrix(u).tocsc()
     Bf = B[:, 1:-1]
     Y = X - B[:, [0]].toarray() * X[0] - B[:, [n - 1]].toarray() * X[-1]
@@ -199,10 +156,10 @@ def penalised(curve: BSplineCurve, X: np.ndarray, u: np.ndarray, dims: int = 3) 
     rss = yy - 2.0 * np.einsum("mc,wmc->w", a, coef) + np.einsum("wmc,wmc->w", coef, coef)
     rss = np.maximum(rss, 0.0)
     trace = f.sum(axis=1)
-    rdof = np.maximum(dims * N - 3.0 * trace, 1e-9)     # residual degrees of freedom
-    k = int(np.argmin(rss / rdof ** 2))
+    rdof = np.maximum(N - trace, 1e-9)
+    k = int(np.argmin(N * rss / rdof ** 2))
     return Estimate(curve, np.array([X[0], X[-1]]), M, coef, k,
-                    float(np.sqrt(rss[k] / rdof[k])), float(trace[k]))
+                    float(np.sqrt(rss[k] / (3.0 * rdof[k]))), float(trace[k]))
 
 
 def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
@@ -236,27 +193,20 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) ->
     """Step 4 of the module doc: least squares of the samples ``X`` (optionally
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve, ``rounds`` times."""
+    a, b = curve.domain
     for _ in range(rounds):
-        u = foot_points(curve, X)
+        u = foot_params(curve, X)
+        for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
+            x, d1, d2 = curve.derivatives(u, 2)
+            r = x - X
+            f = np.einsum("ij,ij->i", r, d1)
+            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+            u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
         P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
         if P is None:
             return curve
         curve = curve.with_control(P)
     return curve
-
-
-def foot_points(curve: BSplineCurve, X: np.ndarray, newton: int = 4) -> np.ndarray:
-    """Parameters of the foot points of the samples ``X`` on ``curve``: the nearest of
-    :func:`foot_params`'s seeds, then ``newton`` Newton steps on ``(x(u) - X) . x'(u) = 0``."""
-    a, b = curve.domain
-    u = foot_params(curve, X)
-    for _ in range(newton):
-        x, d1, d2 = curve.derivatives(u, 2)
-        r = x - X
-        f = np.einsum("ij,ij->i", r, d1)
-        fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-        u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
-    return u
 
 
 def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
