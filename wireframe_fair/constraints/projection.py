@@ -11,7 +11,7 @@ from ..curves.bspline import BSplineCurve, end_indices
 from ..errors import ConstraintError
 from ..flows import network as net
 from ..flows import stack
-from ..flows.assembly import basis_at_gauss, quad_data
+from ..flows.assembly import basis_for, quad_data
 from ..modes import LengthMode
 from . import rows as constraint_rows
 
@@ -168,11 +168,8 @@ def exact_lengths(state, active):
     if state.mode == LengthMode.FREE:
         return None
     curves = [state.plans[i].curve for i in active]
-    bases = []
-    for i, c in zip(active, curves):
-        b = state.plans[i].ctx.get("basis")
-        bases.append(b if b is not None and b.matches(c) else basis_at_gauss(c))
-    return stack.ExactLengths(curves, bases)
+    return stack.ExactLengths(curves, [basis_for(c, state.plans[i].ctx.get("basis"))
+                                       for i, c in zip(active, curves)])
 
 
 def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:

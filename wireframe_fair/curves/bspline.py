@@ -22,7 +22,7 @@ from scipy.interpolate import BSpline as _BSpline
 import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
-           "span_breaks", "split_spans", "gauss_rule", "span_quadrature",
+           "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
            "end_indices", "control_size", "outgoing"]
 
 
@@ -118,6 +118,12 @@ def split_spans(breaks, per_span: int) -> np.ndarray:
     return np.append(inner, br[-1])
 
 
+def span_pieces(curve, per_span: int) -> np.ndarray:
+    """The breakpoints of ``curve``'s spans (anything with ``knots`` and ``domain``), every
+    span cut into ``per_span`` equal pieces."""
+    return split_spans(span_breaks(curve.knots, curve.domain), per_span)
+
+
 def gauss_rule(breaks, n_gauss: int):
     """``(u, w)``: ``n_gauss``-point Gauss-Legendre on every piece between ``breaks``
     (weights in ``du``)."""
@@ -129,7 +135,7 @@ def gauss_rule(breaks, n_gauss: int):
 def span_quadrature(curve, n_gauss: int, pieces: int = 1):
     """``n_gauss``-point Gauss on every span of ``curve`` (a :class:`BSplineCurve` or a
     NURBS value: anything with ``knots`` and ``domain``) cut into ``pieces``."""
-    return gauss_rule(split_spans(span_breaks(curve.knots, curve.domain), pieces), n_gauss)
+    return gauss_rule(span_pieces(curve, pieces), n_gauss)
 
 
 # --------------------------------------------------------------------------- curve

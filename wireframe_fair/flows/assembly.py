@@ -19,7 +19,7 @@ import scipy.sparse as sp
 
 from ..curves.bspline import BSplineCurve
 
-__all__ = ["Basis", "QuadData", "basis_at_gauss", "quad_data", "quad_from_basis", "bilinear", "linear"]
+__all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,12 +92,15 @@ class QuadData:
         return float(self.ds.sum())
 
 
+def basis_for(curve: BSplineCurve, basis: Basis | None = None) -> Basis:
+    """``basis`` where it is ``curve``'s (its knots), else ``curve``'s own :func:`basis_at_gauss`."""
+    return basis if basis is not None and basis.matches(curve) else basis_at_gauss(curve)
+
+
 def quad_data(curve: BSplineCurve, basis: Basis | None = None) -> QuadData:
     """Evaluate ``curve`` and its basis at the Gauss points (``degree + 2`` per knot span).
     Pass the run's :class:`Basis` to skip recomputing the basis."""
-    if basis is None or not basis.matches(curve):
-        basis = basis_at_gauss(curve)
-    return quad_from_basis(basis, curve.control)
+    return quad_from_basis(basis_for(curve, basis), curve.control)
 
 
 def quad_from_basis(basis: Basis, control: np.ndarray) -> QuadData:

@@ -16,7 +16,7 @@ from ..curves.bspline import control_size, end_indices
 from ..errors import ConstraintError, FlowBlowUp
 from ..flows import network as net
 from ..flows import stack
-from ..flows.assembly import basis_at_gauss, quad_data
+from ..flows.assembly import basis_for, quad_data
 from ..modes import Continuity, LengthMode
 from ..quality.tube import Tube, deviation, tube_params
 from . import polish
@@ -55,9 +55,7 @@ def stacked(state, active):
         bases, samples = [], []
         for i, c in zip(active, curves):
             ctx = state.plans[i].ctx
-            b = ctx.get("basis")
-            if b is None or not b.matches(c):
-                b = ctx["basis"] = basis_at_gauss(c)
+            b = ctx["basis"] = basis_for(c, ctx.get("basis"))
             bases.append(b)
             if ctx.get("tube_samples", (None,))[0] is not b:  # (knots fixed with the basis)
                 ctx["tube_samples"] = (b, c.basis_matrix(tube_params(c)))

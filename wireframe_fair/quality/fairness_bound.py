@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import span_breaks, split_spans
+from ..curves.bspline import span_pieces
 from . import metrics as M
 
 __all__ = ["planar_frame", "tangent_angles", "signed_end_curvatures", "fairest_planar", "why_less_fair", "assess", "Verdict",
@@ -240,7 +240,7 @@ def _breaks(curve, multiplicity: int):
     knots = knots[counts >= multiplicity]
     if not knots.size:
         return np.zeros(0)
-    grid = np.union1d(split_spans(span_breaks(curve.knots, curve.domain), 2), knots)
+    grid = np.union1d(span_pieces(curve, 2), knots)
     S = M.cumulative_length(curve, grid)
     return S[np.searchsorted(grid, knots)] / S[-1]
 

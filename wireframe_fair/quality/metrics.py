@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, gauss_legendre, span_breaks, span_quadrature, split_spans
+from ..curves.bspline import BSplineCurve, gauss_legendre, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 
@@ -104,11 +104,6 @@ def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
 
 def _breaks(curve) -> np.ndarray:
     return span_breaks(curve.knots, curve.domain)
-
-
-def _pieces(curve, per_span: int) -> np.ndarray:
-    """Breakpoints with every span cut into ``per_span`` equal pieces (sorted, unique)."""
-    return split_spans(_breaks(curve), per_span)
 
 
 def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
@@ -237,7 +232,7 @@ def _piece_integrals(curve, a, b, xg, wg):
 def _adaptive(curve, g, s, rtol, max_level):
     """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget)."""
     xg, wg = gauss_legendre(g)
-    br = _pieces(curve, s)
+    br = span_pieces(curve, s)
     a, b = br[:-1], br[1:]
     width = br[-1] - br[0]
     budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
@@ -391,7 +386,7 @@ def extrema_params(curve, per_span=None):
     """The parameters where curvature extrema are counted: ``per_span`` (default
     :data:`EXTREMA_SAMPLES`) equal pieces per span, four times as many when rational."""
     n = EXTREMA_SAMPLES if per_span is None else int(per_span)
-    return _pieces(curve, n * (4 if _is_rational(curve) else 1))
+    return span_pieces(curve, n * (4 if _is_rational(curve) else 1))
 
 
 def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
@@ -447,7 +442,7 @@ def arc_length_params(curve, m: int, newton: int = 3,
     steps ``u += (s* - s(u)) / |x'(u)|`` with ``s(u)`` integrated by Gauss from the
     nearest grid node (to ~1e-12 relative on smooth curves).
     """
-    grid = _pieces(curve, per_span * (4 if _is_rational(curve) else 1))
+    grid = span_pieces(curve, per_span * (4 if _is_rational(curve) else 1))
     S = cumulative_length(curve, grid)
     target = np.linspace(0.0, S[-1], m)
     u = np.interp(target, S, grid)
@@ -490,7 +485,7 @@ def curvature_profile(curve, m: int = 200, signed: bool = False, newton: int = 3
 
 
 def _plane_sign(curve, u):
-    p = derivatives3(curve, _pieces(curve, 8))[0]
+    p = derivatives3(curve, span_pieces(curve, 8))[0]
     q = p - p.mean(axis=0)
     _, sv, vt = np.linalg.svd(q, full_matrices=False)
     size = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
@@ -510,7 +505,7 @@ def span_params(curve, count: int) -> np.ndarray:
     """At least ``count`` parameters (and >= 2 intervals a knot span) spread evenly over
     every knot span, knots and domain ends included, sorted."""
     nspan = _breaks(curve).size - 1
-    return _pieces(curve, max(2, -(-int(count) // nspan)))
+    return span_pieces(curve, max(2, -(-int(count) // nspan)))
 
 
 def _seed(points, ref_pts):
@@ -567,7 +562,7 @@ def project(points, reference, iterations: int = 12) -> np.ndarray:
     lo, hi = reference.domain
     # per-span samples starve long spans when a few spans are tiny (knots refined at one
     # place): uniform samples in the parameter as well
-    ug = _arc_dense(reference, np.unique(np.concatenate([ug, _pieces(reference, 8),
+    ug = _arc_dense(reference, np.unique(np.concatenate([ug, span_pieces(reference, 8),
                                                          np.linspace(lo, hi, SEEDS)])))
     u = ug[_seed(p, derivatives3(reference, ug)[0])]
     cell = float(np.max(np.diff(ug)))
