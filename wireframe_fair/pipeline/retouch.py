@@ -90,7 +90,9 @@ def _cross(a, b):
     axis handling, which dominated these small calls."""
     a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
     b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    out[:, 0], out[:, 1], out[:, 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
 
 
 def dk_ds(d1, d2, d3):
@@ -102,15 +104,6 @@ def dk_ds(d1, d2, d3):
     d12 = np.sum(d1 * d2, axis=1)
     dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
     return dk_du / sp, sp
-
-
-def _skew_rows(v):
-    """``(m, 3, 3)`` with row ``k`` the cross product ``e_k x v`` of each ``v (m, 3)``."""
-    out = np.zeros(v.shape[:1] + (3, 3))
-    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
-    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
-    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
-    return out
 
 
 def dk_ds_gradient(d1, d2, d3, sw):
@@ -126,22 +119,12 @@ def dk_ds_gradient(d1, d2, d3, sw):
     e = _cross(d1, d3)
     cdot = np.sum(c * e, axis=1)
     d12 = np.sum(d1 * d2, axis=1)
-    X1, X2, X3 = _skew_rows(d1), _skew_rows(d2), _skew_rows(d3)
-    # partials (m, 3) of c.e, |c|, d1.d2 and |d1| by d1, d2, d3 (rows: e_k x v = X(v)[k])
-    dc = (X2, -X1, None)          # d c / d(d_j)_k, as rows k
-    de = (X3, None, -X1)          # d e / d(d_j)_k
+    # partials (m, 3) of c.e, |c| and d1.d2 by d1, d2, d3: with the rows e_k x v of
+    # d(v x w)/dv, (e_k x v) . w = (v x w)_k
     zero = np.zeros((m, 3))
-    dcdot, dcn = [], []
-    for j in range(3):
-        t = zero.copy()
-        if dc[j] is not None:
-            t += np.einsum("mkc,mc->mk", dc[j], e)
-            dcn.append(np.einsum("mkc,mc->mk", dc[j], c) / cn[:, None])
-        else:
-            dcn.append(zero)
-        if de[j] is not None:
-            t += np.einsum("mkc,mc->mk", de[j], c)
-        dcdot.append(t)
+    d1e, d1c = _cross(d1, e), _cross(d1, c)
+    dcdot = [_cross(d2, e) + _cross(d3, c), -d1e, -d1c]
+    dcn = [_cross(d2, c) / cn[:, None], -d1c / cn[:, None], zero]
     dd12 = (d2, d1, zero)
     dsp = (d1 / sp[:, None], zero, zero)
     sp3, sp5 = sp**3, sp**5
@@ -181,6 +164,7 @@ class _Variation:
 
     def __init__(self, curve: NurbsData, jump_weight: float = 1.0):
         self.jump_weight = jump_weight
+        self._last = self._last_d = None
         g = max(6, curve.degree + 3)
         self.u, self.w = span_quadrature(curve, g, PIECES)
         self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
@@ -246,12 +230,25 @@ class _Variation:
         return WA @ np.linalg.lstsq(A @ WA, b, rcond=None)[0]
 
     def _d(self, P):
-        return self.R[1:] @ P  # (3, m, 3): the first three derivatives at the Gauss points
+        """The first three derivatives at the Gauss points (3, m, 3); the last ones are
+        kept (a state's residual and Jacobian are taken at the same poles)."""
+        if self._last_d is None or self._last_d[0] is not P:
+            self._last_d = (P, self.R[1:] @ P)
+        return self._last_d[1]
 
     def _sides(self, P):
         return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
 
     def residual(self, P) -> np.ndarray:
+        """The residual at poles ``P``; the last one is kept (an accepted state's value
+        is its next step's residual)."""
+        if self._last is not None and self._last[0] is P:
+            return self._last[1]
+        r = self._residual(P)
+        self._last = (P, r)
+        return r
+
+    def _residual(self, P) -> np.ndarray:
         dk, sp = dk_ds(*self._d(P))
         r = np.sqrt(self.w * sp) * dk
         if not self.h.size:
@@ -277,14 +274,19 @@ class _Variation:
             return J
         L, R = self._sides(P)
         m = self.h.size
+        # the twelve complex steps (side, derivative, coordinate) in one evaluation: the
+        # terms are row-wise, so each copy's rows see the arithmetic of a call of its own
+        base = np.array([*L, *R], dtype=complex)  # (4, m, 3): L d1, L d2, R d1, R d2
+        dd = np.broadcast_to(base, (12, 4, m, 3)).copy()
+        for k in range(12):
+            dd[k, k // 3, :, k % 3] += 1j * h
+        dd = dd.transpose(1, 0, 2, 3).reshape(4, 12 * m, 3)
+        g = (_jump_terms(dd[:2], dd[2:], np.tile(self.h, 12)).imag / h).reshape(12, m, 6)
         Jk = np.zeros((m, 6, 3 * n))
-        for side, mats in ((0, self.RL), (1, self.RR)):
-            for j in range(2):
-                for c in range(3):
-                    dd = [[x.astype(complex) for x in L], [x.astype(complex) for x in R]]
-                    dd[side][j][:, c] += 1j * h
-                    g = _jump_terms(dd[0], dd[1], self.h).imag / h  # (m, 6)
-                    Jk[:, :, c * n:(c + 1) * n] += g[:, :, None] * mats[j][:, None, :]
+        for k in range(12):
+            side, j, c = divmod(k, 6)[0], (k // 3) % 2, k % 3
+            mats = (self.RL, self.RR)[side]
+            Jk[:, :, c * n:(c + 1) * n] += g[k][:, :, None] * mats[j][:, None, :]
         return np.concatenate([J, self.jump_weight * Jk.reshape(6 * m, 3 * n)])
 
     def length(self, P):
@@ -458,9 +460,11 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
         for lam_k, Pn in cands:
             Pn = rows.restore(Pn)
             fn = F.value(Pn)
+            if not fn < f:
+                continue
             cand = _with_poles(curve, Pn)
-            bound = F.moved(Pn) if fn < f else None
-            if (fn < f and (F.surely_regular(bound) or F.regular(cand))
+            bound = F.moved(Pn)
+            if ((F.surely_regular(bound) or F.regular(cand))
                     and (np.all(bound[0] <= room) or _in_tube(cand, distance, tol))
                     and (max_extrema is None or M.curvature_extrema(cand) <= max_extrema)):
                 P, f, moved = Pn, fn, True
@@ -476,14 +480,15 @@ def _pick(states: list, reference):
     """The fairest state (the last) that is no less fair than ``reference``, else the
     latest of states ever further back (1, 2, 4, ... before the last, and the first):
     the minimum of ``F`` alone can add a curvature extremum that an earlier state
-    does not have."""
+    does not have. ``(state, its metrics.integrals or None)``, or ``(None, None)``."""
     if not states or reference is None:
-        return states[-1] if states else None
+        return (states[-1] if states else None), None
     n = len(states)
     for i in sorted({n - 2 ** j for j in range(PICKED) if 2 ** j <= n} | {0}, reverse=True):
-        if not M.less_fair(M.curve_metrics(states[i]), reference):
-            return states[i]
-    return None
+        known = M.integrals(states[i])
+        if not M.is_less_fair(states[i], reference, known):
+            return states[i], known
+    return None, None
 
 
 def _with_poles(curve: NurbsData, poles) -> NurbsData:
@@ -519,8 +524,9 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
         for cap in caps:
-            out = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal), reference)
-            if out is not None and _exact(out, ends, dirs, length, fixed):
+            out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal),
+                               reference)
+            if out is not None and _exact(out, ends, dirs, length, fixed, known):
                 return out
     return None
 
@@ -538,9 +544,9 @@ def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, 
     for c in _spaces(curve, dirs, fixed, length, normal, True):
         for cap in (None, current.curvature_extrema):
             states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD)
-            out = _pick(states, current)
-            if out is not None and _exact(out, ends, dirs, length, fixed) and _near(out, plane):
-                f = M.curve_metrics(out).curvature_variation
+            out, known = _pick(states, current)
+            if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
+                f = known[2]
                 if f < best_f:
                     best, best_f = out, f
     return best
@@ -573,10 +579,11 @@ def _spaces(curve: NurbsData, dirs, fixed, length, normal, refine: bool) -> list
     return out
 
 
-def _exact(curve: NurbsData, ends, dirs, length, fixed) -> bool:
+def _exact(curve: NurbsData, ends, dirs, length, fixed, known=None) -> bool:
     """Every row holds to round-off on the result (a safeguard: rows that contradict each
     other leave least-squares residuals): positions and fixed points to 1e-12 of the
-    curve's size, directions to 1e-9 degrees, the length to 1e-11 (adaptive measure)."""
+    curve's size, directions to 1e-9 degrees, the length to 1e-11 (adaptive measure;
+    ``known``: the result's :func:`metrics.integrals`, when computed)."""
     size = max(float(np.ptp(curve.poles, axis=0).max()), float(np.abs(curve.poles).max()), 1e-300)
     if np.max(np.linalg.norm(curve.end_points() - np.asarray(ends), axis=1)) > 1e-12 * size:
         return False
@@ -587,4 +594,6 @@ def _exact(curve: NurbsData, ends, dirs, length, fixed) -> bool:
     for u, x in fixed:
         if np.linalg.norm(curve(np.array([u]))[0] - x) > 1e-11 * size:
             return False
-    return length is None or abs(M.length(curve) - length) <= 1e-11 * length
+    if length is None:
+        return True
+    return abs((M.length(curve) if known is None else known[0]) - length) <= 1e-11 * length

@@ -51,7 +51,7 @@ __all__ = [
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
     "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "project", "quadrature", "curvature_jumps", "cumulative_length",
-    "extrema_params",
+    "extrema_params", "integrals", "is_less_fair",
 ]
 
 #: Gauss points per quadrature piece.
@@ -147,6 +147,10 @@ def curvature(curve, u) -> np.ndarray:
     NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole).
     (The same values as :func:`_local`'s ``k``, without the third derivative.)"""
     _, d1, d2 = derivatives3(curve, u, 2)
+    return _curvature(d1, d2)
+
+
+def _curvature(d1, d2) -> np.ndarray:
     sp = np.linalg.norm(d1, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.linalg.norm(np.cross(d1, d2), axis=1) / sp**3
@@ -299,6 +303,23 @@ def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
             or after.curvature_extrema > before.curvature_extrema)
 
 
+def integrals(curve) -> tuple:
+    """``(length, int k^2 ds, int (dk/ds)^2 ds)`` by the adaptive rule: the integrals of
+    :func:`curve_metrics`, without the extrema count."""
+    _check_curve(curve)
+    return _integrals(curve, None, None)
+
+
+def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None) -> bool:
+    """``less_fair(curve_metrics(curve), before)``, with the extrema counted only where
+    the curvature variation does not decide it already; ``known``: the curve's
+    :func:`integrals`, when they were computed."""
+    L, _, v = integrals(curve) if known is None else known
+    if v > allowed_curvature_variation(before):
+        return True
+    return curvature_extrema(curve, _length=L) > before.curvature_extrema
+
+
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
     """All measures of :class:`CurveMetrics` with one quadrature pass."""
     _check_curve(curve)
@@ -406,14 +427,13 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     Samples where ``k`` is undefined (``x' = 0``) are left out.
     """
     _check_curve(curve)
-    u = extrema_params(curve, per_span)
-    k = curvature(curve, u)
+    x, d1, d2 = derivatives3(curve, extrema_params(curve, per_span), 2)
+    k = _curvature(d1, d2)
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
-        u, k = u[np.isfinite(k)], k[np.isfinite(k)]
+        x, k = x[np.isfinite(k)], k[np.isfinite(k)]
     if k.size < 3:
         return 0
-    L = _length if _length is not None else float(np.sum(np.linalg.norm(np.diff(
-        derivatives3(curve, u)[0], axis=0), axis=1)))
+    L = _length if _length is not None else float(np.sum(np.linalg.norm(np.diff(x, axis=0), axis=1)))
     kmax, kmin = float(k.max()), float(k.min())
     delta = rel * (kmax - kmin) + floor * max(kmax, 1.0 / L if L > 0 else 0.0)
     cyc = is_closed(curve) if closed is None else bool(closed)
