@@ -121,14 +121,15 @@ def _targets(curve, angle_deg, gap):
     return ends, [rot @ t[0], rot.T @ -t[1]]
 
 
-def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair(compiled):
     arc = _half_circle(3.75, 0.0)
     m_in = M.curve_metrics(arc)
     assert m_in.curvature_extrema == 0 and m_in.curvature_variation < 1e-12  # fair, not exact
     ends, dirs = _targets(arc, 5e-5, 1.6e-6)
     tol, ref = 0.35, reference(arc)
     out = R.retouch(arc, ends, dirs, lambda c, u: distances(c, ref, u), tol,
-                    length=m_in.length, reference=m_in)
+                    length=m_in.length, reference=m_in, compiled=compiled)
     assert out is not None
     assert out.degree == 2 and np.array_equal(out.knots, arc.knots) and np.array_equal(out.weights, arc.weights)
     assert np.abs(out.end_points() - ends).max() <= 1e-13 * 3.75
@@ -201,10 +202,10 @@ def test_fairing_two_8_digit_arcs_retouches_them_g1_and_no_less_fair():
 
 
 def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
-    """``retouch.dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
+    """``retouch_kernels.dk_ds_gradient`` (the Jacobian's pointwise part, in forward mode) against
     complex-step derivatives of ``dk_ds`` (exact to round-off) on random derivative
     vectors: the two agree to 1e-13 relative."""
-    from wireframe_fair.pipeline.retouch import dk_ds, dk_ds_gradient
+    from wireframe_fair.pipeline.retouch_kernels import dk_ds, dk_ds_gradient
 
     rng = np.random.default_rng(7)
     m = 200
@@ -236,7 +237,8 @@ def _knot_jump(curve, u=0.5, eps=1e-9):
     return float(k[1] - k[0])
 
 
-def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_its_jumps():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_its_jumps(compiled):
     """The two arcs with both end directions turned 2 deg (joins made G1): no curve
     meeting that is as fair as two exact arcs, so :func:`retouch` finds nothing, and
     :func:`retouch_forced` returns the fairest result no less fair than the run's state
@@ -251,7 +253,8 @@ def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_i
     assert R.retouch(arc, ends, dirs, dist, 0.2, length=m_in.length, reference=m_in, normal=normal) is None
     held = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, R.JUMP_HELD)
     state = M.curve_metrics(held[0])
-    out = R.retouch_forced(arc, ends, dirs, dist, 0.2, state, length=m_in.length, normal=normal)
+    out = R.retouch_forced(arc, ends, dirs, dist, 0.2, state, length=m_in.length, normal=normal,
+                           compiled=compiled)
     assert out is not None and R._exact(out, ends, dirs, m_in.length, [])
     m_out = M.curve_metrics(out)
     assert not M.less_fair(m_out, state) and m_out.curvature_variation < 0.1 * state.curvature_variation
@@ -260,3 +263,34 @@ def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_i
     assert abs(_knot_jump(out) + 0.5) <= 0.01 * 0.5
     traded = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, 1.0)[-1]
     assert abs(_knot_jump(traded) + 0.5) > 0.02 * 0.5
+
+
+def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
+    """The two arcs (a C1 knot: jump terms in the residual), a length row and a plane:
+    every kernel of one Gauss-Newton step, compiled by numba and run as numpy, at a
+    perturbed state. They agree to round-off (1e-10 relative to each array's size);
+    a wrong index or sign in either would show as an O(1) difference."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels
+
+    arc, normal = _two_arcs(), np.array([0, 0, 1.0])
+    ends, dirs = _targets(arc, 2.0, 1e-4)
+    length = M.length(arc) * 1.001
+    rng = np.random.default_rng(3)
+    P = arc.poles + 1e-3 * rng.normal(size=arc.poles.shape) * [1, 1, 0]
+    out = []
+    for kernels in (retouch_kernels, jit.compiled(retouch_kernels)):
+        F = R._Variation(arc, R.JUMP_HELD, kernels)
+        rows = R._Rows(arc, F, ends, dirs, length, [], normal)
+        assert F.h.size > 0
+        r, J = F.residual(P), F.jacobian(P)
+        g, b = rows.at(P)
+        d0 = rows.smooth(g, b)
+        Z, KZ = rows.null_space(g)
+        H, gs, Kd0, scale = kernels.step_system(r, J, d0, Z, F.K, KZ)
+        Pn, *_, fn = kernels.candidate(P, d0, Z, H, KZ, gs, Kd0, 1e-2 * scale, rows.args, F.args, 3)
+        out.append((r, J, g, b, d0, Z, H, gs, Pn, np.array([fn]), np.concatenate(F.moved(Pn))))
+    for x, y in zip(*out):
+        assert x.shape == y.shape
+        assert np.max(np.abs(x - y)) <= 1e-10 * max(np.max(np.abs(x)), 1e-300)
+    assert np.max(np.abs(rows.at(out[0][8])[1])) <= 1e-12 * np.abs(arc.poles).max()  # restored

@@ -4,7 +4,7 @@ representation), then each curve's outcome and the run's record."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -47,6 +47,9 @@ class CurveOutcome:
 
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
+#: retouches from which they run compiled (a process loads the machine code in about
+#: the time a dozen retouches save; docs/performance.md)
+COMPILED_JOBS = 32
 
 
 def no_less_fair(state):
@@ -92,8 +95,13 @@ def retouch_less_fair(state):
     fair) its forced retouch (:func:`run_retouch`) where that exists, else the curve stays
     as it is; either is reported less fair, with its ratio to the bound. The curves'
     retouches are independent: with many of them they run in ``state.workers``
-    processes (:mod:`.workers`), with the same results."""
+    processes (:mod:`.workers`), with the same results. With at least
+    :data:`COMPILED_JOBS` of them their iterations run compiled (:mod:`.retouch_kernels`):
+    the same arithmetic, equal to round-off, at the cost of loading numba's machine code
+    once per process."""
     jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
+    if len(jobs) >= COMPILED_JOBS:  # enough work to pay for loading the machine code
+        jobs = [replace(job, compiled=True) for job in jobs]
     for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers,
                                            cost=lambda job: job.curve.n_poles)):
         if out is not None:
@@ -121,6 +129,7 @@ class RetouchJob:
     normals: tuple
     current: object
     plane: tuple | None
+    compiled: bool = False
 
 
 def run_retouch(job: RetouchJob):
@@ -134,7 +143,7 @@ def run_retouch(job: RetouchJob):
     for normal in job.normals:
         out = retouch.retouch(job.curve, job.ends, list(job.dirs), distance, job.tol,
                               length=job.length, fixed=list(job.fixed),
-                              reference=job.reference, normal=normal)
+                              reference=job.reference, normal=normal, compiled=job.compiled)
         if out is not None:
             return out
     # a free or released length is first left free; where the bound at that result's
@@ -157,7 +166,7 @@ def run_retouch(job: RetouchJob):
 def _forced(job, distance, length, normal):
     return retouch.retouch_forced(job.curve, job.ends, list(job.dirs), distance, job.tol,
                                   job.current, length=length, fixed=list(job.fixed),
-                                  normal=normal, plane=job.plane)
+                                  normal=normal, plane=job.plane, compiled=job.compiled)
 
 
 def _still_forced(job, out) -> bool:

@@ -53,6 +53,8 @@ import numpy as np
 from ..curves.bspline import span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
+from .. import jit
+from . import retouch_kernels as K
 
 __all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLES", "JUMP_HELD"]
 
@@ -85,90 +87,23 @@ def dense_params(curve: NurbsData) -> np.ndarray:
     return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
 
 
-def _cross(a, b):
-    """Row-wise cross product of (m, 3) arrays: ``np.cross``'s arithmetic without its
-    axis handling, which dominated these small calls."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
-    out[:, 0], out[:, 1], out[:, 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    return out
-
-
-def dk_ds(d1, d2, d3):
-    """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
-    sp = np.sqrt(np.sum(d1 * d1, axis=1))
-    c = _cross(d1, d2)
-    cn = np.sqrt(np.sum(c * c, axis=1))
-    cdot = np.sum(c * _cross(d1, d3), axis=1)
-    d12 = np.sum(d1 * d2, axis=1)
-    dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
-    return dk_du / sp, sp
-
-
-def dk_ds_gradient(d1, d2, d3, sw):
-    """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
-    with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
-    g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
-    quadrature weights). With ``c = d1 x d2``, ``e = d1 x d3``:
-    ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
-    m = d1.shape[0]
-    sp = np.sqrt(np.sum(d1 * d1, axis=1))
-    c = _cross(d1, d2)
-    cn = np.sqrt(np.sum(c * c, axis=1))
-    e = _cross(d1, d3)
-    cdot = np.sum(c * e, axis=1)
-    d12 = np.sum(d1 * d2, axis=1)
-    # partials (m, 3) of c.e, |c| and d1.d2 by d1, d2, d3: with the rows e_k x v of
-    # d(v x w)/dv, (e_k x v) . w = (v x w)_k
-    zero = np.zeros((m, 3))
-    d1e, d1c = _cross(d1, e), _cross(d1, c)
-    dcdot = [_cross(d2, e) + _cross(d3, c), -d1e, -d1c]
-    dcn = [_cross(d2, c) / cn[:, None], -d1c / cn[:, None], zero]
-    dd12 = (d2, d1, zero)
-    dsp = (d1 / sp[:, None], zero, zero)
-    sp3, sp5 = sp**3, sp**5
-    dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
-    a = (cdot / (cn * sp3))[:, None]
-    g = np.empty((m, 3, 3))
-    for j in range(3):
-        ddk = (dcdot[j] / (cn * sp3)[:, None] - a * (dcn[j] / cn[:, None] + 3.0 * dsp[j] / sp[:, None])
-               - 3.0 * (dcn[j] * d12[:, None] + cn[:, None] * dd12[j]) / sp5[:, None]
-               + (15.0 * cn * d12 / sp**6)[:, None] * dsp[j])
-        g[:, j, :] = sw[:, None] * (ddk / np.sqrt(sp)[:, None] - (0.5 * dk_du / sp**1.5)[:, None] * dsp[j])
-    return sw * dk_du / np.sqrt(sp), g
-
-
-def _jump_terms(dL, dR, h):
-    """Residuals of a knot where the curve is less than C2 in its parameter: the jumps of
-    the unit tangent and of the curvature vector, each weighted as if spread over the
-    length ``h`` (a tangent jump ``a`` so spread has ``int (dk/ds)^2 ds ~ a^2 / h^3``, a
-    curvature jump ``b``: ``b^2 / h``). (m, 6); complex-step safe."""
-    out = []
-    for d1, d2 in (dL, dR):
-        s2 = np.sum(d1 * d1, axis=1)
-        sp = np.sqrt(s2)
-        kv = (d2 * s2[:, None] - d1 * np.sum(d1 * d2, axis=1)[:, None]) / (s2**2)[:, None]
-        out.append((d1 / sp[:, None], kv))
-    (tL, kL), (tR, kR) = out
-    return np.concatenate([(tR - tL) / h[:, None] ** 1.5, (kR - kL) / np.sqrt(h)[:, None]], axis=1)
-
-
 class _Variation:
     """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
-    changes of the jumps at its knots that are less than C2 (:func:`_jump_terms`): the
-    integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
+    changes of the jumps at its knots that are less than C2 (:func:`.retouch_kernels.jump_terms`):
+    the integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
     alone turns an arc with C1 knots into circles of different radii meeting there. The
     input's own jumps (two arcs of different radii meeting G1) are its design: they are
-    the zero of the term, not something to remove."""
+    the zero of the term, not something to remove. ``kernels``: :mod:`.retouch_kernels`
+    or its compiled form."""
 
-    def __init__(self, curve: NurbsData, jump_weight: float = 1.0):
-        self.jump_weight = jump_weight
-        self._last = self._last_d = None
+    def __init__(self, curve: NurbsData, jump_weight: float = 1.0, kernels=K):
+        self.k, self.jump_weight = kernels, float(jump_weight)
+        self._last = None
         g = max(6, curve.degree + 3)
         self.u, self.w = span_quadrature(curve, g, PIECES)
-        self.R = basis_matrices(curve, self.u, 3)  # (4, m, n)
-        self.R123 = np.ascontiguousarray(self.R[1:].transpose(1, 0, 2))  # (m, 3, n)
+        R = basis_matrices(curve, self.u, 3)  # (4, m, n)
+        self.R0, self.R1, self.R2, self.R3 = (np.ascontiguousarray(x) for x in R)
+        self.R123 = np.ascontiguousarray(R[1:].transpose(1, 0, 2))  # (m, 3, n)
         self.n = curve.n_poles
         k, t = curve.degree, curve.knots
         br = curve.breakpoints()
@@ -176,26 +111,32 @@ class _Variation:
         mult = np.array([np.count_nonzero(t == x) for x in inner], dtype=int)
         uj = inner[mult >= k - 1]  # continuity below C2 in the parameter
         gap = 1e-9 * (br[-1] - br[0])
-        self.RL = basis_matrices(curve, uj - gap, 2)[1:]  # left limits (d1, d2)
-        self.RR = basis_matrices(curve, uj, 2)[1:]  # right limits (spans start at knots)
+        RL = basis_matrices(curve, uj - gap, 2)  # left limits (d1, d2)
+        RR = basis_matrices(curve, uj, 2)  # right limits (spans start at knots)
+        self.sides = tuple(np.ascontiguousarray(x) for x in (RL[1], RL[2], RR[1], RR[2]))
         span = np.clip(np.searchsorted(br, self.u, side="right") - 1, 0, br.size - 2)
-        speed = np.linalg.norm(self.R[1] @ curve.poles, axis=1)
+        speed = np.linalg.norm(self.R1 @ curve.poles, axis=1)
         arc = np.bincount(span, weights=self.w * speed, minlength=br.size - 1)  # span lengths
         pos = np.searchsorted(br, uj)
         self.h = 0.5 * (arc[pos - 1] + arc[pos]) if uj.size else np.zeros(0)
         # the smooth metric of the corrections (per coordinate): int |R''|^2 du plus the
         # mass at the reach H / (2 pi SPREAD), as the driver's final projection
         H = curve.domain[1] - curve.domain[0]
-        wR0, wR2 = self.w[:, None] * self.R[0], self.w[:, None] * self.R[2]
-        K = self.R[2].T @ wR2 + (2 * np.pi * SPREAD / H) ** 4 * (self.R[0].T @ wR0)
-        K = 0.5 * (K + K.T)
-        self.K = K / max(float(np.abs(K).max()), 1e-300)
+        wR0, wR2 = self.w[:, None] * R[0], self.w[:, None] * R[2]
+        Km = R[2].T @ wR2 + (2 * np.pi * SPREAD / H) ** 4 * (R[0].T @ wR0)
+        Km = 0.5 * (Km + Km.T)
+        self.K = Km / max(float(np.abs(Km).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
         dense = dense_params(curve)
         self.speed0 = np.linalg.norm(curve(dense, 1), axis=1)
         # |basis| and |its derivative| at the dense parameters, for the sure bounds below
-        self.P0, self.dense_abs = curve.poles.copy(), np.abs(basis_matrices(curve, dense, 1))
-        self.jumps0 = _jump_terms(*self._sides(curve.poles), self.h) if self.h.size else None
+        dense_abs = np.abs(basis_matrices(curve, dense, 1))
+        self.P0, self.dense_abs = curve.poles.copy(), (dense_abs[0].copy(), dense_abs[1].copy())
+        P0 = self.P0
+        self.jumps0 = (K.jump_terms(*(x @ P0 for x in self.sides), self.h) if self.h.size
+                       else np.zeros((0, 6)))
+        self.args = (self.R1, self.R2, self.R3, self.w, *self.sides, self.h, self.jumps0,
+                     self.jump_weight)
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -204,97 +145,42 @@ class _Variation:
         sp = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
         return bool(np.all(sp >= SPEED_FLOOR * self.speed0))
 
-    def moved(self, P) -> np.ndarray:
+    def moved(self, P):
         """Upper bounds, at the dense parameters, of how far a state's point and first
-        derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|`` (2, m)."""
-        return self.dense_abs @ np.linalg.norm(P - self.P0, axis=1)
+        derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|``."""
+        return self.k.moved(*self.dense_abs, P, self.P0)
 
     def surely_regular(self, moved) -> bool:
         """:meth:`regular` without evaluating the state: its speed is at least the
         input's less the bound on the change of ``x'``."""
         return bool(np.all(self.speed0 - moved[1] >= SPEED_FLOOR * self.speed0))
 
-    def metric(self, X) -> np.ndarray:
-        """``K X`` for coordinate-major ``X`` (3 n, ...): ``K`` on each coordinate block."""
-        n = self.n
-        return np.concatenate([self.K @ X[c * n:(c + 1) * n] for c in range(3)])
+    def keep(self, P, d, r):
+        """Remember a state's derivatives and residual (its next step starts there)."""
+        self._last = (P, d, r)
 
-    def weigh(self, A) -> np.ndarray:
-        """``K^-1 A^T`` per coordinate block: the smoothest corrections of rows ``A``."""
-        n = self.n
-        return np.concatenate([self.Kinv @ A[:, c * n:(c + 1) * n].T for c in range(3)])
-
-    def smooth(self, A, b):
-        """The smoothest correction ``d`` (coordinate-major) with ``A d = b``."""
-        WA = self.weigh(A)
-        return WA @ np.linalg.lstsq(A @ WA, b, rcond=None)[0]
-
-    def _d(self, P):
-        """The first three derivatives at the Gauss points (3, m, 3); the last ones are
-        kept (a state's residual and Jacobian are taken at the same poles)."""
-        if self._last_d is None or self._last_d[0] is not P:
-            self._last_d = (P, self.R[1:] @ P)
-        return self._last_d[1]
-
-    def _sides(self, P):
-        return [self.RL[j] @ P for j in (0, 1)], [self.RR[j] @ P for j in (0, 1)]
+    def _state(self, P):
+        if self._last is None or self._last[0] is not P:
+            d = self.k.derivatives(self.R1, self.R2, self.R3, P)
+            with np.errstate(all="ignore"):
+                r = self.k.residual(*d, *self.args[3:], P)
+            self._last = (P, d, r)
+        return self._last
 
     def residual(self, P) -> np.ndarray:
-        """The residual at poles ``P``; the last one is kept (an accepted state's value
-        is its next step's residual)."""
-        if self._last is not None and self._last[0] is P:
-            return self._last[1]
-        r = self._residual(P)
-        self._last = (P, r)
-        return r
-
-    def _residual(self, P) -> np.ndarray:
-        dk, sp = dk_ds(*self._d(P))
-        r = np.sqrt(self.w * sp) * dk
-        if not self.h.size:
-            return r
-        jumps = _jump_terms(*self._sides(P), self.h) - self.jumps0
-        return np.concatenate([r, self.jump_weight * jumps.ravel()])
+        return self._state(P)[2]
 
     def value(self, P) -> float:
-        with np.errstate(all="ignore"):
-            r = self.residual(P)
-        return float(r @ r) if np.all(np.isfinite(r)) else np.inf
+        return float(self.k.value(self.residual(P)))
 
     def jacobian(self, P) -> np.ndarray:
         """``(rows, 3 n)``, columns ordered coordinate-major (``c * n + i``); exact: the
         residuals depend on the poles only through derivatives at points, whose
-        partials are taken by complex step and chained with the basis matrices."""
-        d = self._d(P)
-        h, n = 1e-30, self.n
-        _, g = dk_ds_gradient(*d, np.sqrt(self.w))
-        # J[q, c n + i] = sum_j g[q, j, c] R[j + 1][q, i], one small product per point
-        J = np.matmul(g.transpose(0, 2, 1), self.R123).reshape(self.u.size, 3 * n)
-        if not self.h.size:
-            return J
-        L, R = self._sides(P)
-        m = self.h.size
-        # the twelve complex steps (side, derivative, coordinate) in one evaluation: the
-        # terms are row-wise, so each copy's rows see the arithmetic of a call of its own
-        base = np.array([*L, *R], dtype=complex)  # (4, m, 3): L d1, L d2, R d1, R d2
-        dd = np.broadcast_to(base, (12, 4, m, 3)).copy()
-        for k in range(12):
-            dd[k, k // 3, :, k % 3] += 1j * h
-        dd = dd.transpose(1, 0, 2, 3).reshape(4, 12 * m, 3)
-        g = (_jump_terms(dd[:2], dd[2:], np.tile(self.h, 12)).imag / h).reshape(12, m, 6)
-        Jk = np.zeros((m, 6, 3 * n))
-        for k in range(12):
-            side, j, c = divmod(k, 6)[0], (k // 3) % 2, k % 3
-            mats = (self.RL, self.RR)[side]
-            Jk[:, :, c * n:(c + 1) * n] += g[k][:, :, None] * mats[j][:, None, :]
-        return np.concatenate([J, self.jump_weight * Jk.reshape(6 * m, 3 * n)])
-
-    def length(self, P):
-        """``(L, dL/dP)`` by the same quadrature."""
-        d1 = self.R[1] @ P
-        sp = np.sqrt(np.sum(d1 * d1, axis=1))
-        g = (self.R[1].T @ ((self.w / sp)[:, None] * d1)).T.ravel()
-        return float(self.w @ sp), g
+        partials are taken in forward mode (the jump terms' by complex step) and
+        chained with the basis matrices."""
+        d = self._state(P)[1]
+        with np.errstate(all="ignore"):
+            return self.k.jacobian(*d, self.w, self.R123, *self.sides, self.h, self.jump_weight, P)
 
 
 def _perp(d):
@@ -310,11 +196,11 @@ class _Rows:
     def __init__(self, curve: NurbsData, F: _Variation, ends, dirs, length, fixed, normal=None):
         n = curve.n_poles
         self.n, self.F, self.length = n, F, length
-        rows, self.targets = [], []
+        rows, targets = [], []
         for i, x in zip((0, n - 1), ends):  # clamped: the end points are the end poles
             for c in range(3):
                 rows.append(self._unit(i, c))
-                self.targets.append(float(x[c]))
+                targets.append(float(x[c]))
         for (a, b), d in zip(((0, 1), (n - 1, n - 2)), dirs):
             if d is None:
                 continue
@@ -324,32 +210,34 @@ class _Rows:
                     r[c * n + b] += e[c]
                     r[c * n + a] -= e[c]
                 rows.append(r)
-                self.targets.append(0.0)
+                targets.append(0.0)
         for u, x in fixed:
             R0 = basis_matrices(curve, np.array([u]), 0)[0, 0]
             for c in range(3):
                 r = np.zeros(3 * n)
                 r[c * n:(c + 1) * n] = R0
                 rows.append(r)
-                self.targets.append(float(x[c]))
+                targets.append(float(x[c]))
         if normal is not None:  # a planar input stays in its plane: the poles between
             for i in range(2, n - 2):  # the end legs move only within it
                 r = np.zeros(3 * n)
                 r[[c * n + i for c in range(3)]] = normal
                 rows.append(r)
-                self.targets.append(float(normal @ curve.poles[i]))
+                targets.append(float(normal @ curve.poles[i]))
         self.A0 = np.array(rows).reshape(-1, 3 * n)
-        self.targets = np.array(self.targets)
+        self.targets = np.array(targets)
         # the fixed rows' part of every smoothest correction, once: only the length row
         # changes from state to state (a bordered solve then; lstsq where ill-posed)
-        self.WA0 = F.weigh(self.A0)
+        self.WA0 = np.ascontiguousarray(K.weigh(F.Kinv, self.A0))
         G0 = self.A0 @ self.WA0
         G0 = 0.5 * (G0 + G0.T)
         ev = np.linalg.eigvalsh(G0)  # the end points' six rows are always there
-        self.G0inv = np.linalg.inv(G0) if ev[0] > WELL_POSED * ev[-1] else None
+        self.G0inv = np.linalg.inv(G0) if ev[0] > WELL_POSED * ev[-1] else np.zeros((0, 0))
         Q, _ = np.linalg.qr(self.A0.T, mode="complete")
-        self.Z0 = Q[:, np.linalg.matrix_rank(self.A0):]  # null space of the fixed rows
-        self.KZ0 = self.Z0.T @ F.metric(self.Z0)
+        self.Z0 = np.ascontiguousarray(Q[:, np.linalg.matrix_rank(self.A0):])  # null space of the fixed rows
+        self.KZ0 = self.Z0.T @ K.metric(F.K, self.Z0)
+        self.args = (self.A0, self.targets, np.nan if length is None else float(length),
+                     F.R1, F.w, self.WA0, self.G0inv, F.Kinv, WELL_POSED)
 
     def _unit(self, i, c):
         r = np.zeros(3 * self.n)
@@ -357,82 +245,49 @@ class _Rows:
         return r
 
     def at(self, P):
-        """``(g, b)`` at state ``P``: the length row (``None`` without a length) and the
+        """``(g, b)`` at state ``P``: the length row (size 0 without a length) and the
         residuals of all rows, the fixed ones first."""
-        b = self.targets - self.A0 @ P.T.ravel()
-        if self.length is None:
-            return None, b
-        L, g = self.F.length(P)
-        return g, np.append(b, self.length - L)
+        return self.F.k.rows_at(*self.args[:5], P)
 
     def smooth(self, g, b):
         """The smoothest correction with residuals ``b`` of the fixed rows and length row
-        ``g`` from :meth:`at`: the fixed rows' solve reused, bordered by the length row
-        (its Schur complement); lstsq where either is ill-posed."""
-        Gi = self.G0inv
-        if Gi is not None and g is None:
-            return self.WA0 @ (Gi @ b)
-        if Gi is not None:
-            Kg = self.F.weigh(g[None, :])[:, 0]
-            c = self.A0 @ Kg
-            Gc = Gi @ c
-            gKg = float(g @ Kg)
-            schur = gKg - float(c @ Gc)
-            if schur > WELL_POSED * gKg:
-                y1 = (b[-1] - Gc @ b[:-1]) / schur
-                return self.WA0 @ (Gi @ b[:-1] - Gc * y1) + Kg * y1
-        return self.F.smooth(self.A0 if g is None else np.vstack([self.A0, g]), b)
+        ``g`` from :meth:`at`."""
+        a = self.args
+        return self.F.k.smooth(a[0], a[5], a[6], a[7], a[8], g, b)
 
     def null_space(self, g):
-        """An orthonormal basis of the null space of the rows: the fixed rows' one, less
-        the direction of the length row ``g`` in it (a Householder reflection)."""
-        if g is None:
-            return self.Z0
-        v = self.Z0.T @ g
-        nv = float(np.linalg.norm(v))
-        if not nv > WELL_POSED * float(np.linalg.norm(g)):
-            return self.Z0
-        u = v.copy()
-        u[0] += np.copysign(nv, v[0])
-        u /= np.linalg.norm(u)
-        return (self.Z0 - 2.0 * np.outer(self.Z0 @ u, u))[:, 1:]
+        """An orthonormal basis of the null space of the rows, and ``Z^T K Z``."""
+        Z, reduced = self.F.k.null_space(self.Z0, g, WELL_POSED)
+        return Z, (Z.T @ K.metric(self.F.K, Z) if reduced else self.KZ0)
 
     def restore(self, P, rounds: int = 3):
         """Smoothest corrections making the (nonlinear) rows exact again."""
-        for _ in range(rounds):
-            g, b = self.at(P)
-            if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
-                break
-            P = P + self.smooth(g, b).reshape(3, self.n).T
-        return P
+        return self.F.k.restore(*self.args, P, rounds)
 
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
-    in turn (a generator: the caller usually takes the first), or ``None`` if the
-    residual is not finite."""
-    n = F.n
-    with np.errstate(all="ignore"):
-        r, J = F.residual(P), F.jacobian(P)
+    in turn, rows restored (a generator of ``(lam, poles, F)``: the caller usually takes
+    the first), or ``None`` if the residual is not finite."""
+    r, J = F.residual(P), F.jacobian(P)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
         return None
+    k = F.k
     gl, b = rows.at(P)
     d0 = rows.smooth(gl, b)  # particular: the rows exact (linearised), smoothest
-    Z = rows.null_space(gl)
-    JZ = J @ Z
-    H = JZ.T @ JZ
-    g = JZ.T @ (r + J @ d0)
-    KZ = rows.KZ0 if Z is rows.Z0 else Z.T @ F.metric(Z)
-    Kd0 = Z.T @ F.metric(d0)
-    scale = max(float(np.trace(H)) / max(float(np.trace(KZ)), 1e-300), 1e-300)
+    Z, KZ = rows.null_space(gl)
+    H, g, Kd0, scale = k.step_system(r, J, d0, Z, F.K, KZ)
 
     def damped():
         for lam_k in lam:
             try:
-                y = np.linalg.solve(H + lam_k * scale * KZ, -g - lam_k * scale * Kd0)
+                with np.errstate(all="ignore"):
+                    Pn, d1, d2, d3, rn, fn = k.candidate(P, d0, Z, H, KZ, g, Kd0, lam_k * scale,
+                                                         rows.args, F.args, 3)
             except np.linalg.LinAlgError:
                 continue
-            yield lam_k, P + (d0 + Z @ y).reshape(3, n).T
+            F.keep(Pn, (d1, d2, d3), rn)
+            yield lam_k, Pn, float(fn)
     return damped()
 
 
@@ -441,10 +296,11 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
 
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
-              max_extrema: int | None = None, normal=None, jump_weight: float = 1.0) -> list:
+              max_extrema: int | None = None, normal=None, jump_weight: float = 1.0,
+              kernels=K) -> list:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
     ``max_extrema`` curvature extrema), in order."""
-    F = _Variation(curve, jump_weight)
+    F = _Variation(curve, jump_weight, kernels)
     rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
@@ -457,9 +313,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
         if cands is None:
             break
         f_old, moved = f, False
-        for lam_k, Pn in cands:
-            Pn = rows.restore(Pn)
-            fn = F.value(Pn)
+        for lam_k, Pn, fn in cands:
             if not fn < f:
                 continue
             cand = _with_poles(curve, Pn)
@@ -505,7 +359,7 @@ def retouchable(curve: NurbsData) -> bool:
 
 
 def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, fixed=(),
-            reference=None, normal=None):
+            reference=None, normal=None, compiled: bool = False):
     """``curve`` moved to meet ``ends`` (2, 3), ``dirs`` (outgoing unit directions at the
     two ends, ``None`` for a free end), ``length`` (``None``: free) and ``fixed``
     (``[(u, point)]`` in ``curve``'s parameter) exactly, as fair as its space allows and
@@ -517,39 +371,47 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
 
     ``normal``: the unit normal of a planar input's plane; the poles between the two end
     legs then move only within it, so the result is as planar as the input (its end legs
-    follow ``dirs``)."""
+    follow ``dirs``). ``compiled``: run the iteration's kernels as machine code (numba;
+    the same arithmetic, equal to round-off)."""
+    kernels = _kernels(compiled)
     for c in _spaces(curve, dirs, fixed, length, normal, reference is not None):
         # first the plain minimisation, then one whose steps may not add curvature
         # extrema (each finds cases the other misses: the extremum-free trajectory can
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
         for cap in caps:
-            out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal),
-                               reference)
+            out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal,
+                                         kernels=kernels), reference)
             if out is not None and _exact(out, ends, dirs, length, fixed, known):
                 return out
     return None
 
 
 def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, *,
-                   length=None, fixed=(), normal=None, plane=None):
+                   length=None, fixed=(), normal=None, plane=None, compiled: bool = False):
     """For a curve whose joins force it to be less fair than its input (:func:`retouch`
     found nothing as fair as the input): the fairest result, in the input's own spaces,
     that is no less fair than ``current`` (the metrics of the run's state), or ``None``.
     Its curvature jumps at knots below C2 are held (``JUMP_HELD``), as the fairness bound
     it is measured against holds them. ``plane``: ``(point, unit normal, distance)`` for
     a planar input, whose result must stay within that distance of its plane (as close
-    as the acceptance calls a curve planar)."""
+    as the acceptance calls a curve planar). ``compiled``: as for :func:`retouch`."""
+    kernels = _kernels(compiled)
     best, best_f = None, np.inf
     for c in _spaces(curve, dirs, fixed, length, normal, True):
         for cap in (None, current.curvature_extrema):
-            states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD)
+            states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
+                               kernels)
             out, known = _pick(states, current)
             if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
                 f = known[2]
                 if f < best_f:
                     best, best_f = out, f
     return best
+
+
+def _kernels(compiled: bool):
+    return jit.compiled(K) if compiled else K
 
 
 def _near(curve: NurbsData, plane) -> bool:

@@ -1,0 +1,297 @@
+"""The arithmetic of the retouch's constrained Gauss-Newton iteration, as functions of arrays.
+
+:mod:`.retouch` describes the method; these are its hot parts: the residual of
+``F = int (dk/ds)^2 ds`` and its exact Jacobian, the constraint rows at a state, the
+smoothest correction, the restore of the nonlinear rows, the reduced and damped step and
+the sure bound on how far a state moved. They run as plain numpy, and they are written in
+the part of numpy that numba compiles, so :func:`wireframe_fair.jit.compiled` can turn
+the same functions into machine code for runs with many curves to retouch (a curve's
+iteration is hundreds of operations on a few dozen numbers, where numpy's per-call cost
+dominates).
+
+Conventions: poles ``P`` are ``(n, 3)``; corrections and rows are coordinate-major
+(``c * n + i``); ``R1, R2, R3`` are the basis matrices of the first three derivatives at
+the Gauss points, ``R123`` the same stacked per point ``(m, 3, n)``; ``RL*``/``RR*`` the
+first two derivatives' left and right limits at the knots below C2 (none: ``h`` empty).
+Absent values are empty arrays: no length row (``g`` of size 0, target length NaN), no
+reusable solve of the fixed rows (``G0inv`` of size 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at", "smooth",
+           "restore", "null_space", "step_system", "candidate", "moved", "jump_terms", "weigh", "metric", "value"]
+
+#: step of the complex-step derivatives of the jump terms
+COMPLEX_STEP = 1e-30
+#: relative precision of the least-squares solves (numpy's ``rcond=None``)
+EPS = float(np.finfo(np.float64).eps)
+
+
+def cross(a, b):
+    """Row-wise cross product of (m, 3) arrays (``np.cross``'s arithmetic)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    out = np.empty((c0.shape[0], 3), c0.dtype)
+    out[:, 0], out[:, 1], out[:, 2] = c0, c1, c2
+    return out
+
+
+def dk_ds(d1, d2, d3):
+    """``(dk/ds, |x'|)`` from the first three derivatives (complex-step safe: no abs)."""
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    cdot = np.sum(c * cross(d1, d3), axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    dk_du = cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5
+    return dk_du / sp, sp
+
+
+def dk_ds_gradient(d1, d2, d3, sw):
+    """The residual ``r = sw sqrt(|x'|) dk/ds`` at each point and its partial derivatives
+    with respect to the three derivative vectors (forward mode, exact): ``(r (m,),
+    g (m, 3, 3))`` with ``g[:, j, c] = dr / d(d_{j+1})_c`` (``sw``: square roots of the
+    quadrature weights). With ``c = d1 x d2``, ``e = d1 x d3``:
+    ``dk/du = c.e / (|c| |d1|^3) - 3 |c| (d1.d2) / |d1|^5`` and ``dk/ds = (dk/du) / |d1|``."""
+    m = d1.shape[0]
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    c = cross(d1, d2)
+    cn = np.sqrt(np.sum(c * c, axis=1))
+    e = cross(d1, d3)
+    cdot = np.sum(c * e, axis=1)
+    d12 = np.sum(d1 * d2, axis=1)
+    # partials (m, 3) of c.e, |c| and d1.d2 by d1, d2, d3: with the rows e_k x v of
+    # d(v x w)/dv, (e_k x v) . w = (v x w)_k
+    zero = np.zeros((m, 3))
+    d1e, d1c = cross(d1, e), cross(d1, c)
+    dcdot = (cross(d2, e) + cross(d3, c), -d1e, -d1c)
+    dcn = (cross(d2, c) / cn[:, None], -d1c / cn[:, None], zero)
+    dd12 = (d2, d1, zero)
+    dsp = (d1 / sp[:, None], zero, zero)
+    sp3, sp5 = sp**3, sp**5
+    dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
+    a = (cdot / (cn * sp3))[:, None]
+    g = np.empty((m, 3, 3))
+    for j in range(3):
+        ddk = (dcdot[j] / (cn * sp3)[:, None] - a * (dcn[j] / cn[:, None] + 3.0 * dsp[j] / sp[:, None])
+               - 3.0 * (dcn[j] * d12[:, None] + cn[:, None] * dd12[j]) / sp5[:, None]
+               + (15.0 * cn * d12 / sp**6)[:, None] * dsp[j])
+        g[:, j, :] = sw[:, None] * (ddk / np.sqrt(sp)[:, None] - (0.5 * dk_du / sp**1.5)[:, None] * dsp[j])
+    return sw * dk_du / np.sqrt(sp), g
+
+
+def _side(d1, d2):
+    s2 = np.sum(d1 * d1, axis=1)
+    sp = np.sqrt(s2)
+    kv = (d2 * s2[:, None] - d1 * np.sum(d1 * d2, axis=1)[:, None]) / (s2**2)[:, None]
+    return d1 / sp[:, None], kv
+
+
+def jump_terms(L1, L2, R1, R2, h):
+    """Residuals of a knot where the curve is less than C2 in its parameter: the jumps of
+    the unit tangent and of the curvature vector (from the left and right limits of the
+    first two derivatives), each weighted as if spread over the length ``h`` (a tangent
+    jump ``a`` so spread has ``int (dk/ds)^2 ds ~ a^2 / h^3``, a curvature jump ``b``:
+    ``b^2 / h``). (m, 6); complex-step safe."""
+    tL, kL = _side(L1, L2)
+    tR, kR = _side(R1, R2)
+    return np.concatenate(((tR - tL) / h[:, None] ** 1.5, (kR - kL) / np.sqrt(h)[:, None]), axis=1)
+
+
+def chain(g, R123):
+    """``J[q, c n + i] = sum_j g[q, j, c] R[j + 1][q, i]``: one small product per point."""
+    return np.matmul(g.transpose(0, 2, 1), R123).reshape(g.shape[0], 3 * R123.shape[2])
+
+
+def chain_loops(g, R123):
+    """:func:`chain` as loops (what the compiled kernels use: numba has no stacked matmul)."""
+    m, n = g.shape[0], R123.shape[2]
+    J = np.empty((m, 3 * n))
+    for q in range(m):
+        for c in range(3):
+            for i in range(n):
+                J[q, c * n + i] = g[q, 0, c] * R123[q, 0, i] + g[q, 1, c] * R123[q, 1, i] + g[q, 2, c] * R123[q, 2, i]
+    return J
+
+
+def derivatives(R1, R2, R3, P):
+    """The first three derivatives at the Gauss points."""
+    return R1 @ P, R2 @ P, R3 @ P
+
+
+def residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P):
+    """The residual of ``F`` at poles ``P`` (with ``d*`` its derivatives at the Gauss
+    points): one per quadrature point, then 6 per knot below C2."""
+    dk, sp = dk_ds(d1, d2, d3)
+    r = np.sqrt(w * sp) * dk
+    if h.shape[0] == 0:
+        return r
+    jumps = jump_terms(RL1 @ P, RL2 @ P, RR1 @ P, RR2 @ P, h) - jumps0
+    return np.concatenate((r, jump_weight * jumps.ravel()))
+
+
+def jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P):
+    """``(rows, 3 n)``: the exact Jacobian of :func:`residual` (the jump terms' partials
+    by complex step, all twelve (side, derivative, coordinate) in one row-wise
+    evaluation, so each copy's rows see the arithmetic of a call of their own)."""
+    n = P.shape[0]
+    g = dk_ds_gradient(d1, d2, d3, np.sqrt(w))[1]
+    J = chain(g, R123)
+    if h.shape[0] == 0:
+        return J
+    m = h.shape[0]
+    sides = (RL1 @ P, RL2 @ P, RR1 @ P, RR2 @ P)
+    dd = np.empty((4, 12 * m, 3), np.complex128)
+    for s in range(4):
+        for k in range(12):
+            dd[s, k * m:(k + 1) * m] = sides[s]
+    for k in range(12):
+        dd[k // 3, k * m:(k + 1) * m, k % 3] += 1j * COMPLEX_STEP
+    hh = np.empty(12 * m)
+    for k in range(12):
+        hh[k * m:(k + 1) * m] = h
+    gk = jump_terms(dd[0], dd[1], dd[2], dd[3], hh).imag / COMPLEX_STEP
+    mats = (RL1, RL2, RR1, RR2)
+    Jk = np.zeros((m, 6, 3 * n))
+    for k in range(12):
+        c = k % 3
+        Jk[:, :, c * n:(c + 1) * n] += gk[k * m:(k + 1) * m][:, :, None] * mats[k // 3][:, None, :]
+    return np.concatenate((J, jump_weight * Jk.reshape(6 * m, 3 * n)))
+
+
+def _length(R1, w, P):
+    d1 = R1 @ P
+    sp = np.sqrt(np.sum(d1 * d1, axis=1))
+    g = np.ascontiguousarray((R1.T @ ((w / sp)[:, None] * d1)).T).ravel()
+    return w @ sp, g
+
+
+def rows_at(A0, targets, target_length, R1, w, P):
+    """``(g, b)`` at state ``P``: the length row (size 0 without a length) and the
+    residuals of all rows, the fixed ones first."""
+    b = targets - A0 @ np.ascontiguousarray(P.T).ravel()
+    if np.isnan(target_length):
+        return np.zeros(0), b
+    L, g = _length(R1, w, P)
+    return g, np.append(b, target_length - L)
+
+
+def weigh(Kinv, A):
+    """``K^-1 A^T`` per coordinate block: the smoothest corrections of rows ``A``."""
+    n = Kinv.shape[0]
+    return np.concatenate((Kinv @ A[:, 0:n].T, Kinv @ A[:, n:2 * n].T, Kinv @ A[:, 2 * n:3 * n].T))
+
+
+def metric(K, X):
+    """``K X`` for coordinate-major ``X`` (3 n, ...): ``K`` on each coordinate block."""
+    n = K.shape[0]
+    return np.concatenate((K @ X[0:n], K @ X[n:2 * n], K @ X[2 * n:3 * n]))
+
+
+def _lstsq_smooth(Kinv, A, b):
+    WA = weigh(Kinv, A)
+    S = A @ WA
+    return WA @ np.linalg.lstsq(S, b, EPS * max(S.shape[0], S.shape[1]))[0]
+
+
+def smooth(A0, WA0, G0inv, Kinv, well_posed, g, b):
+    """The smoothest correction with residuals ``b`` of the fixed rows ``A0`` and length
+    row ``g``: the fixed rows' solve ``G0inv`` reused, bordered by the length row (its
+    Schur complement); least squares where either is ill-posed."""
+    if G0inv.shape[0] and g.shape[0] == 0:
+        return WA0 @ (G0inv @ b)
+    if G0inv.shape[0]:
+        Kg = weigh(Kinv, g.reshape(1, g.shape[0]))[:, 0]
+        c = A0 @ Kg
+        Gc = G0inv @ c
+        gKg = g @ Kg
+        schur = gKg - c @ Gc
+        if schur > well_posed * gKg:
+            y1 = (b[-1] - Gc @ b[:-1]) / schur
+            return WA0 @ (G0inv @ b[:-1] - Gc * y1) + Kg * y1
+    if g.shape[0] == 0:
+        return _lstsq_smooth(Kinv, A0, b)
+    A = np.empty((A0.shape[0] + 1, A0.shape[1]))
+    A[:-1] = A0
+    A[-1] = g
+    return _lstsq_smooth(Kinv, A, b)
+
+
+def restore(A0, targets, target_length, R1, w, WA0, G0inv, Kinv, well_posed, P, rounds):
+    """Smoothest corrections making the (nonlinear) rows exact again."""
+    n = P.shape[0]
+    for _ in range(rounds):
+        g, b = rows_at(A0, targets, target_length, R1, w, P)
+        if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
+            break
+        P = P + smooth(A0, WA0, G0inv, Kinv, well_posed, g, b).reshape(3, n).T
+    return P
+
+
+def null_space(Z0, g, well_posed):
+    """An orthonormal basis of the null space of the rows: the fixed rows' one ``Z0``,
+    less the direction of the length row ``g`` in it (a Householder reflection), and
+    whether it is reduced so (not without a length row, or where ``g`` lies outside it)."""
+    if g.shape[0] == 0:
+        return Z0, False
+    v = Z0.T @ g
+    nv = np.sqrt(v @ v)
+    if not nv > well_posed * np.sqrt(g @ g):
+        return Z0, False
+    u = v.copy()
+    u[0] += np.copysign(nv, v[0])
+    u /= np.sqrt(u @ u)
+    return np.ascontiguousarray((Z0 - 2.0 * np.outer(Z0 @ u, u))[:, 1:]), True
+
+
+def step_system(r, J, d0, Z, K, KZ):
+    """The step's problem in the null space ``Z`` of the rows, from the particular
+    correction ``d0``: ``(H, g, Kd0, scale)`` of ``min |r + J (d0 + Z y)|^2 + lam scale
+    (d0 + Z y)^T K3 (d0 + Z y)`` (``K3``: ``K`` per coordinate; ``KZ = Z^T K3 Z``)."""
+    JZ = J @ Z
+    H = JZ.T @ JZ
+    g = JZ.T @ (r + J @ d0)
+    Kd0 = Z.T @ metric(K, d0)
+    scale = max(np.trace(H) / max(np.trace(KZ), 1e-300), 1e-300)
+    return H, g, Kd0, scale
+
+
+def moved(dense_abs0, dense_abs1, P, P0):
+    """Upper bounds, at the dense parameters, of how far a state's point and first
+    derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|``."""
+    dP = P - P0
+    s = np.sqrt(np.sum(dP * dP, axis=1))
+    return dense_abs0 @ s, dense_abs1 @ s
+
+
+def value(r):
+    """``|r|^2``, or infinity where the residual is not finite."""
+    return r @ r if np.all(np.isfinite(r)) else np.inf
+
+
+def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
+    """The state after the damped step ``lam_scale`` from ``P``, its rows restored:
+    ``(poles, derivatives at the Gauss points, residual, F)``. ``rows``: ``(A0,
+    targets, target_length, R1, w, WA0, G0inv, Kinv, well_posed)``; ``var``: ``(R1, R2,
+    R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight)``."""
+    n = P.shape[0]
+    y = np.linalg.solve(H + lam_scale * KZ, -g - lam_scale * Kd0)
+    Pn = P + (d0 + Z @ y).reshape(3, n).T
+    A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
+    Pn = restore(A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed, Pn, rounds)
+    R1, R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight = var
+    d1, d2, d3 = derivatives(R1, R2, R3, Pn)
+    r = residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, Pn)
+    return Pn, d1, d2, d3, r, value(r)
+
+
+#: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
+KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
+           "residual", "jacobian", "_length", "rows_at", "weigh", "metric", "_lstsq_smooth",
+           "smooth", "restore", "null_space", "step_system", "moved", "value", "candidate")
+#: compiled in place of the named kernels
+LOOPS = {"chain": "chain_loops"}
