@@ -10,6 +10,8 @@ not pay its load (docs/performance.md has the measured cold start).
 
 from __future__ import annotations
 
+import os
+import sys
 import types
 import warnings
 
@@ -27,6 +29,10 @@ def compiled(module) -> types.SimpleNamespace:
 
 
 def _compile(module) -> types.SimpleNamespace:
+    if "numba" not in sys.modules:
+        # LLVM's level 1 compiles these small kernels in half the time of its default
+        # and runs them as fast; a level the user set is kept
+        os.environ.setdefault("NUMBA_OPT", "1")
     import numba
 
     # layout hints printed while a kernel compiles on first use: the kernels' arrays are

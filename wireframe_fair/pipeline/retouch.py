@@ -161,10 +161,9 @@ class _Variation:
 
     def _state(self, P):
         if self._last is None or self._last[0] is not P:
-            d = self.k.derivatives(self.R1, self.R2, self.R3, P)
             with np.errstate(all="ignore"):
-                r = self.k.residual(*d, *self.args[3:], P)
-            self._last = (P, d, r)
+                *d, r = self.k.state(P, self.args)
+            self._last = (P, tuple(d), r)
         return self._last
 
     def residual(self, P) -> np.ndarray:
@@ -260,23 +259,18 @@ class _Rows:
         Z, reduced = self.F.k.null_space(self.Z0, g, WELL_POSED)
         return Z, (Z.T @ K.metric(self.F.K, Z) if reduced else self.KZ0)
 
-    def restore(self, P, rounds: int = 3):
-        """Smoothest corrections making the (nonlinear) rows exact again."""
-        return self.F.k.restore(*self.args, P, rounds)
-
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
     in turn, rows restored (a generator of ``(lam, poles, F)``: the caller usually takes
     the first), or ``None`` if the residual is not finite."""
-    r, J = F.residual(P), F.jacobian(P)
-    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
-        return None
     k = F.k
-    gl, b = rows.at(P)
-    d0 = rows.smooth(gl, b)  # particular: the rows exact (linearised), smoothest
-    Z, KZ = rows.null_space(gl)
-    H, g, Kd0, scale = k.step_system(r, J, d0, Z, F.K, KZ)
+    _, d, r = F._state(P)
+    with np.errstate(all="ignore"):
+        ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.K, rows.Z0, rows.KZ0,
+                                                 rows.args, F.args)
+    if not ok:
+        return None
 
     def damped():
         for lam_k in lam:

@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at", "smooth",
-           "restore", "null_space", "step_system", "candidate", "moved", "jump_terms", "weigh", "metric", "value"]
+           "restore", "null_space", "step_system", "candidate", "moved", "jump_terms", "weigh", "metric", "value",
+           "state", "step"]
 
 #: step of the complex-step derivatives of the jump terms
 COMPLEX_STEP = 1e-30
@@ -260,6 +261,32 @@ def step_system(r, J, d0, Z, K, KZ):
     return H, g, Kd0, scale
 
 
+def state(P, var):
+    """The derivatives at the Gauss points and the residual at poles ``P`` (``var`` as
+    for :func:`candidate`)."""
+    R1, R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight = var
+    d1, d2, d3 = derivatives(R1, R2, R3, P)
+    return d1, d2, d3, residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P)
+
+
+def step(P, d1, d2, d3, r, R123, K, Z0, KZ0, rows, var):
+    """One constrained Gauss-Newton step's problem at ``P`` (derivatives ``d*`` and
+    residual ``r`` there): the Jacobian, the particular correction ``d0`` that makes
+    the linearised rows exact (smoothest), the null space ``Z`` of the rows with
+    ``KZ = Z^T K3 Z``, and :func:`step_system`'s ``(H, g, Kd0, scale)``; ``ok`` is
+    false where the Jacobian is not finite."""
+    A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
+    w, RL1, RL2, RR1, RR2, h, jump_weight = var[3], var[4], var[5], var[6], var[7], var[8], var[10]
+    J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
+    ok = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    gl, b = rows_at(A0, targets, target_length, Rr1, wr, P)
+    d0 = smooth(A0, WA0, G0inv, Kinv, well_posed, gl, b)
+    Z, reduced = null_space(Z0, gl, well_posed)
+    KZ = Z.T @ metric(K, Z) if reduced else KZ0
+    H, g, Kd0, scale = step_system(r, J, d0, Z, K, KZ)
+    return ok, d0, Z, KZ, H, g, Kd0, scale
+
+
 def moved(dense_abs0, dense_abs1, P, P0):
     """Upper bounds, at the dense parameters, of how far a state's point and first
     derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|``."""
@@ -292,6 +319,7 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "residual", "jacobian", "_length", "rows_at", "weigh", "metric", "_lstsq_smooth",
-           "smooth", "restore", "null_space", "step_system", "moved", "value", "candidate")
+           "smooth", "restore", "null_space", "step_system", "moved", "value", "candidate",
+           "state", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops"}
