@@ -159,7 +159,8 @@ class _Variation:
         """Remember a state's derivatives and residual (its next step starts there)."""
         self._last = (P, d, r)
 
-    def _state(self, P):
+    def state(self, P):
+        """``(P, derivatives at the Gauss points, residual)``, the last state kept."""
         if self._last is None or self._last[0] is not P:
             with np.errstate(all="ignore"):
                 *d, r = self.k.state(P, self.args)
@@ -167,7 +168,7 @@ class _Variation:
         return self._last
 
     def residual(self, P) -> np.ndarray:
-        return self._state(P)[2]
+        return self.state(P)[2]
 
     def value(self, P) -> float:
         return float(self.k.value(self.residual(P)))
@@ -177,7 +178,7 @@ class _Variation:
         residuals depend on the poles only through derivatives at points, whose
         partials are taken in forward mode (the jump terms' by complex step) and
         chained with the basis matrices."""
-        d = self._state(P)[1]
+        d = self.state(P)[1]
         with np.errstate(all="ignore"):
             return self.k.jacobian(*d, self.w, self.R123, *self.sides, self.h, self.jump_weight, P)
 
@@ -265,7 +266,7 @@ def _step(F, rows, P, lam):
     in turn, rows restored (a generator of ``(lam, poles, F)``: the caller usually takes
     the first), or ``None`` if the residual is not finite."""
     k = F.k
-    _, d, r = F._state(P)
+    _, d, r = F.state(P)
     with np.errstate(all="ignore"):
         ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.K, rows.Z0, rows.KZ0,
                                                  rows.args, F.args)
