@@ -404,3 +404,23 @@ def test_end_curvature_round_off_bounds_the_change_from_pole_round_off(offset, s
     if offset:
         ref = M.end_curvature_round_off(NurbsData(5, curve.knots, size * base, None))
         assert np.all(floor > ref)
+
+
+@pytest.mark.parametrize("curve", [random_curve(60, seed=3), NurbsData.from_bspline(random_curve(40, seed=4)),
+                                   ellipse(2.0, 1.0)])
+def test_fixed_rule_length_is_the_sum_of_weighted_speeds_of_the_full_local_pass(curve):
+    """``length(subdivide=s)`` (first derivatives only) is, bit for bit, the length sum of
+    the pass that also computes curvature and dk/ds (what it computed before)."""
+    for n_gauss, sub in ((None, 1), (8, 3)):
+        u, w = M.quadrature(curve, M.N_GAUSS if n_gauss is None else n_gauss, sub)
+        speed = np.linalg.norm(M.derivatives3(curve, u)[1], axis=1)
+        assert M.length(curve, n_gauss, sub) == float(np.sum(w * speed))
+        assert M.length(curve, n_gauss, sub) == pytest.approx(M.length(curve), rel=1e-3)
+
+
+@pytest.mark.parametrize("curve", [random_curve(60, seed=5), ellipse(3.0, 1.0)])
+def test_points_and_curvature_are_the_curve_and_its_curvature(curve):
+    u = M.extrema_params(curve)
+    x, k = M.points_and_curvature(curve, u)
+    assert np.array_equal(x, curve(u))
+    assert np.array_equal(k, M.curvature(curve, u), equal_nan=True)

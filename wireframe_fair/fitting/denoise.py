@@ -83,8 +83,7 @@ def wiggles(g: NurbsData) -> float:
     median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
     from ..quality import metrics as M
 
-    u = M.extrema_params(g)
-    pts, k = g(u), M.curvature(g, u)
+    pts, k = M.points_and_curvature(g, M.extrema_params(g))
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0

@@ -51,7 +51,7 @@ __all__ = [
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
     "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "project", "quadrature", "curvature_jumps", "cumulative_length",
-    "extrema_params",
+    "extrema_params", "points_and_curvature",
 ]
 
 #: Gauss points per quadrature piece.
@@ -147,6 +147,17 @@ def curvature(curve, u) -> np.ndarray:
     NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole).
     (The same values as :func:`_local`'s ``k``, without the third derivative.)"""
     _, d1, d2 = derivatives3(curve, u, 2)
+    return _curvature(d1, d2)
+
+
+def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
+    same values as ``curve(u)`` and :func:`curvature`."""
+    x, d1, d2 = derivatives3(curve, u, 2)
+    return x, _curvature(d1, d2)
+
+
+def _curvature(d1, d2) -> np.ndarray:
     sp = np.linalg.norm(d1, axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.linalg.norm(np.cross(d1, d2), axis=1) / sp**3
@@ -307,9 +318,14 @@ def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = Non
 
 
 def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
-    """Arc length ``int |x'| du`` (quadrature of the module docstring)."""
+    """Arc length ``int |x'| du`` (quadrature of the module docstring); with a fixed rule
+    (``subdivide`` given) from the first derivative alone, the same sum as
+    :func:`curve_metrics`' length."""
     _check_curve(curve)
-    return _integrals(curve, n_gauss, subdivide)[0]
+    if subdivide is None:
+        return _integrals(curve, n_gauss, subdivide)[0]
+    u, w = quadrature(curve, N_GAUSS if n_gauss is None else int(n_gauss), subdivide)
+    return float(np.sum(w * np.linalg.norm(derivatives3(curve, u, 1)[1], axis=1)))
 
 
 def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
