@@ -194,3 +194,21 @@ def test_noisy_length_is_released_by_name_not_held(length):
     assert "length of 1 noisy curve(s) was not held (scan)" in res.run["message"]
     assert M.length(out) < 0.8 * M.length(g)
     assert _rms(out, clean) < 0.6 * 0.01 < _rms(g, clean)
+
+
+def test_refine_from_given_first_round_params_is_the_same_refinement():
+    """The first round's foot parameters do not depend on the weights: passing them
+    (as the tube's reweighting does) gives the same curve bit for bit."""
+    g = NurbsData.from_bspline(_noisy(_clean(), 200, 0.01, seed=3))
+    est = denoise.smooth_estimate(g)
+    start = denoise.reduce(est.curve(), est.sigma).curve
+    X = denoise.samples(g)
+    u0 = denoise.sample_params(start, X)
+    x, d1 = start.derivatives(u0, 1)
+    assert np.max(np.abs(np.einsum("ij,ij->i", x - X, d1))) < 1e-6 * np.max(np.einsum("ij,ij->i", d1, d1))
+    w = np.ones(X.shape[0])
+    w[50:80] = 4.0
+    for weights in (None, w):
+        a = denoise.refine(start, X, weights=weights)
+        b = denoise.refine(start, X, weights=weights, params=u0)
+        assert np.array_equal(a.control, b.control)

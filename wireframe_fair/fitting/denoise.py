@@ -53,7 +53,8 @@ from ..curves.bspline import BSplineCurve, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
+           "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
@@ -188,24 +189,34 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     return best
 
 
-def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) -> BSplineCurve:
+def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
+           params: np.ndarray | None = None) -> BSplineCurve:
     """Step 4 of the module doc: least squares of the samples ``X`` (optionally
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
-    parameters at the samples' foot points on the current curve, ``rounds`` times."""
-    a, b = curve.domain
-    for _ in range(rounds):
-        u = foot_params(curve, X)
-        for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
-            x, d1, d2 = curve.derivatives(u, 2)
-            r = x - X
-            f = np.einsum("ij,ij->i", r, d1)
-            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-            u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+    parameters at the samples' foot points on the current curve (:func:`sample_params`),
+    ``rounds`` times. ``params``: those of the first round, when already known (they do
+    not depend on the weights: a caller reweighting the same start computes them once)."""
+    for i in range(rounds):
+        u = params if i == 0 and params is not None else sample_params(curve, X)
         P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
         if P is None:
             return curve
         curve = curve.with_control(P)
     return curve
+
+
+def sample_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
+    """Parameters of the foot points of the samples ``X`` on ``curve``: the nearest of
+    :func:`foot_params`, then four Newton steps on ``(x(u) - X) . x'(u) = 0``."""
+    a, b = curve.domain
+    u = foot_params(curve, X)
+    for _ in range(4):
+        x, d1, d2 = curve.derivatives(u, 2)
+        r = x - X
+        f = np.einsum("ij,ij->i", r, d1)
+        fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+        u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+    return u
 
 
 def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:

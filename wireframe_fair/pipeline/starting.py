@@ -214,8 +214,9 @@ def refined_in_tube(curve, X, m, ref, tol):
     is not used; else the unrefined curve if it is inside, else ``None``."""
     w = np.ones(X.shape[0])
     L0 = curve.length()
+    u0 = denoise.sample_params(curve, X)   # the first round's: the same for every weighting
     for _ in range(TUBE_REWEIGHTS + 1):
-        c = denoise.refine(curve, X, weights=w)
+        c = denoise.refine(curve, X, weights=w, params=u0)
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
