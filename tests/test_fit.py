@@ -331,3 +331,40 @@ def test_micro_end_span_is_the_end_not_a_break(degree):
     r = fit_curve(longer, tolerance=tol, degree=degree)
     assert np.sum(r.curve.knots == r.curve.knots[-1]) == degree + 1
     assert np.sum(np.isclose(r.curve.knots, r.curve.knots[-1], rtol=0, atol=tol)) > degree + 1
+
+
+def test_newton_distances_stopped_within_enough_decide_as_the_full_ones():
+    """Stopped once within ``enough``, the largest distance is an upper bound of the full
+    result, within ``enough`` exactly when the full result is."""
+    from wireframe_fair.curves.arclength import newton_distances
+
+    rng = np.random.default_rng(5)
+    th = np.linspace(0.0, 3.0, 40)
+    g = NurbsData.from_bspline(BSplineCurve.clamped(np.c_[np.cos(th), np.sin(th), 0.2 * th]))
+    u0 = np.linspace(*g.domain, 300)
+    q = g(u0) + rng.normal(0.0, 0.01, (300, 3))
+    u_start = np.clip(u0 + rng.normal(0.0, 0.02, 300), *g.domain)
+    full = float(np.max(newton_distances(g, q, u_start, 5)))
+    for enough in full * np.array([0.5, 0.99, 1.0, 1.01, 1.5, 3.0, 100.0]):
+        early = float(np.max(newton_distances(g, q, u_start, 5, enough)))
+        assert early >= full
+        assert (early <= enough) == (full <= enough)
+
+
+def test_screened_counts_decide_as_the_measured_ones():
+    """Fitter.at(screen=True) gives each count the within/outside decision of the full
+    measurement, and the same curve."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    rng = np.random.default_rng(2)
+    th = np.linspace(0.0, 4.0, 120)
+    P = np.c_[np.cos(th), np.sin(th), 0.3 * th] + rng.normal(0.0, 0.002, (120, 3))
+    g = NurbsData.from_bspline(BSplineCurve.clamped(P))
+    f = Fitter(g, tolerance=0.01, degree=5)
+    decisions = []
+    for n in range(6, 20):
+        a, b = f.at(n), f.at(n, screen=True)
+        assert a.within_tolerance == b.within_tolerance, n
+        assert np.array_equal(a.curve.control, b.curve.control)
+        decisions.append(a.within_tolerance)
+    assert any(decisions) and not all(decisions)

@@ -134,9 +134,12 @@ def span_samples(g: NurbsData, per_span: int, minimum: int) -> np.ndarray:
     return np.append((br[:-1, None] + np.diff(br)[:, None] * frac).ravel(), br[-1])
 
 
-def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int) -> np.ndarray:
+def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
+                     enough: float | None = None) -> np.ndarray:
     """Distances from points ``q`` to ``g`` by Newton on ``(C(u) - q) . C'(u) = 0``
-    from ``u0``; the smallest distance over all iterates (an upper bound)."""
+    from ``u0``; the smallest distance over all iterates (an upper bound). With
+    ``enough``, the iterations stop once every distance is within it: the largest is then
+    above the full result but says the same (within ``enough`` or not)."""
     a, b = g.domain
     u = u0.copy()
     best = np.full(q.shape[0], np.inf)
@@ -144,7 +147,7 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         c, d1, d2 = g.derivatives(u, 2)
         r = c - q
         best = np.minimum(best, np.linalg.norm(r, axis=1))
-        if it == iterations:
+        if it == iterations or (enough is not None and np.max(best) <= enough):
             break
         f = np.einsum("qc,qc->q", r, d1)
         fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
@@ -157,11 +160,13 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
 
 
 def one_sided_deviation(a: NurbsData, b: NurbsData, la: ArcLength, lb: ArcLength,
-               per_span: int, minimum: int, iterations: int) -> float:
+               per_span: int, minimum: int, iterations: int, enough: float | None = None) -> float:
+    """Largest distance of samples of ``a`` to ``b`` (see :func:`deviation`); ``enough``
+    as in :func:`newton_distances`."""
     u = span_samples(a, per_span, minimum)
     frac = la.s_of_u(u) / max(la.length, 1e-300)
     u0 = lb.u_of_s(frac * lb.length)  # the Hermite inverse: a start that slow ends need
-    return float(np.max(newton_distances(b, a(u), u0, iterations)))
+    return float(np.max(newton_distances(b, a(u), u0, iterations, enough)))
 
 
 def deviation(a, b, *, per_span: int = 20, minimum: int = 200, iterations: int = 5) -> float:

@@ -95,16 +95,18 @@ def _curvature_vector(d1, d2):
     return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2 ** 2)[:, None]
 
 
-def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf) -> float:
+def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf, enough: float | None = None) -> float:
     """:func:`.arclength.deviation` of a fit against its input, reusing the input's arc length.
     When the fit's side alone (its own samples onto the input) exceeds ``above``, that
-    side is returned: a lower bound, enough to say the fit is out of ``above``."""
+    side is returned: a lower bound, enough to say the fit is out of ``above``. With
+    ``enough`` (a screen), a fit within it gets an upper bound that is within it too
+    (:func:`.arclength.newton_distances`); one outside gets the measurement."""
     f = NurbsData.from_bspline(curve)
     u = UnitSpeed()
-    fit_side = one_sided_deviation(f, pb.g, u, pb.arc, 20, 200, 5)
+    fit_side = one_sided_deviation(f, pb.g, u, pb.arc, 20, 200, 5, enough)
     if fit_side > above:
         return fit_side
-    return max(fit_side, one_sided_deviation(pb.g, f, pb.arc, u, 20, 200, 5))
+    return max(fit_side, one_sided_deviation(pb.g, f, pb.arc, u, 20, 200, 5, enough))
 
 
 # --------------------------------------------------------------------------- knots
@@ -404,7 +406,8 @@ class Fitter:
         return self._pool.copy()
 
     def search(self, screen: bool = False) -> FitResult:
-        """The automatic count (:func:`_search`); ``screen`` as in :meth:`at`."""
+        """The automatic count (:func:`_search`); ``screen`` as in :meth:`at` (a count
+        within the tolerance may report an upper bound within it as ``max_deviation``)."""
         return _search(self.pb, self.tolerance, self.pool(), screen)
 
     def at(self, n_control: int, screen: bool = False) -> FitResult:
@@ -418,7 +421,9 @@ class Fitter:
         returned as ``max_deviation`` and the measurement skipped (on the denoising
         benchmark's 28 reductions no screened count had a measured deviation above the
         tolerance); else, when the fit's own samples are already farther than the
-        tolerance from the input, that one-sided distance (a lower bound) is returned."""
+        tolerance from the input, that one-sided distance (a lower bound) is returned, and
+        a measurement that comes within the tolerance stops there (an upper bound within
+        it: the same decision as the full measurement, :func:`_fit_deviation`)."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
@@ -435,7 +440,7 @@ class Fitter:
         if screen:
             curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
             bound = float(pool.span_errors(t, curve).max())
-            dev = bound if bound <= self.tolerance else _fit_deviation(curve, pb, self.tolerance)
+            dev = bound if bound <= self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
             return _result(pb, t, sol[0], self.tolerance, dev)
         return _result(pb, t, sol[0], self.tolerance)
 
@@ -467,7 +472,7 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
         if not bad.any():
             if screen and work == tol:   # every span's sampled residual within tol
                 return _result(pb, knots, P, tol, float(err.max()))
-            last = _result(pb, knots, P, tol)
+            last = _result(pb, knots, P, tol, enough=tol if screen else None)
             if last.within_tolerance or retries >= MAX_RETRIES:
                 return last
             # the measured deviation sees what the samples did not: tighten both, boundedly
@@ -481,9 +486,9 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
         knots = _split(knots, idx, pieces)
 
 
-def _result(pb: _Problem, t, P, tol, dev=None) -> FitResult:
+def _result(pb: _Problem, t, P, tol, dev=None, enough=None) -> FitResult:
     curve = BSplineCurve(t, P, pb.degree, closed=False)
-    dev = _fit_deviation(curve, pb) if dev is None else dev
+    dev = _fit_deviation(curve, pb, enough=enough) if dev is None else dev
     fs = np.concatenate([[0.0], pb.fixed_s, [1.0]])
     fp = np.vstack([pb.ends[:1], pb.fixed_p, pb.ends[1:]])
     order = np.argsort(fs, kind="stable")
