@@ -39,53 +39,54 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     """Non-zero basis functions and derivatives at many parameters.
 
     Returns ``ders`` of shape ``(m, nder + 1, k + 1)``: ``ders[q, d, j]`` is the ``d``-th
-    derivative of basis function ``spans[q] - k + j`` at ``x[q]`` (NURBS Book A2.3).
+    derivative of basis function ``spans[q] - k + j`` at ``x[q]`` (NURBS Book A2.3). The
+    tables are held with the parameters last, so that every step of the recurrence
+    works on contiguous rows.
     """
     x = np.asarray(x, dtype=float)
     m = x.shape[0]
-    ndu = np.zeros((m, k + 1, k + 1))
-    ndu[:, 0, 0] = 1.0
-    left = np.zeros((m, k + 1))
-    right = np.zeros((m, k + 1))
+    ndu = np.zeros((k + 1, k + 1, m))
+    ndu[0, 0] = 1.0
+    left = np.zeros((k + 1, m))
+    right = np.zeros((k + 1, m))
     for j in range(1, k + 1):
-        left[:, j] = x - t[spans + 1 - j]
-        right[:, j] = t[spans + j] - x
+        left[j] = x - t[spans + 1 - j]
+        right[j] = t[spans + j] - x
         saved = np.zeros(m)
         for r in range(j):
-            ndu[:, j, r] = right[:, r + 1] + left[:, j - r]
-            temp = np.divide(ndu[:, r, j - 1], ndu[:, j, r],
-                             out=np.zeros(m), where=ndu[:, j, r] != 0)
-            ndu[:, r, j] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        ndu[:, j, j] = saved
-    ders = np.zeros((m, nder + 1, k + 1))
-    ders[:, 0, :] = ndu[:, :, k]
-    a = np.zeros((m, 2, k + 1))
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = np.divide(ndu[r, j - 1], ndu[j, r], out=np.zeros(m), where=ndu[j, r] != 0)
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    ders = np.zeros((nder + 1, k + 1, m))
+    ders[0] = ndu[:, k]
+    a = np.zeros((2, k + 1, m))
     for r in range(k + 1):
         s1, s2 = 0, 1
-        a[:, 0, :] = 0.0
-        a[:, 0, 0] = 1.0
+        a[0] = 0.0
+        a[0, 0] = 1.0
         for d in range(1, nder + 1):
             dd = np.zeros(m)
             rk, pk = r - d, k - d
             if r >= d:
-                a[:, s2, 0] = _safe_div(a[:, s1, 0], ndu[:, pk + 1, rk])
-                dd = a[:, s2, 0] * ndu[:, rk, pk]
+                a[s2, 0] = _safe_div(a[s1, 0], ndu[pk + 1, rk])
+                dd = a[s2, 0] * ndu[rk, pk]
             j1 = 1 if rk >= -1 else -rk
             j2 = d - 1 if r - 1 <= pk else k - r
             for j in range(j1, j2 + 1):
-                a[:, s2, j] = _safe_div(a[:, s1, j] - a[:, s1, j - 1], ndu[:, pk + 1, rk + j])
-                dd = dd + a[:, s2, j] * ndu[:, rk + j, pk]
+                a[s2, j] = _safe_div(a[s1, j] - a[s1, j - 1], ndu[pk + 1, rk + j])
+                dd = dd + a[s2, j] * ndu[rk + j, pk]
             if r <= pk:
-                a[:, s2, d] = _safe_div(-a[:, s1, d - 1], ndu[:, pk + 1, r])
-                dd = dd + a[:, s2, d] * ndu[:, r, pk]
-            ders[:, d, r] = dd
+                a[s2, d] = _safe_div(-a[s1, d - 1], ndu[pk + 1, r])
+                dd = dd + a[s2, d] * ndu[r, pk]
+            ders[d, r] = dd
             s1, s2 = s2, s1
     fac = float(k)
     for d in range(1, nder + 1):
-        ders[:, d, :] *= fac
+        ders[d] *= fac
         fac *= k - d
-    return ders
+    return np.ascontiguousarray(ders.transpose(2, 0, 1))
 
 
 def _safe_div(a, b):
