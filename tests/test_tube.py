@@ -105,3 +105,32 @@ def test_a_recorded_tube_distance_bounds_every_moved_state():
     # a state with other knots has no bound
     other = BSplineCurve(uniform_clamped_knots(n + 1, 3), np.vstack([P, P[-1] + 1]), 3, closed=False)
     assert known.bound(0, other) is None
+
+
+def test_surely_within_never_says_inside_what_the_distances_put_outside():
+    """:func:`surely_within` decides from every ``stride``-th point: whenever it says
+    inside, the distances of all points are within the limit; it does say so with room
+    to spare (the largest distance, plus a reference spacing and ``stride`` steps
+    between points), and never at a limit below the largest distance."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.quality.tube import distances, reference, spacing, surely_within
+
+    rng = np.random.default_rng(8)
+    n = 30
+    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 5, n)), np.zeros(n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    ref = reference(NurbsData.from_bspline(curve), 2000)
+    said = 0
+    for size in np.geomspace(1e-3, 3.0, 30):
+        moved = curve.with_control(P + size * rng.normal(size=P.shape))
+        u = np.linspace(*moved.domain, 1600)
+        d = distances(moved, ref, u).max()
+        for limit in d * np.array([0.5, 0.999, 1.0, 1.5, 4.0, 50.0]):
+            if surely_within(moved, ref, u, limit):
+                said += 1
+                assert d <= limit
+        assert not surely_within(moved, ref, u, 0.999 * d)
+        step = np.linalg.norm(np.diff(moved(u), axis=0), axis=1).max()
+        assert surely_within(moved, ref, u, d + spacing(ref) + 8 * step)
+    assert said > 30

@@ -16,11 +16,11 @@ from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
-from ..quality.tube import deviation, distances, reference
+from ..quality.tube import distances, reference, surely_within
 from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
-           "StartJob", "Start", "start_curve", "start_degree", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
+           "StartJob", "Start", "start_curve", "start_degree", "length_within", "in_tube", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
 #: fewest control points of a faired cubic (four more per degree above: the sixth-order
 #: energy of a quintic needs the span count to reach its optimum, docs/theory.md; and
@@ -191,7 +191,7 @@ def start_denoised(rec, options: FairOptions, tol: float, fix_points, ref):
             return None
         fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
         if fixed:
-            if deviation(r.curve, ref, m) <= 0.9 * tol:
+            if in_tube(r.curve, ref, m, 0.9 * tol):
                 return r.curve, fixed, max(est.sigma, 1e-300)
             continue
         # a coarser space cannot bend locally into the tube: finer reductions next
@@ -220,6 +220,8 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
+        if surely_within(c, ref, u, 0.9 * tol):
+            return c
         d = distances(c, ref, u)
         if d.max() <= 0.9 * tol:
             return c
@@ -227,7 +229,15 @@ def refined_in_tube(curve, X, m, ref, tol):
         fu = denoise.foot_params(c, X)
         near = np.min(np.abs(fu[:, None] - out[None, :]), axis=1) <= 2.0 * (u[1] - u[0]) * (m / X.shape[0])
         w[near] *= 4.0
-    return curve if deviation(curve, ref, m) <= 0.9 * tol else None
+    return curve if in_tube(curve, ref, m, 0.9 * tol) else None
+
+
+def in_tube(curve, ref, m: int, limit: float) -> bool:
+    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter) to
+    the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
+    decision; a sure bound first, the measurement only when that does not decide)."""
+    u = np.linspace(*curve.domain, m)
+    return surely_within(curve, ref, u, limit) or bool(distances(curve, ref, u).max() <= limit)
 
 
 def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:

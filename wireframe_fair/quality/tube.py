@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from ..curves.bspline import BSplineCurve
 from ..curves.nurbs import NurbsData
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "refine_to_segments", "Tube",
+__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "refine_to_segments", "Tube",
            "TubeBounds", "spacing", "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
@@ -35,6 +35,22 @@ def deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     two neighbouring segments): the in-loop measure of the tolerance tube."""
     u = tube_params(curve) if m is None else np.linspace(*curve.domain, m)
     return float(distances(curve, ref, u).max())
+
+
+def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) -> bool:
+    """True when every distance :func:`distances` gives at ``curve(u)`` is surely at most
+    ``limit``, from the nearest vertices of every ``stride``-th point alone (False: not
+    decided, measure). A computed distance is at most its point's distance to the
+    nearest vertex, which is 1-Lipschitz: at most an anchor's plus the way to it (with a
+    margin far above the round-off of both)."""
+    tree, _ = ref
+    p = curve(u)
+    if not len(p):
+        return False
+    anchor = np.arange(len(p)) // stride
+    d, _ = tree.query(p[::stride])
+    bound = d[anchor] + np.linalg.norm(p - p[anchor * stride], axis=1)
+    return bool(bound.max() * (1.0 + 1e-9) <= limit)
 
 
 def tube_params(curve: BSplineCurve) -> np.ndarray:
