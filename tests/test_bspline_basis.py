@@ -80,3 +80,14 @@ def test_basis_functions_are_the_textbook_recurrence_and_scipys_basis(k, n, nder
         np.put_along_axis(mine, idx, ders[:, d, :], axis=1)
         scale = max(1.0, np.abs(full).max())
         assert np.abs(mine - full).max() <= 1e-9 * scale, d
+
+
+def test_row_norms_are_numpys_norms_bit_for_bit():
+    from wireframe_fair.curves.bspline import row_norms
+
+    rng = np.random.default_rng(4)
+    for c in (1, 2, 3, 4):
+        x = rng.normal(size=(20000, c)) * np.exp(rng.normal(0.0, 20.0, size=(20000, c)))
+        x[5, 0], x[6, -1], x[7], x[8, 0] = np.nan, np.inf, 0.0, -0.0
+        assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1), equal_nan=True)
+    assert row_norms(np.zeros((0, 3))).shape == (0,)

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from ..errors import UsageError
-from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
@@ -66,7 +66,7 @@ class ArcLength:
         xg, wg = gauss_legendre(6)
         h = np.diff(self.grid)
         uq = (self.grid[:-1, None] + h[:, None] * xg).ravel()
-        cell = (np.linalg.norm(g(uq, 1), axis=1).reshape(h.size, -1) * wg).sum(axis=1) * h
+        cell = (row_norms(g(uq, 1)).reshape(h.size, -1) * wg).sum(axis=1) * h
         # one-sided speeds at the cell ends: at a knot of continuity <= C1 the speed may
         # jump (to 0 next to a zero-length span), and one value per node makes S(u)
         # wrong by whole cells next to it
@@ -85,10 +85,10 @@ class ArcLength:
         a, b = self.grid[:-1], self.grid[1:]
         right = find_spans(g.knots, g.degree, g.n_poles, a)
         left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
-        start = np.linalg.norm(derivs_on_span(g, a, right, 1)[1], axis=1)
+        start = row_norms(derivs_on_span(g, a, right, 1)[1])
         end = np.append(start[1:], 0.0)
         own = np.append(left[:-1] != right[1:], True)   # b on a knot, or the last node
-        end[own] = np.linalg.norm(derivs_on_span(g, b[own], left[own], 1)[1], axis=1)
+        end[own] = row_norms(derivs_on_span(g, b[own], left[own], 1)[1])
         return start, end
 
     def s_of_u(self, u) -> np.ndarray:
@@ -146,7 +146,7 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
     for it in range(iterations + 1):
         c, d1, d2 = g.derivatives(u, 2)
         r = c - q
-        best = np.minimum(best, np.linalg.norm(r, axis=1))
+        best = np.minimum(best, row_norms(r))
         if it == iterations or (enough is not None and np.max(best) <= enough):
             break
         f = np.einsum("qc,qc->q", r, d1)
@@ -154,7 +154,7 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
         u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
-            return np.minimum(best, np.linalg.norm(g(u_new) - q, axis=1))
+            return np.minimum(best, row_norms(g(u_new) - q))
         u = u_new
     return best
 

@@ -23,7 +23,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
-           "end_indices", "control_size", "outgoing"]
+           "end_indices", "control_size", "outgoing", "row_norms"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -87,6 +87,17 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         ders[d] *= fac
         fac *= k - d
     return np.ascontiguousarray(ders.transpose(2, 0, 1))
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the rows of an ``(m, c)`` array: the values of
+    ``np.linalg.norm(x, axis=1)`` (the same sum of squares, left to right, and root),
+    from column operations instead of a reduction over the short last axis."""
+    x = np.asarray(x, float)
+    acc = x[:, 0] * x[:, 0]
+    for c in range(1, x.shape[1]):
+        acc = acc + x[:, c] * x[:, c]
+    return np.sqrt(acc)
 
 
 def _safe_div(a, b):
@@ -280,7 +291,7 @@ class BSplineCurve:
     # ----------------------------------------------------------------- geometry
     def speed(self, u) -> np.ndarray:
         """``|x'(u)|``."""
-        return np.linalg.norm(self(u, 1), axis=1)
+        return row_norms(self(u, 1))
 
     def length(self, n_gauss: int | None = None) -> float:
         """Arc length by Gauss quadrature on every knot span."""

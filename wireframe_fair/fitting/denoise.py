@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..curves.bspline import BSplineCurve, uniform_clamped_knots
+from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
@@ -88,7 +88,7 @@ def wiggles(g: NurbsData) -> float:
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0
-    L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    L = float(np.sum(row_norms(np.diff(pts, axis=0))))
     delta = 1e-2 * float(np.median(k)) + 1e-3 / max(L, 1e-300)
     return M.count_extrema(k, delta, cyclic=False) / g.n_poles
 
@@ -129,7 +129,7 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     X = samples(g)
     N = X.shape[0]
     n = n_control or int(min(N // 2, max(100, N // 10)))
-    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+    d = np.r_[0.0, np.cumsum(row_norms(np.diff(X, axis=0)))]
     u = d / d[-1]
     curve = BSplineCurve(uniform_clamped_knots(n, 3), np.zeros((n, 3)), 3, closed=False)
     B = curve.basis_matrix(u).tocsc()

@@ -28,7 +28,7 @@ import scipy.sparse.linalg as spla
 
 from ..curves.arclength import (ArcLength, UnitSpeed, derivs_on_span, deviation,
                                 one_sided_deviation, project_points)
-from ..curves.bspline import BSplineCurve, find_spans
+from ..curves.bspline import BSplineCurve, find_spans, row_norms
 from ..curves.nurbs import NurbsData
 from ..errors import FairingFailed, UsageError
 from ..model.wireframe import Wireframe
@@ -340,7 +340,7 @@ class _Pool:
         """Max parameter-matched residual (model units) per span of ``knots``: an upper
         bound of the distance at the samples."""
         br = np.unique(knots)
-        res = np.linalg.norm(curve(self.s) - (self.X * self.pb.scale + self.pb.center), axis=1)
+        res = row_norms(curve(self.s) - (self.X * self.pb.scale + self.pb.center))
         idx = np.clip(np.searchsorted(br, self.s, side="right") - 1, 0, br.size - 2)
         err = np.zeros(br.size - 1)
         np.maximum.at(err, idx, res)

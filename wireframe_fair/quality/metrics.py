@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, gauss_legendre, span_breaks, span_pieces, span_quadrature
+from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 
@@ -128,9 +128,9 @@ class _Local:
 def _local(curve, u) -> _Local:
     """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``."""
     _, d1, d2, d3 = derivatives3(curve, u)
-    sp = np.linalg.norm(d1, axis=1)
+    sp = row_norms(d1)
     c = np.cross(d1, d2)
-    cn = np.linalg.norm(c, axis=1)
+    cn = row_norms(c)
     cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -158,9 +158,9 @@ def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _curvature(d1, d2) -> np.ndarray:
-    sp = np.linalg.norm(d1, axis=1)
+    sp = row_norms(d1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.linalg.norm(np.cross(d1, d2), axis=1) / sp**3
+        k = row_norms(np.cross(d1, d2)) / sp**3
     k[sp == 0] = np.nan
     return k
 
@@ -325,7 +325,7 @@ def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> f
     if subdivide is None:
         return _integrals(curve, n_gauss, subdivide)[0]
     u, w = quadrature(curve, N_GAUSS if n_gauss is None else int(n_gauss), subdivide)
-    return float(np.sum(w * np.linalg.norm(derivatives3(curve, u, 1)[1], axis=1)))
+    return float(np.sum(w * row_norms(curve(u, 1))))
 
 
 def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:

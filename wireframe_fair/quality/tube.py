@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "refine_to_segments", "Tube",
@@ -49,7 +49,7 @@ def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) ->
         return False
     anchor = np.arange(len(p)) // stride
     d, _ = tree.query(p[::stride])
-    bound = d[anchor] + np.linalg.norm(p - p[anchor * stride], axis=1)
+    bound = d[anchor] + row_norms(p - p[anchor * stride])
     return bool(bound.max() * (1.0 + 1e-9) <= limit)
 
 
@@ -76,7 +76,7 @@ def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
         ss = np.einsum("qc,qc->q", seg, seg)
         s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
                               out=np.zeros_like(ss), where=ss > 0), 0, 1)
-        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+        best = np.minimum(best, row_norms(p - pts[i] - s[:, None] * seg))
     return best
 
 
