@@ -91,3 +91,14 @@ def test_row_norms_are_numpys_norms_bit_for_bit():
         x[5, 0], x[6, -1], x[7], x[8, 0] = np.nan, np.inf, 0.0, -0.0
         assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1), equal_nan=True)
     assert row_norms(np.zeros((0, 3))).shape == (0,)
+
+
+def test_gauss_legendre_is_made_once_read_only_and_exact():
+    from wireframe_fair.curves.bspline import gauss_legendre
+
+    for n in (1, 6, 8, 13):
+        x, w = gauss_legendre(n)
+        X, W = np.polynomial.legendre.leggauss(n)
+        assert np.array_equal(x, 0.5 * (X + 1.0)) and np.array_equal(w, 0.5 * W)
+        assert gauss_legendre(n)[0] is x and not x.flags.writeable and not w.flags.writeable
+        assert abs(np.sum(w * x ** (2 * n - 1)) - 1.0 / (2 * n)) < 1e-14   # exact to degree 2n - 1

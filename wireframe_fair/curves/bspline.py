@@ -16,6 +16,8 @@ for many parameters at once.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import BSpline as _BSpline
@@ -104,10 +106,16 @@ def _safe_div(a, b):
     return np.divide(a, b, out=np.zeros_like(a), where=b != 0)
 
 
+@functools.lru_cache(maxsize=None)
 def gauss_legendre(n: int):
-    """Gauss-Legendre nodes and weights on ``[0, 1]``."""
+    """Gauss-Legendre nodes and weights on ``[0, 1]`` (read-only, made once per ``n``:
+    numpy solves an eigenproblem for them, and every length, arc-length table and
+    quadrature asks again)."""
     x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 # --------------------------------------------------------------------------- quadrature
