@@ -57,7 +57,7 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         saved = np.zeros(m)
         for r in range(j):
             ndu[j, r] = right[r + 1] + left[j - r]
-            temp = np.divide(ndu[r, j - 1], ndu[j, r], out=np.zeros(m), where=ndu[j, r] != 0)
+            temp = _safe_div(ndu[r, j - 1], ndu[j, r])
             ndu[r, j] = saved + right[r + 1] * temp
             saved = left[j - r] * temp
         ndu[j, j] = saved
@@ -103,7 +103,14 @@ def row_norms(x: np.ndarray) -> np.ndarray:
 
 
 def _safe_div(a, b):
-    return np.divide(a, b, out=np.zeros_like(a), where=b != 0)
+    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: the
+    masked form is several times slower)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = a / b
+    zero = b == 0
+    if zero.any():
+        q[zero] = 0.0
+    return q
 
 
 @functools.lru_cache(maxsize=None)
