@@ -54,15 +54,19 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     for j in range(1, k + 1):
         left[j] = x - t[spans + 1 - j]
         right[j] = t[spans + j] - x
-        saved = np.zeros(m)
-        for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]
-            temp = _safe_div(ndu[r, j - 1], ndu[j, r])
-            ndu[r, j] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
+        # A2.2's inner loop over r at once: its divisions do not depend on the running
+        # sum, which is then the products shifted by one (the same operations)
+        R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
+        ndu[j, :j] = R + L
+        temp = _safe_div(ndu[:j, j - 1], ndu[j, :j])
+        saved = np.zeros((j + 1, m))
+        saved[1:] = L * temp
+        ndu[:j, j] = saved[:j] + R * temp
+        ndu[j, j] = saved[j]
     ders = np.zeros((nder + 1, k + 1, m))
     ders[0] = ndu[:, k]
+    if nder == 0:
+        return np.ascontiguousarray(ders.transpose(2, 0, 1))
     a = np.zeros((2, k + 1, m))
     for r in range(k + 1):
         s1, s2 = 0, 1
