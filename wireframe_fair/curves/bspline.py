@@ -67,6 +67,17 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     ders[0] = ndu[:, k]
     if nder == 0:
         return np.ascontiguousarray(ders.transpose(2, 0, 1))
+    if nder == 1:
+        # A2.3 at d = 1 for every r at once (its a-table is e_0, no inner j loop):
+        # r >= 1 adds ndu[r-1, k-1] / ndu[k, r-1], r <= k-1 adds -ndu[r, k-1] / ndu[k, r]
+        ones = np.ones((k, m))
+        up = _safe_div(ones, ndu[k, :k]) * ndu[:k, k - 1]
+        down = _safe_div(-ones, ndu[k, :k]) * ndu[:k, k - 1]
+        ders[1, 0] = np.zeros(m) + down[0]
+        ders[1, 1:k] = up[:k - 1] + down[1:k]
+        ders[1, k] = up[k - 1]
+        ders[1] *= float(k)
+        return np.ascontiguousarray(ders.transpose(2, 0, 1))
     a = np.zeros((2, k + 1, m))
     for r in range(k + 1):
         s1, s2 = 0, 1
