@@ -118,8 +118,8 @@ def row_norms(x: np.ndarray) -> np.ndarray:
 
 
 def _safe_div(a, b):
-    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: the
-    masked form is several times slower)."""
+    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: a
+    ``where`` mask makes numpy run its slower masked loop)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         q = a / b
     zero = b == 0
