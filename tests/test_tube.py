@@ -134,3 +134,22 @@ def test_surely_within_never_says_inside_what_the_distances_put_outside():
         step = np.linalg.norm(np.diff(moved(u), axis=0), axis=1).max()
         assert surely_within(moved, ref, u, d + spacing(ref) + 8 * step)
     assert said > 30
+
+
+def test_in_tube_is_the_deviation_decision():
+    """:func:`.starting.in_tube` (a sure bound first) decides as the measured deviation."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.pipeline.starting import in_tube
+    from wireframe_fair.quality.tube import deviation, reference
+
+    rng = np.random.default_rng(9)
+    n = 25
+    P = np.c_[np.linspace(0, 50, n), 5 * np.cos(np.linspace(0, 4, n)), np.linspace(0, 3, n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    ref = reference(NurbsData.from_bspline(curve), 3000)
+    for size in (1e-3, 0.05, 0.5):
+        moved = curve.with_control(P + size * rng.normal(size=P.shape))
+        d = deviation(moved, ref, 800)
+        for limit in d * np.array([0.9, 1.0, 1.1, 10.0]) + np.array([0, 0, 0, 1.0]):
+            assert in_tube(moved, ref, 800, limit) == (d <= limit)
