@@ -8,7 +8,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from ..errors import UsageError
-from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre
+from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
@@ -66,7 +66,7 @@ class ArcLength:
         xg, wg = gauss_legendre(6)
         h = np.diff(self.grid)
         uq = (self.grid[:-1, None] + h[:, None] * xg).ravel()
-        cell = (np.linalg.norm(g(uq, 1), axis=1).reshape(h.size, -1) * wg).sum(axis=1) * h
+        cell = (row_norms(g(uq, 1)).reshape(h.size, -1) * wg).sum(axis=1) * h
         # one-sided speeds at the cell ends: at a knot of continuity <= C1 the speed may
         # jump (to 0 next to a zero-length span), and one value per node makes S(u)
         # wrong by whole cells next to it
@@ -85,10 +85,10 @@ class ArcLength:
         a, b = self.grid[:-1], self.grid[1:]
         right = find_spans(g.knots, g.degree, g.n_poles, a)
         left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
-        start = np.linalg.norm(derivs_on_span(g, a, right, 1)[1], axis=1)
+        start = row_norms(derivs_on_span(g, a, right, 1)[1])
         end = np.append(start[1:], 0.0)
         own = np.append(left[:-1] != right[1:], True)   # b on a knot, or the last node
-        end[own] = np.linalg.norm(derivs_on_span(g, b[own], left[own], 1)[1], axis=1)
+        end[own] = row_norms(derivs_on_span(g, b[own], left[own], 1)[1])
         return start, end
 
     def s_of_u(self, u) -> np.ndarray:
@@ -134,34 +134,39 @@ def span_samples(g: NurbsData, per_span: int, minimum: int) -> np.ndarray:
     return np.append((br[:-1, None] + np.diff(br)[:, None] * frac).ravel(), br[-1])
 
 
-def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int) -> np.ndarray:
+def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
+                     enough: float | None = None) -> np.ndarray:
     """Distances from points ``q`` to ``g`` by Newton on ``(C(u) - q) . C'(u) = 0``
-    from ``u0``; the smallest distance over all iterates (an upper bound)."""
+    from ``u0``; the smallest distance over all iterates (an upper bound). With
+    ``enough``, the iterations stop once every distance is within it: the largest is then
+    above the full result but says the same (within ``enough`` or not)."""
     a, b = g.domain
     u = u0.copy()
     best = np.full(q.shape[0], np.inf)
     for it in range(iterations + 1):
         c, d1, d2 = g.derivatives(u, 2)
         r = c - q
-        best = np.minimum(best, np.linalg.norm(r, axis=1))
-        if it == iterations:
+        best = np.minimum(best, row_norms(r))
+        if it == iterations or (enough is not None and np.max(best) <= enough):
             break
         f = np.einsum("qc,qc->q", r, d1)
         fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
         fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
         u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
-            return np.minimum(best, np.linalg.norm(g(u_new) - q, axis=1))
+            return np.minimum(best, row_norms(g(u_new) - q))
         u = u_new
     return best
 
 
 def one_sided_deviation(a: NurbsData, b: NurbsData, la: ArcLength, lb: ArcLength,
-               per_span: int, minimum: int, iterations: int) -> float:
+               per_span: int, minimum: int, iterations: int, enough: float | None = None) -> float:
+    """Largest distance of samples of ``a`` to ``b`` (see :func:`deviation`); ``enough``
+    as in :func:`newton_distances`."""
     u = span_samples(a, per_span, minimum)
     frac = la.s_of_u(u) / max(la.length, 1e-300)
     u0 = lb.u_of_s(frac * lb.length)  # the Hermite inverse: a start that slow ends need
-    return float(np.max(newton_distances(b, a(u), u0, iterations)))
+    return float(np.max(newton_distances(b, a(u), u0, iterations, enough)))
 
 
 def deviation(a, b, *, per_span: int = 20, minimum: int = 200, iterations: int = 5) -> float:

@@ -16,6 +16,8 @@ for many parameters at once.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import BSpline as _BSpline
@@ -23,7 +25,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
-           "end_indices", "control_size", "outgoing"]
+           "end_indices", "control_size", "outgoing", "row_norms"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -39,63 +41,103 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     """Non-zero basis functions and derivatives at many parameters.
 
     Returns ``ders`` of shape ``(m, nder + 1, k + 1)``: ``ders[q, d, j]`` is the ``d``-th
-    derivative of basis function ``spans[q] - k + j`` at ``x[q]`` (NURBS Book A2.3).
+    derivative of basis function ``spans[q] - k + j`` at ``x[q]`` (NURBS Book A2.3). The
+    tables are held with the parameters last, so that every step of the recurrence
+    works on contiguous rows.
     """
     x = np.asarray(x, dtype=float)
     m = x.shape[0]
-    ndu = np.zeros((m, k + 1, k + 1))
-    ndu[:, 0, 0] = 1.0
-    left = np.zeros((m, k + 1))
-    right = np.zeros((m, k + 1))
+    ndu = np.zeros((k + 1, k + 1, m))
+    ndu[0, 0] = 1.0
+    left = np.zeros((k + 1, m))
+    right = np.zeros((k + 1, m))
     for j in range(1, k + 1):
-        left[:, j] = x - t[spans + 1 - j]
-        right[:, j] = t[spans + j] - x
-        saved = np.zeros(m)
-        for r in range(j):
-            ndu[:, j, r] = right[:, r + 1] + left[:, j - r]
-            temp = np.divide(ndu[:, r, j - 1], ndu[:, j, r],
-                             out=np.zeros(m), where=ndu[:, j, r] != 0)
-            ndu[:, r, j] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        ndu[:, j, j] = saved
-    ders = np.zeros((m, nder + 1, k + 1))
-    ders[:, 0, :] = ndu[:, :, k]
-    a = np.zeros((m, 2, k + 1))
+        left[j] = x - t[spans + 1 - j]
+        right[j] = t[spans + j] - x
+        # A2.2's inner loop over r at once: its divisions do not depend on the running
+        # sum, which is then the products shifted by one (the same operations)
+        R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
+        ndu[j, :j] = R + L
+        temp = _safe_div(ndu[:j, j - 1], ndu[j, :j])
+        saved = np.zeros((j + 1, m))
+        saved[1:] = L * temp
+        ndu[:j, j] = saved[:j] + R * temp
+        ndu[j, j] = saved[j]
+    ders = np.zeros((nder + 1, k + 1, m))
+    ders[0] = ndu[:, k]
+    if nder == 0:
+        return np.ascontiguousarray(ders.transpose(2, 0, 1))
+    if nder == 1:
+        # A2.3 at d = 1 for every r at once (its a-table is e_0, no inner j loop):
+        # r >= 1 adds ndu[r-1, k-1] / ndu[k, r-1], r <= k-1 adds -ndu[r, k-1] / ndu[k, r]
+        ones = np.ones((k, m))
+        up = _safe_div(ones, ndu[k, :k]) * ndu[:k, k - 1]
+        down = _safe_div(-ones, ndu[k, :k]) * ndu[:k, k - 1]
+        ders[1, 0] = np.zeros(m) + down[0]
+        ders[1, 1:k] = up[:k - 1] + down[1:k]
+        ders[1, k] = up[k - 1]
+        ders[1] *= float(k)
+        return np.ascontiguousarray(ders.transpose(2, 0, 1))
+    a = np.zeros((2, k + 1, m))
     for r in range(k + 1):
         s1, s2 = 0, 1
-        a[:, 0, :] = 0.0
-        a[:, 0, 0] = 1.0
+        a[0] = 0.0
+        a[0, 0] = 1.0
         for d in range(1, nder + 1):
             dd = np.zeros(m)
             rk, pk = r - d, k - d
             if r >= d:
-                a[:, s2, 0] = _safe_div(a[:, s1, 0], ndu[:, pk + 1, rk])
-                dd = a[:, s2, 0] * ndu[:, rk, pk]
+                a[s2, 0] = _safe_div(a[s1, 0], ndu[pk + 1, rk])
+                dd = a[s2, 0] * ndu[rk, pk]
             j1 = 1 if rk >= -1 else -rk
             j2 = d - 1 if r - 1 <= pk else k - r
             for j in range(j1, j2 + 1):
-                a[:, s2, j] = _safe_div(a[:, s1, j] - a[:, s1, j - 1], ndu[:, pk + 1, rk + j])
-                dd = dd + a[:, s2, j] * ndu[:, rk + j, pk]
+                a[s2, j] = _safe_div(a[s1, j] - a[s1, j - 1], ndu[pk + 1, rk + j])
+                dd = dd + a[s2, j] * ndu[rk + j, pk]
             if r <= pk:
-                a[:, s2, d] = _safe_div(-a[:, s1, d - 1], ndu[:, pk + 1, r])
-                dd = dd + a[:, s2, d] * ndu[:, r, pk]
-            ders[:, d, r] = dd
+                a[s2, d] = _safe_div(-a[s1, d - 1], ndu[pk + 1, r])
+                dd = dd + a[s2, d] * ndu[r, pk]
+            ders[d, r] = dd
             s1, s2 = s2, s1
     fac = float(k)
     for d in range(1, nder + 1):
-        ders[:, d, :] *= fac
+        ders[d] *= fac
         fac *= k - d
-    return ders
+    return np.ascontiguousarray(ders.transpose(2, 0, 1))
+
+
+def row_norms(x: np.ndarray) -> np.ndarray:
+    """Euclidean norms of the rows of an ``(m, c)`` array: the values of
+    ``np.linalg.norm(x, axis=1)`` (the same sum of squares, left to right, and root),
+    from column operations instead of a reduction over the short last axis."""
+    x = np.asarray(x, float)
+    acc = x[:, 0] * x[:, 0]
+    for c in range(1, x.shape[1]):
+        acc = acc + x[:, c] * x[:, c]
+    return np.sqrt(acc)
 
 
 def _safe_div(a, b):
-    return np.divide(a, b, out=np.zeros_like(a), where=b != 0)
+    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: a
+    ``where`` mask makes numpy run its slower masked loop)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = a / b
+    zero = b == 0
+    if zero.any():
+        q[zero] = 0.0
+    return q
 
 
+@functools.lru_cache(maxsize=None)
 def gauss_legendre(n: int):
-    """Gauss-Legendre nodes and weights on ``[0, 1]``."""
+    """Gauss-Legendre nodes and weights on ``[0, 1]`` (read-only, made once per ``n``:
+    numpy solves an eigenproblem for them, and every length, arc-length table and
+    quadrature asks again)."""
     x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1.0), 0.5 * w
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 # --------------------------------------------------------------------------- quadrature
@@ -279,7 +321,7 @@ class BSplineCurve:
     # ----------------------------------------------------------------- geometry
     def speed(self, u) -> np.ndarray:
         """``|x'(u)|``."""
-        return np.linalg.norm(self(u, 1), axis=1)
+        return row_norms(self(u, 1))
 
     def length(self, n_gauss: int | None = None) -> float:
         """Arc length by Gauss quadrature on every knot span."""

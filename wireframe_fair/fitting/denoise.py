@@ -49,11 +49,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..curves.bspline import BSplineCurve, uniform_clamped_knots
+from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine"]
+__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
+           "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
@@ -83,12 +84,11 @@ def wiggles(g: NurbsData) -> float:
     median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
     from ..quality import metrics as M
 
-    u = M.extrema_params(g)
-    pts, k = g(u), M.curvature(g, u)
+    pts, k = M.points_and_curvature(g, M.extrema_params(g))
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0
-    L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    L = float(np.sum(row_norms(np.diff(pts, axis=0))))
     delta = 1e-2 * float(np.median(k)) + 1e-3 / max(L, 1e-300)
     return M.count_extrema(k, delta, cyclic=False) / g.n_poles
 
@@ -129,7 +129,7 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     X = samples(g)
     N = X.shape[0]
     n = n_control or int(min(N // 2, max(100, N // 10)))
-    d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+    d = np.r_[0.0, np.cumsum(row_norms(np.diff(X, axis=0)))]
     u = d / d[-1]
     curve = BSplineCurve(uniform_clamped_knots(n, 3), np.zeros((n, 3)), 3, closed=False)
     B = curve.basis_matrix(u).tocsc()
@@ -189,24 +189,34 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     return best
 
 
-def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None) -> BSplineCurve:
+def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
+           params: np.ndarray | None = None) -> BSplineCurve:
     """Step 4 of the module doc: least squares of the samples ``X`` (optionally
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
-    parameters at the samples' foot points on the current curve, ``rounds`` times."""
-    a, b = curve.domain
-    for _ in range(rounds):
-        u = foot_params(curve, X)
-        for _ in range(4):  # Newton on (x(u) - X) . x'(u) = 0
-            x, d1, d2 = curve.derivatives(u, 2)
-            r = x - X
-            f = np.einsum("ij,ij->i", r, d1)
-            fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-            u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+    parameters at the samples' foot points on the current curve (:func:`sample_params`),
+    ``rounds`` times. ``params``: those of the first round, when already known (they do
+    not depend on the weights: a caller reweighting the same start computes them once)."""
+    for i in range(rounds):
+        u = params if i == 0 and params is not None else sample_params(curve, X)
         P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
         if P is None:
             return curve
         curve = curve.with_control(P)
     return curve
+
+
+def sample_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
+    """Parameters of the foot points of the samples ``X`` on ``curve``: the nearest of
+    :func:`foot_params`, then four Newton steps on ``(x(u) - X) . x'(u) = 0``."""
+    a, b = curve.domain
+    u = foot_params(curve, X)
+    for _ in range(4):
+        x, d1, d2 = curve.derivatives(u, 2)
+        r = x - X
+        f = np.einsum("ij,ij->i", r, d1)
+        fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+        u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+    return u
 
 
 def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:

@@ -16,11 +16,11 @@ from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
-from ..quality.tube import deviation, distances, reference
+from ..quality.tube import distances, reference, surely_within
 from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
-           "StartJob", "Start", "start_curve", "start_degree", "length_within", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
+           "StartJob", "Start", "start_curve", "start_degree", "length_within", "in_tube", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
 #: fewest control points of a faired cubic (four more per degree above: the sixth-order
 #: energy of a quintic needs the span count to reach its optimum, docs/theory.md; and
@@ -191,7 +191,7 @@ def start_denoised(rec, options: FairOptions, tol: float, fix_points, ref):
             return None
         fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
         if fixed:
-            if deviation(r.curve, ref, m) <= 0.9 * tol:
+            if in_tube(r.curve, ref, m, 0.9 * tol):
                 return r.curve, fixed, max(est.sigma, 1e-300)
             continue
         # a coarser space cannot bend locally into the tube: finer reductions next
@@ -214,11 +214,14 @@ def refined_in_tube(curve, X, m, ref, tol):
     is not used; else the unrefined curve if it is inside, else ``None``."""
     w = np.ones(X.shape[0])
     L0 = curve.length()
+    u0 = denoise.sample_params(curve, X)   # the first round's: the same for every weighting
     for _ in range(TUBE_REWEIGHTS + 1):
-        c = denoise.refine(curve, X, weights=w)
+        c = denoise.refine(curve, X, weights=w, params=u0)
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
+        if surely_within(c, ref, u, 0.9 * tol):
+            return c
         d = distances(c, ref, u)
         if d.max() <= 0.9 * tol:
             return c
@@ -226,7 +229,15 @@ def refined_in_tube(curve, X, m, ref, tol):
         fu = denoise.foot_params(c, X)
         near = np.min(np.abs(fu[:, None] - out[None, :]), axis=1) <= 2.0 * (u[1] - u[0]) * (m / X.shape[0])
         w[near] *= 4.0
-    return curve if deviation(curve, ref, m) <= 0.9 * tol else None
+    return curve if in_tube(curve, ref, m, 0.9 * tol) else None
+
+
+def in_tube(curve, ref, m: int, limit: float) -> bool:
+    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter) to
+    the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
+    decision; a sure bound first, the measurement only when that does not decide)."""
+    u = np.linspace(*curve.domain, m)
+    return surely_within(curve, ref, u, limit) or bool(distances(curve, ref, u).max() <= limit)
 
 
 def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, gauss_legendre, span_breaks, span_pieces, span_quadrature
+from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 
@@ -51,7 +51,7 @@ __all__ = [
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
     "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "project", "quadrature", "curvature_jumps", "cumulative_length",
-    "extrema_params", "integrals", "is_less_fair",
+    "extrema_params", "integrals", "is_less_fair", "points_and_curvature",
 ]
 
 #: Gauss points per quadrature piece.
@@ -128,9 +128,9 @@ class _Local:
 def _local(curve, u) -> _Local:
     """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``."""
     _, d1, d2, d3 = derivatives3(curve, u)
-    sp = np.linalg.norm(d1, axis=1)
+    sp = row_norms(d1)
     c = np.cross(d1, d2)
-    cn = np.linalg.norm(c, axis=1)
+    cn = row_norms(c)
     cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -150,10 +150,17 @@ def curvature(curve, u) -> np.ndarray:
     return _curvature(d1, d2)
 
 
+def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
+    same values as ``curve(u)`` and :func:`curvature`."""
+    x, d1, d2 = derivatives3(curve, u, 2)
+    return x, _curvature(d1, d2)
+
+
 def _curvature(d1, d2) -> np.ndarray:
-    sp = np.linalg.norm(d1, axis=1)
+    sp = row_norms(d1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = np.linalg.norm(np.cross(d1, d2), axis=1) / sp**3
+        k = row_norms(np.cross(d1, d2)) / sp**3
     k[sp == 0] = np.nan
     return k
 
@@ -328,9 +335,14 @@ def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = Non
 
 
 def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
-    """Arc length ``int |x'| du`` (quadrature of the module docstring)."""
+    """Arc length ``int |x'| du`` (quadrature of the module docstring); with a fixed rule
+    (``subdivide`` given) from the first derivative alone, the same sum as
+    :func:`curve_metrics`' length."""
     _check_curve(curve)
-    return _integrals(curve, n_gauss, subdivide)[0]
+    if subdivide is None:
+        return _integrals(curve, n_gauss, subdivide)[0]
+    u, w = quadrature(curve, N_GAUSS if n_gauss is None else int(n_gauss), subdivide)
+    return float(np.sum(w * row_norms(curve(u, 1))))
 
 
 def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
@@ -427,8 +439,7 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     Samples where ``k`` is undefined (``x' = 0``) are left out.
     """
     _check_curve(curve)
-    x, d1, d2 = derivatives3(curve, extrema_params(curve, per_span), 2)
-    k = _curvature(d1, d2)
+    x, k = points_and_curvature(curve, extrema_params(curve, per_span))
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
         x, k = x[np.isfinite(k)], k[np.isfinite(k)]
     if k.size < 3:

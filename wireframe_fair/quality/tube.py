@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "refine_to_segments", "Tube",
+__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "refine_to_segments", "Tube",
            "TubeBounds", "spacing", "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
@@ -37,6 +37,22 @@ def deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
     return float(distances(curve, ref, u).max())
 
 
+def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) -> bool:
+    """True when every distance :func:`distances` gives at ``curve(u)`` is surely at most
+    ``limit``, from the nearest vertices of every ``stride``-th point alone (False: not
+    decided, measure). A computed distance is at most its point's distance to the
+    nearest vertex, which is 1-Lipschitz: at most an anchor's plus the way to it (with a
+    margin far above the round-off of both)."""
+    tree, _ = ref
+    p = curve(u)
+    if not len(p):
+        return False
+    anchor = np.arange(len(p)) // stride
+    d, _ = tree.query(p[::stride])
+    bound = d[anchor] + row_norms(p - p[anchor * stride])
+    return bool(bound.max() * (1.0 + 1e-9) <= limit)
+
+
 def tube_params(curve: BSplineCurve) -> np.ndarray:
     """Parameters where the flow checks a curve's tube: at least 200, 6 per control point."""
     return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
@@ -60,7 +76,7 @@ def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
         ss = np.einsum("qc,qc->q", seg, seg)
         s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
                               out=np.zeros_like(ss), where=ss > 0), 0, 1)
-        best = np.minimum(best, np.linalg.norm(p - pts[i] - s[:, None] * seg, axis=1))
+        best = np.minimum(best, row_norms(p - pts[i] - s[:, None] * seg))
     return best
 
 
