@@ -189,12 +189,13 @@ def curve_errors(result, clean, sigma: float, samples: int = 2000) -> dict:
     relative length error; ``extrema``: curvature extrema of result minus clean;
     ``end``: worst end-point distance / sigma; ``tangent``: worst end-tangent angle (deg).
     """
+    from wireframe_fair.quality import distance as D
     from wireframe_fair.quality import metrics as M
 
     pr = result(M.arc_length_params(result, samples)[0])
     pc = clean(M.arc_length_params(clean, samples)[0])
-    d = M.project(pr, clean)
-    back = M.project(pc, result)
+    d = D.project(pr, clean)
+    back = D.project(pc, result)
     ends = [_ends(result), _ends(clean)]
     return {"rms": float(np.sqrt(np.mean(d ** 2))) / sigma,
             "max": max(float(d.max()), float(back.max())) / sigma,

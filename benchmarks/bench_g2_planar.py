@@ -44,6 +44,7 @@ from _peers import ROOT, command_line, loadavg, md_table, update_section
 
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 HEADING = "## G2 against OCCT's minimal variation"
@@ -157,7 +158,7 @@ def measure(curve, case) -> dict:
             "jump": [M.curvature_jumps(_kvec(a0, s0), _kvec(curve, u0))[0],
                      M.curvature_jumps(_kvec(curve, u1), _kvec(a2, s1))[0]],
             "length": M.length(curve) / case["length"] - 1.0, "poles": curve.n_poles, "degree": curve.degree,
-            "dev": M.max_deviation(curve, case["free"])}
+            "dev": D.max_deviation(curve, case["free"])}
 
 
 # --------------------------------------------------------------------------- ours

@@ -15,6 +15,7 @@ from wireframe_fair.fitting import denoise
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline.fair_file import fair_file
 from wireframe_fair.pipeline.options import FairOptions
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality.acceptance import measure, violations
 from wireframe_fair.step import read_step, write_step
@@ -40,7 +41,7 @@ def _noisy(clean, n, sigma, seed, taper=0.0):
 
 def _rms(curve, clean) -> float:
     pts = curve(M.arc_length_params(curve, 2000)[0])
-    return float(np.sqrt(np.mean(M.project(pts, clean) ** 2)))
+    return float(np.sqrt(np.mean(D.project(pts, clean) ** 2)))
 
 
 # --------------------------------------------------------------------------- detection

@@ -12,6 +12,7 @@ from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.errors import UsageError
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline.options import FairOptions
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -71,7 +72,7 @@ def test_a_faired_end_takes_a_kept_lines_zero_and_a_kept_arcs_curvature():
             assert j.g2_jump_in > 1e-2
     for i in (0, 2):  # the line and the arc are kept exactly
         assert np.array_equal(res.wireframe.curves[i].geometry.poles, wf.curves[i].geometry.poles)
-    assert M.max_deviation(out, free_in) <= 0.5
+    assert D.max_deviation(out, free_in) <= 0.5
 
 
 def test_car_body_with_g2_is_measured_g2_on_the_written_file(tmp_path):

@@ -10,6 +10,7 @@ from scipy.integrate import quad
 
 from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.curves.nurbs import NurbsData
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 
@@ -211,21 +212,21 @@ def test_signed_curvature_of_plane_s_curve_changes_sign():
 
 
 def test_max_deviation_of_concentric_and_shifted_curves():
-    assert M.max_deviation(ellipse(2.1, 2.1), ellipse(2.0, 2.0)) == pytest.approx(0.1, rel=1e-10)
-    assert M.max_deviation(ellipse(2.0, 2.0, z=0.03), ellipse(2.0, 2.0)) == pytest.approx(0.03, rel=1e-10)
+    assert D.max_deviation(ellipse(2.1, 2.1), ellipse(2.0, 2.0)) == pytest.approx(0.1, rel=1e-10)
+    assert D.max_deviation(ellipse(2.0, 2.0, z=0.03), ellipse(2.0, 2.0)) == pytest.approx(0.03, rel=1e-10)
     c = random_curve(100, seed=2)
     moved = c.with_control(c.control + [0.0, 0.0, 0.01])
     # the shifted copy is no farther than the shift, and as far where the tangent is horizontal
-    d = M.max_deviation(moved, c)
+    d = D.max_deviation(moved, c)
     assert 0.0099 < d <= 0.01 * (1 + 1e-9)
-    assert M.max_deviation(c, c) < 1e-12
+    assert D.max_deviation(c, c) < 1e-12
 
 
 def test_max_deviation_projects_onto_the_ends_of_open_curves():
     short = NurbsData(1, [0, 0, 1, 1], [[0, 0, 0], [1, 0, 0]])
     longer = NurbsData(1, [0, 0, 1, 1], [[-1, 0, 0], [3, 0, 0]])
-    assert M.max_deviation(longer, short) == pytest.approx(2.0, rel=1e-12)
-    assert M.max_deviation(short, longer) < 1e-14
+    assert D.max_deviation(longer, short) == pytest.approx(2.0, rel=1e-12)
+    assert D.max_deviation(short, longer) < 1e-14
 
 
 @pytest.mark.parametrize("theta", [1e-12, 1e-9, 1e-3, 1.0, np.pi / 2, np.pi - 1e-9])
@@ -261,7 +262,7 @@ def test_metrics_of_a_100_pole_curve_take_milliseconds():
     for _ in range(5):  # CPU time: the suite runs in parallel on a shared machine
         t0 = time.process_time()
         M.curve_metrics(c)
-        M.max_deviation(other, c)
+        D.max_deviation(other, c)
         times.append(time.process_time() - t0)
     assert min(times) < 0.15  # measured ~15 ms CPU
 
@@ -330,7 +331,7 @@ def test_length_and_curvature_agree_with_occt_on_real_step_curves():
             occ.append(props.Curvature())
         k = M.curvature(nd, u)
         assert np.allclose(k, occ, rtol=1e-8, atol=1e-10 / L)
-        assert M.max_deviation(nd, nd) < 1e-9 * L
+        assert D.max_deviation(nd, nd) < 1e-9 * L
     assert rational > 0
 
 

@@ -15,6 +15,7 @@ from matplotlib.image import imread
 from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.report import record as R
 from wireframe_fair.report.html import format_value, render_html, summary_checks, write_html
@@ -44,7 +45,7 @@ def build_inputs():
         before, after = noisy_pair(t0, t1, seed=i)
         curves.append(dict(name=name, kind="bspline", entity_id=100 + i,
                            before=NurbsData.from_bspline(before), after=after,
-                           deviation=M.max_deviation(after, before),
+                           deviation=D.max_deviation(after, before),
                            fixed_point_error=1e-13 * (i + 1), control_points=after.n_control,
                            faired=True))
         ends.append((before, after))

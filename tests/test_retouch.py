@@ -16,6 +16,7 @@ from wireframe_fair.curves.nurbs import NurbsData, basis_matrices, insert_knots
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline import retouch as R
 from wireframe_fair.pipeline.fairing import fair
+from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality.tube import distances, reference
 
@@ -138,7 +139,7 @@ def test_retouch_of_an_8_digit_arc_meets_its_targets_and_is_no_less_fair(compile
     m_out = M.curve_metrics(out)
     assert abs(m_out.length - m_in.length) <= 1e-11 * m_in.length
     assert not M.less_fair(m_out, m_in)
-    assert M.max_deviation(out, arc) <= 1e-4 * tol
+    assert D.max_deviation(out, arc) <= 1e-4 * tol
 
 
 def test_a_planar_input_is_retouched_in_its_plane():

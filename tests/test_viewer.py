@@ -17,7 +17,7 @@ import pytest
 from conftest import ROOT, corpus_dir
 from wireframe_fair.model.wireframe import CurveRecord
 from wireframe_fair.pipeline.cases import load_case
-from wireframe_fair.quality import metrics
+from wireframe_fair.quality import distance, metrics
 
 CHROMIUM = Path("/usr/bin/chromium")
 #: Hostile names patched into the sample's STEP file (no apostrophes: STEP strings).
@@ -77,11 +77,11 @@ def test_glb_reloads_with_names_and_the_written_curves_to_double_precision(run):
             hi = np.asarray(path.vertices, float)
             exact = hi + path.vertex_attributes[LO_ATTRIBUTE].reshape(-1, 3) + T[:3, 3]
             # every vertex on the written curve, the polyline from end to end
-            assert metrics.project(exact, curve).max() <= 1e-9 * diag, (state, i)
+            assert distance.project(exact, curve).max() <= 1e-9 * diag, (state, i)
             ends = metrics.derivatives3(curve, np.array(curve.domain), 0)[0]
             assert np.linalg.norm(exact[[0, -1]] - ends, axis=1).max() <= 1e-9 * diag
             # what a viewer sees (float32 positions) is within float32 rounding
-            assert metrics.project(hi + T[:3, 3], curve).max() <= 1e-6 * diag
+            assert distance.project(hi + T[:3, 3], curve).max() <= 1e-6 * diag
             assert path.metadata["name"] == labels[i]
     joins = [n for n in nodes if n.startswith("joins/")]
     assert sum(len(scene.geometry[scene.graph[n][1]].vertices) for n in joins) == len(report["joins"])

@@ -18,7 +18,7 @@ fairing driver and of its report:
   vertex whose kept ends are themselves apart (``spread_vertices``) has no single
   target and is held to the next bound instead;
 * every faired curve: the largest distance of its points from its input curve (what
-  ``--tolerance`` bounds; :func:`~wireframe_fair.quality.metrics.max_deviation` at ``per_span``
+  ``--tolerance`` bounds; :func:`~wireframe_fair.quality.distance.max_deviation` at ``per_span``
   samples per control point, each projected onto the input), its
   relative length change (the maximum leaves out curves whose length the run released
   and named, ``length_released``) and whether it is less fair than its input
@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.graph import build_graph, pair_angle_deg
-from . import metrics
+from . import distance, metrics
 from .fairness_bound import PLANE_FRACTION, REASONS, assess
 
 __all__ = ["measure", "violations", "BOUNDS"]
@@ -121,7 +121,7 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
             grew = metrics.less_fair(mo, mi)
             verdict = assess(a.geometry, b.geometry, mi, mo, PLANE_FRACTION * report["run"]["tolerance"],
                              ((i, 0) in g2_ends, (i, 1) in g2_ends)) if grew else None
-            entry.update(deviation=metrics.max_deviation(b.geometry, a.geometry,
+            entry.update(deviation=distance.max_deviation(b.geometry, a.geometry,
                                                          samples=per_span * b.geometry.n_poles),
                          length_change_rel=abs(mo.length - mi.length) / mi.length,
                          less_fair=grew,

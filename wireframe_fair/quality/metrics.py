@@ -49,9 +49,9 @@ from ..model.graph import pair_angle_deg
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "max_deviation", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
-    "arc_length_params", "project", "quadrature", "curvature_jumps", "cumulative_length",
-    "extrema_params", "integrals", "is_less_fair", "points_and_curvature",
+    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
+    "arc_length_params", "quadrature", "curvature_jumps", "cumulative_length",
+    "extrema_params", "integrals", "is_less_fair", "points_and_curvature", "check_curve",
 ]
 
 #: Gauss points per quadrature piece.
@@ -70,7 +70,8 @@ EXTREMA_SAMPLES = 24
 # --------------------------------------------------------------------------- evaluation
 
 
-def _check_curve(curve):
+def check_curve(curve):
+    """A ``TypeError`` unless ``curve`` is a curve value of :mod:`wireframe_fair.curves`."""
     if not isinstance(curve, (NurbsData, BSplineCurve)):
         raise TypeError(f"expected NurbsData or BSplineCurve, got {type(curve).__name__}")
 
@@ -86,7 +87,7 @@ def derivatives3(curve, u, nder: int = 3) -> np.ndarray:
     Derivatives above the degree are zero inside a span. NurbsData parameters are clipped
     to the domain; closed BSplineCurve parameters wrap (as their own evaluation does).
     """
-    _check_curve(curve)
+    check_curve(curve)
     if isinstance(curve, BSplineCurve):
         nd = min(nder, curve.degree)
         d = curve.derivatives(u, nd)
@@ -313,7 +314,7 @@ def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
 def integrals(curve) -> tuple:
     """``(length, int k^2 ds, int (dk/ds)^2 ds)`` by the adaptive rule: the integrals of
     :func:`curve_metrics`, without the extrema count."""
-    _check_curve(curve)
+    check_curve(curve)
     return _integrals(curve, None, None)
 
 
@@ -329,7 +330,7 @@ def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None) -> boo
 
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
     """All measures of :class:`CurveMetrics` with one quadrature pass."""
-    _check_curve(curve)
+    check_curve(curve)
     L, e, v = _integrals(curve, n_gauss, subdivide)
     return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L))
 
@@ -338,7 +339,7 @@ def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> f
     """Arc length ``int |x'| du`` (quadrature of the module docstring); with a fixed rule
     (``subdivide`` given) from the first derivative alone, the same sum as
     :func:`curve_metrics`' length."""
-    _check_curve(curve)
+    check_curve(curve)
     if subdivide is None:
         return _integrals(curve, n_gauss, subdivide)[0]
     u, w = quadrature(curve, N_GAUSS if n_gauss is None else int(n_gauss), subdivide)
@@ -347,13 +348,13 @@ def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> f
 
 def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
     """``int k^2 ds``; a circle of radius r gives ``2 pi / r``."""
-    _check_curve(curve)
+    check_curve(curve)
     return _integrals(curve, n_gauss, subdivide)[1]
 
 
 def curvature_variation(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
     """``int (dk/ds)^2 ds`` over the spans (curvature jumps at knots excluded)."""
-    _check_curve(curve)
+    check_curve(curve)
     return _integrals(curve, n_gauss, subdivide)[2]
 
 
@@ -363,7 +364,7 @@ def curvature_variation(curve, n_gauss: int | None = None, subdivide: int | None
 def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
     """Closed: a periodic BSplineCurve, or a NurbsData whose ends meet (within
     ``rtol`` x its chord size) with tangents within ``angle_deg``."""
-    _check_curve(curve)
+    check_curve(curve)
     if isinstance(curve, BSplineCurve):
         return curve.closed
     p = curve.sample(64)
@@ -438,7 +439,7 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
     Samples where ``k`` is undefined (``x' = 0``) are left out.
     """
-    _check_curve(curve)
+    check_curve(curve)
     x, k = points_and_curvature(curve, extrema_params(curve, per_span))
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
         x, k = x[np.isfinite(k)], k[np.isfinite(k)]
@@ -505,7 +506,7 @@ def curvature_profile(curve, m: int = 200, signed: bool = False, newton: int = 3
     ``n`` the plane normal (from the SVD of samples, oriented so its largest component
     is positive); a space curve raises ValueError naming its out-of-plane extent.
     """
-    _check_curve(curve)
+    check_curve(curve)
     if m < 2:
         raise ValueError(f"a curvature profile needs m >= 2 samples, got {m}")
     u, s = arc_length_params(curve, int(m), newton=int(newton))
@@ -529,7 +530,7 @@ def _plane_sign(curve, u):
     return np.sign(np.cross(d1, d2) @ n)
 
 
-# --------------------------------------------------------------------------- deviation
+# --------------------------------------------------------------------------- sampling
 
 
 def span_params(curve, count: int) -> np.ndarray:
@@ -537,99 +538,6 @@ def span_params(curve, count: int) -> np.ndarray:
     every knot span, knots and domain ends included, sorted."""
     nspan = _breaks(curve).size - 1
     return span_pieces(curve, max(2, -(-int(count) // nspan)))
-
-
-def _seed(points, ref_pts):
-    """Index of the nearest reference sample (k-d tree: exact; the expansion
-    ``|r|^2 - 2 p.r`` loses the distance to cancellation when coordinates are large
-    against it, and picked seeds on the wrong branch of a part 1 m from its origin)."""
-    from scipy.spatial import cKDTree
-
-    return cKDTree(ref_pts).query(points)[1].astype(np.int64)
-
-
-#: uniform parameter samples added to the per-span seeds of :func:`project`
-SEEDS = 2000
-#: seeds of :func:`project` are at most 1/ARC_SEEDS of the curve's length apart (in
-#: space), at most MAX_SEEDS in all
-ARC_SEEDS, MAX_SEEDS = 20000, 400000
-
-
-def _arc_dense(curve, u) -> np.ndarray:
-    """``u`` with every cell whose chord is longer than ``1 / ARC_SEEDS`` of the polygon
-    length cut evenly: seeds uniform in the parameter are sparse where the parametric
-    speed is high, and a point there can be seeded on a wrong branch of a loop and
-    measured far from a curve it lies on (docs/fairing.md "The tolerance is a bound")."""
-    x = derivatives3(curve, u)[0]
-    chord = np.linalg.norm(np.diff(x, axis=0), axis=1)
-    total = float(chord.sum())
-    if not total > 0:
-        return u
-    cuts = np.ceil(chord / (total / ARC_SEEDS)).astype(np.int64)
-    if int(cuts.sum()) > MAX_SEEDS:
-        cuts = np.ceil(cuts * (MAX_SEEDS / cuts.sum())).astype(np.int64)
-    many = np.nonzero(cuts > 1)[0]
-    if not many.size:
-        return u
-    k = cuts[many]
-    cell = np.repeat(many, k - 1)
-    first = np.repeat(np.cumsum(k - 1) - (k - 1), k - 1)
-    frac = (np.arange(cell.size) - first + 1) / np.repeat(k, k - 1)
-    return np.unique(np.concatenate([u, u[cell] + (u[cell + 1] - u[cell]) * frac]))
-
-
-def project(points, reference, iterations: int = 12) -> np.ndarray:
-    """Distances of ``points`` ``(m, 3)`` to the curve ``reference``.
-
-    Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all, and
-    ``SEEDS`` uniform in the parameter). Then
-    safeguarded Newton on ``g(u) = (R(u) - p) . R'(u)``, ``g' = |R'|^2 + (R - p) . R''``,
-    steps limited to one seed cell and accepted only when the distance decreases;
-    parameters are clipped to the domain (open curves project onto their ends).
-    """
-    _check_curve(reference)
-    p = np.asarray(points, float).reshape(-1, 3)
-    ug = span_params(reference, 400)
-    lo, hi = reference.domain
-    # per-span samples starve long spans when a few spans are tiny (knots refined at one
-    # place): uniform samples in the parameter as well
-    ug = _arc_dense(reference, np.unique(np.concatenate([ug, span_pieces(reference, 8),
-                                                         np.linspace(lo, hi, SEEDS)])))
-    u = ug[_seed(p, derivatives3(reference, ug)[0])]
-    cell = float(np.max(np.diff(ug)))
-    d = _dist(reference, p, u)
-    for _ in range(iterations):
-        x, d1, d2, _ = derivatives3(reference, u)
-        r = x - p
-        g = np.einsum("qc,qc->q", r, d1)
-        gp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
-        step = np.where(gp > 0, -g / np.where(gp > 0, gp, 1.0), -np.sign(g) * cell)
-        un = np.clip(u + np.clip(step, -cell, cell), lo, hi)
-        dn = _dist(reference, p, un)
-        better = dn < d
-        if not np.any(better):
-            break
-        u, d = np.where(better, un, u), np.where(better, dn, d)
-    return d
-
-
-def _dist(curve, p, u):
-    return np.linalg.norm(derivatives3(curve, u)[0] - p, axis=1)
-
-
-def max_deviation(curve, reference, samples: int = 400) -> float:
-    """``max_u dist(curve(u), reference)``: one-sided Hausdorff distance.
-
-    ``curve`` is sampled at >= ``samples`` parameters spread over its knot spans
-    (knots and ends included); each point is projected onto ``reference`` by
-    :func:`project`. Accurate to the projection (~1e-12 relative); the maximum is over
-    the samples, so a deviation peak narrower than the sample spacing may be missed.
-    """
-    _check_curve(curve)
-    lo, hi = curve.domain
-    u = np.unique(np.concatenate([span_params(curve, samples), np.linspace(lo, hi, samples)]))
-    pts = derivatives3(curve, u)[0]
-    return float(np.max(project(pts, reference)))
 
 
 def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:
