@@ -47,9 +47,10 @@ class CurveOutcome:
 
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
-#: retouches from which they run compiled (a process loads the machine code in about
-#: the time a dozen retouches save; docs/performance.md)
-COMPILED_JOBS = 32
+#: retouches from which they run compiled: a process loads the machine code in about
+#: the time a dozen median retouches save, and the retouches are shared by the workers
+#: (docs/performance.md)
+COMPILED_JOBS = 48
 
 
 def no_less_fair(state):

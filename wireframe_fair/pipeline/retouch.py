@@ -100,7 +100,8 @@ class _Variation:
         self.k, self.jump_weight = kernels, float(jump_weight)
         self._last = None
         g = max(6, curve.degree + 3)
-        self.u, self.w = span_quadrature(curve, g, PIECES)
+        self.u, w = span_quadrature(curve, g, PIECES)
+        self.w = np.ascontiguousarray(w)
         R = basis_matrices(curve, self.u, 3)  # (4, m, n)
         self.R0, self.R1, self.R2, self.R3 = (np.ascontiguousarray(x) for x in R)
         self.R123 = np.ascontiguousarray(R[1:].transpose(1, 0, 2))  # (m, 3, n)
