@@ -80,6 +80,8 @@ WELL_POSED = 1e-10
 #: weight of the jump terms when a forced curve is retouched: its curvature jumps at C1
 #: knots are then held (as the fairness bound holds them), not traded for a lower F
 JUMP_HELD = 100.0
+#: round-offs of its poles to which an end leg's direction counts as met
+LEG_ROUND_OFF = 16.0
 
 
 def dense_params(curve: NurbsData) -> np.ndarray:
@@ -440,14 +442,19 @@ def _spaces(curve: NurbsData, dirs, fixed, length, normal, refine: bool) -> list
 def _exact(curve: NurbsData, ends, dirs, length, fixed, known=None) -> bool:
     """Every row holds to round-off on the result (a safeguard: rows that contradict each
     other leave least-squares residuals): positions and fixed points to 1e-12 of the
-    curve's size, directions to 1e-9 degrees, the length to 1e-11 (adaptive measure;
-    ``known``: the result's :func:`metrics.integrals`, when computed)."""
-    size = max(float(np.ptp(curve.poles, axis=0).max()), float(np.abs(curve.poles).max()), 1e-300)
+    curve's size, directions to 1e-9 degrees or the ``LEG_ROUND_OFF`` that an end leg's
+    direction has (a leg of length ``l`` between poles of size ``x`` holds its direction
+    only to ``eps x / l``), the length to 1e-11 (adaptive measure; ``known``: the
+    result's :func:`metrics.integrals`, when computed)."""
+    P = curve.poles
+    size = max(float(np.ptp(P, axis=0).max()), float(np.abs(P).max()), 1e-300)
     if np.max(np.linalg.norm(curve.end_points() - np.asarray(ends), axis=1)) > 1e-12 * size:
         return False
     t = curve.end_tangents()
-    for out, d in ((t[0], dirs[0]), (-t[1], dirs[1])):
-        if d is not None and M.tangent_angle_deg(out, d) > 1e-9:
+    legs = (np.linalg.norm(P[1] - P[0]), np.linalg.norm(P[-1] - P[-2]))
+    for out, d, leg in ((t[0], dirs[0], legs[0]), (-t[1], dirs[1], legs[1])):
+        held = max(1e-9, np.degrees(LEG_ROUND_OFF * np.finfo(float).eps * np.abs(P).max() / max(leg, 1e-300)))
+        if d is not None and M.tangent_angle_deg(out, d) > held:
             return False
     for u, x in fixed:
         if np.linalg.norm(curve(np.array([u]))[0] - x) > 1e-11 * size:
