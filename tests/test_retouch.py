@@ -285,13 +285,14 @@ def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
         rows = R._Rows(arc, F, ends, dirs, length, [], normal)
         assert F.h.size > 0
         r, J = F.residual(P), F.jacobian(P)
-        g, b = rows.at(P)
-        d0 = rows.smooth(g, b)
-        Z, KZ = rows.null_space(g)
-        H, gs, Kd0, scale = kernels.step_system(r, J, d0, Z, F.K, KZ)
+        g, b = kernels.rows_at(*rows.args[:5], P)
+        ok, d0, Z, KZ, H, gs, Kd0, scale = kernels.step(P, *F.state(P)[1], r, F.R123, F.K, rows.Z0,
+                                                         rows.KZ0, rows.args, F.args)
+        assert ok
         Pn, *_, fn = kernels.candidate(P, d0, Z, H, KZ, gs, Kd0, 1e-2 * scale, rows.args, F.args, 3)
         out.append((r, J, g, b, d0, Z, H, gs, Pn, np.array([fn]), np.concatenate(F.moved(Pn))))
     for x, y in zip(*out):
         assert x.shape == y.shape
         assert np.max(np.abs(x - y)) <= 1e-10 * max(np.max(np.abs(x)), 1e-300)
-    assert np.max(np.abs(rows.at(out[0][8])[1])) <= 1e-12 * np.abs(arc.poles).max()  # restored
+    restored = retouch_kernels.rows_at(*rows.args[:5], out[0][8])[1]
+    assert np.max(np.abs(restored)) <= 1e-12 * np.abs(arc.poles).max()

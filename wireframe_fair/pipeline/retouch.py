@@ -82,6 +82,8 @@ WELL_POSED = 1e-10
 JUMP_HELD = 100.0
 #: round-offs of its poles to which an end leg's direction counts as met
 LEG_ROUND_OFF = 16.0
+#: Newton rounds that make a step's nonlinear rows (the length) exact again
+RESTORE_ROUNDS = 3
 
 
 def dense_params(curve: NurbsData) -> np.ndarray:
@@ -105,7 +107,7 @@ class _Variation:
         self.u, w = span_quadrature(curve, g, PIECES)
         self.w = np.ascontiguousarray(w)
         R = basis_matrices(curve, self.u, 3)  # (4, m, n)
-        self.R0, self.R1, self.R2, self.R3 = (np.ascontiguousarray(x) for x in R)
+        self.R1, self.R2, self.R3 = (np.ascontiguousarray(x) for x in R[1:])
         self.R123 = np.ascontiguousarray(R[1:].transpose(1, 0, 2))  # (m, 3, n)
         self.n = curve.n_poles
         k, t = curve.degree, curve.knots
@@ -198,7 +200,7 @@ class _Rows:
 
     def __init__(self, curve: NurbsData, F: _Variation, ends, dirs, length, fixed, normal=None):
         n = curve.n_poles
-        self.n, self.F, self.length = n, F, length
+        self.n = n
         rows, targets = [], []
         for i, x in zip((0, n - 1), ends):  # clamped: the end points are the end poles
             for c in range(3):
@@ -247,22 +249,6 @@ class _Rows:
         r[c * self.n + i] = 1.0
         return r
 
-    def at(self, P):
-        """``(g, b)`` at state ``P``: the length row (size 0 without a length) and the
-        residuals of all rows, the fixed ones first."""
-        return self.F.k.rows_at(*self.args[:5], P)
-
-    def smooth(self, g, b):
-        """The smoothest correction with residuals ``b`` of the fixed rows and length row
-        ``g`` from :meth:`at`."""
-        a = self.args
-        return self.F.k.smooth(a[0], a[5], a[6], a[7], a[8], g, b)
-
-    def null_space(self, g):
-        """An orthonormal basis of the null space of the rows, and ``Z^T K Z``."""
-        Z, reduced = self.F.k.null_space(self.Z0, g, WELL_POSED)
-        return Z, (Z.T @ K.metric(self.F.K, Z) if reduced else self.KZ0)
-
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
@@ -281,7 +267,7 @@ def _step(F, rows, P, lam):
             try:
                 with np.errstate(all="ignore"):
                     Pn, d1, d2, d3, rn, fn = k.candidate(P, d0, Z, H, KZ, g, Kd0, lam_k * scale,
-                                                         rows.args, F.args, 3)
+                                                         rows.args, F.args, RESTORE_ROUNDS)
             except np.linalg.LinAlgError:
                 continue
             F.keep(Pn, (d1, d2, d3), rn)
@@ -447,14 +433,16 @@ def _exact(curve: NurbsData, ends, dirs, length, fixed, known=None) -> bool:
     only to ``eps x / l``), the length to 1e-11 (adaptive measure; ``known``: the
     result's :func:`metrics.integrals`, when computed)."""
     P = curve.poles
-    size = max(float(np.ptp(P, axis=0).max()), float(np.abs(P).max()), 1e-300)
+    reach = float(np.abs(P).max())
+    size = max(float(np.ptp(P, axis=0).max()), reach, 1e-300)
     if np.max(np.linalg.norm(curve.end_points() - np.asarray(ends), axis=1)) > 1e-12 * size:
         return False
     t = curve.end_tangents()
-    legs = (np.linalg.norm(P[1] - P[0]), np.linalg.norm(P[-1] - P[-2]))
-    for out, d, leg in ((t[0], dirs[0], legs[0]), (-t[1], dirs[1], legs[1])):
-        held = max(1e-9, np.degrees(LEG_ROUND_OFF * np.finfo(float).eps * np.abs(P).max() / max(leg, 1e-300)))
-        if d is not None and M.tangent_angle_deg(out, d) > held:
+    for out, d, leg in ((t[0], dirs[0], P[1] - P[0]), (-t[1], dirs[1], P[-1] - P[-2])):
+        if d is None:
+            continue
+        held = np.degrees(LEG_ROUND_OFF * np.finfo(float).eps * reach / max(np.linalg.norm(leg), 1e-300))
+        if M.tangent_angle_deg(out, d) > max(1e-9, held):
             return False
     for u, x in fixed:
         if np.linalg.norm(curve(np.array([u]))[0] - x) > 1e-11 * size:

@@ -310,16 +310,14 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
     Pn = P + (d0 + Z @ y).reshape(3, n).T
     A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
     Pn = restore(A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed, Pn, rounds)
-    R1, R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight = var
-    d1, d2, d3 = derivatives(R1, R2, R3, Pn)
-    r = residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, Pn)
+    d1, d2, d3, r = state(Pn, var)
     return Pn, d1, d2, d3, r, value(r)
 
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "residual", "jacobian", "_length", "rows_at", "weigh", "metric", "_lstsq_smooth",
-           "smooth", "restore", "null_space", "step_system", "moved", "value", "candidate",
-           "state", "step")
+           "smooth", "restore", "null_space", "step_system", "moved", "value", "state",
+           "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops"}
