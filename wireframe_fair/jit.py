@@ -30,8 +30,8 @@ def compiled(module) -> types.SimpleNamespace:
 
 def _compile(module) -> types.SimpleNamespace:
     if "numba" not in sys.modules:
-        # LLVM's level 1 compiles these small kernels in half the time of its default
-        # and runs them as fast; a level the user set is kept
+        # LLVM's level 1: small kernels compile much sooner and run as fast
+        # (docs/performance.md); a level the user set is kept
         os.environ.setdefault("NUMBA_OPT", "1")
     import numba
 

@@ -47,9 +47,8 @@ class CurveOutcome:
 
 #: stage states a less-fair curve tries, newest first, before its starting state
 HISTORY_TRIED = 4
-#: retouches from which they run compiled: a process loads the machine code in about
-#: the time a dozen median retouches save, and the retouches are shared by the workers
-#: (docs/performance.md)
+#: retouches from which they run compiled: below it, loading the machine code in each
+#: worker costs more than it saves (docs/performance.md)
 COMPILED_JOBS = 48
 
 
