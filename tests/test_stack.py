@@ -44,3 +44,58 @@ def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
     assert all(L == net.precise_length(c) for c, L in zip(moved, lengths))
     assert all(np.array_equal(g, net.length_gradient(c, quad_data(c, b)))
                for c, b, g in zip(moved, bases, grads))
+
+
+def test_block_diag_is_scipys_entry_for_entry():
+    import scipy.sparse as sp
+
+    from wireframe_fair.flows.assembly import block_diag
+    rng = np.random.default_rng(3)
+    blocks = []
+    for m, n in ((3, 4), (1, 1), (6, 2), (5, 5)):
+        A = sp.random(m, n, density=0.5, random_state=rng, format="csr")
+        A.data[::3] = 0.0  # stored zeros stay stored
+        blocks += [A, rng.normal(size=(n, m)) * (rng.random((n, m)) > 0.3), A.tocoo()]
+    want = sp.block_diag(blocks, format="csr")
+    got = block_diag(blocks)
+    assert got.shape == want.shape
+    for a in ("indptr", "indices", "data"):
+        assert np.array_equal(getattr(got, a), getattr(want, a)), a
+
+
+def test_join_rows_are_orthonormal_to_the_join_direction():
+    """A tangent line's two rows are unit, orthogonal to each other and to ``d``, and
+    vanish exactly when the leg is parallel to ``d``; coupled G1 rows vanish when both
+    unit legs point along ``d`` and measure a kink normal to it; ``perp_bases`` is ``perp_basis``
+    row by row, to the last bit."""
+    rng = np.random.default_rng(5)
+    layout = net.Layout((4, 6), (0, 0))
+    rows = net.Rows(layout)
+    D = rng.normal(size=(40, 3))
+    D[:5] = np.eye(3)[[0, 1, 2, 0, 1]] * [[1], [-2], [3], [-1e-9], [1e9]]  # axes: exact zeros
+    for d in D:
+        rows.tangent_line(1, 5, 4, d, "tangent")
+        rows.g1_coupled((0, 0, 1), (1, 5, 4), d, 2.0, 0.5, "g1")
+    rows.hold(0, 3, (1.0, -2.0, 3.0), "position")
+    C, rhs = rows.matrix()
+    assert C.shape == (4 * D.shape[0] + 3, layout.size) and rows.labels.count("g1") == 2 * D.shape[0]
+    e1, e2 = net.perp_bases(D)
+    for k, d in enumerate(D):
+        assert net.perp_basis(d) == (tuple(e1[k]), tuple(e2[k]))
+    u = D / np.linalg.norm(D, axis=1)[:, None]
+    for k in range(D.shape[0]):
+        line, pair = C[4 * k: 4 * k + 2].toarray(), C[4 * k + 2: 4 * k + 4].toarray()
+        z = np.zeros(layout.size)
+        z[layout.index(1, 4, np.arange(3))] = 7.0 * u[k]   # P_nb - P_end = 7 d
+        assert np.allclose(line @ z, 0.0, atol=1e-12)
+        assert np.allclose(line[:, layout.index(1, 4, np.arange(3))] @ u[k], 0.0, atol=1e-15)
+        E = line[:, layout.index(1, 4, np.arange(3))]
+        assert np.allclose(E @ E.T, np.eye(2), atol=1e-15)
+        z2 = np.zeros(layout.size)  # curve 0 leg 2 u, curve 1 leg -0.5 u: opposite unit legs
+        z2[layout.index(0, 1, np.arange(3))] = 2.0 * u[k]
+        z2[layout.index(1, 4, np.arange(3))] = -0.5 * u[k]
+        assert np.allclose(pair @ z2, 0.0, atol=1e-12)
+        z2[layout.index(0, 1, np.arange(3))] += 0.2 * e1[k]  # a kink: its normal part seen
+        assert np.allclose(pair @ z2, [0.1, 0.0], atol=1e-12)
+    assert np.array_equal(rhs[-3:], [1.0, -2.0, 3.0])
+    assert C[-1, layout.index(0, 3, 2)] == 1.0 and C[-3:].nnz == 3

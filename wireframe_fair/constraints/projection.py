@@ -11,7 +11,7 @@ from ..curves.bspline import BSplineCurve, end_indices
 from ..errors import ConstraintError
 from ..flows import network as net
 from ..flows import stack
-from ..flows.assembly import basis_for, quad_data
+from ..flows.assembly import basis_for, block_diag, quad_data
 from ..modes import LengthMode
 from . import rows as constraint_rows
 
@@ -96,7 +96,6 @@ def smooth_metric(state, active):
     smoothest one, spread along the curve, not piled on the control points next to the
     join (which bends the curve there and multiplies its curvature variation)."""
     import scipy.linalg as sla
-    import scipy.sparse as sp
 
     from ..flows import forms
     blocks = []
@@ -113,7 +112,7 @@ def smooth_metric(state, active):
             Wi = np.eye(K.shape[0]) * L ** 4
         Wi /= max(float(np.abs(Wi).max()), 1e-300)  # scale: only the shape matters
         blocks += [Wi] * 3
-    return sp.block_diag(blocks, format="csr")
+    return block_diag(blocks)
 
 
 def project_once(state, iterations: int):

@@ -18,10 +18,11 @@ __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_r
 def rows(state, active, layout, exact: bool, lengths=None):
     """Constraint rows of the ``active`` curves; ``lengths``: their length gradients
     and current lengths when already computed for the whole network (a stacked step)."""
-    rows = net.Rows(layout)
+    rows = net.Rows(layout, [state.plans[i].curve.control for i in active])
     pos = {i: k for k, i in enumerate(active)}
     done, done_g2 = set(), set()
     g2 = state.opt.continuity == Continuity.G2
+    valence = state.graph.valence
     for i in active:
         p, c = state.plans[i], pos[i]
         if p.kept:
@@ -30,7 +31,7 @@ def rows(state, active, layout, exact: bool, lengths=None):
             rows.hold(c, end, state.end_target(i, e), f"position:{i}:{e}")
             if state.flow.order == 2:
                 continue
-            tangent_rows(state, rows, pos, i, e, end, nb, exact, done)
+            tangent_rows(state, rows, pos, i, e, end, nb, exact, done, valence)
             if g2:
                 curvature_rows(state, rows, pos, i, e, done_g2)
         for u, target in p.fixed:
@@ -42,13 +43,16 @@ def rows(state, active, layout, exact: bool, lengths=None):
     return rows
 
 
-def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
-    p = state.plans[i]
+def tangent_rows(state, rows, pos, i, e, end, nb, exact, done, valence):
+    """The tangent rows of end ``e`` of active curve ``i`` (``end``, ``nb``: its end and
+    neighbour poles): a corner keeps its direction, a G1 join to a fixed curve continues
+    its tangent, a join of two faired curves turns about their current common direction
+    (once per pair; with ``exact``, each end on that direction)."""
     c = pos[i]
     mate = state.partner.get((i, e))
     if mate is None:
         v = int(state.graph.curve_ends[i, e])
-        if state.graph.valence[v] > 1:  # a corner keeps its tangent (its angle)
+        if valence[v] > 1:  # a corner keeps its tangent (its angle)
             rows.tangent_line(c, end, nb, state.initial_out[(i, e)], f"tangent:{i}:{e}")
         return  # a free end keeps only its position (natural end condition)
     j, f = mate
@@ -56,21 +60,18 @@ def tangent_rows(state, rows, pos, i, e, end, nb, exact, done):
         o = state.fixed_outgoing(j, f) if state.boundary(j) else outgoing(state.plans[j].curve, f)
         rows.tangent_line(c, end, nb, -o, f"g1:{i}:{e}")
         return
-    if state.opt.tangent == Tangent.FIXED or exact:
-        d = state.initial_out[(i, e)] - state.initial_out[(j, f)] if state.opt.tangent == Tangent.FIXED else \
-            outgoing(p.curve, e) - outgoing(state.plans[j].curve, f)
-        rows.tangent_line(c, end, nb, d, f"g1:{i}:{e}")
+    if state.opt.tangent == Tangent.FIXED:
+        rows.tangent_line(c, end, nb, state.initial_out[(i, e)] - state.initial_out[(j, f)], f"g1:{i}:{e}")
         return
-    key = tuple(sorted([(i, e), (j, f)]))
+    leg = (pos[j], *end_indices(state.plans[j].curve.n_control)[f])
+    if exact:
+        rows.g1_legs((c, end, nb), leg, False, f"g1:{i}:{e}")
+        return
+    key = (i, e, j, f) if (i, e) < (j, f) else (j, f, i, e)
     if key in done:
         return
     done.add(key)
-    q = state.plans[j]
-    (qe, qn) = end_indices(q.curve.n_control)[f]
-    d = outgoing(p.curve, e) - outgoing(q.curve, f)
-    sa = np.linalg.norm(p.curve.control[nb] - p.curve.control[end])
-    sb = np.linalg.norm(q.curve.control[qn] - q.curve.control[qe])
-    rows.g1_coupled((c, end, nb), (pos[j], qe, qn), d, sa, sb, f"g1:{i}:{e}")
+    rows.g1_legs((c, end, nb), leg, True, f"g1:{i}:{e}")
 
 
 def curvature_rows(state, rows, pos, i, e, done):

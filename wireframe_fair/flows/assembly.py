@@ -19,7 +19,8 @@ import scipy.sparse as sp
 
 from ..curves.bspline import BSplineCurve
 
-__all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear"]
+__all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear",
+           "block_diag"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,3 +147,29 @@ def torsion(q: QuadData) -> np.ndarray:
     den = np.einsum("qc,qc->q", cr, cr)
     num = np.einsum("qc,qc->q", cr, q.d3)
     return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-300)
+
+
+def block_diag(blocks) -> sp.csr_matrix:
+    """``scipy.sparse.block_diag(blocks, format="csr")``, the same matrix entry for entry
+    (a sparse block keeps its stored entries, a dense one all of them), in one conversion:
+    scipy converts and checks every block, which costs more than the solve it feeds when
+    a network has hundreds of curves."""
+    rows, cols, vals = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)]
+    r0 = c0 = 0
+    for b in blocks:
+        if sp.issparse(b):
+            b = b if b.format == "csr" else b.tocoo()
+            m, n = b.shape
+            r = np.repeat(np.arange(m), np.diff(b.indptr)) if b.format == "csr" else b.row
+            cols.append(np.asarray(b.indices if b.format == "csr" else b.col, np.int64) + c0)
+            vals.append(b.data)
+        else:
+            b = np.asarray(b, float)
+            m, n = b.shape
+            r = np.repeat(np.arange(m), n)
+            cols.append(np.tile(np.arange(n), m) + c0)
+            vals.append(b.ravel())
+        rows.append(r + r0)
+        r0, c0 = r0 + m, c0 + n
+    return sp.csr_matrix((np.concatenate(vals).astype(float, copy=False),
+                          (np.concatenate(rows), np.concatenate(cols))), shape=(r0, c0))

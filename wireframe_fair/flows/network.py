@@ -30,7 +30,7 @@ import scipy.sparse.linalg as spla
 
 from ..curves.bspline import BSplineCurve, span_quadrature
 from ..errors import ConstraintError
-from .assembly import quad_data
+from .assembly import block_diag, quad_data
 
 __all__ = ["Layout", "Rows", "perp_basis", "solve_network", "length_gradient", "length_rule",
            "singular_message", "end_curvature"]
@@ -49,6 +49,21 @@ def perp_basis(d):
     m = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
     e = (e[0] / m, e[1] / m, e[2] / m)
     return e, (y * e[2] - z * e[1], z * e[0] - x * e[2], x * e[1] - y * e[0])
+
+
+def perp_bases(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`perp_basis` of every row of ``d (m, 3)`` (the same operations, so the same
+    numbers): two ``(m, 3)`` arrays."""
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    n = np.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    a = np.abs(x) < 0.9
+    e = np.where(a[:, None], np.stack([1.0 - x * x, -x * y, -x * z], axis=1),
+                 np.stack([-y * x, 1.0 - y * y, -y * z], axis=1))
+    m = np.sqrt(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2])
+    e = e / m[:, None]
+    f = np.stack([y * e[:, 2] - z * e[:, 1], z * e[:, 0] - x * e[:, 2], x * e[:, 1] - y * e[:, 0]], axis=1)
+    return e, f
 
 
 def end_curvature(curve: BSplineCurve, end: int):
@@ -124,61 +139,104 @@ class Layout:
 
 
 class Rows:
-    """Accumulates constraint rows ``sum_j C[r, j] z_j = d_r`` (with a label each)."""
+    """Accumulates constraint rows ``sum_j C[r, j] z_j = d_r`` (with a label each).
 
-    def __init__(self, layout):
-        """``layout``: a :class:`Layout` or a :class:`.stack.StackLayout`."""
+    The rows of every join (held positions, tangent lines, coupled G1 pairs) and every
+    length are recorded as numbers and assembled in :meth:`matrix` with array
+    arithmetic: a network step has thousands of them, and one Python call per matrix
+    entry cost more than the step's factorisation. The matrix is the same entry for
+    entry; the row order is the order of the calls."""
+
+    def __init__(self, layout, controls=None):
+        """``layout``: a :class:`Layout` or a :class:`.stack.StackLayout`; ``controls``: the
+        curves' current control points, in layout order (for :meth:`g1_legs`)."""
         self.layout = layout
-        self.rows, self.cols, self.vals, self.rhs, self.labels = [], [], [], [], []
+        self.controls = controls
+        self._legs = []  # (first row, curve a, end, neighbour, curve b, end, neighbour, coupled)
+        self.count = 0
+        self._entries = ([], [], [])  # rows, columns, values of rows added one by one
+        self._rhs = []  # (row, value) of those
+        self._holds, self._lines, self._pairs, self._blocks = [], [], [], []
+        self._labels = []  # (first row, rows, label)
+
+    def _reserve(self, n: int, label: str) -> int:
+        r = self.count
+        self.count += n
+        self._labels.append((r, n, label))
+        return r
+
+    @property
+    def labels(self) -> list:
+        """The label of every row, in row order."""
+        out = [""] * self.count
+        for r, n, label in self._labels:
+            out[r: r + n] = [label] * n
+        return out
 
     def add(self, entries, rhs: float, label: str):
         """``entries``: iterable of ``(curve, control index, coord, value)``."""
-        r = len(self.rhs)
+        r = self._reserve(1, label)
         base, stride = self.layout.base, self.layout.stride
-        rows, cols, vals = self.rows, self.cols, self.vals
+        rows, cols, vals = self._entries
         for c, i, k, v in entries:
             if v != 0.0:
                 rows.append(r)
                 cols.append(base[c] + k * stride[c] + int(i))
                 vals.append(float(v))
-        self.rhs.append(float(rhs))
-        self.labels.append(label)
+        self._rhs.append((r, float(rhs)))
 
     def add_block(self, c: int, values: np.ndarray, rhs: float, label: str):
         """One row with ``values (n, 3)`` on all control points of curve ``c``."""
-        r = len(self.rhs)
-        n = self.layout.ns[c]
-        cols = (self.layout.base[c] + self.layout.stride[c] * np.arange(3)[:, None] + np.arange(n)).ravel()
-        self.rows.extend([r] * (3 * n))
-        self.cols.extend(cols.tolist())
-        self.vals.extend(np.asarray(values, float).T.ravel().tolist())
-        self.rhs.append(float(rhs))
-        self.labels.append(label)
+        self._blocks.append((self._reserve(1, label), c, np.asarray(values, float), float(rhs)))
 
     def hold(self, c: int, i: int, value, label: str):
-        for k in range(3):
-            self.add([(c, i, k, 1.0)], value[k], label)
+        """Control point ``i`` of curve ``c`` at ``value`` (three rows)."""
+        v = value
+        self._holds.append((self._reserve(3, label), c, int(i), float(v[0]), float(v[1]), float(v[2])))
+
+    def tangent_line(self, c: int, end: int, nb: int, d, label: str):
+        """The leg ``P_nb - P_end`` of curve ``c`` parallel to ``d`` (two rows)."""
+        self._lines.append((self._reserve(2, label), c, int(end), int(nb),
+                            float(d[0]), float(d[1]), float(d[2])))
+
+    def g1_coupled(self, a: tuple, b: tuple, d, scale_a: float, scale_b: float, label: str):
+        """``a``, ``b``: ``(curve, end index, neighbour index)``; unit tangents
+        ``(P_nb - P_end) / scale`` get opposite components normal to ``d`` (two rows)."""
+        (ca, ea, na), (cb, eb, nb) = a, b
+        self._pairs.append((self._reserve(2, label), ca, int(ea), int(na), cb, int(eb), int(nb),
+                            float(d[0]), float(d[1]), float(d[2]), float(scale_a), float(scale_b)))
+
+    def g1_legs(self, a: tuple, b: tuple, coupled: bool, label: str):
+        """G1 between end legs ``a`` and ``b`` (``(curve, end index, neighbour index)``) of
+        the current ``controls``, about their current common direction ``d = u_a - u_b``
+        (``u`` the unit legs): :meth:`g1_coupled` with the legs' lengths as scales
+        (``coupled``), or :meth:`tangent_line` of ``a`` along ``d`` (the exact rows)."""
+        (ca, ea, na), (cb, eb, nb) = a, b
+        self._legs.append((self._reserve(2, label), ca, int(ea), int(na), cb, int(eb), int(nb), coupled))
+
+    def _resolved_legs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The :meth:`g1_legs` as rows of tangent lines ``(m, 7)`` and of coupled pairs
+        ``(m, 12)`` (the layouts of ``_lines`` and ``_pairs``): the same operations as
+        ``outgoing`` and ``np.linalg.norm`` per leg, for all legs at once."""
+        if not self._legs:
+            return np.zeros((0, 7)), np.zeros((0, 12))
+        g = np.array(self._legs, dtype=np.int64)
+        P = np.vstack(self.controls)
+        start = np.concatenate([[0], np.cumsum(self.layout.ns)])
+        units, lengths = [], []
+        for c, end, nb in ((g[:, 1], g[:, 2], g[:, 3]), (g[:, 4], g[:, 5], g[:, 6])):
+            v = P[start[c] + nb] - P[start[c] + end]
+            n = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
+            units.append(v / n[:, None])
+            lengths.append(n[:, None])
+        d, coupled = units[0] - units[1], g[:, 7] == 1
+        pairs = np.hstack([g[:, :7], d, lengths[0], lengths[1]])[coupled]
+        return np.hstack([g[:, :4], d])[~coupled], pairs
 
     def interpolate(self, curve: BSplineCurve, c: int, u: float, point, label: str):
         _, ders, index = curve.local_basis(np.array([u]), 0)
         for k in range(3):
             self.add([(c, int(i), k, float(v)) for i, v in zip(index[0], ders[0, 0])], point[k], label)
-
-    def tangent_line(self, c: int, end: int, nb: int, d, label: str):
-        for e in perp_basis(np.asarray(d, float)):
-            self.add([(c, nb, k, e[k]) for k in range(3)] + [(c, end, k, -e[k]) for k in range(3)],
-                     0.0, label)
-
-    def g1_coupled(self, a: tuple, b: tuple, d, scale_a: float, scale_b: float, label: str):
-        """``a``, ``b``: ``(curve, end index, neighbour index)``; unit tangents
-        ``(P_nb - P_end) / scale`` get opposite components normal to ``d``."""
-        (ca, ea, na), (cb, eb, nb) = a, b
-        for e in perp_basis(np.asarray(d, float)):
-            ent = [(ca, na, k, e[k] / scale_a) for k in range(3)]
-            ent += [(ca, ea, k, -e[k] / scale_a) for k in range(3)]
-            ent += [(cb, nb, k, e[k] / scale_b) for k in range(3)]
-            ent += [(cb, eb, k, -e[k] / scale_b) for k in range(3)]
-            self.add(ent, 0.0, label)
 
     def curvature_line(self, c: int, curve: BSplineCurve, end: int, target, d, label: str):
         """End ``end`` of curve ``c``: curvature vector ``target`` (its components normal to
@@ -234,8 +292,52 @@ class Rows:
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
-        C = sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), self.layout.size))
-        return C, np.asarray(self.rhs)
+        base = np.asarray(self.layout.base, np.int64)
+        stride = np.asarray(self.layout.stride, np.int64)
+        rows, cols, vals = ([np.asarray(x, t)] for x, t in zip(self._entries, (np.int64, np.int64, float)))
+        rhs = np.zeros(self.count)
+        if self._rhs:
+            r, v = zip(*self._rhs)
+            rhs[list(r)] = v
+        k3 = np.arange(3)
+        lines, pairs = self._resolved_legs()
+        if self._holds:
+            h = np.array(self._holds)
+            r, c, i = (h[:, j].astype(np.int64) for j in range(3))
+            rows.append((r[:, None] + k3).ravel())
+            cols.append((base[c][:, None] + k3 * stride[c][:, None] + i[:, None]).ravel())
+            vals.append(np.ones(3 * r.size))
+            rhs[rows[-1]] = h[:, 3:].ravel()
+        legs = []  # (rows, curve, neighbour, end, weights (m, 3)): + w at P_nb, - w at P_end
+        if self._lines or lines.size:
+            g = np.vstack([np.array(self._lines).reshape(-1, 7), lines])
+            r, c, end, nb = (g[:, j].astype(np.int64) for j in range(4))
+            for dr, e in enumerate(perp_bases(g[:, 4:7])):
+                legs.append((r + dr, c, nb, end, e))
+        if self._pairs or pairs.size:
+            g = np.vstack([np.array(self._pairs).reshape(-1, 12), pairs])
+            r, ca, ea, na, cb, eb, nb = (g[:, j].astype(np.int64) for j in range(7))
+            for dr, e in enumerate(perp_bases(g[:, 7:10])):
+                legs.append((r + dr, ca, na, ea, e / g[:, 10:11]))
+                legs.append((r + dr, cb, nb, eb, e / g[:, 11:12]))
+        for r, c, nb, end, w in legs:
+            col0 = base[c][:, None] + k3 * stride[c][:, None]
+            for i, sign in ((nb, 1.0), (end, -1.0)):
+                rows.append(np.repeat(r, 3))
+                cols.append((col0 + i[:, None]).ravel())
+                vals.append((sign * w).ravel())
+        rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
+        keep = vals != 0.0  # a block row keeps its zeros: its sparsity is the curve's
+        rows, cols, vals = [rows[keep]], [cols[keep]], [vals[keep]]
+        for r, c, values, value in self._blocks:
+            n = values.shape[0]
+            rows.append(np.full(3 * n, r, np.int64))
+            cols.append(base[c] + stride[c] * np.repeat(k3, n) + np.tile(np.arange(n), 3))
+            vals.append(values.T.ravel())
+            rhs[r] = value
+        C = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(self.count, self.layout.size))
+        return C, rhs
 
 
 _LENGTH_RULES: dict = {}
@@ -308,7 +410,7 @@ def block_system(systems, curves, layout: Layout):
             r = np.concatenate([r, [gr[: 3 * n] @ curve.control.T.ravel()]])
         blocks.append(lhs)
         rhs.append(r)
-    return sp.block_diag(blocks, format="csr"), np.concatenate(rhs)
+    return block_diag(blocks), np.concatenate(rhs)
 
 
 def extras_of(systems, curves) -> tuple[int, ...]:

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 from ..errors import ConstraintError
 from . import forms
 from . import network as net
-from .assembly import Basis, QuadData, quad_from_basis
+from .assembly import Basis, QuadData, block_diag, quad_from_basis
 
 __all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis",
            "step_system", "solve_kkt"]
@@ -123,7 +123,7 @@ class ExactLengths:
         for pieces in (1, 2):
             rules = [net.length_rule(c, 12, pieces) for c in curves]
             cuts = np.concatenate([[0], np.cumsum([w.size for _, w in rules])])
-            self.rules.append((sp.block_diag([D for D, _ in rules], format="csr"),
+            self.rules.append((block_diag([D for D, _ in rules]),
                                np.concatenate([w for _, w in rules]), cuts))
         self.groups = []  # one stacked basis per degree
         for k in sorted({c.degree for c in curves}):
@@ -158,10 +158,10 @@ def stack(bases, length_rules, samples) -> Stack:
     layout, basis = stacked_basis(bases)
     point_curve = np.repeat(np.arange(len(bases)), [b.u.size for b in bases])
     row_curve = np.repeat(np.arange(len(bases)), layout.ns)
-    D = sp.block_diag([d for d, _ in length_rules], format="csr")
+    D = block_diag([d for d, _ in length_rules])
     w = np.concatenate([w for _, w in length_rules])
     lc = np.repeat(np.arange(len(bases)), [w_.size for _, w_ in length_rules])
-    B = sp.block_diag(samples, format="csr")
+    B = block_diag(samples)
     sc = np.repeat(np.arange(len(bases)), [b.shape[0] for b in samples])
     return Stack(layout, basis, point_curve, row_curve, D, w, lc, B, sc)
 
