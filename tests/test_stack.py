@@ -99,3 +99,24 @@ def test_join_rows_are_orthonormal_to_the_join_direction():
         assert np.allclose(pair @ z2, [0.1, 0.0], atol=1e-12)
     assert np.array_equal(rhs[-3:], [1.0, -2.0, 3.0])
     assert C[-1, layout.index(0, 3, 2)] == 1.0 and C[-3:].nnz == 3
+
+
+def test_block_rows_sit_on_their_curves_columns():
+    """Length rows (one value per control point and coordinate) of curves of different
+    sizes, in both layouts: ``C z`` is each row's ``sum g * P`` of its own curve."""
+    from wireframe_fair.flows.stack import StackLayout
+    rng = np.random.default_rng(8)
+    ns = (4, 7, 5)
+    P = [rng.normal(size=(n, 3)) for n in ns]
+    G = [rng.normal(size=(n, 3)) for n in ns]
+    G[1][2] = 0.0  # a zero value stays a stored entry
+    for layout, z in ((net.Layout(ns, (0, 0, 0)), np.concatenate([p.T.ravel() for p in P])),
+                      (StackLayout(ns), np.vstack(P).T.ravel())):
+        rows = net.Rows(layout)
+        rows.hold(1, 0, P[1][0], "position")
+        for c in (2, 0, 1):
+            rows.add_block(c, G[c], 1.5 * c, f"length:{c}")
+        C, rhs = rows.matrix()
+        assert C.shape == (6, layout.size) and np.array_equal(rhs[3:], [3.0, 0.0, 1.5])
+        assert np.allclose(C @ z, np.r_[P[1][0], [np.sum(G[c] * P[c]) for c in (2, 0, 1)]], rtol=1e-14)
+        assert C[3:].nnz == 3 * sum(ns) and rows.labels[3:] == ["length:2", "length:0", "length:1"]

@@ -329,11 +329,16 @@ class Rows:
         rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
         keep = vals != 0.0  # a block row keeps its zeros: its sparsity is the curve's
         rows, cols, vals = [rows[keep]], [cols[keep]], [vals[keep]]
-        for r, c, values, value in self._blocks:
-            n = values.shape[0]
-            rows.append(np.full(3 * n, r, np.int64))
-            cols.append(base[c] + stride[c] * np.repeat(k3, n) + np.tile(np.arange(n), 3))
-            vals.append(values.T.ravel())
+        if self._blocks:  # every block row at once: its values coordinate-major
+            r, c, values, value = zip(*self._blocks)
+            r, c = np.array(r, np.int64), np.array(c, np.int64)
+            n = np.array([v.shape[0] for v in values], np.int64)
+            block = np.repeat(np.arange(r.size), 3 * n)
+            local = np.arange(block.size) - np.repeat(np.cumsum(3 * n) - 3 * n, 3 * n)
+            nb = n[block]
+            rows.append(r[block])
+            cols.append(base[c][block] + stride[c][block] * (local // nb) + local % nb)
+            vals.append(np.concatenate([v.T.ravel() for v in values]))
             rhs[r] = value
         C = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(self.count, self.layout.size))
