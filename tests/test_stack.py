@@ -120,3 +120,19 @@ def test_block_rows_sit_on_their_curves_columns():
         assert C.shape == (6, layout.size) and np.array_equal(rhs[3:], [3.0, 0.0, 1.5])
         assert np.allclose(C @ z, np.r_[P[1][0], [np.sum(G[c] * P[c]) for c in (2, 0, 1)]], rtol=1e-14)
         assert C[3:].nnz == 3 * sum(ns) and rows.labels[3:] == ["length:2", "length:0", "length:1"]
+
+
+def test_metric_blocks_are_the_per_curve_forms_bit_for_bit():
+    """The projection's metric ``B + (s 2 pi / L)^4 M`` assembled on the stacked basis of
+    curves of two degrees is each curve's own assembly, to the last bit."""
+    from wireframe_fair.constraints.projection import metric_blocks
+    from wireframe_fair.flows import forms
+    curves = _curves()
+    bases = [basis_at_gauss(c) for c in curves]
+    spreads = [2.0 * (1 + k % 3) for k in range(len(curves))]
+    assert len({c.degree for c in curves}) == 2
+    for c, b, s, got in zip(curves, bases, spreads, metric_blocks(curves, bases, spreads)):
+        q = quad_data(c, b)
+        L = float(np.sum(q.ds))
+        want = (forms.bilaplace(q) + forms.mass(q) * (s * 2 * np.pi / L) ** 4).toarray()
+        assert got.length == L and np.array_equal(got.dense, want)

@@ -5,17 +5,19 @@ cannot be held with its joins is kept as its input or released."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..curves.bspline import BSplineCurve, end_indices
 from ..errors import ConstraintError
 from ..flows import network as net
 from ..flows import stack
-from ..flows.assembly import basis_for, block_diag, quad_data
+from ..flows.assembly import basis_for, block_diag, quad_from_basis
 from ..modes import LengthMode
 from . import rows as constraint_rows
 
-__all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "project_once",
+__all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "metric_blocks", "MetricBlock", "project_once",
            "NEWTON_ITERATIONS"]
 
 #: Newton iterations of one projection onto the exact rows
@@ -97,15 +99,12 @@ def smooth_metric(state, active):
     join (which bends the curve there and multiplies its curvature variation)."""
     import scipy.linalg as sla
 
-    from ..flows import forms
     blocks = []
-    for i in active:
-        p = state.plans[i]
-        q = quad_data(p.curve, p.ctx.get("basis"))
-        L = max(float(np.sum(q.ds)), 1e-300)
-        K = forms.bilaplace(q) + forms.mass(q) * (p.spread * 2 * np.pi / L) ** 4
-        K = K.toarray() if hasattr(K, "toarray") else np.asarray(K)
-        K = 0.5 * (K + K.T)
+    curves = [state.plans[i].curve for i in active]
+    bases = [basis_for(c, state.plans[i].ctx.get("basis")) for i, c in zip(active, curves)]
+    for K in metric_blocks(curves, bases, [state.plans[i].spread for i in active]):
+        L = K.length
+        K = 0.5 * (K.dense + K.dense.T)
         try:
             Wi = sla.cho_solve(sla.cho_factor(K), np.eye(K.shape[0]))
         except np.linalg.LinAlgError:
@@ -113,6 +112,38 @@ def smooth_metric(state, active):
         Wi /= max(float(np.abs(Wi).max()), 1e-300)  # scale: only the shape matters
         blocks += [Wi] * 3
     return block_diag(blocks)
+
+
+class MetricBlock(NamedTuple):
+    """One curve's ``B + (s 2 pi / L)^4 M`` (dense) and its length ``L``."""
+
+    dense: np.ndarray
+    length: float
+
+
+def metric_blocks(curves, bases, spreads) -> list:
+    """The :class:`MetricBlock` of each curve (``bases``: their Gauss bases, ``spreads``:
+    their ``s``): the forms of all curves of one degree assembled at once on their
+    stacked basis (the per-curve forms to the last bit), ``L`` the sum of each curve's
+    Gauss weights times speed."""
+    from ..flows import forms
+    out = [None] * len(curves)
+    for k in sorted({c.degree for c in curves}):
+        idx = [j for j, c in enumerate(curves) if c.degree == k]
+        layout, basis = stack.stacked_basis([bases[j] for j in idx])
+        q = quad_from_basis(basis, np.vstack([curves[j].control for j in idx]))
+        B, M = forms.bilaplace(q), forms.mass(q)  # one sparsity pattern: the basis's
+        points = np.concatenate([[0], np.cumsum([bases[j].u.size for j in idx])])
+        for m, j in enumerate(idx):
+            L = max(float(np.sum(q.ds[points[m]: points[m + 1]])), 1e-300)
+            f = (spreads[j] * 2 * np.pi / L) ** 4
+            a, b = layout.starts[m], layout.starts[m + 1]
+            seg = slice(B.indptr[a], B.indptr[b])
+            K = np.zeros((b - a, b - a))
+            K[np.repeat(np.arange(b - a), np.diff(B.indptr[a: b + 1])), B.indices[seg] - a] = \
+                B.data[seg] + M.data[seg] * f
+            out[j] = MetricBlock(K, L)
+    return out
 
 
 def project_once(state, iterations: int):
