@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+from wireframe_fair.constraints import linear
 from wireframe_fair.flows import network as net
 from wireframe_fair.flows.assembly import basis_at_gauss, quad_data
 from wireframe_fair.flows.stack import ExactLengths
@@ -29,7 +30,7 @@ def _curves():
 
 def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
     curves = _curves()
-    agree = [abs(net._rule_length(c, 12, 2) - net._rule_length(c, 12, 1)) <= 1e-13 * net._rule_length(c, 12, 2)
+    agree = [abs(net.rule_length(c, 12, 2) - net.rule_length(c, 12, 1)) <= 1e-13 * net.rule_length(c, 12, 2)
              for c in curves]
     assert any(agree) and not all(agree)  # both paths: the stacked sums and the refinement
     bases = [basis_at_gauss(c) for c in curves]
@@ -70,7 +71,7 @@ def test_join_rows_are_orthonormal_to_the_join_direction():
     row by row, to the last bit."""
     rng = np.random.default_rng(5)
     layout = net.Layout((4, 6), (0, 0))
-    rows = net.Rows(layout)
+    rows = linear.Rows(layout)
     D = rng.normal(size=(40, 3))
     D[:5] = np.eye(3)[[0, 1, 2, 0, 1]] * [[1], [-2], [3], [-1e-9], [1e9]]  # axes: exact zeros
     for d in D:
@@ -79,9 +80,9 @@ def test_join_rows_are_orthonormal_to_the_join_direction():
     rows.hold(0, 3, (1.0, -2.0, 3.0), "position")
     C, rhs = rows.matrix()
     assert C.shape == (4 * D.shape[0] + 3, layout.size) and rows.labels.count("g1") == 2 * D.shape[0]
-    e1, e2 = net.perp_bases(D)
+    e1, e2 = linear.perp_bases(D)
     for k, d in enumerate(D):
-        assert net.perp_basis(d) == (tuple(e1[k]), tuple(e2[k]))
+        assert linear.perp_basis(d) == (tuple(e1[k]), tuple(e2[k]))
     u = D / np.linalg.norm(D, axis=1)[:, None]
     for k in range(D.shape[0]):
         line, pair = C[4 * k: 4 * k + 2].toarray(), C[4 * k + 2: 4 * k + 4].toarray()
@@ -112,7 +113,7 @@ def test_block_rows_sit_on_their_curves_columns():
     G[1][2] = 0.0  # a zero value stays a stored entry
     for layout, z in ((net.Layout(ns, (0, 0, 0)), np.concatenate([p.T.ravel() for p in P])),
                       (StackLayout(ns), np.vstack(P).T.ravel())):
-        rows = net.Rows(layout)
+        rows = linear.Rows(layout)
         rows.hold(1, 0, P[1][0], "position")
         for c in (2, 0, 1):
             rows.add_block(c, G[c], 1.5 * c, f"length:{c}")

@@ -2,7 +2,7 @@
 join positions, G1 (coupled pairs, or a kept partner's tangent continued), G2 with
 ``continuity = "g2"`` (equal curvature vectors, or a kept partner's), corner and
 free-end tangents, fixed points, lengths, and for sixth-order flows the curvature jumps
-at C1 knots (:class:`.network.Rows`)."""
+at C1 knots (:class:`.linear.Rows`)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from ..curves.bspline import end_indices, outgoing
 from ..flows import network as net
+from . import linear
 from ..modes import Continuity, LengthMode, Tangent
 
 __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_row"]
@@ -18,7 +19,7 @@ __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_r
 def rows(state, active, layout, exact: bool, lengths=None):
     """Constraint rows of the ``active`` curves; ``lengths``: their length gradients
     and current lengths when already computed for the whole network (a stacked step)."""
-    rows = net.Rows(layout, [state.plans[i].curve.control for i in active])
+    rows = linear.Rows(layout, [state.plans[i].curve.control for i in active])
     pos = {i: k for k, i in enumerate(active)}
     done, done_g2 = set(), set()
     g2 = state.opt.continuity == Continuity.G2
