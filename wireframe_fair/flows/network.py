@@ -26,7 +26,7 @@ __all__ = ["Layout", "solve_network", "length_gradient", "length_rule", "rule_le
            "knot_basis", "c1_knots", "curvature_jacobian"]
 
 
-def endcurvature_jacobian(curve: BSplineCurve, end: int):
+def end_curvature(curve: BSplineCurve, end: int):
     """``(kvec, J, idx)``: the curvature vector at end ``end`` (0 or 1) of ``curve``, its
     Jacobian ``J[:, k, j] = d kvec / d P[idx[j], k]`` and the poles ``idx`` it depends on
     (``kvec = (I - t t^T) x'' / |x'|^2``)."""
@@ -34,7 +34,7 @@ def endcurvature_jacobian(curve: BSplineCurve, end: int):
     return curvature_jacobian(curve, ders[0, 1], ders[0, 2], index[0])
 
 
-def knotcurvature_jacobian(curve: BSplineCurve, u: float, side: int, basis=None):
+def knot_curvature(curve: BSplineCurve, u: float, side: int, basis=None):
     """As :func:`end_curvature`, at the interior knot ``u`` from the left (``side`` 0) or
     the right (1): the two limits differ where the knot leaves the curve only C1.
     ``basis``: that side's :func:`knot_basis` (it depends on the knots only)."""
