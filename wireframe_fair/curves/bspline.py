@@ -25,7 +25,8 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
-           "end_indices", "control_size", "outgoing", "row_norms"]
+           "end_indices", "control_size", "outgoing", "row_norms", "interpolate_points",
+           "least_squares_points"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -198,29 +199,7 @@ class BSplineCurve:
     __slots__ = ("_t", "_c", "_k", "_closed")
 
     def __init__(self, knots, control, degree: int = 3, closed: bool = False):
-        t = np.array(knots, dtype=np.float64)
-        c = np.array(control, dtype=np.float64)
-        k = int(degree)
-        if c.ndim != 2 or c.shape[1] != 3:
-            raise ValueError(f"control points must have shape (n, 3), got {c.shape}")
-        n = c.shape[0]
-        if k < 1:
-            raise ValueError(f"degree must be >= 1, got {k}")
-        need = n + 2 * k + 1 if closed else n + k + 1
-        if t.ndim != 1 or t.size != need:
-            kind = "closed" if closed else "open"
-            raise ValueError(f"an {kind} curve of degree {k} with {n} control points needs "
-                             f"{need} knots, got {t.size}")
-        if n < (k if closed else k + 1):
-            raise ValueError(f"need at least {k + 1} control points for degree {k}, got {n}")
-        if np.any(np.diff(t) < 0):
-            raise ValueError("knots must be non-decreasing")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(c))):
-            raise ValueError("knots and control points must be finite")
-        if t[n + (k if closed else 0)] <= t[k]:
-            raise ValueError("the parameter domain is empty")
-        t.setflags(write=False)
-        c.setflags(write=False)
+        t, c, k = _checked(knots, control, degree, closed)
         self._t, self._c, self._k, self._closed = t, c, k, bool(closed)
 
     @classmethod
@@ -382,41 +361,14 @@ class BSplineCurve:
     @classmethod
     def interpolate(cls, points, degree: int = 3, closed: bool = False, params=None,
                     parametrization: str = "chord") -> "BSplineCurve":
-        """B-spline through ``points`` (``(m, 3)``).
-
-        Open curves: clamped, knots by averaging (NURBS Book eq. 9.8), ``m`` control points.
-        Closed curves: periodic with breakpoints at the parameters, ``m`` control points
-        (do not repeat the first point at the end).
-        """
-        pts = _as_points(points)
-        u = _parameters(pts, closed, parametrization) if params is None else np.asarray(params, float)
-        if closed:
-            u = np.append(u, 1.0) if u.size == pts.shape[0] else u
-            breaks = u if degree % 2 else _midpoints_periodic(u)
-            curve = _periodic_template(breaks, degree, pts.shape[0])
-        else:
-            curve = _clamped_template(_averaged_knots(u, degree, pts.shape[0]), pts.shape[0], degree)
-        A = curve.basis_matrix(u[: pts.shape[0]]).tocsc()
-        ctrl = spla.splu(A).solve(pts)
-        return curve.with_control(ctrl)
+        """B-spline through ``points`` (:func:`interpolate_points`)."""
+        return interpolate_points(points, degree, closed, params, parametrization)
 
     @classmethod
     def least_squares(cls, points, n_control: int, degree: int = 3, closed: bool = False,
                       params=None, parametrization: str = "chord", weights=None) -> "BSplineCurve":
-        """Least-squares B-spline with ``n_control`` control points and uniform knots
-        (in the chosen parametrisation) approximating ``points``."""
-        pts = _as_points(points)
-        n = int(n_control)
-        u = _parameters(pts, closed, parametrization) if params is None else np.asarray(params, float)
-        if closed:
-            curve = _periodic_template(np.linspace(0.0, 1.0, n + 1), degree, n)
-        else:
-            curve = _clamped_template(uniform_clamped_knots(n, degree), n, degree)
-        A = curve.basis_matrix(u[: pts.shape[0]])
-        W = sp.diags(np.ones(pts.shape[0]) if weights is None else np.asarray(weights, float))
-        lhs = (A.T @ W @ A).tocsc()
-        ctrl = spla.splu(lhs).solve(A.T @ (W @ pts))
-        return curve.with_control(ctrl)
+        """Least-squares B-spline (:func:`least_squares_points`)."""
+        return least_squares_points(points, n_control, degree, closed, params, parametrization, weights)
 
     @classmethod
     def clamped(cls, control, degree: int = 3, knots=None) -> "BSplineCurve":
@@ -430,6 +382,75 @@ class BSplineCurve:
         """Closed uniform curve from control points, parameter domain [0, 1]."""
         c = _as_points(control)
         return _periodic_template(np.linspace(0, 1, c.shape[0] + 1), degree, c.shape[0]).with_control(c)
+
+
+def interpolate_points(points, degree: int = 3, closed: bool = False, params=None,
+                       parametrization: str = "chord") -> BSplineCurve:
+    """B-spline through ``points`` (``(m, 3)``).
+
+    Open curves: clamped, knots by averaging (NURBS Book eq. 9.8), ``m`` control points.
+    Closed curves: periodic with breakpoints at the parameters, ``m`` control points
+    (do not repeat the first point at the end).
+    """
+    pts = _as_points(points)
+    u = _parameters(pts, closed, parametrization) if params is None else np.asarray(params, float)
+    if closed:
+        u = np.append(u, 1.0) if u.size == pts.shape[0] else u
+        breaks = u if degree % 2 else _midpoints_periodic(u)
+        curve = _periodic_template(breaks, degree, pts.shape[0])
+    else:
+        curve = _clamped_template(_averaged_knots(u, degree, pts.shape[0]), pts.shape[0], degree)
+    A = curve.basis_matrix(u[: pts.shape[0]]).tocsc()
+    ctrl = spla.splu(A).solve(pts)
+    return curve.with_control(ctrl)
+
+
+def least_squares_points(points, n_control: int, degree: int = 3, closed: bool = False,
+                         params=None, parametrization: str = "chord",
+                         weights=None) -> BSplineCurve:
+    """Least-squares B-spline with ``n_control`` control points and uniform knots
+    (in the chosen parametrisation) approximating ``points``."""
+    pts = _as_points(points)
+    n = int(n_control)
+    u = _parameters(pts, closed, parametrization) if params is None else np.asarray(params, float)
+    if closed:
+        curve = _periodic_template(np.linspace(0.0, 1.0, n + 1), degree, n)
+    else:
+        curve = _clamped_template(uniform_clamped_knots(n, degree), n, degree)
+    A = curve.basis_matrix(u[: pts.shape[0]])
+    W = sp.diags(np.ones(pts.shape[0]) if weights is None else np.asarray(weights, float))
+    lhs = (A.T @ W @ A).tocsc()
+    ctrl = spla.splu(lhs).solve(A.T @ (W @ pts))
+    return curve.with_control(ctrl)
+
+
+def _checked(knots, control, degree, closed):
+    """``(knots, control, degree)`` of a valid curve as read-only float arrays, or
+    ValueError naming what is wrong."""
+    t = np.array(knots, dtype=np.float64)
+    c = np.array(control, dtype=np.float64)
+    k = int(degree)
+    if c.ndim != 2 or c.shape[1] != 3:
+        raise ValueError(f"control points must have shape (n, 3), got {c.shape}")
+    n = c.shape[0]
+    if k < 1:
+        raise ValueError(f"degree must be >= 1, got {k}")
+    need = n + 2 * k + 1 if closed else n + k + 1
+    if t.ndim != 1 or t.size != need:
+        kind = "closed" if closed else "open"
+        raise ValueError(f"an {kind} curve of degree {k} with {n} control points needs "
+                         f"{need} knots, got {t.size}")
+    if n < (k if closed else k + 1):
+        raise ValueError(f"need at least {k + 1} control points for degree {k}, got {n}")
+    if np.any(np.diff(t) < 0):
+        raise ValueError("knots must be non-decreasing")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(c))):
+        raise ValueError("knots and control points must be finite")
+    if t[n + (k if closed else 0)] <= t[k]:
+        raise ValueError("the parameter domain is empty")
+    t.setflags(write=False)
+    c.setflags(write=False)
+    return t, c, k
 
 
 # --------------------------------------------------------------------------- helpers
