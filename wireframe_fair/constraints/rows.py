@@ -10,8 +10,8 @@ import numpy as np
 
 from ..curves.bspline import end_indices, outgoing
 from ..flows import network as net
-from . import linear
 from ..modes import Continuity, LengthMode, Tangent
+from . import linear
 
 __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_row"]
 
