@@ -45,6 +45,7 @@ import numpy as np
 from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
+from .curve_jet import Jet, cross_rows
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -126,19 +127,21 @@ class _Local:
     dk_ds: np.ndarray
 
 
-def _local(curve, u) -> _Local:
-    """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``."""
-    _, d1, d2, d3 = derivatives3(curve, u)
+def _local(curve, u, jet=None) -> _Local:
+    """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``. ``jet``: the
+    curve's :class:`~.curve_jet.Jet`, when the caller evaluates it many times."""
+    _, d1, d2, d3 = (Jet(curve) if jet is None else jet)(u, 3)
     sp = row_norms(d1)
-    c = np.cross(d1, d2)
+    c = cross_rows(d1, d2)
     cn = row_norms(c)
-    cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
+    cdot = np.einsum("qc,qc->q", c, cross_rows(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        first = np.divide(cdot, cn * sp**3, out=np.zeros_like(cn), where=cn > 1e-300)
+        sp3 = sp**3
+        first = np.divide(cdot, cn * sp3, out=np.zeros_like(cn), where=cn > 1e-300)
         dk_du = first - 3.0 * cn * d12 / sp**5
         bad = sp == 0
-        k, dk_ds = cn / sp**3, dk_du / sp
+        k, dk_ds = cn / sp3, dk_du / sp
     k[bad], dk_ds[bad] = np.nan, np.nan
     return _Local(sp, k, dk_ds)
 
@@ -154,14 +157,14 @@ def curvature(curve, u) -> np.ndarray:
 def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
     """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
     same values as ``curve(u)`` and :func:`curvature`."""
-    x, d1, d2 = derivatives3(curve, u, 2)
+    x, d1, d2 = Jet(curve)(u, 2)
     return x, _curvature(d1, d2)
 
 
 def _curvature(d1, d2) -> np.ndarray:
     sp = row_norms(d1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = row_norms(np.cross(d1, d2)) / sp**3
+        k = row_norms(cross_rows(d1, d2)) / sp**3
     k[sp == 0] = np.nan
     return k
 
@@ -233,11 +236,15 @@ class CurveMetrics:
     curvature_extrema: int
 
 
-def _piece_integrals(curve, a, b, xg, wg):
-    """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``."""
+def _piece_integrals(jet, a, b, xg, wg):
+    """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``
+    (``jet``: the curve's :class:`~.curve_jet.Jet`)."""
     h = b - a
-    loc = _local(curve, (a[:, None] + h[:, None] * xg).ravel())
-    f = np.stack([np.ones_like(loc.k), loc.k**2, loc.dk_ds**2], axis=1) * loc.speed[:, None]
+    loc = _local(None, (a[:, None] + h[:, None] * xg).ravel(), jet)
+    f = np.empty((loc.k.size, 3))
+    f[:, 0] = loc.speed  # (1 x speed)
+    np.multiply(loc.k**2, loc.speed, out=f[:, 1])
+    np.multiply(loc.dk_ds**2, loc.speed, out=f[:, 2])
     return np.einsum("pgc,g->pc", f.reshape(a.size, xg.size, 3), wg) * h[:, None]
 
 
@@ -248,11 +255,12 @@ def _adaptive(curve, g, s, rtol, max_level):
     a, b = br[:-1], br[1:]
     width = br[-1] - br[0]
     budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
-    whole = _piece_integrals(curve, a, b, xg, wg)
+    jet = Jet(curve)
+    whole = _piece_integrals(jet, a, b, xg, wg)
     done, used = np.zeros(3), a.size
     for _ in range(max_level):
         mid = 0.5 * (a + b)
-        both = _piece_integrals(curve, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
+        both = _piece_integrals(jet, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
         left, right = both[:a.size], both[a.size:]
         halves = left + right
         used += 2 * a.size
@@ -367,8 +375,8 @@ def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
     check_curve(curve)
     if isinstance(curve, BSplineCurve):
         return curve.closed
-    p = curve.sample(64)
-    size = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    box = curve.sample_box  # (the box of curve.sample(64), kept by the curve)
+    size = float(np.linalg.norm(box[1] - box[0]))
     a, b = curve.end_points()
     if size == 0.0 or np.linalg.norm(b - a) > rtol * size:
         return False

@@ -1,0 +1,91 @@
+"""One curve's points and derivatives, evaluated many times at little cost per call.
+
+The fairness metrics evaluate the same curve at a few dozen parameters many times over
+(every level of the adaptive quadrature, the extrema samples). :class:`Jet` prepares
+the curve's scipy spline data once and calls scipy's compiled de Boor evaluation
+directly: the same function, arguments and values as ``BSplineCurve.derivatives`` /
+``NurbsData.derivatives`` (bit for bit), without their per-call wrapping, stacking and
+validation, which cost several times the evaluation on the short arrays used here.
+
+:func:`cross_rows` is ``np.cross`` of ``(m, 3)`` arrays with the same operations in the
+same order (the metrics compare values at 1e-9 and must not change by a bit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BSpline as _BSpline
+
+from ..curves.bspline import BSplineCurve
+from ..curves.nurbs import NurbsData
+
+try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSpline
+    from scipy.interpolate._dierckx import evaluate_spline as _evaluate_spline
+except ImportError:  # pragma: no cover - older scipy
+    _evaluate_spline = None
+
+__all__ = ["Jet", "cross_rows", "scipy_evaluation"]
+
+
+def scipy_evaluation(t, c, k, x, nu):
+    """``BSpline.construct_fast(t, c, k, extrapolate=False)(x, nu)`` for contiguous
+    ``t``, 2-D ``c`` and 1-D ``x`` (float64): the same compiled call, its values unchanged."""
+    if _evaluate_spline is None:  # pragma: no cover
+        return _BSpline.construct_fast(t, c, k, extrapolate=False)(x, nu)
+    return _evaluate_spline(t, c, k, x, nu, False)
+
+
+class Jet:
+    """``jet(u, nder)``: ``[x, x', ..., x^(nder)]`` (``(m, 3)`` each) of one curve, the
+    values of :func:`~wireframe_fair.quality.metrics.derivatives3` (``nder <= 3``):
+    BSplineCurve parameters wrap when closed and derivatives above the degree are zero;
+    NurbsData parameters are clipped to the domain; rational curves use their own
+    evaluation (the quotient rule)."""
+
+    __slots__ = ("curve", "t", "c", "k", "lo", "hi", "closed", "pad", "rational")
+
+    def __init__(self, curve):
+        self.curve = curve
+        self.rational = isinstance(curve, NurbsData) and curve.is_rational
+        if isinstance(curve, BSplineCurve):
+            n = curve.n_control
+            nb = n + (curve.degree if curve.closed else 0)
+            c = curve.control[np.arange(nb) % n] if curve.closed else curve.control
+            self.closed, self.pad = curve.closed, True
+        else:
+            c = curve.poles
+            self.closed, self.pad = False, False
+        self.t = np.ascontiguousarray(curve.knots, dtype=np.float64)
+        self.c = np.ascontiguousarray(c, dtype=np.float64).reshape(c.shape[0], -1)
+        self.k = int(curve.degree)
+        self.lo, self.hi = (float(x) for x in curve.domain)
+
+    def params(self, u) -> np.ndarray:
+        """``u`` as the evaluation sees it: wrapped (closed BSplineCurve) or clipped
+        (NurbsData) to the domain."""
+        u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+        if self.closed:
+            return self.lo + np.mod(u - self.lo, self.hi - self.lo)
+        if not self.pad:
+            return np.clip(u, self.lo, self.hi)
+        return u
+
+    def __call__(self, u, nder: int = 3) -> list:
+        if self.rational:
+            return list(self.curve.derivatives(u, nder))
+        x = np.ascontiguousarray(self.params(u).ravel())
+        top = min(nder, self.k) if self.pad else nder
+        out = [scipy_evaluation(self.t, self.c, self.k, x, nu) for nu in range(top + 1)]
+        return out + [np.zeros_like(out[0]) for _ in range(nder - top)]
+
+
+def cross_rows(a, b) -> np.ndarray:
+    """``np.cross(a, b)`` of ``(m, 3)`` arrays: the same products and differences,
+    ``(a1 b2 - a2 b1, a2 b0 - a0 b2, a0 b1 - a1 b0)``, without its axis handling."""
+    out = np.empty(a.shape)
+    tmp = np.empty(a.shape[0])
+    for i, j, l in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[:, j], b[:, l], out=out[:, i])
+        np.multiply(a[:, l], b[:, j], out=tmp)
+        out[:, i] -= tmp
+    return out
