@@ -8,7 +8,9 @@ this checkout, interleaved in one process, every result compared bit for bit.
 ``metrics._integrals`` (the adaptive quadrature of ``curve_metrics`` / ``integrals``)
 and ``metrics.curvature_extrema`` with its arguments. ``replay`` loads the metrics module
 of commit ``--base`` beside this checkout's and times both on the calls (CPU time of
-this thread, alternating base and new per round), then asserts the results are equal.
+this thread, alternating base and new per round), then asserts the results are equal
+(``--compiled``: the new integrals by :mod:`wireframe_fair.quality.metrics_kernels` as
+machine code).
 """
 
 from __future__ import annotations
@@ -69,10 +71,11 @@ def base_module(rev: str):
     return mod
 
 
-def run(mod, calls):
+def run(mod, calls, compiled=False):
     out = []
+    extra = {"compiled": True} if compiled else {}
     for kind, curve, a, kw in calls:
-        out.append(mod._integrals(curve, *a, **kw) if kind == "integrals"
+        out.append(mod._integrals(curve, *a, **kw, **extra) if kind == "integrals"
                    else mod.curvature_extrema(curve, *a, **kw))
     return out
 
@@ -83,7 +86,7 @@ def same(x, y) -> bool:
     return np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True)
 
 
-def replay(path, rev, rounds, only=None) -> None:
+def replay(path, rev, rounds, only=None, compiled=False) -> None:
     from wireframe_fair.quality import metrics as new
 
     with open(path, "rb") as f:
@@ -91,12 +94,14 @@ def replay(path, rev, rounds, only=None) -> None:
     if only:
         calls = [c for c in calls if c[0] == only]
     base = base_module(rev)
+    if compiled:
+        run(new, calls[:200], compiled)  # (loads the machine code before the clock)
     times = {"base": [], "new": []}
     results = {}
     for r in range(rounds):
         for name, mod in (("base", base), ("new", new)) if r % 2 == 0 else (("new", new), ("base", base)):
             t0 = time.thread_time()
-            results[name] = run(mod, calls)
+            results[name] = run(mod, calls, compiled and mod is new)
             times[name].append(time.thread_time() - t0)
     diff = [i for i, (x, y) in enumerate(zip(results["base"], results["new"])) if not same(x, y)]
     kinds = {k: sum(1 for c in calls if c[0] == k) for k in ("integrals", "extrema")}
@@ -120,11 +125,12 @@ def main(argv=None) -> int:
     p.add_argument("--base", default="80837f7")
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--only", choices=("integrals", "extrema"))
+    p.add_argument("--compiled", action="store_true", help="the new integrals as machine code")
     args = ap.parse_args(argv)
     if args.cmd == "record":
         record(args.file, args.out)
     else:
-        replay(args.calls, args.base, args.rounds, args.only)
+        replay(args.calls, args.base, args.rounds, args.only, args.compiled)
     return 0
 
 

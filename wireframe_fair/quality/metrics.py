@@ -45,6 +45,8 @@ import numpy as np
 from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
+from .. import jit
+from . import metrics_kernels
 from .curve_jet import Jet, cross_rows
 
 __all__ = [
@@ -248,14 +250,19 @@ def _piece_integrals(jet, a, b, xg, wg):
     return np.einsum("pgc,g->pc", f.reshape(a.size, xg.size, 3), wg) * h[:, None]
 
 
-def _adaptive(curve, g, s, rtol, max_level):
-    """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget)."""
+def _adaptive(curve, g, s, rtol, max_level, compiled=False):
+    """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget);
+    ``compiled``: a polynomial curve of degree >= 3 by :mod:`.metrics_kernels` as
+    machine code (the same operations)."""
     xg, wg = gauss_legendre(g)
     br = span_pieces(curve, s)
     a, b = br[:-1], br[1:]
     width = br[-1] - br[0]
     budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
     jet = Jet(curve)
+    if compiled and not jet.rational and jet.k >= 3:
+        return jit.compiled(metrics_kernels).adaptive(
+            jet.t, jet.c, jet.k, jet.lo, jet.hi, int(jet.closed), br, xg, wg, rtol, max_level, budget)
     whole = _piece_integrals(jet, a, b, xg, wg)
     done, used = np.zeros(3), a.size
     for _ in range(max_level):
@@ -282,16 +289,17 @@ def _adaptive(curve, g, s, rtol, max_level):
     return done + whole.sum(axis=0)
 
 
-def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
+def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL, compiled=False):
     """``(length, int k^2 ds, int (dk/ds)^2 ds)``: fixed rule when ``subdivide`` is
-    given, else adaptive from :data:`SUBDIVIDE` pieces per span."""
+    given, else adaptive from :data:`SUBDIVIDE` pieces per span (``compiled``: see
+    :func:`_adaptive`)."""
     g = N_GAUSS if n_gauss is None else int(n_gauss)
     if subdivide is not None:
         u, w = quadrature(curve, g, subdivide)
         loc = _local(curve, u)
         ds = w * loc.speed
         return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
-    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level)
+    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level, compiled)
     return tuple(float(x) for x in out)
 
 
@@ -319,27 +327,32 @@ def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
             or after.curvature_extrema > before.curvature_extrema)
 
 
-def integrals(curve) -> tuple:
+def integrals(curve, compiled: bool = False) -> tuple:
     """``(length, int k^2 ds, int (dk/ds)^2 ds)`` by the adaptive rule: the integrals of
-    :func:`curve_metrics`, without the extrema count."""
+    :func:`curve_metrics`, without the extrema count. ``compiled``: by machine code
+    (:mod:`.metrics_kernels`, numba) for a polynomial curve, the same values; worth it
+    where numba is loaded anyway (many curves)."""
     check_curve(curve)
-    return _integrals(curve, None, None)
+    return _integrals(curve, None, None, compiled=compiled)
 
 
-def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None) -> bool:
+def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None,
+                 compiled: bool = False) -> bool:
     """``less_fair(curve_metrics(curve), before)``, with the extrema counted only where
     the curvature variation does not decide it already; ``known``: the curve's
-    :func:`integrals`, when they were computed."""
-    L, _, v = integrals(curve) if known is None else known
+    :func:`integrals`, when they were computed (``compiled``: as there)."""
+    L, _, v = integrals(curve, compiled) if known is None else known
     if v > allowed_curvature_variation(before):
         return True
     return curvature_extrema(curve, _length=L) > before.curvature_extrema
 
 
-def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
-    """All measures of :class:`CurveMetrics` with one quadrature pass."""
+def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None,
+                  compiled: bool = False) -> CurveMetrics:
+    """All measures of :class:`CurveMetrics` with one quadrature pass (``compiled``: as
+    for :func:`integrals`)."""
     check_curve(curve)
-    L, e, v = _integrals(curve, n_gauss, subdivide)
+    L, e, v = _integrals(curve, n_gauss, subdivide, compiled=compiled)
     return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L))
 
 
