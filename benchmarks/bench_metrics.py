@@ -76,7 +76,7 @@ def run(mod, calls, compiled=False):
     extra = {"compiled": True} if compiled else {}
     for kind, curve, a, kw in calls:
         out.append(mod._integrals(curve, *a, **kw, **extra) if kind == "integrals"
-                   else mod.curvature_extrema(curve, *a, **kw))
+                   else mod.curvature_extrema(curve, *a, **kw, **extra))
     return out
 
 

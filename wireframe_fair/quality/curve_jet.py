@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, span_pieces
 from ..curves.nurbs import NurbsData
 
 try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSpline
@@ -24,7 +24,7 @@ try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSplin
 except ImportError:  # pragma: no cover - older scipy
     _evaluate_spline = None
 
-__all__ = ["Jet", "cross_rows", "scipy_evaluation"]
+__all__ = ["Jet", "cached_pieces", "cross_rows", "scipy_evaluation"]
 
 
 def scipy_evaluation(t, c, k, x, nu):
@@ -60,6 +60,14 @@ class Jet:
         self.k = int(curve.degree)
         self.lo, self.hi = (float(x) for x in curve.domain)
 
+    @property
+    def kernel_args(self):
+        """``(t, c, k, lo, hi, mode)`` for :mod:`.metrics_kernels` (mode 1: wrapped),
+        or ``None`` where they do not apply (rational, or degree below 3)."""
+        if self.rational or self.k < 3:
+            return None
+        return self.t, self.c, self.k, self.lo, self.hi, int(self.closed)
+
     def params(self, u) -> np.ndarray:
         """``u`` as the evaluation sees it: wrapped (closed BSplineCurve) or clipped
         (NurbsData) to the domain."""
@@ -89,3 +97,20 @@ def cross_rows(a, b) -> np.ndarray:
         np.multiply(a[:, l], b[:, j], out=tmp)
         out[:, i] -= tmp
     return out
+
+
+_PIECES: dict = {}
+
+
+def cached_pieces(curve, per_span: int) -> np.ndarray:
+    """``span_pieces(curve, per_span)``, kept (read-only) per knot vector, domain and
+    count: a curve's states share their knots, and finding the breaks costs more than a
+    compiled quadrature of them."""
+    key = (curve.knots.tobytes(), tuple(curve.domain), per_span)
+    br = _PIECES.get(key)
+    if br is None:
+        if len(_PIECES) > 4096:
+            _PIECES.clear()
+        br = _PIECES[key] = span_pieces(curve, per_span)
+        br.setflags(write=False)
+    return br

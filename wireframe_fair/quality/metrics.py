@@ -47,7 +47,7 @@ from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 from .. import jit
 from . import metrics_kernels
-from .curve_jet import Jet, cross_rows
+from .curve_jet import Jet, cached_pieces, cross_rows
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -255,14 +255,13 @@ def _adaptive(curve, g, s, rtol, max_level, compiled=False):
     ``compiled``: a polynomial curve of degree >= 3 by :mod:`.metrics_kernels` as
     machine code (the same operations)."""
     xg, wg = gauss_legendre(g)
-    br = span_pieces(curve, s)
+    br = cached_pieces(curve, s)
     a, b = br[:-1], br[1:]
     width = br[-1] - br[0]
     budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
     jet = Jet(curve)
-    if compiled and not jet.rational and jet.k >= 3:
-        return jit.compiled(metrics_kernels).adaptive(
-            jet.t, jet.c, jet.k, jet.lo, jet.hi, int(jet.closed), br, xg, wg, rtol, max_level, budget)
+    if compiled and jet.kernel_args is not None:
+        return jit.compiled(metrics_kernels).adaptive(*jet.kernel_args, br, xg, wg, rtol, max_level, budget)
     whole = _piece_integrals(jet, a, b, xg, wg)
     done, used = np.zeros(3), a.size
     for _ in range(max_level):
@@ -344,7 +343,7 @@ def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None,
     L, _, v = integrals(curve, compiled) if known is None else known
     if v > allowed_curvature_variation(before):
         return True
-    return curvature_extrema(curve, _length=L) > before.curvature_extrema
+    return curvature_extrema(curve, _length=L, compiled=compiled) > before.curvature_extrema
 
 
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None,
@@ -353,7 +352,7 @@ def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = Non
     for :func:`integrals`)."""
     check_curve(curve)
     L, e, v = _integrals(curve, n_gauss, subdivide, compiled=compiled)
-    return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L))
+    return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L, compiled=compiled))
 
 
 def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
@@ -397,7 +396,7 @@ def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
     return tangent_angle_deg(t1, t0) <= angle_deg
 
 
-def count_extrema(values, delta: float, cyclic: bool = False) -> int:
+def count_extrema(values, delta: float, cyclic: bool = False, compiled: bool = False) -> int:
     """Strict local extrema of a sampled function whose prominence exceeds ``delta``.
 
     Hysteresis (zig-zag) walk: a maximum is counted once the values fall more than
@@ -412,7 +411,10 @@ def count_extrema(values, delta: float, cyclic: bool = False) -> int:
     if cyclic:
         i = int(np.argmax(v))
         v = np.concatenate([v[i:], v[:i], v[i:i + 1]])
-    count = _zigzag(v, float(delta))
+    if compiled:  # the walk over all samples as machine code: the same count
+        count = jit.compiled(metrics_kernels).zigzag(np.ascontiguousarray(v), float(delta))
+    else:
+        count = _zigzag(v, float(delta))
     return count + 1 if cyclic and count else count
 
 
@@ -440,13 +442,17 @@ def _zigzag(v, delta):
 def extrema_params(curve, per_span=None):
     """The parameters where curvature extrema are counted: ``per_span`` (default
     :data:`EXTREMA_SAMPLES`) equal pieces per span, four times as many when rational."""
+    return _extrema_params(curve, per_span).copy()
+
+
+def _extrema_params(curve, per_span=None):
     n = EXTREMA_SAMPLES if per_span is None else int(per_span)
-    return span_pieces(curve, n * (4 if _is_rational(curve) else 1))
+    return cached_pieces(curve, n * (4 if _is_rational(curve) else 1))
 
 
 def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
                       per_span: int | None = None, closed: bool | None = None,
-                      _length: float | None = None) -> int:
+                      _length: float | None = None, compiled: bool = False) -> int:
     """Number of strict local extrema of the curvature (curve "vertices").
 
     ``k`` is sampled at ``per_span`` points per knot span (default
@@ -458,10 +464,17 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     cubic spline's curvature at its knots, count 0); ``L`` is the length
     (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
-    Samples where ``k`` is undefined (``x' = 0``) are left out.
+    Samples where ``k`` is undefined (``x' = 0``) are left out. ``compiled``: the samples
+    and the count by :mod:`.metrics_kernels` as machine code (polynomial curves; the
+    same values).
     """
     check_curve(curve)
-    x, k = points_and_curvature(curve, extrema_params(curve, per_span))
+    u = _extrema_params(curve, per_span)
+    args = Jet(curve).kernel_args if compiled else None
+    if args is not None:
+        x, k = jit.compiled(metrics_kernels).points_and_curvature(*args, u)
+    else:
+        x, k = points_and_curvature(curve, u)
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
         x, k = x[np.isfinite(k)], k[np.isfinite(k)]
     if k.size < 3:
@@ -470,7 +483,7 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     kmax, kmin = float(k.max()), float(k.min())
     delta = rel * (kmax - kmin) + floor * max(kmax, 1.0 / L if L > 0 else 0.0)
     cyc = is_closed(curve) if closed is None else bool(closed)
-    return count_extrema(k[:-1] if cyc else k, delta, cyclic=cyc)
+    return count_extrema(k[:-1] if cyc else k, delta, cyclic=cyc, compiled=compiled)
 
 
 # --------------------------------------------------------------------------- profile

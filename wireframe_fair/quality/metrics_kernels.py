@@ -26,10 +26,11 @@ import math
 
 import numpy as np
 
-__all__ = ["KERNELS", "LOOPS", "find_interval", "deboor", "local", "piece_integrals", "adaptive"]
+__all__ = ["KERNELS", "LOOPS", "find_interval", "deboor", "combine", "local", "piece_integrals", "adaptive",
+           "points_and_curvature", "zigzag"]
 
-KERNELS = ("find_interval", "deboor", "local", "_mod", "piece_integrals", "_row_sum", "_joined",
-           "_joined_rows", "adaptive")
+KERNELS = ("find_interval", "deboor", "combine", "local", "_mod", "_param", "piece_integrals", "_row_sum",
+           "_joined", "_joined_rows", "adaptive", "points_and_curvature", "zigzag")
 LOOPS: dict = {}
 
 
@@ -77,11 +78,12 @@ def deboor(t, x, k, ell, m, h):
         h[j] = saved
 
 
-def local(t, c, k, x, h, d):
-    """``(speed, k, dk/ds)`` at one parameter ``x`` (already clipped or wrapped), the
-    formulas of ``metrics._local``; ``h`` (``2k + 2``) and ``d`` (``4, 3``) are scratch."""
+def combine(t, c, k, x, nder, h, d):
+    """Points and derivatives up to ``nder`` at one parameter into ``d[:nder + 1]``
+    (scipy's ``evaluate_spline``: each order from its own recursion, the poles summed
+    from 0 in order; NaN outside the knots' range); ``h`` (``2k + 2``) is scratch."""
     ell = find_interval(t, k, x)
-    for nu in range(4):
+    for nu in range(nder + 1):
         if ell < 0:
             for j in range(3):
                 d[nu, j] = np.nan
@@ -92,6 +94,12 @@ def local(t, c, k, x, h, d):
             for a in range(k + 1):
                 s += c[ell + a - k, j] * h[a]
             d[nu, j] = s
+
+
+def local(t, c, k, x, h, d):
+    """``(speed, k, dk/ds)`` at one parameter ``x`` (already clipped or wrapped), the
+    formulas of ``metrics._local``; ``h`` (``2k + 2``) and ``d`` (``4, 3``) are scratch."""
+    combine(t, c, k, x, 3, h, d)
     a0, a1, a2 = d[1, 0], d[1, 1], d[1, 2]
     b0, b1, b2 = d[2, 0], d[2, 1], d[2, 2]
     e0, e1, e2 = d[3, 0], d[3, 1], d[3, 2]
@@ -119,17 +127,20 @@ def piece_integrals(t, c, k, lo, hi, mode, a, b, xg, wg):
         w = b[i] - a[i]
         s0, s1, s2 = 0.0, 0.0, 0.0
         for g in range(xg.shape[0]):
-            x = a[i] + w * xg[g]
-            if mode == 1:
-                x = lo + _mod(x - lo, hi - lo)
-            else:
-                x = min(max(x, lo), hi)
-            sp, kk, dk = local(t, c, k, x, h, d)
+            sp, kk, dk = local(t, c, k, _param(a[i] + w * xg[g], lo, hi, mode), h, d)
             s0 += sp * wg[g]
             s1 += kk * kk * sp * wg[g]
             s2 += dk * dk * sp * wg[g]
         out[i, 0], out[i, 1], out[i, 2] = s0 * w, s1 * w, s2 * w
     return out
+
+
+def _param(x, lo, hi, mode):
+    """``x`` clipped to ``[lo, hi]`` (mode 0) or wrapped into it (mode 1, a closed curve),
+    as the curve's own evaluation does."""
+    if mode == 1:
+        return lo + _mod(x - lo, hi - lo)
+    return min(max(x, lo), hi)
 
 
 def _mod(x, p):
@@ -230,3 +241,42 @@ def _joined_rows(x, y, rows):
                 out[j, c], out[m + j, c] = x[i, c], y[i, c]
             j += 1
     return out
+
+
+def points_and_curvature(t, c, k, lo, hi, mode, u):
+    """``(points (m, 3), curvature (m,))`` at parameters ``u``: ``metrics``'
+    ``points_and_curvature``, ``|x' x x''| / |x'|^3`` (NaN where ``x' = 0``)."""
+    m = u.shape[0]
+    x = np.empty((m, 3))
+    kappa = np.empty(m)
+    h = np.empty(2 * k + 2)
+    d = np.empty((3, 3))
+    for q in range(m):
+        combine(t, c, k, _param(u[q], lo, hi, mode), 2, h, d)
+        x[q, 0], x[q, 1], x[q, 2] = d[0, 0], d[0, 1], d[0, 2]
+        a0, a1, a2 = d[1, 0], d[1, 1], d[1, 2]
+        b0, b1, b2 = d[2, 0], d[2, 1], d[2, 2]
+        sp = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        kappa[q] = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2) / math.pow(sp, 3.0) if sp != 0.0 else np.nan
+    return x, kappa
+
+
+def zigzag(v, delta):
+    """The hysteresis walk of ``metrics.count_extrema`` over all of ``v``: a maximum
+    counts once the values fall more than ``delta`` below it, a minimum once they rise
+    more than ``delta`` above it (numpy's version walks the turning points only: the
+    walk changes state nowhere else)."""
+    trend, ext, count = 0, v[0], 0
+    for i in range(1, v.shape[0]):
+        x = v[i]
+        if trend == 0:
+            if abs(x - v[0]) > delta:
+                trend = 1 if x > v[0] else -1
+                ext = x
+        elif trend * (x - ext) > 0:
+            ext = x
+        elif trend * (ext - x) > delta:
+            count += 1
+            trend, ext = -trend, x
+    return count
