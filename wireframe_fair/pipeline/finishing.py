@@ -50,6 +50,9 @@ HISTORY_TRIED = 4
 #: retouches from which they run compiled: below it, loading the machine code in each
 #: worker costs more than it saves (docs/performance.md)
 COMPILED_JOBS = 48
+#: curves of a run from which their fairness metrics run compiled (:mod:`..quality.metrics_kernels`,
+#: the same values): below it, loading numba costs more than it saves (docs/performance.md)
+COMPILED_METRICS = 200
 
 
 def no_less_fair(state):
@@ -60,11 +63,11 @@ def no_less_fair(state):
     be less fair, and it takes the fairest of its states (its current one, the last stage
     states and its start, by ``int (dk/ds)^2 ds``); then the final projection restores
     the joins. Returns how many curves changed state or were kept as their input."""
-    reverted = 0
+    reverted, compiled = 0, _compiled_metrics(state)
     for i, p in state.plans.items():
         # a denoised curve is not reverted: its input is noise (the report still
         # compares them; the estimate drops both measures: tests/test_denoise.py)
-        if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+        if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in, compiled):
             continue
         reverted += 1
         if state.can_keep_input(i):  # already fairer than any result: written back unchanged
@@ -72,11 +75,11 @@ def no_less_fair(state):
         if _g2_joined(state, i):  # its joins had to be made G2: the faired state it is
             continue              # (an earlier state or its start would not meet them)
         earlier = [c for c in reversed(p.history) if c is not p.curve][:HISTORY_TRIED]
-        fair_enough = next((c for c in earlier if not _less_fair(c, p.metrics_in)), None)
+        fair_enough = next((c for c in earlier if not _less_fair(c, p.metrics_in, compiled)), None)
         if fair_enough is None:  # its joins force it to be less fair than its input:
             # the yardstick is the fairest curve meeting them, so the fairest state
             cands = [p.curve, *earlier, p.curve.with_control(p.anchor)]
-            fair_enough = min(cands, key=lambda c: _metrics(c).curvature_variation)
+            fair_enough = min(cands, key=lambda c: _metrics(c, compiled).curvature_variation)
             if fair_enough is p.curve:  # kept as it is: nothing to project again
                 reverted -= 1
         p.curve = fair_enough
@@ -171,7 +174,8 @@ def _forced(job, distance, length, normal):
 
 def _still_forced(job, out) -> bool:
     """A free-length forced result whose own bound is still above the input's measure."""
-    v = assess(job.curve, out, job.reference, curve_metrics(out), PLANE_FRACTION * job.tol)
+    v = assess(job.curve, out, job.reference, curve_metrics(out, compiled=job.compiled),
+               PLANE_FRACTION * job.tol)
     return v.reason != "not forced"
 
 
@@ -181,7 +185,8 @@ def _g2_joined(state, i) -> bool:
 
 
 def _retouch_job(state, i, p) -> RetouchJob | None:
-    if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in):
+    compiled = _compiled_metrics(state)
+    if p.kept or p.noise or not _less_fair(p.curve, p.metrics_in, compiled):
         return None
     g = state.wf.curves[i].geometry
     if not retouch.retouchable(g):
@@ -207,7 +212,7 @@ def _retouch_job(state, i, p) -> RetouchJob | None:
     plane = None if frame is None else (frame[0], normals[0], PLANE_FRACTION * state.tol)
     return RetouchJob(i, g, p.curve.control[[0, -1]], tuple(dirs), tuple(fixed),
                       p.length_in if hold else None, p.ref, state.tol, p.metrics_in,
-                      tuple(normals), _metrics(p.curve), plane)
+                      tuple(normals), _metrics(p.curve, compiled), plane)
 
 
 def finish(state, steps, t, steady, message):
@@ -286,18 +291,23 @@ def finish(state, steps, t, steady, message):
 _METRICS: dict = {}
 
 
-def _less_fair(curve, ref) -> bool:
+def _compiled_metrics(state) -> bool:
+    return len(state.plans) >= COMPILED_METRICS
+
+
+def _less_fair(curve, ref, compiled=False) -> bool:
     """More curvature variation ``int (dk/ds)^2 ds`` (1e-9 relative) or more curvature
     extrema than the input's metrics ``ref`` (the report's ``less_fair``). Metrics are
-    cached per curve state (the rounds of the final check see the same states again)."""
-    return less_fair(_metrics(curve), ref)
+    cached per curve state (the rounds of the final check see the same states again);
+    ``compiled``: measured by machine code (the same values)."""
+    return less_fair(_metrics(curve, compiled), ref)
 
 
-def _metrics(curve):
+def _metrics(curve, compiled=False):
     key = (curve.knots.tobytes(), curve.control.tobytes())
     m = _METRICS.get(key)
     if m is None:
         if len(_METRICS) > 20000:
             _METRICS.clear()
-        m = _METRICS[key] = curve_metrics(curve)
+        m = _METRICS[key] = curve_metrics(curve, compiled=compiled)
     return m

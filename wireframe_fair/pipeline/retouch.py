@@ -281,9 +281,10 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
               max_extrema: int | None = None, normal=None, jump_weight: float = 1.0,
-              kernels=K) -> list:
+              kernels=K, compiled: bool = False) -> list:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
-    ``max_extrema`` curvature extrema), in order."""
+    ``max_extrema`` curvature extrema), in order (``compiled``: their extrema counted by
+    machine code, the same counts)."""
     F = _Variation(curve, jump_weight, kernels)
     rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
     # the input's own distance to the tube's polyline: a state whose points moved less
@@ -304,7 +305,8 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
             bound = F.moved(Pn)
             if ((F.surely_regular(bound) or F.regular(cand))
                     and (np.all(bound[0] <= room) or _in_tube(cand, distance, tol))
-                    and (max_extrema is None or M.curvature_extrema(cand) <= max_extrema)):
+                    and (max_extrema is None
+                         or M.curvature_extrema(cand, compiled=compiled) <= max_extrema)):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
                 lam = max(lam_k / 16.0, 1e-12)
@@ -314,17 +316,18 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     return states
 
 
-def _pick(states: list, reference):
+def _pick(states: list, reference, compiled: bool = False):
     """The fairest state (the last) that is no less fair than ``reference``, else the
     latest of states ever further back (1, 2, 4, ... before the last, and the first):
     the minimum of ``F`` alone can add a curvature extremum that an earlier state
-    does not have. ``(state, its metrics.integrals or None)``, or ``(None, None)``."""
+    does not have. ``(state, its metrics.integrals or None)``, or ``(None, None)``
+    (``compiled``: measured by machine code, the same values)."""
     if not states or reference is None:
         return (states[-1] if states else None), None
     n = len(states)
     for i in sorted({n - 2 ** j for j in range(PICKED) if 2 ** j <= n} | {0}, reverse=True):
-        known = M.integrals(states[i])
-        if not M.is_less_fair(states[i], reference, known):
+        known = M.integrals(states[i], compiled)
+        if not M.is_less_fair(states[i], reference, known, compiled):
             return states[i], known
     return None, None
 
@@ -356,7 +359,8 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
     ``normal``: the unit normal of a planar input's plane; the poles between the two end
     legs then move only within it, so the result is as planar as the input (its end legs
     follow ``dirs``). ``compiled``: run the iteration's kernels as machine code (numba;
-    the same arithmetic, equal to round-off)."""
+    the same arithmetic, equal to round-off), and measure its states' fairness so (the
+    same values)."""
     kernels = _kernels(compiled)
     for c in _spaces(curve, dirs, fixed, length, normal, reference is not None):
         # first the plain minimisation, then one whose steps may not add curvature
@@ -365,7 +369,7 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
         for cap in caps:
             out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal,
-                                         kernels=kernels), reference)
+                                         kernels=kernels, compiled=compiled), reference, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known):
                 return out
     return None
@@ -385,8 +389,8 @@ def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, 
     for c in _spaces(curve, dirs, fixed, length, normal, True):
         for cap in (None, current.curvature_extrema):
             states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
-                               kernels)
-            out, known = _pick(states, current)
+                               kernels, compiled)
+            out, known = _pick(states, current, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
                 f = known[2]
                 if f < best_f:
