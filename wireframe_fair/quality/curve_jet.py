@@ -53,7 +53,9 @@ class Jet:
             c = curve.control[np.arange(nb) % n] if curve.closed else curve.control
             self.closed, self.pad = curve.closed, True
         else:
-            c = curve.poles
+            c, w = curve.poles, curve.weights
+            if self.rational:  # homogeneous, as NurbsData.derivatives evaluates them
+                c = np.concatenate([c * w[:, None], w[:, None]], axis=1)
             self.closed, self.pad = False, False
         self.t = np.ascontiguousarray(curve.knots, dtype=np.float64)
         self.c = np.ascontiguousarray(c, dtype=np.float64).reshape(c.shape[0], -1)
@@ -62,9 +64,9 @@ class Jet:
 
     @property
     def kernel_args(self):
-        """``(t, c, k, lo, hi, mode)`` for :mod:`.metrics_kernels` (mode 1: wrapped),
-        or ``None`` where they do not apply (rational, or degree below 3)."""
-        if self.rational or self.k < 3:
+        """``(t, c, k, lo, hi, mode)`` for :mod:`.metrics_kernels` (mode 1: wrapped; a
+        rational ``c`` homogeneous), or ``None`` below degree 3."""
+        if self.k < 3:
             return None
         return self.t, self.c, self.k, self.lo, self.hi, int(self.closed)
 

@@ -1,4 +1,4 @@
-"""The adaptive quadrature of :mod:`.metrics` for a polynomial curve, as loops over numbers.
+"""The adaptive quadrature and curvature samples of :mod:`.metrics`, as loops over numbers.
 
 ``metrics._adaptive`` evaluates a curve of a few spans a few hundred times over numpy
 arrays of a few dozen numbers, where numpy's per-call cost is most of the time. These
@@ -15,8 +15,8 @@ sums of three terms in the order numpy sums them (``row_norms`` left to right; t
 on x86-64); powers by ``math.pow`` (the C library's, as numpy's ``**``); sums over pieces
 row by row in their order, as numpy reduces an ``(n, 3)`` array over its first axis.
 
-Inputs: knots ``t``, poles ``c`` ``(n, 3)``, degree ``k`` (>= 3: derivatives up to the
-third from their own recursion), the domain ``lo, hi`` and ``mode`` (0: parameters
+Inputs: knots ``t``, poles ``c`` ``(n, 3)`` or homogeneous ``(n, 4)`` (rational), degree
+``k`` (>= 3: derivatives up to the third from their own recursion), the domain ``lo, hi`` and ``mode`` (0: parameters
 clipped to it, 1: wrapped, a closed curve), Gauss nodes ``xg`` and weights ``wg`` on [0, 1].
 """
 
@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["KERNELS", "LOOPS", "find_interval", "deboor", "combine", "local", "piece_integrals", "adaptive",
            "points_and_curvature", "zigzag"]
 
-KERNELS = ("find_interval", "deboor", "combine", "local", "_mod", "_param", "piece_integrals", "_row_sum",
+KERNELS = ("find_interval", "deboor", "quotient", "combine", "local", "_mod", "_param", "piece_integrals", "_row_sum",
            "_joined", "_joined_rows", "adaptive", "points_and_curvature", "zigzag")
 LOOPS: dict = {}
 
@@ -79,21 +79,38 @@ def deboor(t, x, k, ell, m, h):
 
 
 def combine(t, c, k, x, nder, h, d):
-    """Points and derivatives up to ``nder`` at one parameter into ``d[:nder + 1]``
+    """Points and derivatives up to ``nder`` at one parameter into ``d[:nder + 1, :3]``
     (scipy's ``evaluate_spline``: each order from its own recursion, the poles summed
-    from 0 in order; NaN outside the knots' range); ``h`` (``2k + 2``) is scratch."""
+    from 0 in order; NaN outside the knots' range); ``h`` (``2k + 2``) is scratch. Four
+    columns of ``c``: homogeneous poles ``(w P, w)`` of a rational curve, whose
+    derivatives follow by the quotient rule as ``NurbsData.derivatives`` applies it."""
     ell = find_interval(t, k, x)
+    nc = c.shape[1]
     for nu in range(nder + 1):
         if ell < 0:
-            for j in range(3):
+            for j in range(nc):
                 d[nu, j] = np.nan
             continue
         deboor(t, x, k, ell, nu, h)
-        for j in range(3):
+        for j in range(nc):
             s = 0.0
             for a in range(k + 1):
                 s += c[ell + a - k, j] * h[a]
             d[nu, j] = s
+    if nc == 4:
+        quotient(d, nder)
+
+
+def quotient(d, nder):
+    """In place: ``C^(j) = (A^(j) - sum_i binom(j, i) w^(i) C^(j-i)) / w`` from the
+    homogeneous ``d[j] = (A^(j), w^(j))``, in the order of ``nurbs._quotient``."""
+    for j in range(nder + 1):
+        for col in range(3):
+            acc = d[j, col]
+            for i in range(1, j + 1):
+                binom = 1.0 if i == j else float(j)  # j <= 3: binom(j, i) is 1 or j
+                acc -= binom * d[i, 3] * d[j - i, col]
+            d[j, col] = acc / d[0, 3]
 
 
 def local(t, c, k, x, h, d):
@@ -122,7 +139,7 @@ def piece_integrals(t, c, k, lo, hi, mode, a, b, xg, wg):
     ``[a[i], b[i]]`` (``metrics._piece_integrals``)."""
     out = np.empty((a.shape[0], 3))
     h = np.empty(2 * k + 2)
-    d = np.empty((4, 3))
+    d = np.empty((4, c.shape[1]))
     for i in range(a.shape[0]):
         w = b[i] - a[i]
         s0, s1, s2 = 0.0, 0.0, 0.0
@@ -250,7 +267,7 @@ def points_and_curvature(t, c, k, lo, hi, mode, u):
     x = np.empty((m, 3))
     kappa = np.empty(m)
     h = np.empty(2 * k + 2)
-    d = np.empty((3, 3))
+    d = np.empty((3, c.shape[1]))
     for q in range(m):
         combine(t, c, k, _param(u[q], lo, hi, mode), 2, h, d)
         x[q, 0], x[q, 1], x[q, 2] = d[0, 0], d[0, 1], d[0, 2]
