@@ -126,3 +126,28 @@ def test_zigzag_kernel_counts_as_count_extrema():
             for cyc in (False, True):
                 assert M.count_extrema(v, d, cyc, compiled=True) == M.count_extrema(v, d, cyc)
             assert K.zigzag(v, d) == walk(v, d)
+
+
+def cubic_quarter_circle(r=2.0, spans=3):
+    """The rational quadratic quarter circle of radius ``r`` raised to degree 3
+    (homogeneous degree elevation: exact), its span split into ``spans``."""
+    w = np.sqrt(0.5)
+    P = r * np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    H = np.c_[P * np.array([1, w, 1])[:, None], [1, w, 1]]
+    Q = np.array([H[0], (H[0] + 2 * H[1]) / 3, (2 * H[1] + H[2]) / 3, H[2]])
+    c = NurbsData(3, np.array([0, 0, 0, 0, 1, 1, 1, 1], float), Q[:, :3] / Q[:, 3:], Q[:, 3])
+    return insert_knots(c, spans)
+
+
+@pytest.mark.parametrize("r", [0.5, 2.0, 30.0])
+def test_rational_cubic_circle_compiled_is_exact_and_the_numpy_path(r):
+    c = cubic_quarter_circle(r)
+    assert c.is_rational and Jet(c).kernel_args[1].shape[1] == 4
+    L, E, V = M.integrals(c, compiled=True)
+    assert L == pytest.approx(np.pi * r / 2, rel=1e-12) and E == pytest.approx(np.pi / (2 * r), rel=1e-12)
+    assert V <= 1e-20 / r**3
+    assert np.allclose((L, E, V), M.integrals(c), rtol=1e-12, atol=1e-24 / r**3)
+    u = M.extrema_params(c)
+    _, k = jit.compiled(K).points_and_curvature(*Jet(c).kernel_args, u)
+    assert np.allclose(k, 1 / r, rtol=1e-13) and np.allclose(k, M.points_and_curvature(c, u)[1], rtol=1e-13)
+    assert M.curvature_extrema(c, compiled=True) == M.curvature_extrema(c) == 0
