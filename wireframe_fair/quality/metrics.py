@@ -30,6 +30,11 @@ The integrands are not polynomial, and near an inflection of a space curve
 (``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the adaptive rule
 resolves it. On the test curves the result is exact to ~1e-12 relative.
 
+Machine code. ``compiled=True`` (:func:`integrals`, :func:`curve_metrics`,
+:func:`curvature_extrema`) runs the quadrature and the extrema samples of a curve of
+degree >= 3 as :mod:`.metrics_kernels` compiled by numba: the same operations in the
+same order, so the same values; worth numba's load where a run measures many curves.
+
 Jumps. A curve that is only C1 at a knot (degree 2, or a multiple knot) has a curvature
 *jump* there; the jump is a Dirac term in ``dk/ds`` that no finite integral carries, so
 ``curvature_variation`` counts the smooth part inside the spans only (the jumps still
@@ -95,15 +100,7 @@ def derivatives3(curve, u, nder: int = 3) -> np.ndarray:
         nd = min(nder, curve.degree)
         d = curve.derivatives(u, nd)
         return np.concatenate([d, np.zeros((nder - nd,) + d.shape[1:])]) if nd < nder else d
-    return curve.derivatives(u, nder) if nder != 3 else _nurbs_derivatives3(curve, u)
-
-
-def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
-    """:meth:`NurbsData.derivatives` to third order (de Boor on the homogeneous poles by
-    scipy's compiled ``BSpline``, the same right-continuous spans as
-    :func:`~wireframe_fair.curves.bspline.find_spans`, then the quotient rule): 3-12x faster
-    than the numpy basis routine on 1e3-1e5 points, equal to ~1e-15 relative."""
-    return curve.derivatives(u, 3)
+    return curve.derivatives(u, nder)
 
 
 def _breaks(curve) -> np.ndarray:
