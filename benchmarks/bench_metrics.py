@@ -71,7 +71,19 @@ def base_module(rev: str):
     return mod
 
 
+def forget(calls) -> None:
+    """Drop what the curves cached on themselves (NurbsData's end jet, sample box, ...):
+    each round measures curves as new as the run's states are."""
+    from functools import cached_property
+
+    for _, curve, _, _ in calls:
+        for name in [n for n in getattr(curve, "__dict__", ())
+                     if isinstance(getattr(type(curve), n, None), cached_property)]:
+            del curve.__dict__[name]
+
+
 def run(mod, calls, compiled=False):
+    forget(calls)
     out = []
     extra = {"compiled": True} if compiled else {}
     for kind, curve, a, kw in calls:

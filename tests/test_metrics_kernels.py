@@ -13,7 +13,7 @@ from wireframe_fair.curves.bspline import BSplineCurve, span_pieces
 from wireframe_fair.curves.nurbs import NurbsData, insert_knots
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality import metrics_kernels as K
-from wireframe_fair.quality.curve_jet import Jet, cached_pieces, cross_rows
+from wireframe_fair.quality.curve_jet import Jet, cached_pieces, cross_rows, sample_size_bound
 
 
 def parabola(a=1.5, spans=3):
@@ -151,3 +151,24 @@ def test_rational_cubic_circle_compiled_is_exact_and_the_numpy_path(r):
     _, k = jit.compiled(K).points_and_curvature(*Jet(c).kernel_args, u)
     assert np.allclose(k, 1 / r, rtol=1e-13) and np.allclose(k, M.points_and_curvature(c, u)[1], rtol=1e-13)
     assert M.curvature_extrema(c, compiled=True) == M.curvature_extrema(c) == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_poles_box_bounds_every_sample_box_and_is_closed_decides_as_by_samples(seed):
+    rng = np.random.default_rng(seed)
+    n, k = 8, 3
+    P = rng.normal(size=(n, 3)) + 10.0 ** rng.integers(0, 4)  # far from the origin too
+    t = np.r_[[0.0] * k, np.sort(rng.uniform(0, 1, n - k + 1)), [1.0] * k]
+    t[k], t[n] = 0.0, 1.0
+    c = NurbsData(k, t, P, rng.uniform(0.2, 5.0, n) if seed % 2 else None)
+    box = c.sample_box
+    assert np.linalg.norm(box[1] - box[0]) <= sample_size_bound(c)
+    closed = NurbsData(k, t, np.vstack([P[:-1], P[:1]]), c.weights)  # ends meet, tangents not
+    for curve in (c, closed):
+        size = np.linalg.norm(np.ptp(curve.sample(64), axis=0))
+        a, b = curve.end_points()
+        by_samples = not (size == 0 or np.linalg.norm(b - a) > 1e-9 * size) and \
+            M.tangent_angle_deg(*curve.end_tangents()[::-1]) <= 1e-4
+        assert M.is_closed(curve) == by_samples
+    assert sample_size_bound(NurbsData(k, t, P, -np.ones(n))) == np.inf
+    assert M.is_closed(NurbsData.from_bspline(wobbly(seed, closed=True)))

@@ -24,7 +24,7 @@ try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSplin
 except ImportError:  # pragma: no cover - older scipy
     _evaluate_spline = None
 
-__all__ = ["Jet", "cached_pieces", "cross_rows", "scipy_evaluation"]
+__all__ = ["Jet", "cached_pieces", "cross_rows", "sample_size_bound", "scipy_evaluation"]
 
 
 def scipy_evaluation(t, c, k, x, nu):
@@ -116,3 +116,13 @@ def cached_pieces(curve, per_span: int) -> np.ndarray:
         br = _PIECES[key] = span_pieces(curve, per_span)
         br.setflags(write=False)
     return br
+
+
+def sample_size_bound(curve: NurbsData) -> float:
+    """At least the size (box diagonal) of any set of ``curve``'s evaluated points: with
+    positive weights a curve lies in its poles' box, its evaluated points to round-off,
+    far below the margin here; ``inf`` for other weights (no such bound)."""
+    P, w = curve.poles, curve.weights
+    if w is not None and not np.all(w > 0):
+        return np.inf
+    return float(np.linalg.norm(P.max(axis=0) - P.min(axis=0)) + 1e-9 * np.abs(P).max())

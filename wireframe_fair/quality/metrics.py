@@ -52,7 +52,7 @@ from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 from .. import jit
 from . import metrics_kernels
-from .curve_jet import Jet, cached_pieces, cross_rows
+from .curve_jet import Jet, cached_pieces, cross_rows, sample_size_bound
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -240,17 +240,16 @@ def _piece_integrals(jet, a, b, xg, wg):
     (``jet``: the curve's :class:`~.curve_jet.Jet`)."""
     h = b - a
     loc = _local(None, (a[:, None] + h[:, None] * xg).ravel(), jet)
-    f = np.empty((loc.k.size, 3))
-    f[:, 0] = loc.speed  # (1 x speed)
+    f = np.empty((loc.k.size, 3))  # (1, k^2, (dk/ds)^2) x speed, without np.stack
+    f[:, 0] = loc.speed
     np.multiply(loc.k**2, loc.speed, out=f[:, 1])
     np.multiply(loc.dk_ds**2, loc.speed, out=f[:, 2])
     return np.einsum("pgc,g->pc", f.reshape(a.size, xg.size, 3), wg) * h[:, None]
 
 
 def _adaptive(curve, g, s, rtol, max_level, compiled=False):
-    """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget);
-    ``compiled``: a polynomial curve of degree >= 3 by :mod:`.metrics_kernels` as
-    machine code (the same operations)."""
+    """Adaptive Gauss-Legendre (see the module docstring for the criterion, the budget
+    and ``compiled``)."""
     xg, wg = gauss_legendre(g)
     br = cached_pieces(curve, s)
     a, b = br[:-1], br[1:]
@@ -287,8 +286,7 @@ def _adaptive(curve, g, s, rtol, max_level, compiled=False):
 
 def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL, compiled=False):
     """``(length, int k^2 ds, int (dk/ds)^2 ds)``: fixed rule when ``subdivide`` is
-    given, else adaptive from :data:`SUBDIVIDE` pieces per span (``compiled``: see
-    :func:`_adaptive`)."""
+    given, else adaptive from :data:`SUBDIVIDE` pieces per span."""
     g = N_GAUSS if n_gauss is None else int(n_gauss)
     if subdivide is not None:
         u, w = quadrature(curve, g, subdivide)
@@ -325,9 +323,8 @@ def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
 
 def integrals(curve, compiled: bool = False) -> tuple:
     """``(length, int k^2 ds, int (dk/ds)^2 ds)`` by the adaptive rule: the integrals of
-    :func:`curve_metrics`, without the extrema count. ``compiled``: by machine code
-    (:mod:`.metrics_kernels`, numba) for a polynomial curve, the same values; worth it
-    where numba is loaded anyway (many curves)."""
+    :func:`curve_metrics`, without the extrema count (``compiled``: see the module
+    docstring)."""
     check_curve(curve)
     return _integrals(curve, None, None, compiled=compiled)
 
@@ -384,10 +381,13 @@ def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
     check_curve(curve)
     if isinstance(curve, BSplineCurve):
         return curve.closed
+    a, b = curve.end_points()
+    gap = np.linalg.norm(b - a)
+    if gap > rtol * sample_size_bound(curve):  # surely open: no samples needed
+        return False
     box = curve.sample_box  # (the box of curve.sample(64), kept by the curve)
     size = float(np.linalg.norm(box[1] - box[0]))
-    a, b = curve.end_points()
-    if size == 0.0 or np.linalg.norm(b - a) > rtol * size:
+    if size == 0.0 or gap > rtol * size:
         return False
     t0, t1 = curve.end_tangents()
     return tangent_angle_deg(t1, t0) <= angle_deg
@@ -461,9 +461,8 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     cubic spline's curvature at its knots, count 0); ``L`` is the length
     (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
-    Samples where ``k`` is undefined (``x' = 0``) are left out. ``compiled``: the samples
-    and the count by :mod:`.metrics_kernels` as machine code (polynomial curves; the
-    same values).
+    Samples where ``k`` is undefined (``x' = 0``) are left out (``compiled``: see the
+    module docstring).
     """
     check_curve(curve)
     u = _extrema_params(curve, per_span)
