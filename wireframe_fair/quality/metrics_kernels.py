@@ -15,9 +15,10 @@ sums of three terms in the order numpy sums them (``row_norms`` left to right; t
 on x86-64); powers by ``math.pow`` (the C library's, as numpy's ``**``); sums over pieces
 row by row in their order, as numpy reduces an ``(n, 3)`` array over its first axis.
 
-Inputs: knots ``t``, poles ``c`` ``(n, 3)`` or homogeneous ``(n, 4)`` (rational), degree
-``k`` (>= 3: derivatives up to the third from their own recursion), the domain ``lo, hi`` and ``mode`` (0: parameters
-clipped to it, 1: wrapped, a closed curve), Gauss nodes ``xg`` and weights ``wg`` on [0, 1].
+Inputs: knots ``t``; poles ``c``, ``(n, 3)`` or homogeneous ``(n, 4)`` (rational); degree
+``k`` (>= 3: derivatives up to the third from their own recursion); the domain
+``lo, hi`` and ``mode`` (0: parameters clipped to it, 1: wrapped, a closed curve); Gauss
+nodes ``xg`` and weights ``wg`` on [0, 1].
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ import math
 
 import numpy as np
 
-__all__ = ["KERNELS", "LOOPS", "find_interval", "deboor", "combine", "local", "piece_integrals", "adaptive",
-           "points_and_curvature", "zigzag"]
+__all__ = ["KERNELS", "LOOPS", "find_interval", "deboor", "quotient", "combine", "local", "piece_integrals",
+           "adaptive", "points_and_curvature", "zigzag"]
 
 KERNELS = ("find_interval", "deboor", "quotient", "combine", "local", "_mod", "_param", "piece_integrals", "_row_sum",
            "_joined", "_joined_rows", "adaptive", "points_and_curvature", "zigzag")
