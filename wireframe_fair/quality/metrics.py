@@ -30,6 +30,11 @@ The integrands are not polynomial, and near an inflection of a space curve
 (``|x' x x''|`` nearly 0) ``dk/ds`` turns over a short interval; the adaptive rule
 resolves it. On the test curves the result is exact to ~1e-12 relative.
 
+Machine code. ``compiled=True`` (:func:`integrals`, :func:`curve_metrics`,
+:func:`curvature_extrema`) runs the quadrature and the extrema samples of a curve of
+degree >= 3 as :mod:`.metrics_kernels` compiled by numba: the same operations in the
+same order, so the same values; worth numba's load where a run measures many curves.
+
 Jumps. A curve that is only C1 at a knot (degree 2, or a multiple knot) has a curvature
 *jump* there; the jump is a Dirac term in ``dk/ds`` that no finite integral carries, so
 ``curvature_variation`` counts the smooth part inside the spans only (the jumps still
@@ -45,6 +50,9 @@ import numpy as np
 from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
+from .. import jit
+from . import metrics_kernels
+from .curve_jet import Jet, cached_pieces, cross_rows, sample_size_bound
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -92,15 +100,7 @@ def derivatives3(curve, u, nder: int = 3) -> np.ndarray:
         nd = min(nder, curve.degree)
         d = curve.derivatives(u, nd)
         return np.concatenate([d, np.zeros((nder - nd,) + d.shape[1:])]) if nd < nder else d
-    return curve.derivatives(u, nder) if nder != 3 else _nurbs_derivatives3(curve, u)
-
-
-def _nurbs_derivatives3(curve: NurbsData, u) -> np.ndarray:
-    """:meth:`NurbsData.derivatives` to third order (de Boor on the homogeneous poles by
-    scipy's compiled ``BSpline``, the same right-continuous spans as
-    :func:`~wireframe_fair.curves.bspline.find_spans`, then the quotient rule): 3-12x faster
-    than the numpy basis routine on 1e3-1e5 points, equal to ~1e-15 relative."""
-    return curve.derivatives(u, 3)
+    return curve.derivatives(u, nder)
 
 
 def _breaks(curve) -> np.ndarray:
@@ -126,19 +126,21 @@ class _Local:
     dk_ds: np.ndarray
 
 
-def _local(curve, u) -> _Local:
-    """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``."""
-    _, d1, d2, d3 = derivatives3(curve, u)
+def _local(curve, u, jet=None) -> _Local:
+    """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``. ``jet``: the
+    curve's :class:`~.curve_jet.Jet`, when the caller evaluates it many times."""
+    _, d1, d2, d3 = (Jet(curve) if jet is None else jet)(u, 3)
     sp = row_norms(d1)
-    c = np.cross(d1, d2)
+    c = cross_rows(d1, d2)
     cn = row_norms(c)
-    cdot = np.einsum("qc,qc->q", c, np.cross(d1, d3))
+    cdot = np.einsum("qc,qc->q", c, cross_rows(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        first = np.divide(cdot, cn * sp**3, out=np.zeros_like(cn), where=cn > 1e-300)
+        sp3 = sp**3
+        first = np.divide(cdot, cn * sp3, out=np.zeros_like(cn), where=cn > 1e-300)
         dk_du = first - 3.0 * cn * d12 / sp**5
         bad = sp == 0
-        k, dk_ds = cn / sp**3, dk_du / sp
+        k, dk_ds = cn / sp3, dk_du / sp
     k[bad], dk_ds[bad] = np.nan, np.nan
     return _Local(sp, k, dk_ds)
 
@@ -154,14 +156,14 @@ def curvature(curve, u) -> np.ndarray:
 def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
     """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
     same values as ``curve(u)`` and :func:`curvature`."""
-    x, d1, d2 = derivatives3(curve, u, 2)
+    x, d1, d2 = Jet(curve)(u, 2)
     return x, _curvature(d1, d2)
 
 
 def _curvature(d1, d2) -> np.ndarray:
     sp = row_norms(d1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = row_norms(np.cross(d1, d2)) / sp**3
+        k = row_norms(cross_rows(d1, d2)) / sp**3
     k[sp == 0] = np.nan
     return k
 
@@ -233,26 +235,34 @@ class CurveMetrics:
     curvature_extrema: int
 
 
-def _piece_integrals(curve, a, b, xg, wg):
-    """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``."""
+def _piece_integrals(jet, a, b, xg, wg):
+    """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``
+    (``jet``: the curve's :class:`~.curve_jet.Jet`)."""
     h = b - a
-    loc = _local(curve, (a[:, None] + h[:, None] * xg).ravel())
-    f = np.stack([np.ones_like(loc.k), loc.k**2, loc.dk_ds**2], axis=1) * loc.speed[:, None]
+    loc = _local(None, (a[:, None] + h[:, None] * xg).ravel(), jet)
+    f = np.empty((loc.k.size, 3))  # (1, k^2, (dk/ds)^2) x speed, without np.stack
+    f[:, 0] = loc.speed
+    np.multiply(loc.k**2, loc.speed, out=f[:, 1])
+    np.multiply(loc.dk_ds**2, loc.speed, out=f[:, 2])
     return np.einsum("pgc,g->pc", f.reshape(a.size, xg.size, 3), wg) * h[:, None]
 
 
-def _adaptive(curve, g, s, rtol, max_level):
-    """Adaptive Gauss-Legendre (see the module docstring for the criterion and budget)."""
+def _adaptive(curve, g, s, rtol, max_level, compiled=False):
+    """Adaptive Gauss-Legendre (see the module docstring for the criterion, the budget
+    and ``compiled``)."""
     xg, wg = gauss_legendre(g)
-    br = span_pieces(curve, s)
+    br = cached_pieces(curve, s)
     a, b = br[:-1], br[1:]
     width = br[-1] - br[0]
     budget = MAX_PIECES_PER_SPAN * (br.size - 1) + 1000
-    whole = _piece_integrals(curve, a, b, xg, wg)
+    jet = Jet(curve)
+    if compiled and jet.kernel_args is not None:
+        return jit.compiled(metrics_kernels).adaptive(*jet.kernel_args, br, xg, wg, rtol, max_level, budget)
+    whole = _piece_integrals(jet, a, b, xg, wg)
     done, used = np.zeros(3), a.size
     for _ in range(max_level):
         mid = 0.5 * (a + b)
-        both = _piece_integrals(curve, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
+        both = _piece_integrals(jet, np.concatenate([a, mid]), np.concatenate([mid, b]), xg, wg)
         left, right = both[:a.size], both[a.size:]
         halves = left + right
         used += 2 * a.size
@@ -274,7 +284,7 @@ def _adaptive(curve, g, s, rtol, max_level):
     return done + whole.sum(axis=0)
 
 
-def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
+def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL, compiled=False):
     """``(length, int k^2 ds, int (dk/ds)^2 ds)``: fixed rule when ``subdivide`` is
     given, else adaptive from :data:`SUBDIVIDE` pieces per span."""
     g = N_GAUSS if n_gauss is None else int(n_gauss)
@@ -283,7 +293,7 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL):
         loc = _local(curve, u)
         ds = w * loc.speed
         return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
-    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level)
+    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level, compiled)
     return tuple(float(x) for x in out)
 
 
@@ -311,28 +321,32 @@ def less_fair(after: CurveMetrics, before: CurveMetrics) -> bool:
             or after.curvature_extrema > before.curvature_extrema)
 
 
-def integrals(curve) -> tuple:
+def integrals(curve, compiled: bool = False) -> tuple:
     """``(length, int k^2 ds, int (dk/ds)^2 ds)`` by the adaptive rule: the integrals of
-    :func:`curve_metrics`, without the extrema count."""
+    :func:`curve_metrics`, without the extrema count (``compiled``: see the module
+    docstring)."""
     check_curve(curve)
-    return _integrals(curve, None, None)
+    return _integrals(curve, None, None, compiled=compiled)
 
 
-def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None) -> bool:
+def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None,
+                 compiled: bool = False) -> bool:
     """``less_fair(curve_metrics(curve), before)``, with the extrema counted only where
     the curvature variation does not decide it already; ``known``: the curve's
-    :func:`integrals`, when they were computed."""
-    L, _, v = integrals(curve) if known is None else known
+    :func:`integrals`, when they were computed (``compiled``: as there)."""
+    L, _, v = integrals(curve, compiled) if known is None else known
     if v > allowed_curvature_variation(before):
         return True
-    return curvature_extrema(curve, _length=L) > before.curvature_extrema
+    return curvature_extrema(curve, _length=L, compiled=compiled) > before.curvature_extrema
 
 
-def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None) -> CurveMetrics:
-    """All measures of :class:`CurveMetrics` with one quadrature pass."""
+def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None,
+                  compiled: bool = False) -> CurveMetrics:
+    """All measures of :class:`CurveMetrics` with one quadrature pass (``compiled``: as
+    for :func:`integrals`)."""
     check_curve(curve)
-    L, e, v = _integrals(curve, n_gauss, subdivide)
-    return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L))
+    L, e, v = _integrals(curve, n_gauss, subdivide, compiled=compiled)
+    return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L, compiled=compiled))
 
 
 def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
@@ -367,16 +381,19 @@ def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
     check_curve(curve)
     if isinstance(curve, BSplineCurve):
         return curve.closed
-    p = curve.sample(64)
-    size = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
     a, b = curve.end_points()
-    if size == 0.0 or np.linalg.norm(b - a) > rtol * size:
+    gap = np.linalg.norm(b - a)
+    if gap > rtol * sample_size_bound(curve):  # surely open: no samples needed
+        return False
+    box = curve.sample_box  # (the box of curve.sample(64), kept by the curve)
+    size = float(np.linalg.norm(box[1] - box[0]))
+    if size == 0.0 or gap > rtol * size:
         return False
     t0, t1 = curve.end_tangents()
     return tangent_angle_deg(t1, t0) <= angle_deg
 
 
-def count_extrema(values, delta: float, cyclic: bool = False) -> int:
+def count_extrema(values, delta: float, cyclic: bool = False, compiled: bool = False) -> int:
     """Strict local extrema of a sampled function whose prominence exceeds ``delta``.
 
     Hysteresis (zig-zag) walk: a maximum is counted once the values fall more than
@@ -391,7 +408,10 @@ def count_extrema(values, delta: float, cyclic: bool = False) -> int:
     if cyclic:
         i = int(np.argmax(v))
         v = np.concatenate([v[i:], v[:i], v[i:i + 1]])
-    count = _zigzag(v, float(delta))
+    if compiled:  # the walk over all samples as machine code: the same count
+        count = jit.compiled(metrics_kernels).zigzag(np.ascontiguousarray(v), float(delta))
+    else:
+        count = _zigzag(v, float(delta))
     return count + 1 if cyclic and count else count
 
 
@@ -419,13 +439,17 @@ def _zigzag(v, delta):
 def extrema_params(curve, per_span=None):
     """The parameters where curvature extrema are counted: ``per_span`` (default
     :data:`EXTREMA_SAMPLES`) equal pieces per span, four times as many when rational."""
+    return _extrema_params(curve, per_span).copy()
+
+
+def _extrema_params(curve, per_span=None):
     n = EXTREMA_SAMPLES if per_span is None else int(per_span)
-    return span_pieces(curve, n * (4 if _is_rational(curve) else 1))
+    return cached_pieces(curve, n * (4 if _is_rational(curve) else 1))
 
 
 def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
                       per_span: int | None = None, closed: bool | None = None,
-                      _length: float | None = None) -> int:
+                      _length: float | None = None, compiled: bool = False) -> int:
     """Number of strict local extrema of the curvature (curve "vertices").
 
     ``k`` is sampled at ``per_span`` points per knot span (default
@@ -437,10 +461,16 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     cubic spline's curvature at its knots, count 0); ``L`` is the length
     (the polygon of the samples when not given). The ends of an open curve are not extrema; a closed
     curve (:func:`is_closed`, or ``closed=``) is counted cyclically (an ellipse has 4).
-    Samples where ``k`` is undefined (``x' = 0``) are left out.
+    Samples where ``k`` is undefined (``x' = 0``) are left out (``compiled``: see the
+    module docstring).
     """
     check_curve(curve)
-    x, k = points_and_curvature(curve, extrema_params(curve, per_span))
+    u = _extrema_params(curve, per_span)
+    args = Jet(curve).kernel_args if compiled else None
+    if args is not None:
+        x, k = jit.compiled(metrics_kernels).points_and_curvature(*args, u)
+    else:
+        x, k = points_and_curvature(curve, u)
     if not np.all(np.isfinite(k)):  # singular parametrisation at a sample: skip it
         x, k = x[np.isfinite(k)], k[np.isfinite(k)]
     if k.size < 3:
@@ -449,7 +479,7 @@ def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
     kmax, kmin = float(k.max()), float(k.min())
     delta = rel * (kmax - kmin) + floor * max(kmax, 1.0 / L if L > 0 else 0.0)
     cyc = is_closed(curve) if closed is None else bool(closed)
-    return count_extrema(k[:-1] if cyc else k, delta, cyclic=cyc)
+    return count_extrema(k[:-1] if cyc else k, delta, cyclic=cyc, compiled=compiled)
 
 
 # --------------------------------------------------------------------------- profile
