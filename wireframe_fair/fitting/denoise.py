@@ -195,9 +195,13 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve (:func:`sample_params`),
     ``rounds`` times. ``params``: those of the first round, when already known (they do
-    not depend on the weights: a caller reweighting the same start computes them once)."""
+    not depend on the weights: a caller reweighting the same start computes them once).
+    A later round's Newton starts from the round before's feet: a curve one least-squares
+    step away has its feet within Newton's reach of them (no nearest-point search)."""
+    u = params
     for i in range(rounds):
-        u = params if i == 0 and params is not None else sample_params(curve, X)
+        if i > 0 or u is None:
+            u = sample_params(curve, X, start=u)
         P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
         if P is None:
             return curve
@@ -205,11 +209,12 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
     return curve
 
 
-def sample_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
-    """Parameters of the foot points of the samples ``X`` on ``curve``: the nearest of
-    :func:`foot_params`, then four Newton steps on ``(x(u) - X) . x'(u) = 0``."""
+def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+    """Parameters of the foot points of the samples ``X`` on ``curve``: four Newton steps
+    on ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
+    :func:`foot_params`."""
     a, b = curve.domain
-    u = foot_params(curve, X)
+    u = foot_params(curve, X) if start is None else np.asarray(start, float)
     for _ in range(4):
         x, d1, d2 = curve.derivatives(u, 2)
         r = x - X
