@@ -13,7 +13,7 @@ subject to the linear equality constraints
 
 Knots are uniform in ``s`` within pieces separated by the input's geometric breaks: a
 tangent kink gets a knot of multiplicity ``degree`` and a fixed point, a curvature jump a
-knot of multiplicity ``degree - 1``. The number of control points grows (predicting
+knot of multiplicity ``degree - 1`` (:mod:`.knots`). The number of control points grows (predicting
 ``n ~ err^(1/(degree+1))``) until the measured deviation (:func:`.arclength.deviation`) is within the
 tolerance.
 """
@@ -26,22 +26,19 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..curves.arclength import (ArcLength, UnitSpeed, derivs_on_span, deviation,
-                                one_sided_deviation, project_points)
-from ..curves.bspline import BSplineCurve, find_spans, row_norms
+from ..curves.arclength import (ArcLength, UnitSpeed, deviation, one_sided_deviation,
+                                project_points, span_samples)
+from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 from ..errors import FairingFailed, UsageError
 from ..model.wireframe import Wireframe
 from ..tolerances import TOL
 from . import lsq
+from .knots import END_GAP, clamp_to_domain, fit_knots, input_breaks, split_knots
 
 __all__ = ["FitResult", "fit_curve", "Fitter", "fit_wireframe", "kept_exact",
            "outside_tolerance", "clamp_to_domain"]
 
-#: Tangent jump (rad) above which an input break is a kink (C0 knot + fixed point).
-KINK_RAD = 1e-6
-#: Curvature-vector jump x length above which an input break gets a C1 knot.
-CURVATURE_JUMP = 1e-6
 #: Least-squares samples: per input span, minimum, and per fitted span.
 SAMPLES_PER_SPAN, MIN_SAMPLES, SAMPLES_PER_FIT_SPAN = 20, 200, 8
 #: Largest number of fitted spans tried by the automatic search.
@@ -50,9 +47,6 @@ MAX_SPANS = 4000
 #: the tolerance although every span's sampled error is within it, and the cap on the
 #: least-squares samples per span that each tightening doubles.
 MAX_RETRIES, MAX_PER_SPAN = 6, 48
-#: Breaks and fixed points closer than this (normalised arc length) to an end or to each
-#: other are one.
-END_GAP = 1e-9
 #: A break of the input closer to an end than this fraction of the fit tolerance (arc
 #: length) is the end itself: the input beyond it lies that close to the end point, and
 #: a fitted span that short has end derivatives (tangent, curvature) of round-off.
@@ -89,12 +83,6 @@ class FitResult:
 # --------------------------------------------------------------------------- evaluation
 
 
-def _curvature_vector(d1, d2):
-    s2 = np.einsum("qc,qc->q", d1, d1)
-    dot = np.einsum("qc,qc->q", d1, d2)
-    return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2 ** 2)[:, None]
-
-
 def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf, enough: float | None = None) -> float:
     """:func:`.arclength.deviation` of a fit against its input, reusing the input's arc length.
     When the fit's side alone (its own samples onto the input) exceeds ``above``, that
@@ -107,98 +95,6 @@ def _fit_deviation(curve: BSplineCurve, pb, above: float = np.inf, enough: float
     if fit_side > above:
         return fit_side
     return max(fit_side, one_sided_deviation(pb.g, f, pb.arc, u, 20, 200, 5, enough))
-
-
-# --------------------------------------------------------------------------- knots
-
-
-def clamp_to_domain(g: NurbsData) -> NurbsData:
-    """The same curve with knots clamped at its domain ends (Boehm knot insertion,
-    NURBS Book A5.1, in homogeneous coordinates) and the outside dropped."""
-    k = g.degree
-    a, b = g.domain
-    t = g.knots
-    if np.all(t[: k + 1] == a) and np.all(t[-k - 1:] == b):
-        return g
-    w = np.ones(g.n_poles) if g.weights is None else g.weights
-    P = np.concatenate([g.poles * w[:, None], w[:, None]], axis=1)
-    for x in (a, b):
-        while np.count_nonzero(t == x) < k:
-            t, P = _insert_knot(t, P, k, x)
-    last_a = int(np.searchsorted(t, a, side="right")) - 1   # curve(a) = P[last_a - k]
-    first_b = int(np.searchsorted(t, b, side="left"))       # curve(b) = P[first_b - 1]
-    t2 = np.concatenate([np.full(k + 1, a), t[last_a + 1: first_b], np.full(k + 1, b)])
-    P2 = P[last_a - k: first_b]
-    w2 = None if g.weights is None else P2[:, 3]
-    return NurbsData(k, t2, P2[:, :3] / P2[:, 3:], w2, (a, b))
-
-
-def _insert_knot(t, P, k, x):
-    """Insert ``x`` once (Boehm)."""
-    span = int(np.clip(np.searchsorted(t, x, side="right") - 1, k, P.shape[0] - 1))
-    Q = np.empty((P.shape[0] + 1, P.shape[1]))
-    Q[: span - k + 1] = P[: span - k + 1]
-    Q[span + 1:] = P[span:]
-    for i in range(span - k + 1, span + 1):
-        den = t[i + k] - t[i]
-        al = (x - t[i]) / den if den > 0 else 0.0
-        Q[i] = al * P[i] + (1 - al) * P[i - 1]
-    return np.insert(t, span + 1, x), Q
-
-
-def _breaks(g: NurbsData, arc: ArcLength, end_gap: float = END_GAP) -> tuple[np.ndarray, np.ndarray]:
-    """Interior geometric breaks of the input at knots of parametric continuity <= C1:
-    ``(s (normalised arc length), is_kink, u)``; a kink is a tangent jump > KINK_RAD, a
-    curvature jump |dk| x length > CURVATURE_JUMP; none within ``end_gap`` of an end."""
-    k, t = g.degree, g.knots
-    a, b = g.domain
-    vals, mult = np.unique(t[(t > a) & (t < b)], return_counts=True)
-    cand = vals[mult >= k - 1]
-    if cand.size == 0:
-        return np.zeros(0), np.zeros(0, bool), np.zeros(0)
-    right = find_spans(t, k, g.n_poles, cand)
-    left = np.searchsorted(t, cand, side="left") - 1
-    _, r1, r2 = derivs_on_span(g, cand, right, 2)
-    _, l1, l2 = derivs_on_span(g, cand, left, 2)
-    with np.errstate(all="ignore"):  # a zero-length span: no tangent there (a kink)
-        tl = l1 / np.linalg.norm(l1, axis=1)[:, None]
-        tr = r1 / np.linalg.norm(r1, axis=1)[:, None]
-        ang = np.arccos(np.clip(np.einsum("qc,qc->q", tl, tr), -1, 1))
-        jump = np.linalg.norm(_curvature_vector(l1, l2) - _curvature_vector(r1, r2), axis=1)
-    kink = ~(ang <= KINK_RAD)
-    keep = kink | ~(jump * arc.length <= CURVATURE_JUMP)
-    return _distinct_breaks(arc.s_of_u(cand[keep]) / arc.length, kink[keep], cand[keep], end_gap)
-
-
-def _distinct_breaks(s, kink, u, end_gap: float = END_GAP):
-    """Breaks at distinct arc lengths, away from the ends: input knots a zero-length span
-    apart (its poles coincide, as at the seam of a closed curve assembled from pieces)
-    are one break of the curve, a kink if either is; a break within
-    ``end_gap`` of an end is the end itself. Two fitted breaks at one ``s`` would give
-    a knot of multiplicity up to ``2 degree``, where no fit exists at any count."""
-    inside = (s > end_gap) & (s < 1.0 - end_gap)
-    s, kink, u = s[inside], kink[inside], u[inside]
-    if s.size < 2:
-        return s, kink, u
-    group = np.concatenate([[0], np.cumsum(np.diff(s) > END_GAP)])
-    first = np.concatenate([[True], group[1:] != group[:-1]])
-    merged = np.zeros(int(group[-1]) + 1, bool)
-    np.logical_or.at(merged, group, kink)
-    return s[first], merged, u[first]
-
-
-def _fit_knots(n_spans: int, breaks: np.ndarray, kinks: np.ndarray, k: int) -> np.ndarray:
-    """Clamped knots on [0, 1]: pieces between breaks, spans shared by length, uniform
-    within a piece; breaks get multiplicity ``k`` (kink) or ``k - 1``."""
-    edges = np.concatenate([[0.0], breaks, [1.0]])
-    lens = np.diff(edges)
-    per = np.maximum(1, np.round(n_spans * lens / lens.sum())).astype(int)
-    inner = []
-    for i, (lo, h, m) in enumerate(zip(edges[:-1], lens, per)):
-        inner.append(lo + h * np.arange(1, m) / m)
-        if i < breaks.size:
-            inner.append(np.full(k if kinks[i] else max(k - 1, 1), edges[i + 1]))
-    return np.concatenate([np.zeros(k + 1), *inner, np.ones(k + 1)])
 
 
 # --------------------------------------------------------------------------- the solve
@@ -347,18 +243,11 @@ class _Pool:
         return err
 
 
-def _split(knots: np.ndarray, bad: np.ndarray, pieces: np.ndarray) -> np.ndarray:
-    """Insert simple knots splitting span ``bad[i]`` into ``pieces[i]`` equal parts."""
-    br = np.unique(knots)
-    new = [br[i] + (br[i + 1] - br[i]) * np.arange(1, p) / p for i, p in zip(bad, pieces)]
-    return np.sort(np.concatenate([knots, *new]))
-
-
 def _initial_knots(pb: _Problem, spans: int) -> np.ndarray:
-    t = _fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
+    t = fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
     while t.size - pb.degree - 1 < max(4, pb.fixed_s.size + 4):
         spans += 1
-        t = _fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
+        t = fit_knots(spans, pb.breaks, pb.kinks, pb.degree)
     return t
 
 
@@ -399,6 +288,7 @@ class Fitter:
         self.tolerance = float(tolerance)
         self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points, self.tolerance)
         self._pool = None
+        self._near = None   # (KD-tree of the base samples, half their widest gap)
 
     def pool(self) -> _Pool:
         if self._pool is None:
@@ -421,13 +311,14 @@ class Fitter:
         returned as ``max_deviation`` and the measurement skipped (on the denoising
         benchmark's 28 reductions no screened count had a measured deviation above the
         tolerance); else, when the fit's own samples are already farther than the
-        tolerance from the input, that one-sided distance (a lower bound) is returned, and
+        tolerance from the input, that one-sided distance (a lower bound; first the sure
+        one of :meth:`sure_distance`, without Newton) is returned, and
         a measurement that comes within the tolerance stops there (an upper bound within
         it: the same decision as the full measurement, :func:`_fit_deviation`)."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
-        t = _fit_knots(spans, pb.breaks, pb.kinks, degree)
+        t = fit_knots(spans, pb.breaks, pb.kinks, degree)
         if t.size - degree - 1 != int(n_control):
             raise UsageError(f"n_control={n_control} does not fit {pb.breaks.size} breaks and "
                              f"degree {degree}; try {t.size - degree - 1}")
@@ -440,9 +331,28 @@ class Fitter:
         if screen:
             curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
             bound = float(pool.span_errors(t, curve).max())
-            dev = bound if bound <= self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
-            return _result(pb, t, sol[0], self.tolerance, dev)
+            if bound > self.tolerance:
+                low = self.sure_distance(curve)
+                bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
+            return _result(pb, t, sol[0], self.tolerance, bound)
         return _result(pb, t, sol[0], self.tolerance)
+
+    def sure_distance(self, curve: BSplineCurve) -> float:
+        """A lower bound of :func:`_fit_deviation`'s fit side, from the samples it
+        measures: each one's nearest base least-squares sample, less half the widest
+        arc-length gap between those (every point of the input lies within it of one).
+        The measurement projects the same samples (an upper bound of each distance), so
+        a bound above the tolerance decides as it would, without its Newton iterations."""
+        if self._near is None:
+            from scipy.spatial import cKDTree
+
+            base, pb = self.pool(), self.pb
+            gap = float(np.max(np.diff(base.s))) * pb.arc.length
+            self._near = (cKDTree(base.X * pb.scale + pb.center), 0.5 * gap * (1.0 + 1e-6))
+        tree, half_gap = self._near
+        f = NurbsData.from_bspline(curve)
+        d, _ = tree.query(f(span_samples(f, 20, 200)))
+        return float(np.max(d)) - half_gap
 
 
 def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
@@ -461,7 +371,7 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
             if nsp >= MAX_SPANS:
                 raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met "
                                     f"with up to {MAX_SPANS} spans")
-            knots = _split(knots, np.arange(nsp), np.full(nsp, 2))
+            knots = split_knots(knots, np.arange(nsp), np.full(nsp, 2))
             continue
         P, alpha, beta = sol
         curve = BSplineCurve.construct_fast(knots, P, k, False)
@@ -483,7 +393,7 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
         idx = np.nonzero(bad)[0]
         pieces = np.clip(np.ceil((np.maximum(err[idx], work) / work) ** (1.0 / (k + 1)) * 1.1),
                          2, 8).astype(int)
-        knots = _split(knots, idx, pieces)
+        knots = split_knots(knots, idx, pieces)
 
 
 def _result(pb: _Problem, t, P, tol, dev=None, enough=None) -> FitResult:
@@ -521,7 +431,7 @@ def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _
         raise UsageError(f"cannot fit a curve of length {arc.length}")
     ends = g.end_points()
     base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
-    breaks, kinks, ub = _breaks(g, arc, max(END_GAP, MICRO_END * tolerance / arc.length))
+    breaks, kinks, ub = input_breaks(g, arc, max(END_GAP, MICRO_END * tolerance / arc.length))
     fu = np.concatenate([_fixed_input_params(g, arc, base, fixed_every, fixed_params,
                                              fixed_points), ub[kinks]])
     fs = arc.s_of_u(fu) / arc.length
