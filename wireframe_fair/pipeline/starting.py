@@ -16,7 +16,7 @@ from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
-from ..quality.tube import NOISY_CHORDS, distances, reference, surely_within
+from ..quality.tube import NOISY_CHORDS, distances_above, reference, sure_bounds
 from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
@@ -221,9 +221,10 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
-        if surely_within(c, ref, u, 0.9 * tol):
+        known = sure_bounds(c, ref, u)
+        if known[1].size and known[1].max() <= 0.9 * tol:
             return c
-        d = distances(c, ref, u)
+        d = distances_above(c, ref, u, 0.85 * tol, known)  # all it compares: with 0.85 tol and more
         if d.max() <= 0.9 * tol:
             return c
         out = u[d > 0.85 * tol]
@@ -238,7 +239,10 @@ def in_tube(curve, ref, m: int, limit: float) -> bool:
     the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
     decision; a sure bound first, the measurement only when that does not decide)."""
     u = np.linspace(*curve.domain, m)
-    return surely_within(curve, ref, u, limit) or bool(distances(curve, ref, u).max() <= limit)
+    known = sure_bounds(curve, ref, u)
+    if known[1].size and known[1].max() <= limit:
+        return True
+    return bool(distances_above(curve, ref, u, limit, known).max() <= limit)
 
 
 def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:

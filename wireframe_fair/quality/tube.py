@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from ..curves.bspline import BSplineCurve, row_norms, span_pieces
 from ..curves.nurbs import NurbsData
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "refine_to_segments", "Tube",
+__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "sure_bounds", "distances_above", "refine_to_segments", "Tube",
            "TubeBounds", "spacing", "REFERENCE_MAX", "NOISY_CHORDS"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
@@ -58,14 +58,36 @@ def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) ->
     decided, measure). A computed distance is at most its point's distance to the
     nearest vertex, which is 1-Lipschitz: at most an anchor's plus the way to it (with a
     margin far above the round-off of both)."""
+    _, bound = sure_bounds(curve, ref, u, stride)
+    return bool(bound.size) and bool(bound.max() <= limit)
+
+
+def sure_bounds(curve: BSplineCurve, ref, u, stride: int = 8):
+    """``(curve(u), bounds)``: for each point an upper bound of its :func:`distances`
+    value (:func:`surely_within`'s: an anchor's nearest-vertex distance plus the way to
+    it, with a relative margin of 1e-9)."""
     tree, _ = ref
     p = curve(u)
     if not len(p):
-        return False
+        return p, np.zeros(0)
     anchor = np.arange(len(p)) // stride
     d, _ = tree.query(p[::stride])
-    bound = d[anchor] + row_norms(p - p[anchor * stride])
-    return bool(bound.max() * (1.0 + 1e-9) <= limit)
+    return p, (d[anchor] + row_norms(p - p[anchor * stride])) * (1.0 + 1e-9)
+
+
+def distances_above(curve: BSplineCurve, ref, u, floor: float, known=None) -> np.ndarray:
+    """:func:`distances` where they may exceed ``floor``; elsewhere a sure bound at most
+    ``floor`` (:func:`sure_bounds`, or ``known``, its result for the same ``u``). A
+    caller that compares the distances only with ``floor`` or more (their maximum, the
+    points beyond) decides as with all of them measured, at a fraction of the queries."""
+    p, bound = sure_bounds(curve, ref, u) if known is None else known
+    out = bound.copy()
+    far = np.nonzero(bound > floor)[0]
+    if far.size:
+        tree, pts = ref
+        d, i = tree.query(p[far])
+        out[far] = refine_to_segments(p[far], pts, i, d, 0, len(pts) - 1)
+    return out
 
 
 def tube_params(curve: BSplineCurve) -> np.ndarray:
