@@ -232,11 +232,15 @@ class _Pool:
             order = np.argsort(s, kind="stable")
             self.s, self.X = s[order], np.vstack([self.X, new_X])[order]
 
+    def residuals(self, curve: BSplineCurve) -> np.ndarray:
+        """Parameter-matched residual (model units) at every sample: an upper bound of
+        its distance to ``curve``."""
+        return row_norms(curve(self.s) - (self.X * self.pb.scale + self.pb.center))
+
     def span_errors(self, knots: np.ndarray, curve: BSplineCurve) -> np.ndarray:
-        """Max parameter-matched residual (model units) per span of ``knots``: an upper
-        bound of the distance at the samples."""
+        """Max of :meth:`residuals` per span of ``knots``."""
         br = np.unique(knots)
-        res = row_norms(curve(self.s) - (self.X * self.pb.scale + self.pb.center))
+        res = self.residuals(curve)
         idx = np.clip(np.searchsorted(br, self.s, side="right") - 1, 0, br.size - 2)
         err = np.zeros(br.size - 1)
         np.maximum.at(err, idx, res)
@@ -330,7 +334,7 @@ class Fitter:
                                 f"n_control={n_control}")
         if screen:
             curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
-            bound = float(pool.span_errors(t, curve).max())
+            bound = float(pool.residuals(curve).max())   # the largest span error
             if bound > self.tolerance:
                 low = self.sure_distance(curve)
                 bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
