@@ -53,7 +53,7 @@ from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
            "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -79,12 +79,23 @@ def samples(g: NurbsData) -> np.ndarray:
     return g(_greville(g))
 
 
-def wiggles(g: NurbsData) -> float:
-    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
-    median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
+def noise_samples(g: NurbsData):
+    """``(u, points, curvature)`` of ``g`` where :func:`wiggles` counts (the curvature
+    extrema's parameters, end to end): computed once, they also give a noisy input's
+    tube polyline its arc length (:func:`.tube.reference`)."""
     from ..quality import metrics as M
 
-    pts, k = M.points_and_curvature(g, M.extrema_params(g))
+    u = M.extrema_params(g)
+    return (u, *M.points_and_curvature(g, u))
+
+
+def wiggles(g: NurbsData, samples=None) -> float:
+    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
+    median curvature (plus 1e-3 / length, so a straight line's round-off does not count);
+    ``samples``: :func:`noise_samples` of ``g``, when already computed."""
+    from ..quality import metrics as M
+
+    _, pts, k = noise_samples(g) if samples is None else samples
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0
@@ -93,9 +104,10 @@ def wiggles(g: NurbsData) -> float:
     return M.count_extrema(k, delta, cyclic=False) / g.n_poles
 
 
-def is_noisy(g: NurbsData) -> bool:
-    """Whether curve ``g`` is noisy (step 1 of the module doc)."""
-    return g.n_poles >= MIN_POLES and wiggles(g) >= WIGGLES_PER_POLE
+def is_noisy(g: NurbsData, samples=None) -> bool:
+    """Whether curve ``g`` is noisy (step 1 of the module doc); ``samples`` as in
+    :func:`wiggles`."""
+    return g.n_poles >= MIN_POLES and wiggles(g, samples) >= WIGGLES_PER_POLE
 
 
 @dataclass(frozen=True, eq=False)

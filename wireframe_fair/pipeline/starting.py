@@ -16,7 +16,7 @@ from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
-from ..quality.tube import NOISY_CHORDS, distances_above, reference, sure_bounds
+from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
@@ -98,10 +98,13 @@ def start_curve(job: StartJob) -> Start:
     """The start of one curve (independent of every other: run in worker processes for
     a big part)."""
     rec, options = job.rec, job.options
-    # a noisy input's polyline from its chords: its exact arc-length table serves nothing else
-    is_noisy = options.denoise == Denoise.AUTO and denoise.is_noisy(rec.geometry)
-    ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), job.tol,
-                    chords=NOISY_CHORDS if is_noisy else None)
+    g = rec.geometry
+    test = options.denoise == Denoise.AUTO and g.n_poles >= denoise.MIN_POLES
+    samples = denoise.noise_samples(g) if test else None
+    is_noisy = test and denoise.is_noisy(g, samples)
+    # a noisy input's polyline from the noise test's samples: its exact arc-length table
+    # would serve nothing else
+    ref = reference(g, max(4000, 8 * g.n_poles), job.tol, polygon=samples[:2] if is_noisy else None)
     noisy = start_denoised(rec, options, job.tol, job.fix, ref) if is_noisy else None
     try:
         curve, fixed, sigma = noisy or (*start_fit(rec, options, job.fit_tol, job.fix, job.tol), 0.0)

@@ -7,41 +7,40 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..curves.bspline import BSplineCurve, row_norms, span_pieces
+from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "sure_bounds", "distances_above", "refine_to_segments", "Tube",
-           "TubeBounds", "spacing", "REFERENCE_MAX", "NOISY_CHORDS"]
+           "TubeBounds", "spacing", "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
 REFERENCE_MAX = 100000
-#: chords per span of a noisy input's approximate arc length (:func:`reference`): its
-#: points then lie within a few per cent of uniform in arc length (docs/performance.md)
-NOISY_CHORDS = 32
 
 
-def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, chords: int | None = None):
+def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, polygon=None):
     """The dense input polyline the tube is measured against: at least ``m`` points
     uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
     Uniform in arc length, not in the parameter: where the parametric speed varies a lot
     (a digitised curve's interpolant), parameter-uniform chords cut corners by more than
     the tolerance (docs/fairing.md "The tolerance is a bound").
 
-    ``chords``: the arc length from the chords of ``chords`` parameter-uniform pieces per
-    span instead of the exact table (:class:`.arclength.ArcLength`: Gauss speeds and a
-    Newton inverse). For a noisy input, whose table serves nothing else and whose
-    polyline needs only to be dense and about uniform (:data:`NOISY_CHORDS`)."""
-    if chords is None:
+    ``polygon``: ``(u, points)`` of the input at increasing parameters from end to end,
+    whose chords then stand for the arc length instead of the exact table
+    (:class:`.arclength.ArcLength`: Gauss speeds and a Newton inverse). For a noisy input,
+    whose table serves nothing else and whose polyline needs only to be dense and about
+    uniform: the noise test's samples (:func:`.denoise.noise_samples`, 24 per span) put
+    its points within a few per cent of uniform (docs/performance.md)."""
+    if polygon is None:
         arc = geometry.arc_length
         length = arc.length
     else:
-        u = span_pieces(geometry, int(chords))
-        table = np.concatenate([[0.0], np.cumsum(row_norms(np.diff(geometry(u), axis=0)))])
+        u, x = polygon
+        table = np.concatenate([[0.0], np.cumsum(row_norms(np.diff(x, axis=0)))])
         length = float(table[-1])
     if tol is not None and length > 0:
         m = int(min(max(m, np.ceil(8.0 * length / tol)), REFERENCE_MAX))
     s = np.linspace(0.0, length, m)
-    pts = geometry(arc.u_of_s(s) if chords is None else np.interp(s, table, u))
+    pts = geometry(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
     return cKDTree(pts), pts
 
 
