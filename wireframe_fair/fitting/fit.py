@@ -352,7 +352,9 @@ class Fitter:
 
             base, pb = self.pool(), self.pb
             gap = float(np.max(np.diff(base.s))) * pb.arc.length
-            self._near = (cKDTree(base.X * pb.scale + pb.center), 0.5 * gap * (1.0 + 1e-6))
+            # margins above the round-off of the arc lengths and of the unscaled samples
+            slack = 1e-12 * (pb.scale + float(np.max(np.abs(pb.center))))
+            self._near = (cKDTree(base.X * pb.scale + pb.center), 0.5 * gap * (1.0 + 1e-6) + slack)
         tree, half_gap = self._near
         f = NurbsData.from_bspline(curve)
         d, _ = tree.query(f(span_samples(f, 20, 200)))
