@@ -213,3 +213,40 @@ def test_refine_from_given_first_round_params_is_the_same_refinement():
         a = denoise.refine(start, X, weights=weights)
         b = denoise.refine(start, X, weights=weights, params=u0)
         assert np.array_equal(a.control, b.control)
+
+
+# --------------------------------------------------------------------------- reduction and refinement
+
+
+def test_sure_distance_bounds_the_measurement_and_screens_the_same():
+    """:meth:`.fit.Fitter.sure_distance` is a lower bound of the measured deviation at
+    every count, decides the coarse counts on its own (it is above the tolerance
+    there), and the screened decisions of the reduction are the measured ones."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    g = NurbsData.from_bspline(_noisy(_clean(), 400, 0.01, seed=5))
+    est = denoise.smooth_estimate(g)
+    tol = denoise.REDUCE * est.sigma
+    fits = Fitter(NurbsData.from_bspline(est.curve()), tolerance=tol, degree=denoise.DEGREE)
+    decided = 0
+    for n in range(6, 16):
+        full = fits.at(n)
+        sure = fits.sure_distance(full.curve)
+        assert sure <= full.max_deviation
+        decided += sure > tol
+        assert fits.at(n, screen=True).within_tolerance == full.within_tolerance
+    assert decided >= 2
+
+
+def test_later_refinement_rounds_start_newton_from_the_feet_before():
+    """Newton from the previous round's feet lands on the feet of the nearest-point
+    start (:func:`.denoise.sample_params` with and without ``start``) to round-off."""
+    g = NurbsData.from_bspline(_noisy(_clean(), 400, 0.01, seed=6))
+    est = denoise.smooth_estimate(g)
+    r = denoise.reduce(est.curve(), est.sigma)
+    X = denoise.samples(g)
+    u0 = denoise.sample_params(r.curve, X)
+    once = denoise.refine(r.curve, X, rounds=1, params=u0)
+    searched = denoise.sample_params(once, X)
+    assert np.max(np.abs(denoise.sample_params(once, X, start=u0) - searched)) < 1e-9
+    assert np.max(np.abs(searched - u0)) > 1e-6      # the feet did move between rounds

@@ -153,3 +153,58 @@ def test_in_tube_is_the_deviation_decision():
         d = deviation(moved, ref, 800)
         for limit in d * np.array([0.9, 1.0, 1.1, 10.0]) + np.array([0, 0, 0, 1.0]):
             assert in_tube(moved, ref, 800, limit) == (d <= limit)
+
+
+def test_distances_above_agree_with_the_distances_where_they_matter():
+    """:func:`distances_above` measures exactly every point that may lie beyond
+    ``floor`` and gives the others a bound at most ``floor`` above their distance: the
+    points beyond ``floor`` and the maximum (when beyond it) are those of
+    :func:`distances`, and it measures far fewer points when the curve is well inside."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.quality.tube import distances, distances_above, reference, sure_bounds
+
+    rng = np.random.default_rng(12)
+    n = 30
+    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 5, n)), np.zeros(n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    ref = reference(NurbsData.from_bspline(curve), 2000)
+    measured_fewer = 0
+    for size in np.geomspace(1e-2, 3.0, 12):
+        moved = curve.with_control(P + size * rng.normal(size=P.shape))
+        u = np.linspace(*moved.domain, 1600)
+        d = distances(moved, ref, u)
+        for floor in np.quantile(d, [0.1, 0.5, 0.9, 1.0]) * 1.01:
+            known = sure_bounds(moved, ref, u)
+            got = distances_above(moved, ref, u, floor, known)
+            beyond = d > floor
+            assert np.array_equal(got > floor, beyond)
+            assert np.array_equal(got[beyond], d[beyond])
+            assert np.all(got >= d)                       # a bound elsewhere
+            assert (got.max() <= floor) == (d.max() <= floor)
+            measured_fewer += int(np.sum(known[1] > floor) < 0.5 * len(u))
+    assert measured_fewer > 10
+
+
+def test_reference_from_a_polygon_is_dense_and_about_uniform():
+    """A noisy interpolant's polyline from the chords of its noise-test samples
+    (``polygon``): as many points, end to end, and no segment more than 10 % longer
+    than the longest of the exact arc-length table's (whose points are uniform; chords
+    of 4 pieces per span would give 1.4 times it)."""
+    from wireframe_fair.curves.bspline import BSplineCurve
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.fitting import denoise
+    from wireframe_fair.quality.tube import reference
+
+    s = np.linspace(0, 1, 400)
+    pts = np.c_[np.cos(3 * s), np.sin(3 * s), 0.5 * s] + np.random.default_rng(3).normal(0, 0.004, (400, 3))
+    g = NurbsData.from_bspline(BSplineCurve.interpolate(pts, degree=3))
+    assert denoise.is_noisy(g)
+    u, x, _ = denoise.noise_samples(g)
+    _, ref = reference(g, 8 * g.n_poles, 0.01, polygon=(u, x))
+    _, exact = reference(g, 8 * g.n_poles, 0.01)
+    assert len(ref) >= 8 * g.n_poles and abs(len(ref) - len(exact)) <= 1e-3 * len(exact) + 1
+    assert np.array_equal(ref[[0, -1]], exact[[0, -1]])          # end to end
+    step, step_exact = (np.linalg.norm(np.diff(r, axis=0), axis=1) for r in (ref, exact))
+    assert step.max() <= 1.1 * step_exact.max()
+    assert abs(step.sum() / step_exact.sum() - 1) < 1e-3
