@@ -53,16 +53,21 @@ if __name__ == "__main__":   # the STEP reader's process pool imports this file 
 def cases():
     """The benchmark's cases: ``[{set, n, pts, sigma, interp}]`` (its seeds and curves)."""
     import bench_denoise as B
+    from wireframe_fair.curves.bspline import BSplineCurve
+    from wireframe_fair.curves.nurbs import NurbsData
+
+    def interpolant(pts):   # the benchmark's input: the cubic through the noisy samples
+        return NurbsData.from_bspline(BSplineCurve.interpolate(pts, degree=3))
 
     out = []
     for ci, (_, clean) in enumerate(B.step_curves(B.STEP_FILES) + B.analytic_curves()):
         for n in B.SIZES:
             for fi, frac in enumerate(B.NOISE):
                 pts, sigma = B.noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
-                out.append(dict(set=f"N = {n}", pts=pts, sigma=sigma, interp=B._smooth(pts)))
+                out.append(dict(set=f"N = {n}", pts=pts, sigma=sigma, interp=interpolant(pts)))
     for ci, (_, clean) in enumerate(B.holdout_curves(B.HOLDOUT_FILES, B.HOLDOUT_PER_FILE, B.HOLDOUT_SEED)):
         pts, sigma = B.noisy_samples(clean, B.HOLDOUT_N, B.HOLDOUT_NOISE, seed=1000 * ci + B.HOLDOUT_N)
-        out.append(dict(set=f"held-out, N = {B.HOLDOUT_N}", pts=pts, sigma=sigma, interp=B._smooth(pts)))
+        out.append(dict(set=f"held-out, N = {B.HOLDOUT_N}", pts=pts, sigma=sigma, interp=interpolant(pts)))
     return out
 
 
