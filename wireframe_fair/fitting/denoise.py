@@ -53,7 +53,7 @@ from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "noise_samples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
            "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -62,6 +62,10 @@ MIN_POLES = 32
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
 DEGREE, REDUCE = 5, 1.5
+#: least-squares samples per span of the estimate in the reduction's fits when no point
+#: is fixed: the refinement then fits the data again in the space the reduction chose,
+#: which needs the count, not the fit's last digits (docs/performance.md)
+REDUCE_SAMPLES = 8
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -179,12 +183,15 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
     the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
     screen where it can be, so ``max_deviation`` may be the screen's bound, not the
-    measurement)."""
+    measurement). Without fixed points its fits take :data:`REDUCE_SAMPLES` samples per
+    span of ``curve``, else the fit's own density (the result is then the start)."""
     from ..errors import FairingFailed, UsageError
-    from .fit import Fitter
+    from .fit import SAMPLES_PER_SPAN, Fitter
 
+    free = fixed_every is None and fixed_points is None   # refined afterwards (module doc)
     fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
-                  fixed_every=fixed_every, fixed_points=fixed_points)
+                  fixed_every=fixed_every, fixed_points=fixed_points,
+                  samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
     best = fits.search(screen=True)     # the knot search: within the bound, an upper count
     lo, hi = DEGREE + 1, best.n_control
     while lo < hi:

@@ -284,13 +284,18 @@ class Fitter:
     """The fits of one input at any number of control points (:func:`fit_curve`'s
     arguments), sharing what does not depend on the count: the input's arc length, its
     breaks, the fixed points and the base least-squares samples. ``at(n)`` gives the
-    same result as ``fit_curve(..., n_control=n)``, ``search()`` as ``fit_curve(...)``."""
+    same result as ``fit_curve(..., n_control=n)``, ``search()`` as ``fit_curve(...)``.
+    ``samples_per_span``: base least-squares samples per input span (default
+    :data:`SAMPLES_PER_SPAN`; the denoising reduction, which needs only the count, takes
+    fewer)."""
 
     def __init__(self, geometry: NurbsData, *, tolerance: float, degree: int = 3,
-                 fixed_every: int | None = None, fixed_params=None, fixed_points=None):
+                 fixed_every: int | None = None, fixed_params=None, fixed_points=None,
+                 samples_per_span: int = SAMPLES_PER_SPAN):
         g = _check(geometry, tolerance, degree, None, fixed_every)
         self.tolerance = float(tolerance)
-        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points, self.tolerance)
+        self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points, self.tolerance,
+                           samples_per_span)
         self._pool = None
         self._near = None   # (KD-tree of the base samples, half their widest gap)
 
@@ -431,12 +436,13 @@ def _check(geometry, tolerance, degree, n_control, fixed_every) -> NurbsData:
     return geometry
 
 
-def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance) -> _Problem:
+def _problem(g, degree, fixed_every, fixed_params, fixed_points, tolerance,
+             per_span: int = SAMPLES_PER_SPAN) -> _Problem:
     arc = g.arc_length
     if not arc.length > 0:
         raise UsageError(f"cannot fit a curve of length {arc.length}")
     ends = g.end_points()
-    base = max(MIN_SAMPLES, SAMPLES_PER_SPAN * (g.breakpoints().size - 1))
+    base = max(MIN_SAMPLES, int(per_span) * (g.breakpoints().size - 1))
     breaks, kinks, ub = input_breaks(g, arc, max(END_GAP, MICRO_END * tolerance / arc.length))
     fu = np.concatenate([_fixed_input_params(g, arc, base, fixed_every, fixed_params,
                                              fixed_points), ub[kinks]])
