@@ -53,7 +53,7 @@ from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
            "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -62,6 +62,10 @@ MIN_POLES = 32
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
 DEGREE, REDUCE = 5, 1.5
+#: least-squares samples per span of the estimate in the reduction's fits when no point
+#: is fixed: the refinement then fits the data again in the space the reduction chose,
+#: which needs the count, not the fit's last digits (docs/performance.md)
+REDUCE_SAMPLES = 8
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -79,12 +83,23 @@ def samples(g: NurbsData) -> np.ndarray:
     return g(_greville(g))
 
 
-def wiggles(g: NurbsData) -> float:
-    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
-    median curvature (plus 1e-3 / length, so a straight line's round-off does not count)."""
+def noise_samples(g: NurbsData):
+    """``(u, points, curvature)`` of ``g`` where :func:`wiggles` counts (the curvature
+    extrema's parameters, end to end): computed once, they also give a noisy input's
+    tube polyline its arc length (:func:`.tube.reference`)."""
     from ..quality import metrics as M
 
-    pts, k = M.points_and_curvature(g, M.extrema_params(g))
+    u = M.extrema_params(g)
+    return (u, *M.points_and_curvature(g, u))
+
+
+def wiggles(g: NurbsData, samples=None) -> float:
+    """Curvature extrema per pole, an extremum counting when it stands out by 1 % of the
+    median curvature (plus 1e-3 / length, so a straight line's round-off does not count);
+    ``samples``: :func:`noise_samples` of ``g``, when already computed."""
+    from ..quality import metrics as M
+
+    _, pts, k = noise_samples(g) if samples is None else samples
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0
@@ -93,9 +108,10 @@ def wiggles(g: NurbsData) -> float:
     return M.count_extrema(k, delta, cyclic=False) / g.n_poles
 
 
-def is_noisy(g: NurbsData) -> bool:
-    """Whether curve ``g`` is noisy (step 1 of the module doc)."""
-    return g.n_poles >= MIN_POLES and wiggles(g) >= WIGGLES_PER_POLE
+def is_noisy(g: NurbsData, samples=None) -> bool:
+    """Whether curve ``g`` is noisy (step 1 of the module doc); ``samples`` as in
+    :func:`wiggles`."""
+    return g.n_poles >= MIN_POLES and wiggles(g, samples) >= WIGGLES_PER_POLE
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,12 +183,15 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
     the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
     screen where it can be, so ``max_deviation`` may be the screen's bound, not the
-    measurement)."""
+    measurement). Without fixed points its fits take :data:`REDUCE_SAMPLES` samples per
+    span of ``curve``, else the fit's own density (the result is then the start)."""
     from ..errors import FairingFailed, UsageError
-    from .fit import Fitter
+    from .fit import SAMPLES_PER_SPAN, Fitter
 
+    free = fixed_every is None and fixed_points is None   # refined afterwards (module doc)
     fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
-                  fixed_every=fixed_every, fixed_points=fixed_points)
+                  fixed_every=fixed_every, fixed_points=fixed_points,
+                  samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
     best = fits.search(screen=True)     # the knot search: within the bound, an upper count
     lo, hi = DEGREE + 1, best.n_control
     while lo < hi:
@@ -195,9 +214,13 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve (:func:`sample_params`),
     ``rounds`` times. ``params``: those of the first round, when already known (they do
-    not depend on the weights: a caller reweighting the same start computes them once)."""
+    not depend on the weights: a caller reweighting the same start computes them once).
+    A later round's Newton starts from the round before's feet: a curve one least-squares
+    step away has its feet within Newton's reach of them (no nearest-point search)."""
+    u = params
     for i in range(rounds):
-        u = params if i == 0 and params is not None else sample_params(curve, X)
+        if i > 0 or u is None:
+            u = sample_params(curve, X, start=u)
         P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
         if P is None:
             return curve
@@ -205,11 +228,12 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
     return curve
 
 
-def sample_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
-    """Parameters of the foot points of the samples ``X`` on ``curve``: the nearest of
-    :func:`foot_params`, then four Newton steps on ``(x(u) - X) . x'(u) = 0``."""
+def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+    """Parameters of the foot points of the samples ``X`` on ``curve``: four Newton steps
+    on ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
+    :func:`foot_params`."""
     a, b = curve.domain
-    u = foot_params(curve, X)
+    u = foot_params(curve, X) if start is None else np.asarray(start, float)
     for _ in range(4):
         x, d1, d2 = curve.derivatives(u, 2)
         r = x - X

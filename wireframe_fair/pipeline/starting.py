@@ -16,7 +16,7 @@ from ..fitting.fit import fit_curve, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
-from ..quality.tube import distances, reference, surely_within
+from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions
 
 __all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
@@ -98,10 +98,14 @@ def start_curve(job: StartJob) -> Start:
     """The start of one curve (independent of every other: run in worker processes for
     a big part)."""
     rec, options = job.rec, job.options
-    ref = reference(rec.geometry, max(4000, 8 * rec.geometry.n_poles), job.tol)
-    noisy = None
-    if options.denoise == Denoise.AUTO and denoise.is_noisy(rec.geometry):
-        noisy = start_denoised(rec, options, job.tol, job.fix, ref)
+    g = rec.geometry
+    test = options.denoise == Denoise.AUTO and g.n_poles >= denoise.MIN_POLES
+    samples = denoise.noise_samples(g) if test else None
+    is_noisy = test and denoise.is_noisy(g, samples)
+    # a noisy input's polyline from the noise test's samples: its exact arc-length table
+    # would serve nothing else
+    ref = reference(g, max(4000, 8 * g.n_poles), job.tol, polygon=samples[:2] if is_noisy else None)
+    noisy = start_denoised(rec, options, job.tol, job.fix, ref) if is_noisy else None
     try:
         curve, fixed, sigma = noisy or (*start_fit(rec, options, job.fit_tol, job.fix, job.tol), 0.0)
     except FairingFailed as exc:
@@ -220,9 +224,10 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
-        if surely_within(c, ref, u, 0.9 * tol):
+        known = sure_bounds(c, ref, u)
+        if known[1].size and known[1].max() <= 0.9 * tol:
             return c
-        d = distances(c, ref, u)
+        d = distances_above(c, ref, u, 0.85 * tol, known)  # all it compares: with 0.85 tol and more
         if d.max() <= 0.9 * tol:
             return c
         out = u[d > 0.85 * tol]
@@ -237,7 +242,10 @@ def in_tube(curve, ref, m: int, limit: float) -> bool:
     the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
     decision; a sure bound first, the measurement only when that does not decide)."""
     u = np.linspace(*curve.domain, m)
-    return surely_within(curve, ref, u, limit) or bool(distances(curve, ref, u).max() <= limit)
+    known = sure_bounds(curve, ref, u)
+    if known[1].size and known[1].max() <= limit:
+        return True
+    return bool(distances_above(curve, ref, u, limit, known).max() <= limit)
 
 
 def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:

@@ -10,23 +10,37 @@ from scipy.spatial import cKDTree
 from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "refine_to_segments", "Tube",
+__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "sure_bounds", "distances_above", "refine_to_segments", "Tube",
            "TubeBounds", "spacing", "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
 REFERENCE_MAX = 100000
 
 
-def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None):
+def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, polygon=None):
     """The dense input polyline the tube is measured against: at least ``m`` points
     uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
     Uniform in arc length, not in the parameter: where the parametric speed varies a lot
     (a digitised curve's interpolant), parameter-uniform chords cut corners by more than
-    the tolerance (docs/fairing.md "The tolerance is a bound")."""
-    arc = geometry.arc_length
-    if tol is not None and arc.length > 0:
-        m = int(min(max(m, np.ceil(8.0 * arc.length / tol)), REFERENCE_MAX))
-    pts = geometry(arc.u_of_s(np.linspace(0.0, arc.length, m)))
+    the tolerance (docs/fairing.md "The tolerance is a bound").
+
+    ``polygon``: ``(u, points)`` of the input at increasing parameters from end to end,
+    whose chords then stand for the arc length instead of the exact table
+    (:class:`.arclength.ArcLength`: Gauss speeds and a Newton inverse). For a noisy input,
+    whose table serves nothing else and whose polyline needs only to be dense and about
+    uniform: the noise test's samples (:func:`.denoise.noise_samples`, 24 per span) put
+    its points within a few per cent of uniform (docs/performance.md)."""
+    if polygon is None:
+        arc = geometry.arc_length
+        length = arc.length
+    else:
+        u, x = polygon
+        table = np.concatenate([[0.0], np.cumsum(row_norms(np.diff(x, axis=0)))])
+        length = float(table[-1])
+    if tol is not None and length > 0:
+        m = int(min(max(m, np.ceil(8.0 * length / tol)), REFERENCE_MAX))
+    s = np.linspace(0.0, length, m)
+    pts = geometry(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
     return cKDTree(pts), pts
 
 
@@ -43,14 +57,36 @@ def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) ->
     decided, measure). A computed distance is at most its point's distance to the
     nearest vertex, which is 1-Lipschitz: at most an anchor's plus the way to it (with a
     margin far above the round-off of both)."""
+    _, bound = sure_bounds(curve, ref, u, stride)
+    return bool(bound.size) and bool(bound.max() <= limit)
+
+
+def sure_bounds(curve: BSplineCurve, ref, u, stride: int = 8):
+    """``(curve(u), bounds)``: for each point an upper bound of its :func:`distances`
+    value (:func:`surely_within`'s: an anchor's nearest-vertex distance plus the way to
+    it, with a relative margin of 1e-9)."""
     tree, _ = ref
     p = curve(u)
     if not len(p):
-        return False
+        return p, np.zeros(0)
     anchor = np.arange(len(p)) // stride
     d, _ = tree.query(p[::stride])
-    bound = d[anchor] + row_norms(p - p[anchor * stride])
-    return bool(bound.max() * (1.0 + 1e-9) <= limit)
+    return p, (d[anchor] + row_norms(p - p[anchor * stride])) * (1.0 + 1e-9)
+
+
+def distances_above(curve: BSplineCurve, ref, u, floor: float, known=None) -> np.ndarray:
+    """:func:`distances` where they may exceed ``floor``; elsewhere a sure bound at most
+    ``floor`` (:func:`sure_bounds`, or ``known``, its result for the same ``u``). A
+    caller that compares the distances only with ``floor`` or more (their maximum, the
+    points beyond) decides as with all of them measured, at a fraction of the queries."""
+    p, bound = sure_bounds(curve, ref, u) if known is None else known
+    out = bound.copy()
+    far = np.nonzero(bound > floor)[0]
+    if far.size:
+        tree, pts = ref
+        d, i = tree.query(p[far])
+        out[far] = refine_to_segments(p[far], pts, i, d, 0, len(pts) - 1)
+    return out
 
 
 def tube_params(curve: BSplineCurve) -> np.ndarray:
