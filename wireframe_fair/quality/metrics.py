@@ -423,17 +423,7 @@ def _zigzag(v, delta):
     if nz.size > 1:
         turn = nz[1:][dv[nz[1:]] != dv[nz[:-1]]]
         v = v[np.concatenate([[0], turn, [v.size - 1]])]
-    trend, ext, count = 0, v[0], 0
-    for x in v[1:]:
-        if trend == 0:
-            if abs(x - v[0]) > delta:
-                trend, ext = (1 if x > v[0] else -1), x
-        elif trend * (x - ext) > 0:
-            ext = x
-        elif trend * (ext - x) > delta:
-            count += 1
-            trend, ext = -trend, x
-    return count
+    return metrics_kernels.zigzag(v, delta)
 
 
 def extrema_params(curve, per_span=None):
