@@ -10,8 +10,9 @@ from scipy.spatial import cKDTree
 from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "surely_within", "sure_bounds", "distances_above", "refine_to_segments", "Tube",
-           "TubeBounds", "spacing", "REFERENCE_MAX"]
+__all__ = ["reference", "deviation", "tube_params", "distances", "point_distances", "surely_within",
+           "sure_bounds", "distances_above", "refine_to_segments", "Tube", "TubeBounds", "spacing",
+           "REFERENCE_MAX"]
 
 #: most points of the dense input polyline of the tolerance tube (:func:`reference`)
 REFERENCE_MAX = 100000
@@ -83,9 +84,7 @@ def distances_above(curve: BSplineCurve, ref, u, floor: float, known=None) -> np
     out = bound.copy()
     far = np.nonzero(bound > floor)[0]
     if far.size:
-        tree, pts = ref
-        d, i = tree.query(p[far])
-        out[far] = refine_to_segments(p[far], pts, i, d, 0, len(pts) - 1)
+        out[far] = point_distances(p[far], ref)
     return out
 
 
@@ -96,8 +95,12 @@ def tube_params(curve: BSplineCurve) -> np.ndarray:
 
 def distances(curve: BSplineCurve, ref, u) -> np.ndarray:
     """Distance of ``curve(u)`` to the dense input polyline ``ref``."""
+    return point_distances(curve(u), ref)
+
+
+def point_distances(p: np.ndarray, ref) -> np.ndarray:
+    """Distance of points ``p (m, 3)`` to the dense input polyline ``ref``."""
     tree, pts = ref
-    p = curve(u)
     d, i = tree.query(p)
     return refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
 
