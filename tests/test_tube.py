@@ -200,7 +200,7 @@ def test_reference_from_a_polygon_is_dense_and_about_uniform():
     pts = np.c_[np.cos(3 * s), np.sin(3 * s), 0.5 * s] + np.random.default_rng(3).normal(0, 0.004, (400, 3))
     g = NurbsData.from_bspline(BSplineCurve.interpolate(pts, degree=3))
     assert denoise.is_noisy(g)
-    u, x, _ = denoise.noise_samples(g)
+    u, x, _, _ = denoise.noise_samples(g)
     _, ref = reference(g, 8 * g.n_poles, 0.01, polygon=(u, x))
     _, exact = reference(g, 8 * g.n_poles, 0.01)
     assert len(ref) >= 8 * g.n_poles and abs(len(ref) - len(exact)) <= 1e-3 * len(exact) + 1

@@ -45,15 +45,17 @@ OCCT's variational smoothing 0.24 and +0.5.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
 
 from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
 from ..curves.nurbs import NurbsData
+from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "noise_samples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
            "sample_params", "foot_params"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -83,14 +85,29 @@ def samples(g: NurbsData) -> np.ndarray:
     return g(_greville(g))
 
 
-def noise_samples(g: NurbsData):
-    """``(u, points, curvature)`` of ``g`` where :func:`wiggles` counts (the curvature
+class NoiseSamples(NamedTuple):
+    """The noise test's samples of one curve (:func:`noise_samples`): parameters, points
+    and curvature, and ``evaluate(u) -> points``, the evaluation that gave them."""
+
+    u: np.ndarray
+    points: np.ndarray
+    curvature: np.ndarray
+    evaluate: object
+
+
+def noise_samples(g: NurbsData) -> NoiseSamples:
+    """:class:`NoiseSamples` of ``g`` where :func:`wiggles` counts (the curvature
     extrema's parameters, end to end): computed once, they also give a noisy input's
-    tube polyline its arc length (:func:`.tube.reference`)."""
+    tube polyline its arc length and points (:func:`.tube.reference`). A polynomial
+    input is evaluated span by span (:class:`.pieces.SpanPolynomials`: a few array
+    operations for its thousands of samples instead of de Boor at each; the same values
+    to round-off, which neither the count nor the polyline resolves)."""
     from ..quality import metrics as M
 
     u = M.extrema_params(g)
-    return (u, *M.points_and_curvature(g, u))
+    poly = None if g.is_rational else SpanPolynomials(g)
+    pts, k = M.points_and_curvature(g, u, poly)
+    return NoiseSamples(u, pts, k, g if poly is None else poly.points)
 
 
 def wiggles(g: NurbsData, samples=None) -> float:
@@ -99,7 +116,8 @@ def wiggles(g: NurbsData, samples=None) -> float:
     ``samples``: :func:`noise_samples` of ``g``, when already computed."""
     from ..quality import metrics as M
 
-    _, pts, k = noise_samples(g) if samples is None else samples
+    s = noise_samples(g) if samples is None else samples
+    pts, k = s.points, s.curvature
     k = k[np.isfinite(k)]
     if k.size < 3:
         return 0.0

@@ -104,7 +104,8 @@ def start_curve(job: StartJob) -> Start:
     is_noisy = test and denoise.is_noisy(g, samples)
     # a noisy input's polyline from the noise test's samples: its exact arc-length table
     # would serve nothing else
-    ref = reference(g, max(4000, 8 * g.n_poles), job.tol, polygon=samples[:2] if is_noisy else None)
+    ref = reference(g, max(4000, 8 * g.n_poles), job.tol, polygon=samples[:2] if is_noisy else None,
+                    evaluate=samples.evaluate if is_noisy else None)
     noisy = start_denoised(rec, options, job.tol, job.fix, ref) if is_noisy else None
     try:
         curve, fixed, sigma = noisy or (*start_fit(rec, options, job.fit_tol, job.fix, job.tol), 0.0)

@@ -18,7 +18,8 @@ __all__ = ["reference", "deviation", "tube_params", "distances", "point_distance
 REFERENCE_MAX = 100000
 
 
-def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, polygon=None):
+def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, polygon=None,
+              evaluate=None):
     """The dense input polyline the tube is measured against: at least ``m`` points
     uniform in arc length, at most ``tol / 8`` apart (up to :data:`REFERENCE_MAX`).
     Uniform in arc length, not in the parameter: where the parametric speed varies a lot
@@ -30,7 +31,9 @@ def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, poly
     (:class:`.arclength.ArcLength`: Gauss speeds and a Newton inverse). For a noisy input,
     whose table serves nothing else and whose polyline needs only to be dense and about
     uniform: the noise test's samples (:func:`.denoise.noise_samples`, 24 per span) put
-    its points within a few per cent of uniform (docs/performance.md)."""
+    its points within a few per cent of uniform (docs/performance.md). ``evaluate``:
+    ``geometry``'s points at parameters by another evaluation (the one that gave the
+    polygon), else ``geometry`` itself."""
     if polygon is None:
         arc = geometry.arc_length
         length = arc.length
@@ -41,7 +44,7 @@ def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, poly
     if tol is not None and length > 0:
         m = int(min(max(m, np.ceil(8.0 * length / tol)), REFERENCE_MAX))
     s = np.linspace(0.0, length, m)
-    pts = geometry(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
+    pts = (geometry if evaluate is None else evaluate)(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
     return cKDTree(pts), pts
 
 
