@@ -249,11 +249,13 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
 def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """Parameters of the foot points of the samples ``X`` on ``curve``: four Newton steps
     on ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
-    :func:`foot_params`."""
+    :func:`foot_params` (the curve evaluated span by span: :class:`.pieces.SpanPolynomials`,
+    de Boor's values to round-off, for a fraction of its cost at thousands of samples)."""
     a, b = curve.domain
-    u = foot_params(curve, X) if start is None else np.asarray(start, float)
+    poly = SpanPolynomials(curve)
+    u = foot_params(curve, X, poly) if start is None else np.asarray(start, float)
     for _ in range(4):
-        x, d1, d2 = curve.derivatives(u, 2)
+        x, d1, d2 = poly(u, 2)
         r = x - X
         f = np.einsum("ij,ij->i", r, d1)
         fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
@@ -261,12 +263,14 @@ def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None =
     return u
 
 
-def foot_params(curve: BSplineCurve, X: np.ndarray) -> np.ndarray:
+def foot_params(curve: BSplineCurve, X: np.ndarray, poly: SpanPolynomials | None = None) -> np.ndarray:
     """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 4 per
     sample, uniform in the parameter: a start for Newton, within an eighth of the
-    samples' spacing of the foot on the smooth curves used here)."""
+    samples' spacing of the foot on the smooth curves used here); ``poly``: the
+    curve's :class:`.pieces.SpanPolynomials`, when at hand."""
     from scipy.spatial import cKDTree
 
     a, b = curve.domain
     dense = np.linspace(a, b, 4 * X.shape[0] + 1)
-    return dense[cKDTree(curve(dense)).query(X)[1]]
+    pts = (SpanPolynomials(curve) if poly is None else poly).points(dense)
+    return dense[cKDTree(pts).query(X)[1]]

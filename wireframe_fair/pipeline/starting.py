@@ -10,6 +10,7 @@ import numpy as np
 
 from ..curves.bspline import BSplineCurve
 from ..curves.nurbs import NurbsData
+from ..curves.pieces import SpanPolynomials
 from ..errors import FairingFailed, UsageError
 from ..fitting import denoise
 from ..fitting.fit import fit_curve, outside_tolerance
@@ -225,7 +226,7 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
-        known = sure_bounds(c, ref, u)
+        known = sure_bounds(c, ref, u, points=SpanPolynomials(c).points(u))
         if known[1].size and known[1].max() <= 0.9 * tol:
             return c
         d = distances_above(c, ref, u, 0.85 * tol, known)  # all it compares: with 0.85 tol and more
@@ -239,11 +240,12 @@ def refined_in_tube(curve, X, m, ref, tol):
 
 
 def in_tube(curve, ref, m: int, limit: float) -> bool:
-    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter) to
-    the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
-    decision; a sure bound first, the measurement only when that does not decide)."""
+    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter,
+    evaluated span by span: :class:`.pieces.SpanPolynomials`) to the tube's polyline
+    ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s decision to round-off; a
+    sure bound first, the measurement only when that does not decide)."""
     u = np.linspace(*curve.domain, m)
-    known = sure_bounds(curve, ref, u)
+    known = sure_bounds(curve, ref, u, points=SpanPolynomials(curve).points(u))
     if known[1].size and known[1].max() <= limit:
         return True
     return bool(distances_above(curve, ref, u, limit, known).max() <= limit)

@@ -65,12 +65,14 @@ def surely_within(curve: BSplineCurve, ref, u, limit: float, stride: int = 8) ->
     return bool(bound.size) and bool(bound.max() <= limit)
 
 
-def sure_bounds(curve: BSplineCurve, ref, u, stride: int = 8):
+def sure_bounds(curve: BSplineCurve, ref, u, stride: int = 8, points=None):
     """``(curve(u), bounds)``: for each point an upper bound of its :func:`distances`
     value (:func:`surely_within`'s: an anchor's nearest-vertex distance plus the way to
-    it, with a relative margin of 1e-9)."""
+    it, with a relative margin of 1e-9). ``points``: ``curve(u)`` when already
+    evaluated (or evaluated otherwise, e.g. span by span: the bounds and distances are
+    then those of these points)."""
     tree, _ = ref
-    p = curve(u)
+    p = curve(u) if points is None else points
     if not len(p):
         return p, np.zeros(0)
     anchor = np.arange(len(p)) // stride
