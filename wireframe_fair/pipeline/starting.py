@@ -240,12 +240,11 @@ def refined_in_tube(curve, X, m, ref, tol):
 
 
 def in_tube(curve, ref, m: int, limit: float) -> bool:
-    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter,
-    evaluated span by span: :class:`.pieces.SpanPolynomials`) to the tube's polyline
-    ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s decision to round-off; a
-    sure bound first, the measurement only when that does not decide)."""
+    """Whether the distances of ``m`` points of ``curve`` (uniform in its parameter) to
+    the tube's polyline ``ref`` are all within ``limit`` (:func:`.tube.deviation`'s
+    decision; a sure bound first, the measurement only when that does not decide)."""
     u = np.linspace(*curve.domain, m)
-    known = sure_bounds(curve, ref, u, points=SpanPolynomials(curve).points(u))
+    known = sure_bounds(curve, ref, u)
     if known[1].size and known[1].max() <= limit:
         return True
     return bool(distances_above(curve, ref, u, limit, known).max() <= limit)
