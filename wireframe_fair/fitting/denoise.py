@@ -56,7 +56,7 @@ from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
 __all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
-           "sample_params", "foot_params"]
+           "sample_params", "foot_params", "NEWTON_STEPS"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
@@ -68,6 +68,8 @@ DEGREE, REDUCE = 5, 1.5
 #: is fixed: the refinement then fits the data again in the space the reduction chose,
 #: which needs the count, not the fit's last digits (docs/performance.md)
 REDUCE_SAMPLES = 8
+#: most Newton steps of a foot-point search (:func:`sample_params`)
+NEWTON_STEPS = 8
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -87,12 +89,13 @@ def samples(g: NurbsData) -> np.ndarray:
 
 class NoiseSamples(NamedTuple):
     """The noise test's samples of one curve (:func:`noise_samples`): parameters, points
-    and curvature, and ``evaluate(u) -> points``, the evaluation that gave them."""
+    and curvature, and the :class:`.pieces.SpanPolynomials` that gave them (``None``
+    for a rational curve, evaluated by its own quotient rule)."""
 
     u: np.ndarray
     points: np.ndarray
     curvature: np.ndarray
-    evaluate: object
+    poly: SpanPolynomials | None
 
 
 def noise_samples(g: NurbsData) -> NoiseSamples:
@@ -107,7 +110,7 @@ def noise_samples(g: NurbsData) -> NoiseSamples:
     u = M.extrema_params(g)
     poly = None if g.is_rational else SpanPolynomials(g)
     pts, k = M.points_and_curvature(g, u, poly)
-    return NoiseSamples(u, pts, k, g if poly is None else poly.points)
+    return NoiseSamples(u, pts, k, poly)
 
 
 def wiggles(g: NurbsData, samples=None) -> float:
@@ -247,30 +250,37 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
 
 
 def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
-    """Parameters of the foot points of the samples ``X`` on ``curve``: four Newton steps
-    on ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
-    :func:`foot_params` (the curve evaluated span by span: :class:`.pieces.SpanPolynomials`,
-    de Boor's values to round-off, for a fraction of its cost at thousands of samples)."""
+    """Parameters of the foot points of the samples ``X`` on ``curve``: Newton on
+    ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
+    :func:`foot_params` at one point per sample; four steps, more (up to
+    :data:`NEWTON_STEPS`) while a step still moves a foot by more than 1e-12 of the domain.
+    The curve is evaluated span by span (:class:`.pieces.SpanPolynomials`: de Boor's
+    values to round-off, for a fraction of its cost at thousands of samples)."""
     a, b = curve.domain
     poly = SpanPolynomials(curve)
-    u = foot_params(curve, X, poly) if start is None else np.asarray(start, float)
-    for _ in range(4):
+    u = foot_params(curve, X, poly, per_sample=1) if start is None else np.asarray(start, float)
+    for i in range(NEWTON_STEPS):
         x, d1, d2 = poly(u, 2)
         r = x - X
         f = np.einsum("ij,ij->i", r, d1)
         fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-        u = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+        new = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+        step = float(np.max(np.abs(new - u))) if u.size else 0.0
+        u = new
+        if i >= 3 and step <= 1e-12 * (b - a):
+            break
     return u
 
 
-def foot_params(curve: BSplineCurve, X: np.ndarray, poly: SpanPolynomials | None = None) -> np.ndarray:
-    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among 4 per
-    sample, uniform in the parameter: a start for Newton, within an eighth of the
-    samples' spacing of the foot on the smooth curves used here); ``poly``: the
+def foot_params(curve: BSplineCurve, X: np.ndarray, poly: SpanPolynomials | None = None,
+                per_sample: int = 4) -> np.ndarray:
+    """Parameters of the points of ``curve`` nearest to the samples ``X`` (among
+    ``per_sample`` per sample, uniform in the parameter: within half their spacing of
+    the foot on the smooth curves used here, a start for Newton); ``poly``: the
     curve's :class:`.pieces.SpanPolynomials`, when at hand."""
     from scipy.spatial import cKDTree
 
     a, b = curve.domain
-    dense = np.linspace(a, b, 4 * X.shape[0] + 1)
+    dense = np.linspace(a, b, per_sample * X.shape[0] + 1)
     pts = (SpanPolynomials(curve) if poly is None else poly).points(dense)
     return dense[cKDTree(pts).query(X)[1]]

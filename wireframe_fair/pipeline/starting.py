@@ -106,7 +106,7 @@ def start_curve(job: StartJob) -> Start:
     # a noisy input's polyline from the noise test's samples: its exact arc-length table
     # would serve nothing else
     ref = reference(g, max(4000, 8 * g.n_poles), job.tol, polygon=samples[:2] if is_noisy else None,
-                    evaluate=samples.evaluate if is_noisy else None)
+                    evaluate=samples.poly.points if is_noisy and samples.poly else None)
     noisy = start_denoised(rec, options, job.tol, job.fix, ref) if is_noisy else None
     try:
         curve, fixed, sigma = noisy or (*start_fit(rec, options, job.fit_tol, job.fix, job.tol), 0.0)
@@ -118,7 +118,7 @@ def start_curve(job: StartJob) -> Start:
     # metrics of a noisy interpolant are costly: near-cusps in every span)
     m_in, L, released = None, None, False
     if sigma:
-        L = length(rec.geometry, subdivide=1)
+        L = length(rec.geometry, subdivide=1, jet=samples.poly)
         # the input's length is mostly noise: holding it would put the noise back
         released = job.mode != LengthMode.FREE and not length_within(job.mode, job.band, curve.length(), L)
     if not sigma or (job.mode != LengthMode.FREE and not released):

@@ -351,15 +351,16 @@ def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = Non
     return CurveMetrics(L, e, v, curvature_extrema(curve, _length=L, compiled=compiled))
 
 
-def length(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
+def length(curve, n_gauss: int | None = None, subdivide: int | None = None, jet=None) -> float:
     """Arc length ``int |x'| du`` (quadrature of the module docstring); with a fixed rule
     (``subdivide`` given) from the first derivative alone, the same sum as
-    :func:`curve_metrics`' length."""
+    :func:`curve_metrics`' length (``jet``: the derivative by another evaluation of
+    ``curve``, as in :func:`points_and_curvature`; the sum then to its round-off)."""
     check_curve(curve)
     if subdivide is None:
         return _integrals(curve, n_gauss, subdivide)[0]
     u, w = quadrature(curve, N_GAUSS if n_gauss is None else int(n_gauss), subdivide)
-    return float(np.sum(w * row_norms(curve(u, 1))))
+    return float(np.sum(w * row_norms(curve(u, 1) if jet is None else jet(u, 1)[1])))
 
 
 def bending_energy(curve, n_gauss: int | None = None, subdivide: int | None = None) -> float:
