@@ -426,7 +426,7 @@ def _zigzag(v, delta):
     if nz.size > 1:
         turn = nz[1:][dv[nz[1:]] != dv[nz[:-1]]]
         v = v[np.concatenate([[0], turn, [v.size - 1]])]
-    return metrics_kernels.zigzag(v, delta)
+    return metrics_kernels.zigzag(v.tolist(), delta)
 
 
 def extrema_params(curve, per_span=None):

@@ -284,9 +284,10 @@ def zigzag(v, delta):
     """The hysteresis walk of ``metrics.count_extrema`` over all of ``v``: a maximum
     counts once the values fall more than ``delta`` below it, a minimum once they rise
     more than ``delta`` above it (numpy's version walks the turning points only: the
-    walk changes state nowhere else)."""
+    walk changes state nowhere else, and walks them as a list of Python floats: the
+    same comparisons, without a numpy scalar per step)."""
     trend, ext, count = 0, v[0], 0
-    for i in range(1, v.shape[0]):
+    for i in range(1, len(v)):
         x = v[i]
         if trend == 0:
             if abs(x - v[0]) > delta:

@@ -45,7 +45,9 @@ def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, poly
         m = int(min(max(m, np.ceil(8.0 * length / tol)), REFERENCE_MAX))
     s = np.linspace(0.0, length, m)
     pts = (geometry if evaluate is None else evaluate)(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
-    return cKDTree(pts), pts
+    # a tree built by sliding midpoints: the same nearest vertices as a balanced one,
+    # built in about half the time
+    return cKDTree(pts, balanced_tree=False, compact_nodes=False), pts
 
 
 def deviation(curve: BSplineCurve, ref, m: int | None = None) -> float:
