@@ -45,8 +45,11 @@ def reference(geometry: NurbsData, m: int = 4000, tol: float | None = None, poly
         m = int(min(max(m, np.ceil(8.0 * length / tol)), REFERENCE_MAX))
     s = np.linspace(0.0, length, m)
     pts = (geometry if evaluate is None else evaluate)(arc.u_of_s(s) if polygon is None else np.interp(s, table, u))
-    # a tree built by sliding midpoints: the same nearest vertices as a balanced one,
-    # built in about half the time
+    if polygon is None:
+        return cKDTree(pts), pts
+    # a noisy input's tree, queried by a few checks only: built by sliding midpoints, in
+    # about half the time, with the same nearest vertices (exact ties aside); a tree the
+    # flow queries every step stays balanced (faster queries of points off the curve)
     return cKDTree(pts, balanced_tree=False, compact_nodes=False), pts
 
 
