@@ -50,3 +50,18 @@ def test_above_the_degree_the_derivatives_vanish():
     x, d1, d2 = SpanPolynomials(c)(np.linspace(0, 1, 9), 2)
     assert np.array_equal(d2, np.zeros((9, 3)))
     assert np.allclose(x, c(np.linspace(0, 1, 9)), rtol=0, atol=1e-15)
+
+
+def test_span_index_by_counting_is_bisections():
+    """Increasing parameters find their spans by counting, others by bisection: the same
+    spans (breaks to the right, the last break in the last span, outside clipped)."""
+    c = _curve(3, 30, 5, multiple=True)
+    p = SpanPolynomials(c)
+    br = np.unique(c.knots)
+    u = np.sort(np.r_[np.random.default_rng(4).uniform(-0.1, 1.1, 500), br, br])
+    want = np.clip(np.searchsorted(p.breaks, np.clip(u, 0, 1), side="right") - 1, 0, p.breaks.size - 2)
+    assert np.array_equal(p.spans(np.clip(u, 0, 1)), want)
+    perm = np.random.default_rng(5).permutation(u.size)
+    assert np.array_equal(p.spans(np.clip(u, 0, 1)[perm]), want[perm])
+    x, d1 = p(u, 1)
+    assert np.array_equal(p(u[perm], 1)[1], d1[perm]) and np.array_equal(p.derivative(u, 1), d1)

@@ -44,37 +44,59 @@ class SpanPolynomials:
         self.breaks = span_breaks(t, (self.lo, self.hi))
         spl = _BSpline.construct_fast(t, c, k, extrapolate=False)
         start = self.breaks[:-1]
-        # coef[j, :, i]: x^(j)(start_i) / j!, the span's Taylor coefficients at its start
+        # c[j, :, i]: x^(j)(start_i) / j!, the span's Taylor coefficients at its start
         # (coordinates before spans: the Horner steps then run along contiguous rows)
-        self.coef = np.ascontiguousarray(np.stack([spl(start, j).T / factorial(j) for j in range(k + 1)]))
+        c = np.stack([spl(start, j).T / factorial(j) for j in range(k + 1)])
+        self.coef = np.ascontiguousarray(c)
         self.degree = k
 
     def __call__(self, u, nder: int = 0) -> list:
         if not 0 <= nder <= 2:
             raise ValueError(f"nder must be 0, 1 or 2, got {nder}")
-        u = np.clip(np.atleast_1d(np.asarray(u, dtype=np.float64)), self.lo, self.hi)
-        i = np.searchsorted(self.breaks, u, side="right") - 1
-        np.clip(i, 0, self.breaks.size - 2, out=i)
-        s = u - self.breaks[i]
         top = min(nder, self.degree)
-        out = np.empty((top + 1, 3, u.size))
-        for a in range(0, u.size, CHUNK):   # temporaries that stay in the cache
-            b = min(a + CHUNK, u.size)
-            self._horner(i[a:b], s[a:b], out[:, :, a:b])
-        return [x.T for x in out] + [np.zeros((u.size, 3)) for _ in range(nder - top)]
+        out = self._eval(u, range(top + 1))
+        m = out.shape[2]
+        return [x.T for x in out] + [np.zeros((m, 3)) for _ in range(nder - top)]
 
     def points(self, u) -> np.ndarray:
         """``(m, 3)`` points at ``u`` (C-contiguous)."""
-        return np.ascontiguousarray(self(u)[0])
+        return np.ascontiguousarray(self._eval(u, (0,))[0].T)
 
-    def _horner(self, i, s, out):
+    def derivative(self, u, d: int) -> np.ndarray:
+        """``(m, 3)``: the ``d``-th derivative alone (``d <= 2``)."""
+        if d > self.degree:
+            return np.zeros((np.atleast_1d(u).size, 3))
+        return self._eval(u, (d,))[0].T
+
+    def spans(self, u) -> np.ndarray:
+        """Index of the span holding each of ``u`` (clipped to the domain; a break
+        belongs to the span on its right, the last break to the last span): for
+        increasing ``u`` by counting, else by bisection."""
+        n = self.breaks.size - 2
+        if u.size > n and (u.size < 2 or bool(np.all(u[1:] >= u[:-1]))):
+            # #breaks <= u, less one: the points below each break, counted
+            below = np.searchsorted(u, self.breaks, side="left")
+            i = np.cumsum(np.bincount(below, minlength=u.size + 1)[:u.size]) - 1
+        else:
+            i = np.searchsorted(self.breaks, u, side="right") - 1
+        return np.clip(i, 0, n, out=i)
+
+    def _eval(self, u, orders) -> np.ndarray:
+        """``(len(orders), 3, m)``: the given derivative orders at ``u``."""
+        u = np.clip(np.atleast_1d(np.asarray(u, dtype=np.float64)), self.lo, self.hi)
+        i = self.spans(u)
+        s = u - self.breaks[i]
         k = self.degree
-        c = np.take(self.coef, i, axis=2)   # (k + 1, 3, m): each point's span coefficients
-        for d in range(out.shape[0]):
-            # the d-th derivative's coefficients are j! / (j - d)! c_j, j = k .. d
-            acc = out[d]
-            np.multiply(c[k], float(factorial(k) // factorial(k - d)), out=acc)
-            for j in range(k - 1, d - 1, -1):
-                f = factorial(j) // factorial(j - d)
-                acc *= s
-                acc += c[j] if f == 1 else c[j] * float(f)
+        out = np.empty((len(orders), 3, u.size))
+        for a in range(0, u.size, CHUNK):   # temporaries that stay in the cache
+            b = min(a + CHUNK, u.size)
+            c = np.take(self.coef, i[a:b], axis=2)   # (k + 1, 3, b - a)
+            for row, d in enumerate(orders):
+                # Horner on the d-th derivative's coefficients j! / (j - d)! c_j, j = k .. d
+                acc = out[row, :, a:b]
+                np.multiply(c[k], float(factorial(k) // factorial(k - d)), out=acc)
+                for j in range(k - 1, d - 1, -1):
+                    f = factorial(j) // factorial(j - d)
+                    acc *= s[a:b]
+                    acc += c[j] if f == 1 else c[j] * float(f)
+        return out
