@@ -14,7 +14,7 @@ from ..curves.nurbs import NurbsData
 from ..modes import Continuity, LengthMode
 from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
-from ..quality.tube import deviation, distances
+from ..quality.tube import distances
 from . import retouch
 from .starting import foot
 from .workers import map_jobs
@@ -242,7 +242,7 @@ def finish(state, steps, t, steady, message):
             dev = float(distances(after, p.ref, retouch.dense_params(after)).max())
         else:
             after, fixed = NurbsData.from_bspline(p.curve), p.fixed
-            dev = deviation(p.curve, p.ref)
+            dev = state.tube_bounds.deviation(i, p.curve, p.ref)
         curves[i] = rec.with_geometry(after)
         err = max([float(np.linalg.norm(after(np.array([u]))[0] - x)) for u, x in fixed] + [0.0])
         outcome.append(CurveOutcome(faired=True, kept=False, retouched=p.retouched is not None,

@@ -192,6 +192,7 @@ class TubeBounds:
     def __init__(self):
         self._known = {}  # curve index -> (curve, bound on its distance to the polyline)
         self._half = {}   # curve index -> half its polyline's longest segment
+        self._measured = {}  # curve index -> (curve, its deviation), the last measured
 
     def record(self, i: int, curve, bound: float):
         """``curve`` (curve ``i``'s state) is at most ``bound`` from its polyline: a
@@ -220,4 +221,12 @@ class TubeBounds:
     def exceeds(self, i: int, curve, ref, limit: float) -> bool:
         """``deviation(curve, ref) > limit`` for a state of curve ``i``, without the query
         where the recorded bound says it surely does not."""
-        return not self.inside(i, ref, self.bound(i, curve), limit) and deviation(curve, ref) > limit
+        return not self.inside(i, ref, self.bound(i, curve), limit) and self.deviation(i, curve, ref) > limit
+
+    def deviation(self, i: int, curve, ref) -> float:
+        """``deviation(curve, ref)`` for a state of curve ``i``, measured once per state
+        (the last check of a run's final projection and its report measure the same)."""
+        rec = self._measured.get(i)
+        if rec is None or rec[0] is not curve:
+            rec = self._measured[i] = (curve, deviation(curve, ref))
+        return rec[1]
