@@ -208,3 +208,28 @@ def test_reference_from_a_polygon_is_dense_and_about_uniform():
     step, step_exact = (np.linalg.norm(np.diff(r, axis=0), axis=1) for r in (ref, exact))
     assert step.max() <= 1.1 * step_exact.max()
     assert abs(step.sum() / step_exact.sum() - 1) < 1e-3
+
+
+def test_tube_bounds_measure_each_state_once():
+    """:meth:`TubeBounds.deviation` is :func:`deviation` of the state asked about: kept
+    for that state (the same object), measured again for any other."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.quality import tube as T
+
+    n = 10
+    P = np.c_[np.linspace(0, 9, n), np.sin(np.linspace(0, 3, n)), np.zeros(n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    ref = T.reference(NurbsData.from_bspline(curve), 2000)
+    moved = curve.with_control(P + 0.01 * np.random.default_rng(2).normal(size=P.shape))
+    known, calls = T.TubeBounds(), []
+    real = T.deviation
+    T.deviation = lambda c, r, m=None: calls.append(c) or real(c, r, m)
+    try:
+        assert known.deviation(0, moved, ref) == real(moved, ref)
+        assert known.exceeds(0, moved, ref, 0.5 * real(moved, ref))
+        assert known.deviation(0, curve, ref) == real(curve, ref)
+        assert known.deviation(0, curve, ref) == real(curve, ref)
+    finally:
+        T.deviation = real
+    assert [c is moved for c in calls] == [True, False]
