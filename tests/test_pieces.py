@@ -65,3 +65,16 @@ def test_span_index_by_counting_is_bisections():
     assert np.array_equal(p.spans(np.clip(u, 0, 1)[perm]), want[perm])
     x, d1 = p(u, 1)
     assert np.array_equal(p(u[perm], 1)[1], d1[perm]) and np.array_equal(p.derivative(u, 1), d1)
+
+
+def test_curvature_is_the_metrics_curvature_to_round_off():
+    from wireframe_fair.quality import metrics as M
+
+    c = _curve(3, 60, 11)
+    u = np.linspace(0, 1, 3001)
+    x, k = SpanPolynomials(c).points_and_curvature(u)
+    x0, k0 = M.points_and_curvature(NurbsData.from_bspline(c), u)
+    assert np.max(np.abs(x - x0)) <= 1e-12 * np.max(np.abs(x0))
+    assert np.max(np.abs(k - k0) / k0) <= 1e-9
+    line = BSplineCurve(np.r_[0, 0, 1, 1.0], np.array([[0, 0, 0], [2, 1, 0.0]]), 1)
+    assert np.array_equal(SpanPolynomials(line).points_and_curvature(u)[1], np.zeros(u.size))

@@ -68,6 +68,19 @@ class SpanPolynomials:
             return np.zeros((np.atleast_1d(u).size, 3))
         return self._eval(u, (d,))[0].T
 
+    def points_and_curvature(self, u):
+        """``(points (m, 3), curvature (m,))`` at ``u``: ``|x' x x''| / |x'|^3`` from the
+        coordinate rows (NaN where ``x' = 0``)."""
+        x, d1, d2 = self._eval(u, range(3)) if self.degree >= 2 else (*self._eval(u, range(2)), None)
+        if d2 is None:
+            return x.T, np.where(np.any(d1 != 0, axis=0), 0.0, np.nan)
+        cross = [d1[1] * d2[2] - d1[2] * d2[1], d1[2] * d2[0] - d1[0] * d2[2], d1[0] * d2[1] - d1[1] * d2[0]]
+        sp = np.sqrt(d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = np.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]) / (sp * sp * sp)
+        k[sp == 0] = np.nan
+        return x.T, k
+
     def spans(self, u) -> np.ndarray:
         """Index of the span holding each of ``u`` (clipped to the domain; a break
         belongs to the span on its right, the last break to the last span): for

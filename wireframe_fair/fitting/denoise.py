@@ -109,7 +109,7 @@ def noise_samples(g: NurbsData) -> NoiseSamples:
 
     u = M.extrema_params(g)
     poly = None if g.is_rational else SpanPolynomials(g)
-    pts, k = M.points_and_curvature(g, u, poly)
+    pts, k = M.points_and_curvature(g, u) if poly is None else poly.points_and_curvature(u)
     return NoiseSamples(u, pts, k, poly)
 
 

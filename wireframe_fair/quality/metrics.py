@@ -153,12 +153,10 @@ def curvature(curve, u) -> np.ndarray:
     return _curvature(d1, d2)
 
 
-def points_and_curvature(curve, u, jet=None) -> tuple[np.ndarray, np.ndarray]:
+def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
     """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
-    same values as ``curve(u)`` and :func:`curvature`. ``jet``: another evaluation of
-    ``curve`` to use (``jet(u, 2) -> [x, x', x'']``, e.g. a
-    :class:`.curves.pieces.SpanPolynomials`: the values then to its round-off)."""
-    x, d1, d2 = (Jet(curve) if jet is None else jet)(u, 2)
+    same values as ``curve(u)`` and :func:`curvature`."""
+    x, d1, d2 = Jet(curve)(u, 2)
     return x, _curvature(d1, d2)
 
 
