@@ -78,3 +78,18 @@ def test_curvature_is_the_metrics_curvature_to_round_off():
     assert np.max(np.abs(k - k0) / k0) <= 1e-9
     line = BSplineCurve(np.r_[0, 0, 1, 1.0], np.array([[0, 0, 0], [2, 1, 0.0]]), 1)
     assert np.array_equal(SpanPolynomials(line).points_and_curvature(u)[1], np.zeros(u.size))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 5])
+def test_curvature_on_pieces_is_at_the_split_spans(k):
+    from wireframe_fair.curves.bspline import split_spans
+
+    c = _curve(k, 30, 3 * k, multiple=True)
+    p = SpanPolynomials(c)
+    u = split_spans(p.breaks, 24)
+    x, kap = p.points_and_curvature(per_span=24)
+    x0, k0 = p.points_and_curvature(u)
+    assert x.shape == x0.shape and np.max(np.abs(x - x0)) <= 1e-12 * np.max(np.abs(x0))
+    fin = np.isfinite(k0)
+    assert np.array_equal(fin, np.isfinite(kap))
+    assert np.max(np.abs(kap - k0)[fin] / np.maximum(k0[fin], 1e-300)) <= 1e-8 if k > 1 else np.all(kap[fin] == 0)

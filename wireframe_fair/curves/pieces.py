@@ -68,10 +68,14 @@ class SpanPolynomials:
             return np.zeros((np.atleast_1d(u).size, 3))
         return self._eval(u, (d,))[0].T
 
-    def points_and_curvature(self, u):
+    def points_and_curvature(self, u=None, per_span: int | None = None):
         """``(points (m, 3), curvature (m,))`` at ``u``: ``|x' x x''| / |x'|^3`` from the
-        coordinate rows (NaN where ``x' = 0``)."""
-        x, d1, d2 = self._eval(u, range(3)) if self.degree >= 2 else (*self._eval(u, range(2)), None)
+        coordinate rows (NaN where ``x' = 0``). Or, with ``per_span`` instead, at every
+        span cut into that many equal pieces, end to end (``split_spans(breaks,
+        per_span)``): there each order is one product of the spans' scaled coefficients
+        with the pieces' powers."""
+        rows = self._eval(u, range(min(self.degree, 2) + 1)) if per_span is None else self._pieces(per_span)
+        x, d1, d2 = rows if self.degree >= 2 else (*rows, None)
         if d2 is None:
             return x.T, np.where(np.any(d1 != 0, axis=0), 0.0, np.nan)
         cross = [d1[1] * d2[2] - d1[2] * d2[1], d1[2] * d2[0] - d1[0] * d2[2], d1[0] * d2[1] - d1[1] * d2[0]]
@@ -80,6 +84,22 @@ class SpanPolynomials:
             k = np.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]) / (sp * sp * sp)
         k[sp == 0] = np.nan
         return x.T, k
+
+    def _pieces(self, per_span: int) -> np.ndarray:
+        """``(orders, 3, S per_span + 1)``: orders 0 .. min(degree, 2) at the pieces'
+        ends, from the span starts: ``x^(d)(b + h f) = sum_j j! / (j - d)! c_j h^(j - d)
+        f^(j - d)``, the last point the last span's end (``f = 1``)."""
+        k, h = self.degree, np.diff(self.breaks)
+        f = np.linspace(0.0, 1.0, per_span + 1)[:-1]
+        orders = min(k, 2) + 1
+        out = np.empty((orders, 3, h.size * per_span + 1))
+        for d in range(orders):
+            p = np.arange(k + 1 - d)                                   # powers of f
+            fac = np.array([factorial(j) // factorial(j - d) for j in range(d, k + 1)], float)
+            cs = self.coef[d:] * (fac[:, None] * h[None, :] ** p[:, None])[:, None, :]   # (p, 3, S)
+            out[d, :, :-1] = np.tensordot(cs, f[None, :] ** p[:, None], axes=(0, 0)).reshape(3, -1)
+            out[d, :, -1] = cs[:, :, -1].sum(axis=0)
+        return out
 
     def spans(self, u) -> np.ndarray:
         """Index of the span holding each of ``u`` (clipped to the domain; a break

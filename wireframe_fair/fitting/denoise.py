@@ -109,7 +109,11 @@ def noise_samples(g: NurbsData) -> NoiseSamples:
 
     u = M.extrema_params(g)
     poly = None if g.is_rational else SpanPolynomials(g)
-    pts, k = M.points_and_curvature(g, u) if poly is None else poly.points_and_curvature(u)
+    if poly is None:
+        pts, k = M.points_and_curvature(g, u)
+    else:   # u: the spans cut into EXTREMA_SAMPLES pieces, where the polynomials are fastest
+        pts, k = poly.points_and_curvature(per_span=M.EXTREMA_SAMPLES)
+        assert pts.shape[0] == u.size
     return NoiseSamples(u, pts, k, poly)
 
 
