@@ -56,7 +56,7 @@ from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
 __all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
-           "sample_params", "foot_params", "NEWTON_STEPS"]
+           "sample_params", "foot_params", "NEWTON_STEPS", "POLY_SAMPLES"]
 
 #: fewer poles than this: too few samples to tell noise from shape
 MIN_POLES = 32
@@ -68,8 +68,10 @@ DEGREE, REDUCE = 5, 1.5
 #: is fixed: the refinement then fits the data again in the space the reduction chose,
 #: which needs the count, not the fit's last digits (docs/performance.md)
 REDUCE_SAMPLES = 8
-#: most Newton steps of a foot-point search (:func:`sample_params`)
-NEWTON_STEPS = 8
+#: most Newton steps of a foot-point search (:func:`sample_params`), and the samples from
+#: which the refinement evaluates its curve span by span (below, de Boor's per-point
+#: evaluation costs less than the polynomials' set-up)
+NEWTON_STEPS, POLY_SAMPLES = 8, 1000
 #: penalty order (differences of control points) and log10 weights tried by GCV
 PENALTY_ORDER = 4
 LOG_WEIGHTS = np.arange(-6.0, 14.01, 0.125)
@@ -256,15 +258,22 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
 def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """Parameters of the foot points of the samples ``X`` on ``curve``: Newton on
     ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
-    :func:`foot_params` at one point per sample; four steps, more (up to
-    :data:`NEWTON_STEPS`) while a step still moves a foot by more than 1e-12 of the domain.
-    The curve is evaluated span by span (:class:`.pieces.SpanPolynomials`: de Boor's
-    values to round-off, for a fraction of its cost at thousands of samples)."""
+    :func:`foot_params`. Below :data:`POLY_SAMPLES` samples: four steps of de Boor's
+    evaluation from the nearest of four curve points per sample. From there (where
+    de Boor per point and order dominated the refinement) the curve is evaluated span by
+    span (:class:`.pieces.SpanPolynomials`, de Boor's values to round-off), the start is
+    the nearest of one point per sample, and Newton takes four steps, more (up to
+    :data:`NEWTON_STEPS`) while a step still moves a foot by more than 1e-12 of the
+    domain."""
     a, b = curve.domain
-    poly = SpanPolynomials(curve)
-    u = foot_params(curve, X, poly, per_sample=1) if start is None else np.asarray(start, float)
-    for i in range(NEWTON_STEPS):
-        x, d1, d2 = poly(u, 2)
+    fast = X.shape[0] >= POLY_SAMPLES
+    poly = SpanPolynomials(curve) if fast else None
+    if start is None:
+        u = foot_params(curve, X, poly, per_sample=1) if fast else foot_params(curve, X)
+    else:
+        u = np.asarray(start, float)
+    for i in range(NEWTON_STEPS if fast else 4):
+        x, d1, d2 = poly(u, 2) if fast else curve.derivatives(u, 2)
         r = x - X
         f = np.einsum("ij,ij->i", r, d1)
         fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
@@ -280,11 +289,11 @@ def foot_params(curve: BSplineCurve, X: np.ndarray, poly: SpanPolynomials | None
                 per_sample: int = 4) -> np.ndarray:
     """Parameters of the points of ``curve`` nearest to the samples ``X`` (among
     ``per_sample`` per sample, uniform in the parameter: within half their spacing of
-    the foot on the smooth curves used here, a start for Newton); ``poly``: the
-    curve's :class:`.pieces.SpanPolynomials`, when at hand."""
+    the foot on the smooth curves used here, a start for Newton); ``poly``: the curve's
+    :class:`.pieces.SpanPolynomials` to evaluate them with, else de Boor's."""
     from scipy.spatial import cKDTree
 
     a, b = curve.domain
     dense = np.linspace(a, b, per_sample * X.shape[0] + 1)
-    pts = (SpanPolynomials(curve) if poly is None else poly).points(dense)
+    pts = curve(dense) if poly is None else poly.points(dense)
     return dense[cKDTree(pts).query(X)[1]]

@@ -219,6 +219,7 @@ def refined_in_tube(curve, X, m, ref, tol):
     :data:`TUBE_REWEIGHTS` times; a refinement longer than :data:`REFINE_MAX_GROWTH`
     is not used; else the unrefined curve if it is inside, else ``None``."""
     w = np.ones(X.shape[0])
+    fast = X.shape[0] >= denoise.POLY_SAMPLES   # the refinement's own evaluation (its docs)
     L0 = curve.length()
     u0 = denoise.sample_params(curve, X)   # the first round's: the same for every weighting
     for _ in range(TUBE_REWEIGHTS + 1):
@@ -226,7 +227,7 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
-        known = sure_bounds(c, ref, u, points=SpanPolynomials(c).points(u))
+        known = sure_bounds(c, ref, u, points=SpanPolynomials(c).points(u) if fast else None)
         if known[1].size and known[1].max() <= 0.9 * tol:
             return c
         d = distances_above(c, ref, u, 0.85 * tol, known)  # all it compares: with 0.85 tol and more
