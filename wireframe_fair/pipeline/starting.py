@@ -227,7 +227,9 @@ def refined_in_tube(curve, X, m, ref, tol):
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
-        known = sure_bounds(c, ref, u, points=SpanPolynomials(c).points(u) if fast else None)
+        # a sure bound from every 8th point's nearest vertex (16th on a long input: its
+        # points are close, and the bound only spares queries; decisions do not move)
+        known = sure_bounds(c, ref, u, 16 if fast else 8, points=SpanPolynomials(c).points(u) if fast else None)
         if known[1].size and known[1].max() <= 0.9 * tol:
             return c
         d = distances_above(c, ref, u, 0.85 * tol, known)  # all it compares: with 0.85 tol and more
