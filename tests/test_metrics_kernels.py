@@ -13,7 +13,8 @@ from wireframe_fair.curves.bspline import BSplineCurve, span_pieces
 from wireframe_fair.curves.nurbs import NurbsData, insert_knots
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality import metrics_kernels as K
-from wireframe_fair.quality.curve_jet import Jet, cached_pieces, cross_rows, sample_size_bound
+from wireframe_fair.curves.bspline import cross
+from wireframe_fair.quality.curve_jet import Jet, cached_pieces, sample_size_bound
 
 
 def parabola(a=1.5, spans=3):
@@ -71,10 +72,10 @@ def test_jet_is_the_curves_own_evaluation_bit_for_bit(i):
     assert np.array_equal(np.array(Jet(circle)(u / (b - a), 3)), M.derivatives3(circle, u / (b - a)))
 
 
-def test_cross_rows_is_np_cross_and_pieces_are_kept_read_only():
+def test_the_row_cross_product_is_np_cross_and_pieces_are_kept_read_only():
     rng = np.random.default_rng(0)
     x, y = rng.normal(size=(50, 3)) * 1e3, rng.normal(size=(50, 3)) * 1e-3
-    assert np.array_equal(cross_rows(x, y), np.cross(x, y))
+    assert np.array_equal(cross(x, y), np.cross(x, y))
     c = wobbly(5)
     br = cached_pieces(c, 24)
     assert np.array_equal(br, span_pieces(c, 24)) and cached_pieces(c, 24) is br

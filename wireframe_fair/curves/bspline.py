@@ -25,7 +25,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
-           "end_indices", "control_size", "outgoing", "row_norms", "interpolate_points",
+           "end_indices", "control_size", "outgoing", "cross", "row_norms", "interpolate_points",
            "least_squares_points"]
 
 
@@ -105,6 +105,18 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         ders[d] *= fac
         fac *= k - d
     return np.ascontiguousarray(ders.transpose(2, 0, 1))
+
+
+def cross(a, b):
+    """Row-wise cross product of ``(m, 3)`` arrays: ``np.cross``'s products and
+    differences without its axis handling (complex-step safe, and compiled by
+    :mod:`wireframe_fair.jit` where a kernel module calls it)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    out = np.empty((c0.shape[0], 3), c0.dtype)
+    out[:, 0], out[:, 1], out[:, 2] = c0, c1, c2
+    return out
 
 
 def row_norms(x: np.ndarray) -> np.ndarray:

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..curves.bspline import cross
+
 __all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at", "smooth",
            "restore", "null_space", "step_system", "candidate", "moved", "jump_terms", "weigh", "metric", "value",
            "state", "step"]
@@ -29,16 +31,6 @@ __all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at",
 COMPLEX_STEP = 1e-30
 #: relative precision of the least-squares solves (numpy's ``rcond=None``)
 EPS = float(np.finfo(np.float64).eps)
-
-
-def cross(a, b):
-    """Row-wise cross product of (m, 3) arrays (``np.cross``'s arithmetic)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    out = np.empty((c0.shape[0], 3), c0.dtype)
-    out[:, 0], out[:, 1], out[:, 2] = c0, c1, c2
-    return out
 
 
 def dk_ds(d1, d2, d3):

@@ -6,9 +6,6 @@ the curve's scipy spline data once and calls scipy's compiled de Boor evaluation
 directly: the same function, arguments and values as ``BSplineCurve.derivatives`` /
 ``NurbsData.derivatives`` (bit for bit), without their per-call wrapping, stacking and
 validation, which cost several times the evaluation on the short arrays used here.
-
-:func:`cross_rows` is ``np.cross`` of ``(m, 3)`` arrays with the same operations in the
-same order (the metrics compare values at 1e-9 and must not change by a bit).
 """
 
 from __future__ import annotations
@@ -24,7 +21,7 @@ try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSplin
 except ImportError:  # pragma: no cover - older scipy
     _evaluate_spline = None
 
-__all__ = ["Jet", "cached_pieces", "cross_rows", "sample_size_bound", "scipy_evaluation"]
+__all__ = ["Jet", "cached_pieces", "sample_size_bound", "scipy_evaluation"]
 
 
 def scipy_evaluation(t, c, k, x, nu):
@@ -87,18 +84,6 @@ class Jet:
         top = min(nder, self.k) if self.pad else nder
         out = [scipy_evaluation(self.t, self.c, self.k, x, nu) for nu in range(top + 1)]
         return out + [np.zeros_like(out[0]) for _ in range(nder - top)]
-
-
-def cross_rows(a, b) -> np.ndarray:
-    """``np.cross(a, b)`` of ``(m, 3)`` arrays: the same products and differences,
-    ``(a1 b2 - a2 b1, a2 b0 - a0 b2, a0 b1 - a1 b0)``, without its axis handling."""
-    out = np.empty(a.shape)
-    tmp = np.empty(a.shape[0])
-    for i, j, l in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        np.multiply(a[:, j], b[:, l], out=out[:, i])
-        np.multiply(a[:, l], b[:, j], out=tmp)
-        out[:, i] -= tmp
-    return out
 
 
 _PIECES: dict = {}

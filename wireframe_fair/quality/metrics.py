@@ -47,12 +47,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
+from ..curves.bspline import BSplineCurve, cross, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices
 from ..model.graph import pair_angle_deg
 from .. import jit
 from . import metrics_kernels
-from .curve_jet import Jet, cached_pieces, cross_rows, sample_size_bound
+from .curve_jet import Jet, cached_pieces, sample_size_bound
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
@@ -131,9 +131,9 @@ def _local(curve, u, jet=None) -> _Local:
     curve's :class:`~.curve_jet.Jet`, when the caller evaluates it many times."""
     _, d1, d2, d3 = (Jet(curve) if jet is None else jet)(u, 3)
     sp = row_norms(d1)
-    c = cross_rows(d1, d2)
+    c = cross(d1, d2)
     cn = row_norms(c)
-    cdot = np.einsum("qc,qc->q", c, cross_rows(d1, d3))
+    cdot = np.einsum("qc,qc->q", c, cross(d1, d3))
     d12 = np.einsum("qc,qc->q", d1, d2)
     with np.errstate(divide="ignore", invalid="ignore"):
         sp3 = sp**3
@@ -163,7 +163,7 @@ def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
 def _curvature(d1, d2) -> np.ndarray:
     sp = row_norms(d1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        k = row_norms(cross_rows(d1, d2)) / sp**3
+        k = row_norms(cross(d1, d2)) / sp**3
     k[sp == 0] = np.nan
     return k
 
