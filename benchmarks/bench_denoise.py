@@ -204,19 +204,25 @@ def _warm_up():
     splprep_smooth(pts, 1e-4)
 
 
+def seeded_inputs(curves, sizes, noise):
+    """Every case of a set as the benchmark draws it, ``(label, clean, N, noise fraction,
+    points, sigma)``, seeded by its place in the set (the same samples in every run)."""
+    for ci, (label, clean) in enumerate(curves):
+        for n in sizes:
+            for fi, frac in enumerate(noise):
+                pts, sigma = noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
+                yield label, clean, n, frac, pts, sigma
+
+
 def run(curves, sizes, noise, peers_only):
     _warm_up()
     cases = []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
-        for ci, (label, clean) in enumerate(curves):
-            for n in sizes:
-                for fi, frac in enumerate(noise):
-                    pts, sigma = noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
-                    res = run_case(clean, pts, sigma, tmp, peers_only)
-                    cases.append({"curve": label, "n": n, "noise": frac, "sigma": sigma,
-                                  "results": res})
-                    print(f"{label:40} N={n:5d} {100 * frac:.1f}% " + "  ".join(
-                        _brief(m, r) for m, r in res.items()), flush=True)
+        for label, clean, n, frac, pts, sigma in seeded_inputs(curves, sizes, noise):
+            res = run_case(clean, pts, sigma, tmp, peers_only)
+            cases.append({"curve": label, "n": n, "noise": frac, "sigma": sigma, "results": res})
+            print(f"{label:40} N={n:5d} {100 * frac:.1f}% " + "  ".join(
+                _brief(m, r) for m, r in res.items()), flush=True)
     return cases
 
 

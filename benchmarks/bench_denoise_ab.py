@@ -60,14 +60,12 @@ def cases():
         return NurbsData.from_bspline(BSplineCurve.interpolate(pts, degree=3))
 
     out = []
-    for ci, (_, clean) in enumerate(B.step_curves(B.STEP_FILES) + B.analytic_curves()):
-        for n in B.SIZES:
-            for fi, frac in enumerate(B.NOISE):
-                pts, sigma = B.noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
-                out.append(dict(set=f"N = {n}", pts=pts, sigma=sigma, interp=interpolant(pts)))
-    for ci, (_, clean) in enumerate(B.holdout_curves(B.HOLDOUT_FILES, B.HOLDOUT_PER_FILE, B.HOLDOUT_SEED)):
-        pts, sigma = B.noisy_samples(clean, B.HOLDOUT_N, B.HOLDOUT_NOISE, seed=1000 * ci + B.HOLDOUT_N)
-        out.append(dict(set=f"held-out, N = {B.HOLDOUT_N}", pts=pts, sigma=sigma, interp=interpolant(pts)))
+    tuning = B.step_curves(B.STEP_FILES) + B.analytic_curves()
+    for _, _, n, _, pts, sigma in B.seeded_inputs(tuning, B.SIZES, B.NOISE):
+        out.append(dict(set=f"N = {n}", pts=pts, sigma=sigma, interp=interpolant(pts)))
+    held = B.holdout_curves(B.HOLDOUT_FILES, B.HOLDOUT_PER_FILE, B.HOLDOUT_SEED)
+    for _, _, n, _, pts, sigma in B.seeded_inputs(held, (B.HOLDOUT_N,), (B.HOLDOUT_NOISE,)):
+        out.append(dict(set=f"held-out, N = {n}", pts=pts, sigma=sigma, interp=interpolant(pts)))
     return out
 
 

@@ -28,13 +28,11 @@ def build(out):
     def interp(pts):
         return NurbsData.from_bspline(BSplineCurve.interpolate(pts, degree=3))
     cases = []
-    for ci, (lab, clean) in enumerate(B.step_curves(B.STEP_FILES) + B.analytic_curves()):
-        for n in B.SIZES:
-            for fi, frac in enumerate(B.NOISE):
-                pts, sigma = B.noisy_samples(clean, n, frac, seed=1000 * ci + 10 * fi + n)
-                cases.append(dict(set=f"N={n}", label=f"{lab} N={n} {frac}", clean=clean, sigma=sigma, curves=[interp(pts)]))
-    for ci, (lab, clean) in enumerate(B.holdout_curves(B.HOLDOUT_FILES, B.HOLDOUT_PER_FILE, B.HOLDOUT_SEED)):
-        pts, sigma = B.noisy_samples(clean, B.HOLDOUT_N, B.HOLDOUT_NOISE, seed=1000 * ci + B.HOLDOUT_N)
+    tuning = B.step_curves(B.STEP_FILES) + B.analytic_curves()
+    for lab, clean, n, frac, pts, sigma in B.seeded_inputs(tuning, B.SIZES, B.NOISE):
+        cases.append(dict(set=f"N={n}", label=f"{lab} N={n} {frac}", clean=clean, sigma=sigma, curves=[interp(pts)]))
+    held = B.holdout_curves(B.HOLDOUT_FILES, B.HOLDOUT_PER_FILE, B.HOLDOUT_SEED)
+    for lab, clean, n, _, pts, sigma in B.seeded_inputs(held, (B.HOLDOUT_N,), (B.HOLDOUT_NOISE,)):
         cases.append(dict(set="held-out", label=f"{lab}", clean=clean, sigma=sigma, curves=[interp(pts)]))
     for k, frac in enumerate((0.005, 0.02)):
         names, clean, joins = BN.clean_network()
