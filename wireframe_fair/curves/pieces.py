@@ -17,7 +17,7 @@ from math import factorial
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from .bspline import span_breaks
+from .bspline import cross, row_norms, span_breaks
 
 __all__ = ["SpanPolynomials", "CHUNK"]
 
@@ -78,10 +78,9 @@ class SpanPolynomials:
         x, d1, d2 = rows if self.degree >= 2 else (*rows, None)
         if d2 is None:
             return x.T, np.where(np.any(d1 != 0, axis=0), 0.0, np.nan)
-        cross = [d1[1] * d2[2] - d1[2] * d2[1], d1[2] * d2[0] - d1[0] * d2[2], d1[0] * d2[1] - d1[1] * d2[0]]
-        sp = np.sqrt(d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2])
+        sp = row_norms(d1.T)
         with np.errstate(divide="ignore", invalid="ignore"):
-            k = np.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]) / (sp * sp * sp)
+            k = row_norms(cross(d1.T, d2.T)) / (sp * sp * sp)
         k[sp == 0] = np.nan
         return x.T, k
 
