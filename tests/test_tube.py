@@ -107,20 +107,27 @@ def test_a_recorded_tube_distance_bounds_every_moved_state():
     assert known.bound(0, other) is None
 
 
+def _wave():
+    """``(poles, curve, its tube polyline)``: a 30-pole planar cubic wave, 100 long."""
+    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.quality.tube import reference
+
+    n = 30
+    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 5, n)), np.zeros(n)]
+    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
+    return P, curve, reference(NurbsData.from_bspline(curve), 2000)
+
+
 def test_surely_within_never_says_inside_what_the_distances_put_outside():
     """:func:`surely_within` decides from every ``stride``-th point: whenever it says
     inside, the distances of all points are within the limit; it does say so with room
     to spare (the largest distance, plus a reference spacing and ``stride`` steps
     between points), and never at a limit below the largest distance."""
-    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
-    from wireframe_fair.curves.nurbs import NurbsData
-    from wireframe_fair.quality.tube import distances, reference, spacing, surely_within
+    from wireframe_fair.quality.tube import distances, spacing, surely_within
 
     rng = np.random.default_rng(8)
-    n = 30
-    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 5, n)), np.zeros(n)]
-    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
-    ref = reference(NurbsData.from_bspline(curve), 2000)
+    P, curve, ref = _wave()
     said = 0
     for size in np.geomspace(1e-3, 3.0, 30):
         moved = curve.with_control(P + size * rng.normal(size=P.shape))
@@ -160,15 +167,10 @@ def test_distances_above_agree_with_the_distances_where_they_matter():
     ``floor`` and gives the others a bound at most ``floor`` above their distance: the
     points beyond ``floor`` and the maximum (when beyond it) are those of
     :func:`distances`, and it measures far fewer points when the curve is well inside."""
-    from wireframe_fair.curves.bspline import BSplineCurve, uniform_clamped_knots
-    from wireframe_fair.curves.nurbs import NurbsData
-    from wireframe_fair.quality.tube import distances, distances_above, reference, sure_bounds
+    from wireframe_fair.quality.tube import distances, distances_above, sure_bounds
 
     rng = np.random.default_rng(12)
-    n = 30
-    P = np.c_[np.linspace(0, 100, n), 10 * np.sin(np.linspace(0, 5, n)), np.zeros(n)]
-    curve = BSplineCurve(uniform_clamped_knots(n, 3), P, 3, closed=False)
-    ref = reference(NurbsData.from_bspline(curve), 2000)
+    P, curve, ref = _wave()
     measured_fewer = 0
     for size in np.geomspace(1e-2, 3.0, 12):
         moved = curve.with_control(P + size * rng.normal(size=P.shape))
