@@ -252,7 +252,7 @@ def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_i
     ref = reference(arc)
     dist = lambda c, u: distances(c, ref, u)  # noqa: E731
     assert R.retouch(arc, ends, dirs, dist, 0.2, length=m_in.length, reference=m_in, normal=normal) is None
-    held = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, R.JUMP_HELD)
+    held = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, R.JUMP_HELD).states
     state = M.curve_metrics(held[0])
     out = R.retouch_forced(arc, ends, dirs, dist, 0.2, state, length=m_in.length, normal=normal,
                            compiled=compiled)
@@ -262,7 +262,7 @@ def test_a_forced_retouch_is_the_fairest_no_less_fair_than_the_state_and_holds_i
     assert M.less_fair(m_out, m_in)  # forced: the joins cost fairness
     assert np.abs(out.poles[:, 2]).max() <= 1e-14
     assert abs(_knot_jump(out) + 0.5) <= 0.01 * 0.5
-    traded = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, 1.0)[-1]
+    traded = R._minimise(arc, ends, dirs, m_in.length, [], dist, 0.2, None, normal, 1.0).states[-1]
     assert abs(_knot_jump(traded) + 0.5) > 0.02 * 0.5
 
 
@@ -286,8 +286,8 @@ def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
         assert F.h.size > 0
         r, J = F.residual(P), F.jacobian(P)
         g, b = kernels.rows_at(*rows.args[:5], P)
-        ok, d0, Z, KZ, H, gs, Kd0, scale = kernels.step(P, *F.state(P)[1], r, F.R123, F.K, rows.Z0,
-                                                         rows.KZ0, rows.args, F.args)
+        ok, d0, Z, KZ, H, gs, Kd0, scale = kernels.step(P, *F.state(P)[1], r, F.R123, F.support, F.K,
+                                                         rows.Z0, rows.KZ0, rows.args, F.args)
         assert ok
         Pn, *_, fn = kernels.candidate(P, d0, Z, H, KZ, gs, Kd0, 1e-2 * scale, rows.args, F.args, 3)
         out.append((r, J, g, b, d0, Z, H, gs, Pn, np.array([fn]), np.concatenate(F.moved(Pn))))
@@ -296,3 +296,45 @@ def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
         assert np.max(np.abs(x - y)) <= 1e-10 * max(np.max(np.abs(x)), 1e-300)
     restored = retouch_kernels.rows_at(*rows.args[:5], out[0][8])[1]
     assert np.max(np.abs(restored)) <= 1e-12 * np.abs(arc.poles).max()
+
+
+def test_the_banded_normal_equations_are_the_dense_ones():
+    """From ``BANDED_POLES`` poles the compiled step builds ``(J Z)^T (J Z)`` and
+    ``(J Z)^T (r + J d0)`` as ``Z^T (J^T J) Z``, with ``J^T J`` in band form from each
+    Gauss point's support. On the two arcs refined to 34 poles (jump rows at the C1
+    knot, a length row, a plane) both equal the dense products to round-off (1e-10
+    relative); a wrong band index or support would show as an O(1) difference."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels
+
+    arc, normal = insert_knots(_two_arcs(), 4), np.array([0, 0, 1.0])
+    assert arc.n_poles >= retouch_kernels.BANDED_POLES
+    ends, dirs = _targets(arc, 2.0, 1e-4)
+    rng = np.random.default_rng(5)
+    P = arc.poles + 1e-3 * rng.normal(size=arc.poles.shape) * [1, 1, 0]
+    out = []
+    for kernels in (retouch_kernels, jit.compiled(retouch_kernels)):
+        F = R._Variation(arc, R.JUMP_HELD, kernels)
+        rows = R._Rows(arc, F, ends, dirs, M.length(arc) * 1.001, [], normal)
+        _, d, r = F.state(P)
+        got = kernels.step(P, *d, r, F.R123, F.support, F.K, rows.Z0, rows.KZ0, rows.args, F.args)
+        assert got[0] and F.h.size > 0
+        out.append(got[4:6])  # H, g
+    for x, y in zip(*out):
+        assert np.max(np.abs(x - y)) <= 1e-10 * np.max(np.abs(x))
+
+
+def test_the_quadrature_of_F_screens_what_the_pick_measures():
+    """The pick skips a state whose ``int (dk/ds)^2 ds`` by F's own quadrature is above
+    the allowed by more than ``SCREEN``: along a whole minimisation of the two arcs
+    (jump terms held) that quadrature stays within a tenth of ``SCREEN`` of the
+    adaptive measure the pick then takes, so no state it skips could pass."""
+    arc, normal = _two_arcs(), np.array([0, 0, 1.0])
+    ends, dirs = _targets(arc, 2.0, 0.0)
+    ref = reference(arc)
+    path = R._minimise(arc, ends, dirs, M.length(arc), [], lambda c, u: distances(c, ref, u), 0.2,
+                       None, normal, R.JUMP_HELD)
+    assert len(path.states) >= 5 and len(path.variation) == len(path.states)
+    for state, v in zip(path.states, path.variation):
+        exact = M.integrals(state)[2]
+        assert abs(v - exact) <= 0.1 * R.SCREEN * exact

@@ -48,6 +48,8 @@ those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..curves.bspline import span_quadrature
@@ -68,8 +70,9 @@ TUBE = 0.9
 #: to the input's, a state may have anywhere
 SPREAD, SPEED_FLOOR = 2.0, 0.25
 #: iterates checked (the last, then 1, 2, 4, ... before it, and the first) for one that
-#: is no less fair than the input
-PICKED = 7
+#: is no less fair than the input, where F's own quadrature of ``int (dk/ds)^2 ds`` is
+#: not above the most allowed by more than SCREEN (relative; those are less fair)
+PICKED, SCREEN = 7, 0.1
 #: pieces per knot span of the quadrature of F (x ``degree + 3`` Gauss points each)
 PIECES = 4
 #: split of every span for the second try, and the most poles it may reach
@@ -142,6 +145,7 @@ class _Variation:
                        else np.zeros((0, 6)))
         self.args = (self.R1, self.R2, self.R3, self.w, *self.sides, self.h, self.jumps0,
                      self.jump_weight)
+        self.support = _support(self.R123, self.sides)
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -186,6 +190,26 @@ class _Variation:
         d = self.state(P)[1]
         with np.errstate(all="ignore"):
             return self.k.jacobian(*d, self.w, self.R123, *self.sides, self.h, self.jump_weight, P)
+
+
+def _support(R123, sides):
+    """The basis at the Gauss points on its support, ``(Rc (m, 3, kk), lo (m,), u)``:
+    point ``q`` moves only the poles ``lo[q] .. lo[q] + kk - 1``, and ``u`` is the half
+    band, in the interleaved order ``3 i + c``, of the Gauss-Newton matrix of the point
+    and jump rows."""
+    nz = np.any(R123 != 0.0, axis=1)
+    lo = np.argmax(nz, axis=1)
+    hi = nz.shape[1] - 1 - np.argmax(nz[:, ::-1], axis=1)
+    kk = int(np.max(hi - lo)) + 1
+    lo = np.minimum(lo, nz.shape[1] - kk)
+    Rc = np.ascontiguousarray(np.take_along_axis(
+        R123, (lo[:, None] + np.arange(kk))[:, None, :].repeat(3, axis=1), axis=2))
+    u = 3 * kk - 1
+    if sides[0].shape[0]:
+        z = np.any(np.stack(sides) != 0.0, axis=0)
+        width = (z.shape[1] - 1 - np.argmax(z[:, ::-1], axis=1)) - np.argmax(z, axis=1)
+        u = max(u, 3 * int(width.max()) + 2)
+    return Rc, lo.astype(np.int64), u
 
 
 def _perp(d):
@@ -257,8 +281,8 @@ def _step(F, rows, P, lam):
     k = F.k
     _, d, r = F.state(P)
     with np.errstate(all="ignore"):
-        ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.K, rows.Z0, rows.KZ0,
-                                                 rows.args, F.args)
+        ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.support, F.K, rows.Z0,
+                                                 rows.KZ0, rows.args, F.args)
     if not ok:
         return None
 
@@ -279,18 +303,26 @@ def _in_tube(curve: NurbsData, distance, tol) -> bool:
     return bool(np.max(distance(curve, dense_params(curve))) <= TUBE * tol)
 
 
+class Path(NamedTuple):
+    """A minimisation's accepted states in order, and each one's ``int (dk/ds)^2 ds`` by
+    the quadrature of ``F`` (its jump terms left out)."""
+
+    states: list
+    variation: list
+
+
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
               max_extrema: int | None = None, normal=None, jump_weight: float = 1.0,
-              kernels=K, compiled: bool = False) -> list:
+              kernels=K, compiled: bool = False) -> Path:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
-    ``max_extrema`` curvature extrema), in order (``compiled``: their extrema counted by
-    machine code, the same counts)."""
+    ``max_extrema`` curvature extrema), in order, as a :class:`Path` (``compiled``: their
+    extrema counted by machine code, the same counts)."""
     F = _Variation(curve, jump_weight, kernels)
     rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
     room = TUBE * tol - distance(curve, dense_params(curve))
-    P, f, states = curve.poles.copy(), np.inf, []
+    P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
         tries = lam * 8.0 ** np.arange(8)
@@ -309,23 +341,31 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
                          or M.curvature_extrema(cand, compiled=compiled) <= max_extrema)):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
+                r = F.residual(Pn)[:F.w.size]  # the Gauss points' rows, not the jumps'
+                spans.append(float(r @ r))
                 lam = max(lam_k / 16.0, 1e-12)
                 break
         if not moved or (np.isfinite(f_old) and f_old - f <= RTOL * f_old):
             break
-    return states
+    return Path(states, spans)
 
 
-def _pick(states: list, reference, compiled: bool = False):
+def _pick(path: Path, reference, compiled: bool = False):
     """The fairest state (the last) that is no less fair than ``reference``, else the
     latest of states ever further back (1, 2, 4, ... before the last, and the first):
     the minimum of ``F`` alone can add a curvature extremum that an earlier state
-    does not have. ``(state, its metrics.integrals or None)``, or ``(None, None)``
-    (``compiled``: measured by machine code, the same values)."""
+    does not have. A state whose variation by ``F``'s quadrature is above the allowed
+    by more than ``SCREEN`` is less fair without the adaptive measure. ``(state, its
+    metrics.integrals or None)``, or ``(None, None)`` (``compiled``: measured by machine
+    code, the same values)."""
+    states = path.states
     if not states or reference is None:
         return (states[-1] if states else None), None
     n = len(states)
+    most = (1.0 + SCREEN) * M.allowed_curvature_variation(reference)
     for i in sorted({n - 2 ** j for j in range(PICKED) if 2 ** j <= n} | {0}, reverse=True):
+        if path.variation[i] > most:
+            continue
         known = M.integrals(states[i], compiled)
         if not M.is_less_fair(states[i], reference, known, compiled):
             return states[i], known
@@ -388,9 +428,9 @@ def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, 
     best, best_f = None, np.inf
     for c in _spaces(curve, dirs, fixed, length, normal, True):
         for cap in (None, current.curvature_extrema):
-            states = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
-                               kernels, compiled)
-            out, known = _pick(states, current, compiled)
+            path = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
+                             kernels, compiled)
+            out, known = _pick(path, current, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
                 f = known[2]
                 if f < best_f:

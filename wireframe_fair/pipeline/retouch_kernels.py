@@ -24,9 +24,11 @@ import numpy as np
 from ..curves.bspline import cross
 
 __all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at", "smooth",
-           "restore", "null_space", "step_system", "candidate", "moved", "jump_terms", "weigh", "metric", "value",
+           "restore", "null_space", "normal_equations", "gram_loops", "jump_jacobian", "candidate", "moved", "jump_terms", "weigh", "metric", "value",
            "state", "step"]
 
+#: poles from which the compiled step builds its Gauss-Newton matrix banded
+BANDED_POLES = 32
 #: step of the complex-step derivatives of the jump terms
 COMPLEX_STEP = 1e-30
 #: relative precision of the least-squares solves (numpy's ``rcond=None``)
@@ -128,14 +130,19 @@ def residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P):
 
 
 def jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P):
-    """``(rows, 3 n)``: the exact Jacobian of :func:`residual` (the jump terms' partials
-    by complex step, all twelve (side, derivative, coordinate) in one row-wise
-    evaluation, so each copy's rows see the arithmetic of a call of their own)."""
-    n = P.shape[0]
+    """``(rows, 3 n)``: the exact Jacobian of :func:`residual`."""
     g = dk_ds_gradient(d1, d2, d3, np.sqrt(w))[1]
     J = chain(g, R123)
     if h.shape[0] == 0:
         return J
+    return np.concatenate((J, jump_weight * jump_jacobian(RL1, RL2, RR1, RR2, h, P)))
+
+
+def jump_jacobian(RL1, RL2, RR1, RR2, h, P):
+    """``(6 m, 3 n)``: the partials of the jump terms of the ``m`` knots below C2, by
+    complex step, all twelve (side, derivative, coordinate) in one row-wise evaluation,
+    so each copy's rows see the arithmetic of a call of their own."""
+    n = P.shape[0]
     m = h.shape[0]
     sides = (RL1 @ P, RL2 @ P, RR1 @ P, RR2 @ P)
     dd = np.empty((4, 12 * m, 3), np.complex128)
@@ -153,7 +160,7 @@ def jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P):
     for k in range(12):
         c = k % 3
         Jk[:, :, c * n:(c + 1) * n] += gk[k * m:(k + 1) * m][:, :, None] * mats[k // 3][:, None, :]
-    return np.concatenate((J, jump_weight * Jk.reshape(6 * m, 3 * n)))
+    return Jk.reshape(6 * m, 3 * n)
 
 
 def _length(R1, w, P):
@@ -241,16 +248,108 @@ def null_space(Z0, g, well_posed):
     return np.ascontiguousarray((Z0 - 2.0 * np.outer(Z0 @ u, u))[:, 1:]), True
 
 
-def step_system(r, J, d0, Z, K, KZ):
-    """The step's problem in the null space ``Z`` of the rows, from the particular
-    correction ``d0``: ``(H, g, Kd0, scale)`` of ``min |r + J (d0 + Z y)|^2 + lam scale
-    (d0 + Z y)^T K3 (d0 + Z y)`` (``K3``: ``K`` per coordinate; ``KZ = Z^T K3 Z``)."""
+def normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h, jump_weight, P,
+                     r, d0, Z):
+    """The Gauss-Newton matrix and gradient of the step in the rows' null space ``Z``
+    from the particular correction ``d0``: ``(ok, (J Z)^T (J Z), (J Z)^T (r + J d0))``
+    for the Jacobian ``J`` at ``P`` (``ok``: ``J`` finite). (:func:`normal_equations_loops`,
+    compiled, takes ``J^T J`` banded from each Gauss point's support ``Rc``, ``lo``.)"""
+    J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
     JZ = J @ Z
-    H = JZ.T @ JZ
-    g = JZ.T @ (r + J @ d0)
-    Kd0 = Z.T @ metric(K, d0)
-    scale = max(np.trace(H) / max(np.trace(KZ), 1e-300), 1e-300)
-    return H, g, Kd0, scale
+    return np.all(np.isfinite(J)), JZ.T @ JZ, JZ.T @ (r + J @ d0)
+
+
+def normal_equations_loops(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h, jump_weight,
+                           P, r, d0, Z):
+    """:func:`normal_equations` as ``Z^T (J^T J) Z`` and ``Z^T J^T (r + J d0)``, with
+    ``J^T J`` in band form (:func:`gram_loops`): ``O(N u p + N p^2)`` operations instead
+    of the ``O(M N p)`` of ``J Z`` (``M`` Gauss points, ``N = 3 n``, ``p`` free
+    directions, half band ``u``); with fewer than ``BANDED_POLES`` poles as
+    :func:`normal_equations` (there the dense products cost less than the loops)."""
+    n = P.shape[0]
+    if n < BANDED_POLES:
+        J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
+        JZ = J @ Z
+        return np.all(np.isfinite(J)), JZ.T @ JZ, JZ.T @ (r + J @ d0)
+    g = dk_ds_gradient(d1, d2, d3, np.sqrt(w))[1]
+    if h.shape[0]:
+        Jk = jump_weight * jump_jacobian(RL1, RL2, RR1, RR2, h, P)
+    else:
+        Jk = np.zeros((0, 3 * n))
+    ok = np.all(np.isfinite(g)) and np.all(np.isfinite(Jk))
+    B, JTr = gram_loops(g, Rc, lo, Jk, r, d0, u, n)
+    Zi = _interleaved(Z)
+    H = np.ascontiguousarray(Zi.T) @ _band_times(B, Zi)
+    return ok, H, np.ascontiguousarray(Z.T) @ JTr
+
+
+def gram_loops(g, Rc, lo, Jk, r, d0, u, n):
+    """``(J^T J, J^T (r + J d0))`` from the rows' nonzeros: Gauss point ``q``'s row is
+    nonzero only on the poles ``lo[q] .. lo[q] + kk - 1`` (``Rc``: the basis there,
+    ``(m, 3, kk)``; ``g``: the residual's partials), each jump row of ``Jk`` on its own
+    range, so ``J^T J`` is banded in the interleaved order ``3 i + c``: returned as its
+    lower band ``B[d, j] = (J^T J)[j + d, j]``, ``d <= u``; ``J^T (r + J d0)``
+    coordinate-major."""
+    m, kk = Rc.shape[0], Rc.shape[2]
+    N = 3 * n
+    B = np.zeros((u + 1, N))
+    JTr = np.zeros(N)
+    row = np.empty(3 * kk)
+    for q in range(m):
+        for a in range(kk):
+            for c in range(3):
+                row[3 * a + c] = g[q, 0, c] * Rc[q, 0, a] + g[q, 1, c] * Rc[q, 1, a] + g[q, 2, c] * Rc[q, 2, a]
+        base = 3 * lo[q]
+        rq = r[q]
+        for a in range(kk):
+            for c in range(3):
+                rq += row[3 * a + c] * d0[c * n + lo[q] + a]
+        for x in range(3 * kk):
+            JTr[(x % 3) * n + lo[q] + x // 3] += row[x] * rq
+            for y in range(x + 1):
+                B[x - y, base + y] += row[x] * row[y]
+    for q in range(Jk.shape[0]):
+        jr = Jk[q]
+        first, last = N, -1
+        for x in range(N):
+            if jr[(x % 3) * n + x // 3] != 0.0:
+                first = min(first, x)
+                last = max(last, x)
+        rq = r[m + q] + jr @ d0
+        for x in range(first, last + 1):
+            vx = jr[(x % 3) * n + x // 3]
+            JTr[(x % 3) * n + x // 3] += vx * rq
+            for y in range(first, x + 1):
+                B[x - y, y] += vx * jr[(y % 3) * n + y // 3]
+    return B, JTr
+
+
+def _interleaved(X):
+    """Rows of coordinate-major ``X`` (3 n, p) in the interleaved order ``3 i + c``."""
+    N = X.shape[0]
+    n = N // 3
+    out = np.empty(X.shape)
+    for j in range(N):
+        out[j] = X[(j % 3) * n + j // 3]
+    return out
+
+
+def _band_times(B, X):
+    """``M X`` for the symmetric ``M`` whose lower band is ``B`` (interleaved rows)."""
+    u1, N = B.shape
+    p = X.shape[1]
+    Y = np.zeros((N, p))
+    for j in range(N):
+        b0 = B[0, j]
+        for x in range(p):
+            Y[j, x] += b0 * X[j, x]
+        for d in range(1, min(u1, N - j)):
+            b = B[d, j]
+            if b != 0.0:
+                for x in range(p):
+                    Y[j + d, x] += b * X[j, x]
+                    Y[j, x] += b * X[j + d, x]
+    return Y
 
 
 def state(P, var):
@@ -261,21 +360,27 @@ def state(P, var):
     return d1, d2, d3, residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P)
 
 
-def step(P, d1, d2, d3, r, R123, K, Z0, KZ0, rows, var):
+def step(P, d1, d2, d3, r, R123, support, K, Z0, KZ0, rows, var):
     """One constrained Gauss-Newton step's problem at ``P`` (derivatives ``d*`` and
-    residual ``r`` there): the Jacobian, the particular correction ``d0`` that makes
-    the linearised rows exact (smoothest), the null space ``Z`` of the rows with
-    ``KZ = Z^T K3 Z``, and :func:`step_system`'s ``(H, g, Kd0, scale)``; ``ok`` is
-    false where the Jacobian is not finite."""
+    residual ``r`` there) in the null space ``Z`` of the rows, from the particular
+    correction ``d0`` that makes the linearised rows exact (smoothest): ``(ok, d0, Z,
+    KZ, H, g, Kd0, scale)`` of ``min |r + J (d0 + Z y)|^2 + lam scale (d0 + Z y)^T K3
+    (d0 + Z y)`` (``K3``: ``K`` per coordinate, ``KZ = Z^T K3 Z``, ``H`` and ``g`` by
+    :func:`normal_equations`); ``ok`` is false where the Jacobian is not finite.
+    ``support``: ``(Rc, lo, u)``, the basis at the Gauss points on its support and the
+    half band of ``J^T J``."""
     A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
     w, RL1, RL2, RR1, RR2, h, jump_weight = var[3], var[4], var[5], var[6], var[7], var[8], var[10]
-    J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
-    ok = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    Rc, lo, u = support
     gl, b = rows_at(A0, targets, target_length, Rr1, wr, P)
     d0 = smooth(A0, WA0, G0inv, Kinv, well_posed, gl, b)
     Z, reduced = null_space(Z0, gl, well_posed)
     KZ = Z.T @ metric(K, Z) if reduced else KZ0
-    H, g, Kd0, scale = step_system(r, J, d0, Z, K, KZ)
+    finite, H, g = normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h,
+                                    jump_weight, P, r, d0, Z)
+    ok = np.all(np.isfinite(r)) and finite
+    Kd0 = Z.T @ metric(K, d0)
+    scale = max(np.trace(H) / max(np.trace(KZ), 1e-300), 1e-300)
     return ok, d0, Z, KZ, H, g, Kd0, scale
 
 
@@ -308,8 +413,8 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
-           "residual", "jacobian", "_length", "rows_at", "weigh", "metric", "_lstsq_smooth",
-           "smooth", "restore", "null_space", "step_system", "moved", "value", "state",
-           "candidate", "step")
+           "jump_jacobian", "residual", "jacobian", "_length", "rows_at", "weigh", "metric",
+           "_lstsq_smooth", "smooth", "restore", "null_space", "gram_loops", "_interleaved",
+           "_band_times", "normal_equations", "moved", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
-LOOPS = {"chain": "chain_loops"}
+LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops"}
