@@ -207,11 +207,16 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
 
 def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
     """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
-    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
-    the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
-    screen where it can be, so ``max_deviation`` may be the screen's bound, not the
-    measurement). Without fixed points its fits take :data:`REDUCE_SAMPLES` samples per
-    span of ``curve``, else the fit's own density (the result is then the start)."""
+    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve``. Bisection on
+    the count up to the knot search's first (:meth:`.fit.Fitter.start_count`: the
+    search's answer when that is within the bound, as it nearly always is); only when no
+    smaller count is, the search, and the counts from there to its answer. On counts
+    within the bound from some count on (all the benchmark's reductions), the answer of
+    a bisection below the search's answer, without the search's fit. A count is decided
+    by :meth:`.fit.Fitter.at`'s screen where it can be, so ``max_deviation`` may be the
+    screen's bound, not the measurement. Without fixed points the fits take
+    :data:`REDUCE_SAMPLES` samples per span of ``curve``, else the fit's own density
+    (the result is then the start)."""
     from ..errors import FairingFailed, UsageError
     from .fit import SAMPLES_PER_SPAN, Fitter
 
@@ -219,20 +224,25 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
                   fixed_every=fixed_every, fixed_points=fixed_points,
                   samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
-    best = fits.search(screen=True)     # the knot search: within the bound, an upper count
-    lo, hi = DEGREE + 1, best.n_control
-    while lo < hi:
-        mid = (lo + hi) // 2
-        try:
-            r = fits.at(mid, screen=True)
-        except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
-            lo = mid + 1
-            continue
-        if r.within_tolerance:
-            hi, best = mid, r
-        else:
-            lo = mid + 1
-    return best
+    lo, hi, best = DEGREE + 1, max(fits.start_count(), DEGREE + 1), None
+    while True:
+        while lo < hi:
+            mid = (lo + hi) // 2
+            try:
+                r = fits.at(mid, screen=True)
+            except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
+                lo = mid + 1
+                continue
+            if r.within_tolerance:
+                hi, best = mid, r
+            else:
+                lo = mid + 1
+        if best is not None:
+            return best
+        # nothing below the search's first count: the knot search, then the counts
+        # from there to its answer
+        best = fits.search(screen=True)
+        hi = best.n_control
 
 
 def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
