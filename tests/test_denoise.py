@@ -250,3 +250,59 @@ def test_later_refinement_rounds_start_newton_from_the_feet_before():
     searched = denoise.sample_params(once, X)
     assert np.max(np.abs(denoise.sample_params(once, X, start=u0) - searched)) < 1e-9
     assert np.max(np.abs(searched - u0)) > 1e-6      # the feet did move between rounds
+
+
+def test_reduction_is_the_smallest_count_within_the_bound():
+    """:func:`.denoise.reduce` (bisection below the knot search's first count, the search
+    only when nothing below it passes, then the counts up to its answer) returns the fit
+    at the smallest count below the search's answer whose screened fit is within the
+    bound, counted out one by one, bit for bit, else the search's own fit: answers
+    below the first count (6, 12), the search's (14) and between the two (50)."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    seen = set()
+    for seed, sigma, scale in ((12, 0.05, 1.0), (11, 0.03, 1.0), (8, 0.01, 1.0), (10, 0.01, 0.05)):
+        g = NurbsData.from_bspline(_noisy(_clean(), 300, sigma, seed=seed))
+        est = denoise.smooth_estimate(g)
+        s = scale * est.sigma
+        fits = Fitter(NurbsData.from_bspline(est.curve()), tolerance=denoise.REDUCE * s,
+                      degree=denoise.DEGREE, samples_per_span=denoise.REDUCE_SAMPLES)
+        first, search = fits.start_count(), fits.search(screen=True)
+        passing = [n for n in range(denoise.DEGREE + 1, search.n_control)
+                   if fits.at(n, screen=True).within_tolerance]
+        r = denoise.reduce(est.curve(), s)
+        assert r.within_tolerance and r.n_control <= search.n_control
+        if r.n_control < search.n_control:
+            assert np.array_equal(r.curve.control, fits.at(r.n_control, screen=True).curve.control)
+        else:
+            assert np.array_equal(r.curve.control, search.curve.control)
+        # a boundary: the count below is outside (or there is none)
+        assert r.n_control == denoise.DEGREE + 1 or r.n_control - 1 not in passing
+        if passing == list(range(passing[0] if passing else 0, search.n_control)):
+            assert r.n_control == (passing[0] if passing else search.n_control)   # monotone
+        seen.add((r.n_control < first, r.n_control == search.n_control, r.n_control > first))
+    assert seen == {(True, False, False), (False, True, True), (False, False, True)}
+
+
+def test_screened_distances_decide_as_newton_distances():
+    """With ``enough`` (:func:`.arclength.screened_distances`: settled points dropped,
+    a polynomial curve's derivatives only where still iterated) Newton's distances give
+    the full iteration's decision, and the distances above ``enough`` agree with it to
+    round-off, for a polynomial and a rational curve."""
+    from wireframe_fair.curves.arclength import newton_distances, screened_distances
+
+    rng = np.random.default_rng(4)
+    clean = _clean()
+    rational = NurbsData(clean.degree, clean.knots, clean.poles,
+                         rng.uniform(0.5, 2.0, clean.n_poles), clean.domain)
+    for g in (clean, rational):
+        u0 = np.sort(rng.uniform(*g.domain, 500))
+        q = g(np.clip(u0 + rng.normal(0.0, 0.01, u0.size), *g.domain)) + rng.normal(0.0, 0.02, (500, 3))
+        full = newton_distances(g, q, u0, 5)
+        for enough in np.quantile(full, [0.5, 0.9, 0.99, 1.0]) * np.array([1.0, 1.0, 1.0, 1.0001]):
+            a = newton_distances(g, q, u0, 5, enough)
+            b = screened_distances(g, q, u0, 5, enough)
+            assert (np.max(b) <= enough) == (np.max(a) <= enough) == (np.max(full) <= enough)
+            assert np.all(b >= full - 1e-12)
+            above = b > enough
+            assert np.allclose(b[above], full[above], rtol=1e-9, atol=1e-12)

@@ -12,6 +12,7 @@ from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, 
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
+           "screened_distances",
            "project_points", "span_samples", "derivs_on_span", "as_nurbs"]
 
 
@@ -139,7 +140,10 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
     """Distances from points ``q`` to ``g`` by Newton on ``(C(u) - q) . C'(u) = 0``
     from ``u0``; the smallest distance over all iterates (an upper bound). With
     ``enough``, the iterations stop once every distance is within it: the largest is then
-    above the full result but says the same (within ``enough`` or not)."""
+    above the full result but says the same (within ``enough`` or not)
+    (:func:`screened_distances`)."""
+    if enough is not None:
+        return screened_distances(g, q, u0, iterations, enough)
     a, b = g.domain
     u = u0.copy()
     best = np.full(q.shape[0], np.inf)
@@ -147,7 +151,7 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         c, d1, d2 = g.derivatives(u, 2)
         r = c - q
         best = np.minimum(best, row_norms(r))
-        if it == iterations or (enough is not None and np.max(best) <= enough):
+        if it == iterations:
             break
         f = np.einsum("qc,qc->q", r, d1)
         fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
@@ -155,6 +159,43 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
             return np.minimum(best, row_norms(g(u_new) - q))
+        u = u_new
+    return best
+
+
+def screened_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
+                       enough: float) -> np.ndarray:
+    """:func:`newton_distances` with ``enough``, for the decision alone: a point within
+    ``enough`` is not iterated further (Newton goes point by point, so the others take
+    the same steps), and a polynomial curve's derivatives are evaluated only at the
+    points still iterated. The same decision; the distances above ``enough`` are the
+    same to round-off (the convergence test sees only the points still iterated)."""
+    a, b = g.domain
+    live = np.arange(q.shape[0])
+    u, ql = u0.copy(), q
+    best = np.full(q.shape[0], np.inf)
+    for it in range(iterations + 1):
+        if g.is_rational:
+            c, d1, d2 = g.derivatives(u, 2)
+        else:
+            c = g(u)
+        r = c - ql
+        best[live] = np.minimum(best[live], row_norms(r))
+        if it == iterations or np.max(best) <= enough:
+            break
+        keep = best[live] > enough
+        live, u, ql, r = live[keep], u[keep], ql[keep], r[keep]
+        if g.is_rational:
+            d1, d2 = d1[keep], d2[keep]
+        else:
+            d1, d2 = g(u, 1), g(u, 2)
+        f = np.einsum("qc,qc->q", r, d1)
+        fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
+        fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
+        u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
+        if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
+            best[live] = np.minimum(best[live], row_norms(g(u_new) - ql))
+            return best
         u = u_new
     return best
 
