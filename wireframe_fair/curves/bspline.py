@@ -52,18 +52,23 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     ndu[0, 0] = 1.0
     left = np.zeros((k + 1, m))
     right = np.zeros((k + 1, m))
-    for j in range(1, k + 1):
-        left[j] = x - t[spans + 1 - j]
-        right[j] = t[spans + j] - x
-        # A2.2's inner loop over r at once: its divisions do not depend on the running
-        # sum, which is then the products shifted by one (the same operations)
-        R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
-        ndu[j, :j] = R + L
-        temp = _safe_div(ndu[:j, j - 1], ndu[j, :j])
-        saved = np.zeros((j + 1, m))
-        saved[1:] = L * temp
-        ndu[:j, j] = saved[:j] + R * temp
-        ndu[j, j] = saved[j]
+    # every knot difference at once (one gather each side): left[j] = x - t[span + 1 - j],
+    # right[j] = t[span + j] - x, the same differences as one j at a time
+    left[1:] = x - t[spans[None, :] + (1 - np.arange(1, k + 1))[:, None]]
+    right[1:] = t[spans[None, :] + np.arange(1, k + 1)[:, None]] - x
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j in range(1, k + 1):
+            # A2.2's inner loop over r at once: its divisions do not depend on the running
+            # sum, which is then the products shifted by one (the same operations; the
+            # first row's sum 0 + R[0] temp[0] and the last one's L[j-1] temp[j-1])
+            R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
+            ndu[j, :j] = R + L
+            temp = _divided(ndu[:j, j - 1], ndu[j, :j])
+            Lt = L * temp
+            Rt = R * temp
+            ndu[0, j] = Rt[0] + 0.0
+            ndu[1:j, j] = Lt[:j - 1] + Rt[1:]
+            ndu[j, j] = Lt[j - 1]
     ders = np.zeros((nder + 1, k + 1, m))
     ders[0] = ndu[:, k]
     if nder == 0:
@@ -72,8 +77,9 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         # A2.3 at d = 1 for every r at once (its a-table is e_0, no inner j loop):
         # r >= 1 adds ndu[r-1, k-1] / ndu[k, r-1], r <= k-1 adds -ndu[r, k-1] / ndu[k, r]
         ones = np.ones((k, m))
-        up = _safe_div(ones, ndu[k, :k]) * ndu[:k, k - 1]
-        down = _safe_div(-ones, ndu[k, :k]) * ndu[:k, k - 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = _divided(ones, ndu[k, :k]) * ndu[:k, k - 1]
+            down = _divided(-ones, ndu[k, :k]) * ndu[:k, k - 1]
         ders[1, 0] = np.zeros(m) + down[0]
         ders[1, 1:k] = up[:k - 1] + down[1:k]
         ders[1, k] = up[k - 1]
@@ -128,6 +134,15 @@ def row_norms(x: np.ndarray) -> np.ndarray:
     for c in range(1, x.shape[1]):
         acc = acc + x[:, c] * x[:, c]
     return np.sqrt(acc)
+
+
+def _divided(a, b):
+    """:func:`_safe_div` inside the caller's ``np.errstate`` (one context for a loop)."""
+    q = a / b
+    zero = b == 0
+    if zero.any():
+        q[zero] = 0.0
+    return q
 
 
 def _safe_div(a, b):
