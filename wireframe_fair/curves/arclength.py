@@ -5,7 +5,7 @@ deviation between two curves measured through them (:func:`deviation`)."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PPoly
+from scipy.interpolate import PPoly
 
 from ..errors import UsageError
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
@@ -44,7 +44,17 @@ def _hermite(x, y, d0, d1) -> PPoly:
     c[0] = (d0 + d1 - 2.0 * dy) / h ** 2
     c[1] = (3.0 * dy - 2.0 * d0 - d1) / h
     c[2], c[3] = d0, y[:-1]
-    return PPoly(c, x, extrapolate=True)
+    return PPoly.construct_fast(c, x, extrapolate=True)   # x increasing, c finite: as built
+
+
+def _inverse(x, y, dydx) -> PPoly:
+    """scipy's ``CubicHermiteSpline(x, y, dydx)`` (its coefficients, the same operations)
+    without its input checks: ``x`` increasing and every value finite, as the table's."""
+    dx = np.diff(x)
+    slope = np.diff(y) / dx
+    t = (dydx[:-1] + dydx[1:] - 2 * slope) / dx
+    c = np.stack((t / dx, (slope - dydx[:-1]) / dx - t, dydx[:-1], y[:-1]))
+    return PPoly.construct_fast(c, x, extrapolate=True)
 
 
 class ArcLength:
@@ -77,7 +87,8 @@ class ArcLength:
         self.length = float(self.table[-1])
         self._fwd = _hermite(self.grid, self.table, start, end)
         inc = np.all(np.diff(self.table) > 0) and np.all(self.speed > 1e-12 * self.length)
-        self._inv = CubicHermiteSpline(self.table, self.grid, 1.0 / self.speed) if inc else None
+        inc = inc and np.all(np.isfinite(self.table)) and np.all(np.isfinite(self.grid))
+        self._inv = _inverse(self.table, self.grid, 1.0 / self.speed) if inc else None
 
     def _end_speeds(self, g: NurbsData):
         """``|C'|`` at each cell's start (right limit) and end (left limit). A cell ends on
