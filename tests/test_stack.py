@@ -137,3 +137,35 @@ def test_metric_blocks_are_the_per_curve_forms_bit_for_bit():
         L = float(np.sum(q.ds))
         want = (forms.bilaplace(q) + forms.mass(q) * (s * 2 * np.pi / L) ** 4).toarray()
         assert got.length == L and np.array_equal(got.dense, want)
+
+
+def test_projection_returns_the_residual_of_its_final_state():
+    """:func:`.projection.project_once` hands back the exact residual it ended on when
+    that is of the final state (length free): bit for bit what
+    :func:`.projection.exact_residual` gives again, so :func:`.projection.residual_curves`
+    decides the same from it; with length rows it hands back nothing."""
+    from wireframe_fair.constraints import projection
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+    from wireframe_fair.pipeline.options import FairOptions
+    from wireframe_fair.pipeline.run_state import RunState
+
+    s = np.linspace(0.0, 1.0, 12)
+    a = np.c_[s, 0.2 * np.sin(3 * s), 0.0 * s]
+    ta = np.array([1.0, 0.6 * np.cos(3.0), 0.0])
+    ta /= np.linalg.norm(ta)
+    tb = ta + np.array([0.0, 0.0, 0.03])                        # a 1.7-degree kink: a G1 join
+    b = a[-1] + np.outer(s, tb) + np.outer(0.1 * s ** 2, [0.0, 1.0, 0.0])
+    recs = tuple(CurveRecord(f"c{i}", None, "bspline", NurbsData.from_bspline(
+        BSplineCurve(uniform_clamped_knots(12, 3), P, 3))) for i, P in enumerate((a, b)))
+    for length, returned in (("free", True), ("keep", False)):
+        state = RunState(Wireframe(recs), FairOptions(length=length, tolerance=0.05), {}, 1)
+        before = [p.curve.control.copy() for p in state.plans.values()]
+        done = projection.project_once(state, projection.NEWTON_ITERATIONS)
+        assert (done is not None) == returned
+        assert any(not np.array_equal(p.curve.control, c) for p, c in zip(state.plans.values(), before))
+        if returned:
+            active = [i for i in state.plans if not state.plans[i].kept]
+            again = projection.exact_residual(state, active)
+            assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
+            assert projection.residual_curves(state, done) == projection.residual_curves(state)

@@ -38,8 +38,8 @@ def project(state, iterations: int = NEWTON_ITERATIONS):
     projection repeats, so joins and positions stay exact."""
     start = {i: p.curve for i, p in state.plans.items()}
     for attempt in range(5):
-        project_once(state, iterations)
-        bad = residual_curves(state)
+        done = project_once(state, iterations)
+        bad = residual_curves(state, done)
         if bad and state.mode != LengthMode.FREE:
             # the input itself holds its length: keep it where its joins allow
             for i in sorted(bad):
@@ -77,9 +77,12 @@ def exact_residual(state, active, lengths=None):
     return layout, rows, C, z, d - C @ z
 
 
-def residual_curves(state) -> set:
+def residual_curves(state, known=None) -> set:
+    """The curves left with a residual of their exact rows (beyond round-off);
+    ``known``: :func:`exact_residual` of the current state, as :func:`project_once`
+    returns it when it has it (the same rows: computed once)."""
     active = [i for i in state.plans if not state.plans[i].kept]
-    layout, _, C, _, r = exact_residual(state, active)
+    layout, _, C, _, r = exact_residual(state, active) if known is None else known
     if not r.size:
         return set()
     r = np.abs(r)
@@ -147,9 +150,13 @@ def metric_blocks(curves, bases, spreads) -> list:
 
 
 def project_once(state, iterations: int):
+    """Newton on the exact rows (smoothest correction, :func:`smooth_metric`), at most
+    ``iterations`` times. Returns :func:`exact_residual` of the final state when the
+    last one computed is of it and is that function's own (no length rows: the
+    residual :func:`residual_curves` would compute again), else ``None``."""
     active = [i for i in state.plans if not state.plans[i].kept]
     if not active:
-        return
+        return None
     W, last, r_last = None, None, np.inf
     lengths = exact_lengths(state, active)
     for _ in range(iterations):
@@ -164,7 +171,8 @@ def project_once(state, iterations: int):
             return
         r_last = r_max
         if r_max <= 1e-15 * max(state.diag, 1.0):
-            break  # nothing to hold (free ends, length free) or already exact
+            # nothing to hold (free ends, length free) or already exact
+            return (layout, rows, C, z, r) if lengths is None else None
         last = {i: state.plans[i].curve for i in active}
         import scipy.sparse as sp
         import scipy.sparse.linalg as spla
