@@ -13,6 +13,7 @@ leg lengths, which a 2 x 2 Schur complement settles.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,13 +66,25 @@ def normal_equations(curve: BSplineCurve, u: np.ndarray, X: np.ndarray, weights=
     else:
         WN = N
     n, k1 = curve.n_control, N.shape[1]
-    a, b = np.tril_indices(k1)                     # pairs a >= b: offset a - b, column index[:, b]
-    flat = ((a - b)[None, :] * n + index[:, b]).ravel()
+    a, b, off = _pairs(k1)                         # pairs a >= b: offset a - b, column index[:, b]
+    flat = (off * n + index[:, b]).ravel()
     band = np.bincount(flat, (WN[:, a] * N[:, b]).ravel(), minlength=k1 * n).reshape(k1, n)
     R = np.zeros((n, 3))
+    at = index.ravel()
     for c in range(3):
-        R[:, c] = np.bincount(index.ravel(), (WN * X[:, c, None]).ravel(), minlength=n)
+        R[:, c] = np.bincount(at, (WN * X[:, c, None]).ravel(), minlength=n)
     return Normal(band, R)
+
+
+@functools.lru_cache(maxsize=None)
+def _pairs(k1: int):
+    """``np.tril_indices(k1)`` and the offsets ``a - b`` as a row (read-only, made once
+    per order: every normal equation of that degree asks again)."""
+    a, b = np.tril_indices(k1)
+    off = (a - b)[None, :]
+    for x in (a, b, off):
+        x.setflags(write=False)
+    return a, b, off
 
 
 def _factor(ne: Normal, lo: int, hi: int):
