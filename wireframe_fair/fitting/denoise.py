@@ -55,7 +55,7 @@ from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "LOWEST_FIRST", "reduce", "refine",
            "sample_params", "foot_params", "NEWTON_STEPS", "POLY_SAMPLES"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -64,6 +64,10 @@ MIN_POLES = 32
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
 DEGREE, REDUCE = 5, 1.5
+#: a count of the reduction whose deviation x count is within this fraction of the
+#: bound x the fewest count untried: that fewest is tried next, not the middle (on the
+#: benchmark's reductions the answer then, a fit fewer; docs/performance.md)
+LOWEST_FIRST = 0.75
 #: least-squares samples per span of the estimate in the reduction's fits when no point
 #: is fixed: the refinement then fits the data again in the space the reduction chose,
 #: which needs the count, not the fit's last digits (docs/performance.md)
@@ -224,10 +228,10 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
                   fixed_every=fixed_every, fixed_points=fixed_points,
                   samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
-    lo, hi, best = DEGREE + 1, max(fits.start_count(), DEGREE + 1), None
+    lo, hi, best, guess = DEGREE + 1, max(fits.start_count(), DEGREE + 1), None, None
     while True:
         while lo < hi:
-            mid = (lo + hi) // 2
+            mid, guess = (lo + hi) // 2 if guess is None else guess, None
             try:
                 r = fits.at(mid, screen=True)
             except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
@@ -235,6 +239,8 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
                 continue
             if r.within_tolerance:
                 hi, best = mid, r
+                if lo < mid and r.max_deviation * mid <= LOWEST_FIRST * lo * fits.tolerance:
+                    guess = lo   # far within the bound: the fewest counts first
             else:
                 lo = mid + 1
         if best is not None:
