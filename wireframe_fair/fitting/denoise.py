@@ -216,7 +216,9 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     search's answer when that is within the bound, as it nearly always is); only when no
     smaller count is, the search, and the counts from there to its answer. On counts
     within the bound from some count on (all the benchmark's reductions), the answer of
-    a bisection below the search's answer, without the search's fit. A count is decided
+    a bisection below the search's answer, without the search's fit; a count far within
+    the bound (:data:`LOWEST_FIRST`) has the fewest untried count fitted next, not the
+    middle (the same answer then, in fewer fits where it is that one). A count is decided
     by :meth:`.fit.Fitter.at`'s screen where it can be, so ``max_deviation`` may be the
     screen's bound, not the measurement. Without fixed points the fits take
     :data:`REDUCE_SAMPLES` samples per span of ``curve``, else the fit's own density
