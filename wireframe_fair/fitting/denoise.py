@@ -55,7 +55,7 @@ from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "LOWEST_FIRST", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
            "sample_params", "foot_params", "NEWTON_STEPS", "POLY_SAMPLES"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -64,14 +64,14 @@ MIN_POLES = 32
 WIGGLES_PER_POLE = 0.8
 #: degree of the reduced estimate, and its bound in units of the estimated noise
 DEGREE, REDUCE = 5, 1.5
-#: a count of the reduction whose deviation x count is within this fraction of the
-#: bound x the fewest count untried: that fewest is tried next, not the middle (on the
-#: benchmark's reductions the answer then, a fit fewer; docs/performance.md)
-LOWEST_FIRST = 0.75
 #: least-squares samples per span of the estimate in the reduction's fits when no point
 #: is fixed: the refinement then fits the data again in the space the reduction chose,
 #: which needs the count, not the fit's last digits (docs/performance.md)
 REDUCE_SAMPLES = 8
+#: a count of the reduction whose deviation x count is within this fraction of the
+#: bound x the fewest count untried: that fewest is tried next, not the middle (on the
+#: benchmark's reductions the answer then, a fit fewer; docs/performance.md)
+LOWEST_FIRST = 0.75
 #: most Newton steps of a foot-point search (:func:`sample_params`), and the samples from
 #: which the refinement evaluates its curve span by span (below, de Boor's per-point
 #: evaluation costs less than the polynomials' set-up)
