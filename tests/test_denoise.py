@@ -285,11 +285,11 @@ def test_reduction_is_the_smallest_count_within_the_bound():
 
 
 def test_screened_distances_decide_as_newton_distances():
-    """With ``enough`` (:func:`.arclength.screened_distances`: settled points dropped,
-    a polynomial curve's derivatives only where still iterated) Newton's distances give
+    """With ``enough`` (:func:`.arclength.newton_distances`: settled points dropped, a
+    polynomial curve's derivatives only where still iterated) Newton's distances give
     the full iteration's decision, and the distances above ``enough`` agree with it to
     round-off, for a polynomial and a rational curve."""
-    from wireframe_fair.curves.arclength import newton_distances, screened_distances
+    from wireframe_fair.curves.arclength import newton_distances
 
     rng = np.random.default_rng(4)
     clean = _clean()
@@ -300,9 +300,8 @@ def test_screened_distances_decide_as_newton_distances():
         q = g(np.clip(u0 + rng.normal(0.0, 0.01, u0.size), *g.domain)) + rng.normal(0.0, 0.02, (500, 3))
         full = newton_distances(g, q, u0, 5)
         for enough in np.quantile(full, [0.5, 0.9, 0.99, 1.0]) * np.array([1.0, 1.0, 1.0, 1.0001]):
-            a = newton_distances(g, q, u0, 5, enough)
-            b = screened_distances(g, q, u0, 5, enough)
-            assert (np.max(b) <= enough) == (np.max(a) <= enough) == (np.max(full) <= enough)
+            b = newton_distances(g, q, u0, 5, enough)
+            assert (np.max(b) <= enough) == (np.max(full) <= enough)
             assert np.all(b >= full - 1e-12)
             above = b > enough
             assert np.allclose(b[above], full[above], rtol=1e-9, atol=1e-12)

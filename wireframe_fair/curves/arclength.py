@@ -12,7 +12,6 @@ from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, 
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
-           "screened_distances",
            "project_points", "span_samples", "derivs_on_span", "as_nurbs"]
 
 
@@ -151,10 +150,9 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
     """Distances from points ``q`` to ``g`` by Newton on ``(C(u) - q) . C'(u) = 0``
     from ``u0``; the smallest distance over all iterates (an upper bound). With
     ``enough``, the iterations stop once every distance is within it: the largest is then
-    above the full result but says the same (within ``enough`` or not)
-    (:func:`screened_distances`)."""
+    above the full result but says the same (within ``enough`` or not): :func:`_screened`."""
     if enough is not None:
-        return screened_distances(g, q, u0, iterations, enough)
+        return _screened(g, q, u0, iterations, enough)
     a, b = g.domain
     u = u0.copy()
     best = np.full(q.shape[0], np.inf)
@@ -174,8 +172,8 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
     return best
 
 
-def screened_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
-                       enough: float) -> np.ndarray:
+def _screened(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
+              enough: float) -> np.ndarray:
     """:func:`newton_distances` with ``enough``, for the decision alone: a point within
     ``enough`` is not iterated further (Newton goes point by point, so the others take
     the same steps), and a polynomial curve's derivatives are evaluated only at the
