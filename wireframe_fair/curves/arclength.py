@@ -96,10 +96,13 @@ class ArcLength:
         a, b = self.grid[:-1], self.grid[1:]
         right = find_spans(g.knots, g.degree, g.n_poles, a)
         left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
-        start = row_norms(derivs_on_span(g, a, right, 1)[1])
-        end = np.append(start[1:], 0.0)
         own = np.append(left[:-1] != right[1:], True)   # b on a knot, or the last node
-        end[own] = row_norms(derivs_on_span(g, b[own], left[own], 1)[1])
+        # both limits in one evaluation (each point's own operations)
+        speed = row_norms(derivs_on_span(g, np.concatenate([a, b[own]]),
+                                         np.concatenate([right, left[own]]), 1)[1])
+        start = speed[:a.size]
+        end = np.append(start[1:], 0.0)
+        end[own] = speed[a.size:]
         return start, end
 
     def s_of_u(self, u) -> np.ndarray:
