@@ -255,22 +255,25 @@ def test_later_refinement_rounds_start_newton_from_the_feet_before():
 def test_reduction_is_the_smallest_count_within_the_bound():
     """:func:`.denoise.reduce` (bisection below the knot search's first count, the search
     only when nothing below it passes, then the counts up to its answer) returns the fit
-    at the smallest count below the search's answer whose screened fit is within the
-    bound, counted out one by one, bit for bit, else the search's own fit: answers
-    below the first count (6, 12), the search's (14) and between the two (50)."""
+    at a count within the bound whose count below is not, counted out one by one, bit
+    for bit, else the search's own fit; the smallest such where the counts within the
+    bound are those from some count on. A fixed wiggly input (a 100-pole least-squares
+    cubic of noisy samples) at four bounds: answers below the first count (6, 12), the
+    search's (15) and between the two (105, where the counts are not monotone)."""
+    from wireframe_fair.curves.bspline import least_squares_points
     from wireframe_fair.fitting.fit import Fitter
 
+    clean = _clean()
+    u, _ = M.arc_length_params(clean, 400)
+    curve = least_squares_points(clean(u) + np.random.default_rng(1).normal(0.0, 0.004, (400, 3)), 100, 3)
     seen = set()
-    for seed, sigma, scale in ((12, 0.05, 1.0), (11, 0.03, 1.0), (8, 0.01, 1.0), (10, 0.01, 0.05)):
-        g = NurbsData.from_bspline(_noisy(_clean(), 300, sigma, seed=seed))
-        est = denoise.smooth_estimate(g)
-        s = scale * est.sigma
-        fits = Fitter(NurbsData.from_bspline(est.curve()), tolerance=denoise.REDUCE * s,
+    for sigma in (0.2, 0.02, 0.01, 0.001):
+        fits = Fitter(NurbsData.from_bspline(curve), tolerance=denoise.REDUCE * sigma,
                       degree=denoise.DEGREE, samples_per_span=denoise.REDUCE_SAMPLES)
         first, search = fits.start_count(), fits.search(screen=True)
         passing = [n for n in range(denoise.DEGREE + 1, search.n_control)
                    if fits.at(n, screen=True).within_tolerance]
-        r = denoise.reduce(est.curve(), s)
+        r = denoise.reduce(curve, sigma)
         assert r.within_tolerance and r.n_control <= search.n_control
         if r.n_control < search.n_control:
             assert np.array_equal(r.curve.control, fits.at(r.n_control, screen=True).curve.control)
