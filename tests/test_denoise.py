@@ -253,13 +253,12 @@ def test_later_refinement_rounds_start_newton_from_the_feet_before():
 
 
 def test_reduction_is_the_smallest_count_within_the_bound():
-    """:func:`.denoise.reduce` (bisection below the knot search's first count, the search
-    only when nothing below it passes, then the counts up to its answer) returns the fit
-    at a count within the bound whose count below is not, counted out one by one, bit
-    for bit, else the search's own fit; the smallest such where the counts within the
-    bound are those from some count on. A fixed wiggly input (a 100-pole least-squares
-    cubic of noisy samples) at four bounds: answers below the first count (6, 12), the
-    search's (15) and between the two (105, where the counts are not monotone)."""
+    """:func:`.denoise.reduce` (the knot search, then bisection below its answer) returns
+    the fit at a count within the bound whose count below is not, counted out one by
+    one, bit for bit, else the search's own fit; the smallest such where the counts
+    within the bound are those from some count on. A fixed wiggly input (a 100-pole
+    least-squares cubic of noisy samples) at four bounds: answers 6 and 12 below the
+    search's, the search's own (15), and one where the counts are not monotone."""
     from wireframe_fair.curves.bspline import least_squares_points
     from wireframe_fair.fitting.fit import Fitter
 
@@ -270,7 +269,7 @@ def test_reduction_is_the_smallest_count_within_the_bound():
     for sigma in (0.2, 0.02, 0.01, 0.001):
         fits = Fitter(NurbsData.from_bspline(curve), tolerance=denoise.REDUCE * sigma,
                       degree=denoise.DEGREE, samples_per_span=denoise.REDUCE_SAMPLES)
-        first, search = fits.start_count(), fits.search(screen=True)
+        search = fits.search(screen=True)
         passing = [n for n in range(denoise.DEGREE + 1, search.n_control)
                    if fits.at(n, screen=True).within_tolerance]
         r = denoise.reduce(curve, sigma)
@@ -281,10 +280,11 @@ def test_reduction_is_the_smallest_count_within_the_bound():
             assert np.array_equal(r.curve.control, search.curve.control)
         # a boundary: the count below is outside (or there is none)
         assert r.n_control == denoise.DEGREE + 1 or r.n_control - 1 not in passing
-        if passing == list(range(passing[0] if passing else 0, search.n_control)):
-            assert r.n_control == (passing[0] if passing else search.n_control)   # monotone
-        seen.add((r.n_control < first, r.n_control == search.n_control, r.n_control > first))
-    assert seen == {(True, False, False), (False, True, True), (False, False, True)}
+        monotone = not passing or passing == list(range(passing[0], search.n_control))
+        if monotone:
+            assert r.n_control == (passing[0] if passing else search.n_control)
+        seen.add((r.n_control == search.n_control, monotone))
+    assert seen == {(False, True), (True, True), (False, False)}
 
 
 def test_screened_distances_decide_as_newton_distances():

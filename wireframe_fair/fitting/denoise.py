@@ -68,10 +68,6 @@ DEGREE, REDUCE = 5, 1.5
 #: is fixed: the refinement then fits the data again in the space the reduction chose,
 #: which needs the count, not the fit's last digits (docs/performance.md)
 REDUCE_SAMPLES = 8
-#: a count of the reduction whose deviation x count is within this fraction of the
-#: bound x the fewest count untried: that fewest is tried next, not the middle (on the
-#: benchmark's reductions the answer then, a fit fewer; docs/performance.md)
-LOWEST_FIRST = 0.75
 #: most Newton steps of a foot-point search (:func:`sample_params`), and the samples from
 #: which the refinement evaluates its curve span by span (below, de Boor's per-point
 #: evaluation costs less than the polynomials' set-up)
@@ -211,18 +207,11 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
 
 def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
     """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
-    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve``. Bisection on
-    the count up to the knot search's first (:meth:`.fit.Fitter.start_count`: the
-    search's answer when that is within the bound, as it nearly always is); only when no
-    smaller count is, the search, and the counts from there to its answer. On counts
-    within the bound from some count on (all the benchmark's reductions), the answer of
-    a bisection below the search's answer, without the search's fit; a count far within
-    the bound (:data:`LOWEST_FIRST`) has the fewest untried count fitted next, not the
-    middle (the same answer then, in fewer fits where it is that one). A count is decided
-    by :meth:`.fit.Fitter.at`'s screen where it can be, so ``max_deviation`` may be the
-    screen's bound, not the measurement. Without fixed points the fits take
-    :data:`REDUCE_SAMPLES` samples per span of ``curve``, else the fit's own density
-    (the result is then the start)."""
+    :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
+    the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
+    screen where it can be, so ``max_deviation`` may be the screen's bound, not the
+    measurement). Without fixed points its fits take :data:`REDUCE_SAMPLES` samples per
+    span of ``curve``, else the fit's own density (the result is then the start)."""
     from ..errors import FairingFailed, UsageError
     from .fit import SAMPLES_PER_SPAN, Fitter
 
@@ -230,27 +219,20 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
     fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
                   fixed_every=fixed_every, fixed_points=fixed_points,
                   samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
-    lo, hi, best, guess = DEGREE + 1, max(fits.start_count(), DEGREE + 1), None, None
-    while True:
-        while lo < hi:
-            mid, guess = (lo + hi) // 2 if guess is None else guess, None
-            try:
-                r = fits.at(mid, screen=True)
-            except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
-                lo = mid + 1
-                continue
-            if r.within_tolerance:
-                hi, best = mid, r
-                if lo < mid and r.max_deviation * mid <= LOWEST_FIRST * lo * fits.tolerance:
-                    guess = lo   # far within the bound: the fewest counts first
-            else:
-                lo = mid + 1
-        if best is not None:
-            return best
-        # nothing below the search's first count: the knot search, then the counts
-        # from there to its answer
-        best = fits.search(screen=True)
-        hi = best.n_control
+    best = fits.search(screen=True)     # the knot search: within the bound, an upper count
+    lo, hi = DEGREE + 1, best.n_control
+    while lo < hi:
+        mid = (lo + hi) // 2
+        try:
+            r = fits.at(mid, screen=True)
+        except (UsageError, FairingFailed):  # too few for the fixed points or the breaks
+            lo = mid + 1
+            continue
+        if r.within_tolerance:
+            hi, best = mid, r
+        else:
+            lo = mid + 1
+    return best
 
 
 def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,

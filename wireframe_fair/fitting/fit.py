@@ -304,12 +304,6 @@ class Fitter:
             self._pool = _Pool(self.pb)
         return self._pool.copy()
 
-    def start_count(self) -> int:
-        """The count of the knot search's first fit (:meth:`search`'s answer when that
-        fit is within the tolerance)."""
-        pb = self.pb
-        return _initial_knots(pb, _start_spans(pb)).size - pb.degree - 1
-
     def search(self, screen: bool = False) -> FitResult:
         """The automatic count (:func:`_search`); ``screen`` as in :meth:`at` (a count
         within the tolerance may report an upper bound within it as ``max_deviation``)."""
@@ -372,18 +366,13 @@ class Fitter:
         return float(np.max(d)) - half_gap
 
 
-def _start_spans(pb: _Problem) -> int:
-    """The knot search's first span count: the input's, at most 8."""
-    return int(np.clip(pb.g.breakpoints().size - 1, 1, 8))
-
-
 def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
     """Adaptive refinement: fit, estimate the error per span, split the spans above the
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
     deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
     last fit, ``within_tolerance`` False)."""
     k = pb.degree
-    knots = _initial_knots(pb, _start_spans(pb))
+    knots = _initial_knots(pb, int(np.clip(pb.g.breakpoints().size - 1, 1, 8)))
     work, per, last, retries = tol, 6, None, 0
     while True:
         pool.ensure(knots, per)
