@@ -266,8 +266,9 @@ def test_reduction_is_the_smallest_count_within_the_bound():
     u, _ = M.arc_length_params(clean, 400)
     curve = least_squares_points(clean(u) + np.random.default_rng(1).normal(0.0, 0.004, (400, 3)), 100, 3)
     seen = set()
-    for sigma in (0.2, 0.02, 0.01, 0.001):
-        fits = Fitter(NurbsData.from_bspline(curve), tolerance=denoise.REDUCE * sigma,
+    for bound in (0.3, 0.03, 0.015, 0.0015):    # REDUCE x sigma
+        sigma = bound / denoise.REDUCE
+        fits = Fitter(NurbsData.from_bspline(curve), tolerance=bound,
                       degree=denoise.DEGREE, samples_per_span=denoise.REDUCE_SAMPLES)
         search = fits.search(screen=True)
         passing = [n for n in range(denoise.DEGREE + 1, search.n_control)
