@@ -203,14 +203,20 @@ def _expand(pb: _Problem, n: int, y: np.ndarray) -> np.ndarray:
 class _Pool:
     """Least-squares samples ``(s, X)`` (X scaled), densified where spans need them."""
 
-    def __init__(self, pb: _Problem, s=None, X=None):
+    def __init__(self, pb: _Problem, s=None, X=None, model=None):
         self.pb = pb
         self.s, self.X = self._eval(np.linspace(0.0, 1.0, pb.base_samples)) if s is None else (s, X)
+        self._model = model     # (X, X in model units), made once for the copies
 
     def copy(self) -> "_Pool":
         """The same samples (a fit at another count starts from the base samples, so
         that its result does not depend on the counts tried before)."""
-        return _Pool(self.pb, self.s, self.X)
+        return _Pool(self.pb, self.s, self.X, self._in_model())
+
+    def _in_model(self):
+        if self._model is None or self._model[0] is not self.X:
+            self._model = (self.X, self.X * self.pb.scale + self.pb.center)
+        return self._model
 
     def _eval(self, s_target):
         """Samples near ``s_target``: input parameters by the approximate inverse, their
@@ -223,7 +229,11 @@ class _Pool:
     def ensure(self, knots: np.ndarray, per_span: int):
         """Add uniform samples to every span holding fewer than ``per_span``."""
         br = np.unique(knots)
-        count = np.histogram(self.s, br)[0]
+        s = self.s
+        if s.size and np.all(s[1:] >= s[:-1]):   # sorted (as built): np.histogram's own counts
+            count = np.diff(np.concatenate([s.searchsorted(br[:-1], "left"), s.searchsorted(br[-1:], "right")]))
+        else:
+            count = np.histogram(s, br)[0]
         need = np.nonzero(count < per_span)[0]
         if need.size:
             frac = (np.arange(per_span) + 0.5) / per_span
@@ -235,7 +245,7 @@ class _Pool:
     def residuals(self, curve: BSplineCurve) -> np.ndarray:
         """Parameter-matched residual (model units) at every sample: an upper bound of
         its distance to ``curve``."""
-        return row_norms(curve(self.s) - (self.X * self.pb.scale + self.pb.center))
+        return row_norms(curve(self.s) - self._in_model()[1])
 
     def span_errors(self, knots: np.ndarray, curve: BSplineCurve) -> np.ndarray:
         """Max of :meth:`residuals` per span of ``knots``."""

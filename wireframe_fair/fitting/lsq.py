@@ -138,7 +138,7 @@ def end_legs(ne: Normal, ends: np.ndarray, tangents: np.ndarray):
         HI = ne.dense_rows(I, cols)                 # (ni, 2): the legs' couplings
         sol = _solve(cf, np.hstack([r[I], HI]))
         z, w = sol[:, :3], sol[:, 3:]
-        HL = ne.dense_rows(cols, I)                 # (2, ni)
+        HL = np.ascontiguousarray(HI.T)             # (2, ni): H is symmetric
         c = r[cols] - HL @ z                        # the legs' rows at alpha = beta = 0
         S = ne.dense_rows(cols, cols) - HL @ w      # (2, 2) Schur complement
     else:
