@@ -368,3 +368,30 @@ def test_screened_counts_decide_as_the_measured_ones():
         assert np.array_equal(a.curve.control, b.curve.control)
         decisions.append(a.within_tolerance)
     assert any(decisions) and not all(decisions)
+
+
+def test_pool_adds_samples_where_histogram_counts_are_short():
+    """The pool's span counts (two searchsorted on its sorted samples) are np.histogram's:
+    it adds ``per_span`` samples to exactly the spans histogram finds short, with knots
+    between samples, on samples and at the ends; an unsorted pool counts by histogram."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    th = np.linspace(0.0, 4.0, 60)
+    g = NurbsData.from_bspline(BSplineCurve.clamped(np.c_[np.cos(th), np.sin(th), 0.3 * th]))
+    f = Fitter(g, tolerance=0.01, degree=5)
+    base = f.pool()
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        inner = rng.choice(base.s[1:-1], 3) if trial % 2 else rng.uniform(0.0, 1.0, 3 + trial)
+        knots = np.r_[np.zeros(6), np.sort(inner), np.ones(6)]
+        for per_span in (6, 40, 400):
+            short = np.count_nonzero(np.histogram(base.s, np.unique(knots))[0] < per_span)
+            p = f.pool()
+            p.ensure(knots, per_span)
+            assert p.s.size == base.s.size + per_span * short
+    counts = np.histogram(base.s, [0.0, 0.5, 1.0])[0]
+    for per_span in (int(counts.min()), int(counts.max()) + 1):
+        p = f.pool()
+        p.s, p.X = p.s[::-1].copy(), p.X[::-1].copy()       # not sorted: histogram's counts
+        p.ensure(np.r_[np.zeros(6), 0.5, np.ones(6)], per_span)
+        assert p.s.size == base.s.size + per_span * np.count_nonzero(counts < per_span)
