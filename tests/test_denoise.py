@@ -250,3 +250,62 @@ def test_later_refinement_rounds_start_newton_from_the_feet_before():
     searched = denoise.sample_params(once, X)
     assert np.max(np.abs(denoise.sample_params(once, X, start=u0) - searched)) < 1e-9
     assert np.max(np.abs(searched - u0)) > 1e-6      # the feet did move between rounds
+
+
+def test_reduction_is_the_smallest_count_within_the_bound():
+    """:func:`.denoise.reduce` (the knot search, then bisection below its answer) returns
+    the fit at a count within the bound whose count below is not, counted out one by
+    one, bit for bit, else the search's own fit; the smallest such where the counts
+    within the bound are those from some count on. A fixed wiggly input (a 100-pole
+    least-squares cubic of noisy samples) at four bounds: answers 6 and 12 below the
+    search's, the search's own (15), and one where the counts are not monotone."""
+    from wireframe_fair.curves.bspline import least_squares_points
+    from wireframe_fair.fitting.fit import Fitter
+
+    clean = _clean()
+    u, _ = M.arc_length_params(clean, 400)
+    curve = least_squares_points(clean(u) + np.random.default_rng(1).normal(0.0, 0.004, (400, 3)), 100, 3)
+    seen = set()
+    for bound in (0.3, 0.03, 0.015, 0.0015):    # REDUCE x sigma
+        sigma = bound / denoise.REDUCE
+        fits = Fitter(NurbsData.from_bspline(curve), tolerance=bound,
+                      degree=denoise.DEGREE, samples_per_span=denoise.REDUCE_SAMPLES)
+        search = fits.search(screen=True)
+        passing = [n for n in range(denoise.DEGREE + 1, search.n_control)
+                   if fits.at(n, screen=True).within_tolerance]
+        r = denoise.reduce(curve, sigma)
+        assert r.within_tolerance and r.n_control <= search.n_control
+        if r.n_control < search.n_control:
+            assert np.array_equal(r.curve.control, fits.at(r.n_control, screen=True).curve.control)
+        else:
+            assert np.array_equal(r.curve.control, search.curve.control)
+        # a boundary: the count below is outside (or there is none)
+        assert r.n_control == denoise.DEGREE + 1 or r.n_control - 1 not in passing
+        monotone = not passing or passing == list(range(passing[0], search.n_control))
+        if monotone:
+            assert r.n_control == (passing[0] if passing else search.n_control)
+        seen.add((r.n_control == search.n_control, monotone))
+    assert seen == {(False, True), (True, True), (False, False)}
+
+
+def test_screened_distances_decide_as_newton_distances():
+    """With ``enough`` (:func:`.arclength.newton_distances`: settled points dropped, a
+    polynomial curve's derivatives only where still iterated) Newton's distances give
+    the full iteration's decision, and the distances above ``enough`` agree with it to
+    round-off, for a polynomial and a rational curve."""
+    from wireframe_fair.curves.arclength import newton_distances
+
+    rng = np.random.default_rng(4)
+    clean = _clean()
+    rational = NurbsData(clean.degree, clean.knots, clean.poles,
+                         rng.uniform(0.5, 2.0, clean.n_poles), clean.domain)
+    for g in (clean, rational):
+        u0 = np.sort(rng.uniform(*g.domain, 500))
+        q = g(np.clip(u0 + rng.normal(0.0, 0.01, u0.size), *g.domain)) + rng.normal(0.0, 0.02, (500, 3))
+        full = newton_distances(g, q, u0, 5)
+        for enough in np.quantile(full, [0.5, 0.9, 0.99, 1.0]) * np.array([1.0, 1.0, 1.0, 1.0001]):
+            b = newton_distances(g, q, u0, 5, enough)
+            assert (np.max(b) <= enough) == (np.max(full) <= enough)
+            assert np.all(b >= full - 1e-12)
+            above = b > enough
+            assert np.allclose(b[above], full[above], rtol=1e-9, atol=1e-12)

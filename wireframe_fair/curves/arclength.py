@@ -5,7 +5,7 @@ deviation between two curves measured through them (:func:`deviation`)."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PPoly
+from scipy.interpolate import PPoly
 
 from ..errors import UsageError
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
@@ -43,7 +43,17 @@ def _hermite(x, y, d0, d1) -> PPoly:
     c[0] = (d0 + d1 - 2.0 * dy) / h ** 2
     c[1] = (3.0 * dy - 2.0 * d0 - d1) / h
     c[2], c[3] = d0, y[:-1]
-    return PPoly(c, x, extrapolate=True)
+    return PPoly.construct_fast(c, x, extrapolate=True)   # x increasing, c finite: as built
+
+
+def _inverse(x, y, dydx) -> PPoly:
+    """scipy's ``CubicHermiteSpline(x, y, dydx)`` (its coefficients, the same operations)
+    without its input checks: ``x`` increasing and every value finite, as the table's."""
+    dx = np.diff(x)
+    slope = np.diff(y) / dx
+    t = (dydx[:-1] + dydx[1:] - 2 * slope) / dx
+    c = np.stack((t / dx, (slope - dydx[:-1]) / dx - t, dydx[:-1], y[:-1]))
+    return PPoly.construct_fast(c, x, extrapolate=True)
 
 
 class ArcLength:
@@ -76,7 +86,8 @@ class ArcLength:
         self.length = float(self.table[-1])
         self._fwd = _hermite(self.grid, self.table, start, end)
         inc = np.all(np.diff(self.table) > 0) and np.all(self.speed > 1e-12 * self.length)
-        self._inv = CubicHermiteSpline(self.table, self.grid, 1.0 / self.speed) if inc else None
+        inc = inc and np.all(np.isfinite(self.table)) and np.all(np.isfinite(self.grid))
+        self._inv = _inverse(self.table, self.grid, 1.0 / self.speed) if inc else None
 
     def _end_speeds(self, g: NurbsData):
         """``|C'|`` at each cell's start (right limit) and end (left limit). A cell ends on
@@ -85,10 +96,13 @@ class ArcLength:
         a, b = self.grid[:-1], self.grid[1:]
         right = find_spans(g.knots, g.degree, g.n_poles, a)
         left = np.clip(np.searchsorted(g.knots, b, side="left") - 1, g.degree, g.n_poles - 1)
-        start = row_norms(derivs_on_span(g, a, right, 1)[1])
-        end = np.append(start[1:], 0.0)
         own = np.append(left[:-1] != right[1:], True)   # b on a knot, or the last node
-        end[own] = row_norms(derivs_on_span(g, b[own], left[own], 1)[1])
+        # both limits in one evaluation (each point's own operations)
+        speed = row_norms(derivs_on_span(g, np.concatenate([a, b[own]]),
+                                         np.concatenate([right, left[own]]), 1)[1])
+        start = speed[:a.size]
+        end = np.append(start[1:], 0.0)
+        end[own] = speed[a.size:]
         return start, end
 
     def s_of_u(self, u) -> np.ndarray:
@@ -139,7 +153,9 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
     """Distances from points ``q`` to ``g`` by Newton on ``(C(u) - q) . C'(u) = 0``
     from ``u0``; the smallest distance over all iterates (an upper bound). With
     ``enough``, the iterations stop once every distance is within it: the largest is then
-    above the full result but says the same (within ``enough`` or not)."""
+    above the full result but says the same (within ``enough`` or not): :func:`_screened`."""
+    if enough is not None:
+        return _screened(g, q, u0, iterations, enough)
     a, b = g.domain
     u = u0.copy()
     best = np.full(q.shape[0], np.inf)
@@ -147,7 +163,7 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         c, d1, d2 = g.derivatives(u, 2)
         r = c - q
         best = np.minimum(best, row_norms(r))
-        if it == iterations or (enough is not None and np.max(best) <= enough):
+        if it == iterations:
             break
         f = np.einsum("qc,qc->q", r, d1)
         fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
@@ -155,6 +171,43 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
             return np.minimum(best, row_norms(g(u_new) - q))
+        u = u_new
+    return best
+
+
+def _screened(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
+              enough: float) -> np.ndarray:
+    """:func:`newton_distances` with ``enough``, for the decision alone: a point within
+    ``enough`` is not iterated further (Newton goes point by point, so the others take
+    the same steps), and a polynomial curve's derivatives are evaluated only at the
+    points still iterated. The same decision; the distances above ``enough`` are the
+    same to round-off (the convergence test sees only the points still iterated)."""
+    a, b = g.domain
+    live = np.arange(q.shape[0])
+    u, ql = u0.copy(), q
+    best = np.full(q.shape[0], np.inf)
+    for it in range(iterations + 1):
+        if g.is_rational:
+            c, d1, d2 = g.derivatives(u, 2)
+        else:
+            c = g(u)
+        r = c - ql
+        best[live] = np.minimum(best[live], row_norms(r))
+        if it == iterations or np.max(best) <= enough:
+            break
+        keep = best[live] > enough
+        live, u, ql, r = live[keep], u[keep], ql[keep], r[keep]
+        if g.is_rational:
+            d1, d2 = d1[keep], d2[keep]
+        else:
+            d1, d2 = g(u, 1), g(u, 2)
+        f = np.einsum("qc,qc->q", r, d1)
+        fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
+        fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
+        u_new = np.clip(u - f / np.maximum(fp, 1e-300), a, b)
+        if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
+            best[live] = np.minimum(best[live], row_norms(g(u_new) - ql))
+            return best
         u = u_new
     return best
 
