@@ -137,7 +137,9 @@ def row_norms(x: np.ndarray) -> np.ndarray:
 
 
 def _divided(a, b):
-    """:func:`_safe_div` inside the caller's ``np.errstate`` (one context for a loop)."""
+    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: a
+    ``where`` mask makes numpy run its slower masked loop), inside the caller's
+    ``np.errstate`` (one context for a whole loop)."""
     q = a / b
     zero = b == 0
     if zero.any():
@@ -146,14 +148,9 @@ def _divided(a, b):
 
 
 def _safe_div(a, b):
-    """``a / b``, 0 where ``b`` is 0 (the division unmasked, then the zeros set: a
-    ``where`` mask makes numpy run its slower masked loop)."""
+    """:func:`_divided` with its own ``np.errstate``."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        q = a / b
-    zero = b == 0
-    if zero.any():
-        q[zero] = 0.0
-    return q
+        return _divided(a, b)
 
 
 @functools.lru_cache(maxsize=None)

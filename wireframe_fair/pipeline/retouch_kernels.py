@@ -23,9 +23,10 @@ import numpy as np
 
 from ..curves.bspline import cross
 
-__all__ = ["KERNELS", "LOOPS", "derivatives", "residual", "jacobian", "rows_at", "smooth",
-           "restore", "null_space", "normal_equations", "gram_loops", "jump_jacobian", "candidate", "moved", "jump_terms", "weigh", "metric", "value",
-           "state", "step"]
+__all__ = ["KERNELS", "LOOPS", "BANDED_POLES", "derivatives", "residual", "jacobian",
+           "jump_jacobian", "rows_at", "smooth", "restore", "null_space", "normal_equations",
+           "gram_loops", "candidate", "moved", "jump_terms", "weigh", "metric", "value", "state",
+           "step"]
 
 #: poles from which the compiled step builds its Gauss-Newton matrix banded
 BANDED_POLES = 32
@@ -254,6 +255,12 @@ def normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h, jump
     from the particular correction ``d0``: ``(ok, (J Z)^T (J Z), (J Z)^T (r + J d0))``
     for the Jacobian ``J`` at ``P`` (``ok``: ``J`` finite). (:func:`normal_equations_loops`,
     compiled, takes ``J^T J`` banded from each Gauss point's support ``Rc``, ``lo``.)"""
+    return _dense_normal_equations(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P,
+                                   r, d0, Z)
+
+
+def _dense_normal_equations(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P, r, d0, Z):
+    """:func:`normal_equations` from the dense Jacobian: ``J Z``, then its products."""
     J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
     JZ = J @ Z
     return np.all(np.isfinite(J)), JZ.T @ JZ, JZ.T @ (r + J @ d0)
@@ -268,9 +275,8 @@ def normal_equations_loops(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h
     :func:`normal_equations` (there the dense products cost less than the loops)."""
     n = P.shape[0]
     if n < BANDED_POLES:
-        J = jacobian(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight, P)
-        JZ = J @ Z
-        return np.all(np.isfinite(J)), JZ.T @ JZ, JZ.T @ (r + J @ d0)
+        return _dense_normal_equations(d1, d2, d3, w, R123, RL1, RL2, RR1, RR2, h, jump_weight,
+                                       P, r, d0, Z)
     g = dk_ds_gradient(d1, d2, d3, np.sqrt(w))[1]
     if h.shape[0]:
         Jk = jump_weight * jump_jacobian(RL1, RL2, RR1, RR2, h, P)
@@ -415,6 +421,6 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_jacobian", "residual", "jacobian", "_length", "rows_at", "weigh", "metric",
            "_lstsq_smooth", "smooth", "restore", "null_space", "gram_loops", "_interleaved",
-           "_band_times", "normal_equations", "moved", "value", "state", "candidate", "step")
+           "_band_times", "_dense_normal_equations", "normal_equations", "moved", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops"}
