@@ -256,12 +256,9 @@ class _Rows:
         self.A0 = np.array(rows).reshape(-1, 3 * n)
         self.targets = np.array(targets)
         # the fixed rows' part of every smoothest correction, once: only the length row
-        # changes from state to state (a bordered solve then; lstsq where ill-posed)
+        # changes from state to state (a bordered solve then; lstsq where that is ill-posed)
         self.WA0 = np.ascontiguousarray(K.weigh(F.Kinv, self.A0))
-        G0 = self.A0 @ self.WA0
-        G0 = 0.5 * (G0 + G0.T)
-        ev = np.linalg.eigvalsh(G0)  # the end points' six rows are always there
-        self.G0inv = np.linalg.inv(G0) if ev[0] > WELL_POSED * ev[-1] else np.zeros((0, 0))
+        self.G0inv = _gram_inverse(self.A0 @ self.WA0)
         Q, _ = np.linalg.qr(self.A0.T, mode="complete")
         self.Z0 = np.ascontiguousarray(Q[:, np.linalg.matrix_rank(self.A0):])  # null space of the fixed rows
         self.KZ0 = self.Z0.T @ K.metric(F.K, self.Z0)
@@ -272,6 +269,20 @@ class _Rows:
         r = np.zeros(3 * self.n)
         r[c * self.n + i] = 1.0
         return r
+
+
+def _gram_inverse(G0):
+    """The inverse of the fixed rows' Gram matrix ``A0 K^-1 A0^T`` where it is well posed,
+    else its pseudo-inverse with least squares' cut-off: rows that depend on each other
+    (a planar input's plane rows with its legs and fixed points) make it singular, and
+    the smoothest correction is then the same as least squares gives, by one solve
+    reused at every state instead of one least-squares solve per correction."""
+    G0 = 0.5 * (G0 + G0.T)
+    ev, V = np.linalg.eigh(G0)  # the end points' six rows are always there
+    if ev[0] > WELL_POSED * ev[-1]:
+        return np.linalg.inv(G0)
+    keep = ev > K.EPS * G0.shape[0] * ev[-1]
+    return np.ascontiguousarray((V[:, keep] / ev[keep]) @ V[:, keep].T)
 
 
 def _step(F, rows, P, lam):
