@@ -48,6 +48,7 @@ those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import NamedTuple
 
 import numpy as np
@@ -94,18 +95,14 @@ def dense_params(curve: NurbsData) -> np.ndarray:
     return np.linspace(*curve.domain, max(200, 8 * curve.n_poles))
 
 
-class _Variation:
-    """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
-    changes of the jumps at its knots that are less than C2 (:func:`.retouch_kernels.jump_terms`):
-    the integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
-    alone turns an arc with C1 knots into circles of different radii meeting there. The
-    input's own jumps (two arcs of different radii meeting G1) are its design: they are
-    the zero of the term, not something to remove. ``kernels``: :mod:`.retouch_kernels`
-    or its compiled form."""
+class _Space:
+    """What :class:`_Variation` needs of a curve's own space, whatever the jump weight:
+    the quadrature of ``F`` and its basis matrices, the jump sides, the smooth metric
+    ``K``, the dense samples' speeds and basis bounds, the input's jumps and the supports.
+    A retouch minimises in the same spaces several times (plain and extremum-free,
+    in the plane and free, held and forced), so these are built once (:func:`_space`)."""
 
-    def __init__(self, curve: NurbsData, jump_weight: float = 1.0, kernels=K):
-        self.k, self.jump_weight = kernels, float(jump_weight)
-        self._last = None
+    def __init__(self, curve: NurbsData):
         g = max(6, curve.degree + 3)
         self.u, w = span_quadrature(curve, g, PIECES)
         self.w = np.ascontiguousarray(w)
@@ -143,9 +140,56 @@ class _Variation:
         P0 = self.P0
         self.jumps0 = (K.jump_terms(*(x @ P0 for x in self.sides), self.h) if self.h.size
                        else np.zeros((0, 6)))
+        self.support = _support(self.R123, self.sides)
+
+
+
+def _space(curve: NurbsData) -> _Space:
+    return _SPACES.get(_curve_key(curve), lambda: _Space(curve))
+
+
+def _curve_key(curve: NurbsData) -> tuple:
+    w = curve.weights
+    return (curve.degree, curve.domain, curve.knots.tobytes(), curve.poles.tobytes(),
+            None if w is None else w.tobytes())
+
+
+class _Recent:
+    """The last few values built, by key (least recently used out): a retouch's
+    minimisations share spaces and rows, and its jobs come one curve after another."""
+
+    def __init__(self, size: int):
+        self.size, self.kept = size, OrderedDict()
+
+    def get(self, key, build):
+        got = self.kept.get(key)
+        if got is None:
+            got = self.kept[key] = build()
+            if len(self.kept) > self.size:
+                self.kept.popitem(last=False)
+        else:
+            self.kept.move_to_end(key)
+        return got
+
+
+#: a retouch's spaces (its input's and the refined one) and rows (per plane and length)
+_SPACES, _ROWS, _REFINED = _Recent(4), _Recent(8), _Recent(2)
+
+class _Variation:
+    """``F = int (dk/ds)^2 ds`` of a NURBS with fixed weights as ``|r(P)|^2``, plus the
+    changes of the jumps at its knots that are less than C2 (:func:`.retouch_kernels.jump_terms`):
+    the integral does not see a curvature jump (docs of :mod:`.metrics`), and its minimiser
+    alone turns an arc with C1 knots into circles of different radii meeting there. The
+    input's own jumps (two arcs of different radii meeting G1) are its design: they are
+    the zero of the term, not something to remove. ``kernels``: :mod:`.retouch_kernels`
+    or its compiled form."""
+
+    def __init__(self, curve: NurbsData, jump_weight: float = 1.0, kernels=K):
+        self.k, self.jump_weight = kernels, float(jump_weight)
+        self._last = None
+        self.__dict__.update(vars(_space(curve)))  # shared, read-only arrays
         self.args = (self.R1, self.R2, self.R3, self.w, *self.sides, self.h, self.jumps0,
                      self.jump_weight)
-        self.support = _support(self.R123, self.sides)
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -329,7 +373,11 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     ``max_extrema`` curvature extrema), in order, as a :class:`Path` (``compiled``: their
     extrema counted by machine code, the same counts)."""
     F = _Variation(curve, jump_weight, kernels)
-    rows = _Rows(curve, F, ends, dirs, length, fixed, normal)
+    key = (_curve_key(curve), np.asarray(ends, float).tobytes(),
+           tuple(None if d is None else np.asarray(d, float).tobytes() for d in dirs), length,
+           tuple((float(u), np.asarray(x, float).tobytes()) for u, x in fixed),
+           None if normal is None else np.asarray(normal, float).tobytes())
+    rows = _ROWS.get(key, lambda: _Rows(curve, F, ends, dirs, length, fixed, normal))
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
     room = TUBE * tol - distance(curve, dense_params(curve))
@@ -470,7 +518,7 @@ def _spaces(curve: NurbsData, dirs, fixed, length, normal, refine: bool) -> list
     tries = [curve]
     spans = curve.breakpoints().size - 1
     if refine and curve.n_poles + (REFINE - 1) * spans <= MAX_REFINED_POLES:
-        tries.append(insert_knots(curve, REFINE))
+        tries.append(_REFINED.get(_curve_key(curve), lambda: insert_knots(curve, REFINE)))
     out = []
     for c in tries:
         rows = 6 + 2 * sum(d is not None for d in dirs) + 3 * len(fixed) + (length is not None)
