@@ -285,7 +285,7 @@ def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
         rows = R._Rows(arc, F, ends, dirs, length, [], normal)
         assert F.h.size > 0
         r, J = F.residual(P), F.jacobian(P)
-        g, b = kernels.rows_at(*rows.args[:5], P)
+        g, b = kernels.rows_at(*rows.args[:7], P)
         ok, d0, Z, KZ, H, gs, Kd0, scale = kernels.step(P, *F.state(P)[1], r, F.R123, F.support, F.K,
                                                          rows.Z0, rows.KZ0, rows.args, F.args)
         assert ok
@@ -294,7 +294,7 @@ def test_the_compiled_kernels_compute_what_the_numpy_ones_do():
     for x, y in zip(*out):
         assert x.shape == y.shape
         assert np.max(np.abs(x - y)) <= 1e-10 * max(np.max(np.abs(x)), 1e-300)
-    restored = retouch_kernels.rows_at(*rows.args[:5], out[0][8])[1]
+    restored = retouch_kernels.rows_at(*rows.args[:7], out[0][8])[1]
     assert np.max(np.abs(restored)) <= 1e-12 * np.abs(arc.poles).max()
 
 
@@ -322,6 +322,28 @@ def test_the_banded_normal_equations_are_the_dense_ones():
         out.append(got[4:6])  # H, g
     for x, y in zip(*out):
         assert np.max(np.abs(x - y)) <= 1e-10 * np.max(np.abs(x))
+
+
+def test_the_banded_derivatives_and_length_are_the_dense_ones():
+    """From ``BANDED_POLES`` poles the compiled kernels take the derivatives at the Gauss
+    points and the length row from each point's support: on the two arcs refined to 34
+    poles they equal the dense products to round-off (a support off by one pole would
+    show as an O(1) difference)."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels
+
+    arc = insert_knots(_two_arcs(), 4)
+    assert arc.n_poles >= retouch_kernels.BANDED_POLES
+    P = arc.poles + 1e-3 * np.random.default_rng(6).normal(size=arc.poles.shape)
+    ends, dirs = _targets(arc, 2.0, 1e-4)
+    out = []
+    for kernels in (retouch_kernels, jit.compiled(retouch_kernels)):
+        F = R._Variation(arc, R.JUMP_HELD, kernels)
+        rows = R._Rows(arc, F, ends, dirs, M.length(arc) * 1.001, [], None)
+        out.append((*kernels.state(P, F.args), *kernels.rows_at(*rows.args[:7], P)))
+    for x, y in zip(*out):
+        assert x.shape == y.shape
+        assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(x))
 
 
 def test_the_quadrature_of_F_screens_what_the_pick_measures():

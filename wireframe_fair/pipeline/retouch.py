@@ -189,7 +189,7 @@ class _Variation:
         self._last = None
         self.__dict__.update(vars(_space(curve)))  # shared, read-only arrays
         self.args = (self.R1, self.R2, self.R3, self.w, *self.sides, self.h, self.jumps0,
-                     self.jump_weight)
+                     self.jump_weight, *self.support[:2])
 
     def regular(self, curve) -> bool:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
@@ -307,7 +307,7 @@ class _Rows:
         self.Z0 = np.ascontiguousarray(Q[:, np.linalg.matrix_rank(self.A0):])  # null space of the fixed rows
         self.KZ0 = self.Z0.T @ K.metric(F.K, self.Z0)
         self.args = (self.A0, self.targets, np.nan if length is None else float(length),
-                     F.R1, F.w, self.WA0, self.G0inv, F.Kinv, WELL_POSED)
+                     F.R1, F.w, *F.support[:2], self.WA0, self.G0inv, F.Kinv, WELL_POSED)
 
     def _unit(self, i, c):
         r = np.zeros(3 * self.n)

@@ -114,9 +114,30 @@ def chain_loops(g, R123):
     return J
 
 
-def derivatives(R1, R2, R3, P):
+def derivatives(R1, R2, R3, Rc, lo, P):
     """The first three derivatives at the Gauss points."""
     return R1 @ P, R2 @ P, R3 @ P
+
+
+def derivatives_loops(R1, R2, R3, Rc, lo, P):
+    """:func:`derivatives` from each Gauss point's support (``Rc``, ``lo``: the basis
+    of the three derivatives on the poles ``lo[q] ..``): ``O(m kk)`` operations instead
+    of ``O(m n)``; with fewer than ``BANDED_POLES`` poles as :func:`derivatives`."""
+    n = P.shape[0]
+    if n < BANDED_POLES:
+        return R1 @ P, R2 @ P, R3 @ P
+    m, kk = Rc.shape[0], Rc.shape[2]
+    d1, d2, d3 = np.zeros((m, 3)), np.zeros((m, 3)), np.zeros((m, 3))
+    for q in range(m):
+        for a in range(kk):
+            i = lo[q] + a
+            b1, b2, b3 = Rc[q, 0, a], Rc[q, 1, a], Rc[q, 2, a]
+            for c in range(3):
+                x = P[i, c]
+                d1[q, c] += b1 * x
+                d2[q, c] += b2 * x
+                d3[q, c] += b3 * x
+    return d1, d2, d3
 
 
 def residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P):
@@ -164,20 +185,49 @@ def jump_jacobian(RL1, RL2, RR1, RR2, h, P):
     return Jk.reshape(6 * m, 3 * n)
 
 
-def _length(R1, w, P):
+def _length(R1, Rc, lo, w, P):
+    """The length ``L`` by the quadrature of ``F`` and its gradient in the poles
+    (coordinate-major)."""
+    return _dense_length(R1, w, P)
+
+
+def _dense_length(R1, w, P):
+    """:func:`_length` from the dense basis matrix ``R1``."""
     d1 = R1 @ P
     sp = np.sqrt(np.sum(d1 * d1, axis=1))
     g = np.ascontiguousarray((R1.T @ ((w / sp)[:, None] * d1)).T).ravel()
     return w @ sp, g
 
 
-def rows_at(A0, targets, target_length, R1, w, P):
+def _length_loops(R1, Rc, lo, w, P):
+    """:func:`_length` from each Gauss point's support (as :func:`derivatives_loops`);
+    with fewer than ``BANDED_POLES`` poles as :func:`_length`."""
+    n = P.shape[0]
+    if n < BANDED_POLES:
+        return _dense_length(R1, w, P)
+    m, kk = Rc.shape[0], Rc.shape[2]
+    L, g = 0.0, np.zeros(3 * n)
+    for q in range(m):
+        d = np.zeros(3)
+        for a in range(kk):
+            for c in range(3):
+                d[c] += Rc[q, 0, a] * P[lo[q] + a, c]
+        sp = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        L += w[q] * sp
+        f = w[q] / sp
+        for a in range(kk):
+            for c in range(3):
+                g[c * n + lo[q] + a] += Rc[q, 0, a] * (f * d[c])
+    return L, g
+
+
+def rows_at(A0, targets, target_length, R1, w, Rc, lo, P):
     """``(g, b)`` at state ``P``: the length row (size 0 without a length) and the
     residuals of all rows, the fixed ones first."""
     b = targets - A0 @ np.ascontiguousarray(P.T).ravel()
     if np.isnan(target_length):
         return np.zeros(0), b
-    L, g = _length(R1, w, P)
+    L, g = _length(R1, Rc, lo, w, P)
     return g, np.append(b, target_length - L)
 
 
@@ -222,11 +272,11 @@ def smooth(A0, WA0, G0inv, Kinv, well_posed, g, b):
     return _lstsq_smooth(Kinv, A, b)
 
 
-def restore(A0, targets, target_length, R1, w, WA0, G0inv, Kinv, well_posed, P, rounds):
+def restore(A0, targets, target_length, R1, w, Rc, lo, WA0, G0inv, Kinv, well_posed, P, rounds):
     """Smoothest corrections making the (nonlinear) rows exact again."""
     n = P.shape[0]
     for _ in range(rounds):
-        g, b = rows_at(A0, targets, target_length, R1, w, P)
+        g, b = rows_at(A0, targets, target_length, R1, w, Rc, lo, P)
         if not np.all(np.isfinite(b)) or np.max(np.abs(b)) == 0.0:
             break
         P = P + smooth(A0, WA0, G0inv, Kinv, well_posed, g, b).reshape(3, n).T
@@ -361,8 +411,8 @@ def _band_times(B, X):
 def state(P, var):
     """The derivatives at the Gauss points and the residual at poles ``P`` (``var`` as
     for :func:`candidate`)."""
-    R1, R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight = var
-    d1, d2, d3 = derivatives(R1, R2, R3, P)
+    R1, R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, Rc, lo = var
+    d1, d2, d3 = derivatives(R1, R2, R3, Rc, lo, P)
     return d1, d2, d3, residual(d1, d2, d3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, P)
 
 
@@ -375,10 +425,10 @@ def step(P, d1, d2, d3, r, R123, support, K, Z0, KZ0, rows, var):
     :func:`normal_equations`); ``ok`` is false where the Jacobian is not finite.
     ``support``: ``(Rc, lo, u)``, the basis at the Gauss points on its support and the
     half band of ``J^T J``."""
-    A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
+    A0, targets, target_length, Rr1, wr, Rr1c, lor, WA0, G0inv, Kinv, well_posed = rows
     w, RL1, RL2, RR1, RR2, h, jump_weight = var[3], var[4], var[5], var[6], var[7], var[8], var[10]
     Rc, lo, u = support
-    gl, b = rows_at(A0, targets, target_length, Rr1, wr, P)
+    gl, b = rows_at(A0, targets, target_length, Rr1, wr, Rr1c, lor, P)
     d0 = smooth(A0, WA0, G0inv, Kinv, well_posed, gl, b)
     Z, reduced = null_space(Z0, gl, well_posed)
     KZ = Z.T @ metric(K, Z) if reduced else KZ0
@@ -406,21 +456,24 @@ def value(r):
 def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
     """The state after the damped step ``lam_scale`` from ``P``, its rows restored:
     ``(poles, derivatives at the Gauss points, residual, F)``. ``rows``: ``(A0,
-    targets, target_length, R1, w, WA0, G0inv, Kinv, well_posed)``; ``var``: ``(R1, R2,
-    R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight)``."""
+    targets, target_length, R1, w, Rc, lo, WA0, G0inv, Kinv, well_posed)``; ``var``: ``(R1,
+    R2, R3, w, RL1, RL2, RR1, RR2, h, jumps0, jump_weight, Rc, lo)`` (``Rc``, ``lo``: the
+    basis at each Gauss point on its support, :func:`derivatives_loops`)."""
     n = P.shape[0]
     y = np.linalg.solve(H + lam_scale * KZ, -g - lam_scale * Kd0)
     Pn = P + (d0 + Z @ y).reshape(3, n).T
-    A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed = rows
-    Pn = restore(A0, targets, target_length, Rr1, wr, WA0, G0inv, Kinv, well_posed, Pn, rounds)
+    A0, targets, target_length, Rr1, wr, Rr1c, lor, WA0, G0inv, Kinv, well_posed = rows
+    Pn = restore(A0, targets, target_length, Rr1, wr, Rr1c, lor, WA0, G0inv, Kinv, well_posed, Pn,
+                 rounds)
     d1, d2, d3, r = state(Pn, var)
     return Pn, d1, d2, d3, r, value(r)
 
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
-           "jump_jacobian", "residual", "jacobian", "_length", "rows_at", "weigh", "metric",
+           "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
            "_lstsq_smooth", "smooth", "restore", "null_space", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
-LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops"}
+LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
+         "derivatives": "derivatives_loops", "_length": "_length_loops"}
