@@ -56,6 +56,7 @@ import numpy as np
 from ..curves.bspline import span_quadrature
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
+from ..quality.curve_jet import sample_size_bound
 from .. import jit
 from . import retouch_kernels as K
 
@@ -381,6 +382,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
     room = TUBE * tol - distance(curve, dense_params(curve))
+    closed = False if _surely_open(curve, ends, tol) else None
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
@@ -397,7 +399,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
             if ((F.surely_regular(bound) or F.regular(cand))
                     and (np.all(bound[0] <= room) or _in_tube(cand, distance, tol))
                     and (max_extrema is None
-                         or M.curvature_extrema(cand, compiled=compiled) <= max_extrema)):
+                         or M.curvature_extrema(cand, closed=closed, compiled=compiled) <= max_extrema)):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
                 r = F.residual(Pn)[:F.w.size]  # the Gauss points' rows, not the jumps'
@@ -407,6 +409,15 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
         if not moved or (np.isfinite(f_old) and f_old - f <= RTOL * f_old):
             break
     return Path(states, spans)
+
+
+def _surely_open(curve: NurbsData, ends, tol) -> bool:
+    """Every state of a minimisation from ``curve`` is open by :func:`metrics.is_closed`
+    (so its extrema are counted without that check): its end points are ``ends`` to
+    round-off, and its points stay in the tube, so its size is below the input's bound
+    plus the tube's width; the ends' gap is a thousand times that size's closing margin."""
+    gap = float(np.linalg.norm(np.asarray(ends[1], float) - np.asarray(ends[0], float)))
+    return gap > 1e3 * M.CLOSED_RTOL * (sample_size_bound(curve) + 4.0 * tol)
 
 
 def _pick(path: Path, reference, compiled: bool = False):

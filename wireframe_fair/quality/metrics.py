@@ -57,7 +57,7 @@ from .curve_jet import Jet, cached_pieces, sample_size_bound
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
     "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
+    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "tangent_angle_deg", "derivatives3", "is_closed", "CLOSED_RTOL", "span_params",
     "arc_length_params", "quadrature", "curvature_jumps", "cumulative_length",
     "extrema_params", "integrals", "is_less_fair", "points_and_curvature", "check_curve",
 ]
@@ -376,7 +376,11 @@ def curvature_variation(curve, n_gauss: int | None = None, subdivide: int | None
 # --------------------------------------------------------------------------- extrema
 
 
-def is_closed(curve, rtol: float = 1e-9, angle_deg: float = 1e-4) -> bool:
+#: the gap of its ends, relative to its size, within which a curve may be closed
+CLOSED_RTOL = 1e-9
+
+
+def is_closed(curve, rtol: float = CLOSED_RTOL, angle_deg: float = 1e-4) -> bool:
     """Closed: a periodic BSplineCurve, or a NurbsData whose ends meet (within
     ``rtol`` x its chord size) with tangents within ``angle_deg``."""
     check_curve(curve)
