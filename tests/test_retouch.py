@@ -224,6 +224,35 @@ def test_the_forward_mode_gradient_of_the_residual_is_the_complex_step_one():
             assert np.max(np.abs(g[:, j, c] - exact)) <= 1e-13 * np.max(np.abs(exact))
 
 
+def test_the_compiled_pointwise_kernels_and_the_reduced_metric_are_the_numpy_ones():
+    """The compiled kernels compute ``dk/ds`` and its partials point by point, and the
+    metric of the length-reduced null space by the reflection from ``Z0^T K Z0``: on
+    random derivative vectors and a random null space they equal the vectorised numpy
+    forms to round-off (a wrong sign or index in any of the 27 partials, or in the
+    reflection, would show as an O(1) difference)."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels as RK
+
+    KC = jit.compiled(RK)
+    rng = np.random.default_rng(8)
+    m = 200
+    d = [rng.normal(size=(m, 3)) for _ in range(3)]
+    sw = np.sqrt(rng.uniform(0.1, 1.0, m))
+    for x, y in zip((*RK.dk_ds(*d), *RK.dk_ds_gradient(*d, sw)), (*KC.dk_ds(*d), *KC.dk_ds_gradient(*d, sw))):
+        assert np.max(np.abs(x - y)) <= 1e-13 * np.max(np.abs(x))
+    n = 12
+    K = rng.normal(size=(n, n))
+    K = K @ K.T + n * np.eye(n)
+    Z0 = np.linalg.qr(rng.normal(size=(3 * n, 3 * n - 8)))[0]
+    KZ0 = Z0.T @ RK.metric(K, Z0)
+    g = rng.normal(size=3 * n)
+    Z, reduced = RK.null_space(Z0, g, 1e-10)
+    assert reduced and np.max(np.abs(Z.T @ g)) <= 1e-12 * np.linalg.norm(g)
+    direct = Z.T @ RK.metric(K, Z)
+    for kernels in (RK, KC):
+        assert np.max(np.abs(kernels.reduced_metric(KZ0, Z0, g) - direct)) <= 1e-12 * np.max(np.abs(direct))
+
+
 def _two_arcs():
     """A quarter circle of radius 1 and, G1 at a C1 knot, a quarter of radius 2 (its
     curvature jumps by -0.5 there: its design), every span split in four."""

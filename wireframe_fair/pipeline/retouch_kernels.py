@@ -80,6 +80,68 @@ def dk_ds_gradient(d1, d2, d3, sw):
     return sw * dk_du / np.sqrt(sp), g
 
 
+def dk_ds_loops(d1, d2, d3):
+    """:func:`dk_ds` point by point (what the compiled kernels use: no temporaries)."""
+    m = d1.shape[0]
+    dk, sps = np.empty(m), np.empty(m)
+    for q in range(m):
+        x0, x1, x2, y0, y1, y2, z0, z1, z2 = _point(d1, d2, d3, q)
+        sp = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+        e0, e1, e2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
+        cn = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        cdot = c0 * e0 + c1 * e1 + c2 * e2
+        d12 = x0 * y0 + x1 * y1 + x2 * y2
+        dk[q] = (cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5) / sp
+        sps[q] = sp
+    return dk, sps
+
+
+def dk_ds_gradient_loops(d1, d2, d3, sw):
+    """:func:`dk_ds_gradient` point by point (the compiled kernels' form: the same
+    partials without the dozens of temporary arrays of the vectorised one)."""
+    m = d1.shape[0]
+    r, g = np.empty(m), np.empty((m, 3, 3))
+    dcdot, dcn, dd12, dsp = np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+    for q in range(m):
+        x0, x1, x2, y0, y1, y2, z0, z1, z2 = _point(d1, d2, d3, q)
+        sp = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+        e0, e1, e2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
+        cn = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        cdot = c0 * e0 + c1 * e1 + c2 * e2
+        d12 = x0 * y0 + x1 * y1 + x2 * y2
+        # d1 x e, d1 x c, d2 x e + d3 x c, d2 x c (as in dk_ds_gradient)
+        dcdot[0, 0] = (y1 * e2 - y2 * e1) + (z1 * c2 - z2 * c1)
+        dcdot[0, 1] = (y2 * e0 - y0 * e2) + (z2 * c0 - z0 * c2)
+        dcdot[0, 2] = (y0 * e1 - y1 * e0) + (z0 * c1 - z1 * c0)
+        dcdot[1, 0], dcdot[1, 1], dcdot[1, 2] = -(x1 * e2 - x2 * e1), -(x2 * e0 - x0 * e2), -(x0 * e1 - x1 * e0)
+        dcdot[2, 0], dcdot[2, 1], dcdot[2, 2] = -(x1 * c2 - x2 * c1), -(x2 * c0 - x0 * c2), -(x0 * c1 - x1 * c0)
+        dcn[0, 0], dcn[0, 1], dcn[0, 2] = (y1 * c2 - y2 * c1) / cn, (y2 * c0 - y0 * c2) / cn, (y0 * c1 - y1 * c0) / cn
+        dcn[1, 0], dcn[1, 1], dcn[1, 2] = dcdot[2, 0] / cn, dcdot[2, 1] / cn, dcdot[2, 2] / cn
+        dd12[0, 0], dd12[0, 1], dd12[0, 2] = y0, y1, y2
+        dd12[1, 0], dd12[1, 1], dd12[1, 2] = x0, x1, x2
+        dsp[0, 0], dsp[0, 1], dsp[0, 2] = x0 / sp, x1 / sp, x2 / sp
+        sp3, sp5 = sp**3, sp**5
+        dk_du = cdot / (cn * sp3) - 3.0 * cn * d12 / sp5
+        a = cdot / (cn * sp3)
+        b = 15.0 * cn * d12 / sp**6
+        f = 0.5 * dk_du / sp**1.5
+        rs = np.sqrt(sp)
+        for j in range(3):
+            for c in range(3):
+                ddk = (dcdot[j, c] / (cn * sp3) - a * (dcn[j, c] / cn + 3.0 * dsp[j, c] / sp)
+                       - 3.0 * (dcn[j, c] * d12 + cn * dd12[j, c]) / sp5 + b * dsp[j, c])
+                g[q, j, c] = sw[q] * (ddk / rs - f * dsp[j, c])
+        r[q] = sw[q] * dk_du / rs
+    return r, g
+
+
+def _point(d1, d2, d3, q):
+    """The three derivative vectors at point ``q`` as nine numbers."""
+    return (d1[q, 0], d1[q, 1], d1[q, 2], d2[q, 0], d2[q, 1], d2[q, 2],
+            d3[q, 0], d3[q, 1], d3[q, 2])
+
 def _side(d1, d2):
     s2 = np.sum(d1 * d1, axis=1)
     sp = np.sqrt(s2)
@@ -299,6 +361,22 @@ def null_space(Z0, g, well_posed):
     return np.ascontiguousarray((Z0 - 2.0 * np.outer(Z0 @ u, u))[:, 1:]), True
 
 
+def reduced_metric(KZ0, Z0, g):
+    """``Z^T K3 Z`` for the null space ``Z`` that :func:`null_space` reduces by the
+    length row ``g`` (a reduced one): the reflection ``Q = I - 2 u u^T`` applied to
+    ``KZ0 = Z0^T K3 Z0`` on both sides, its first row and column dropped (``O(p^2)``
+    instead of the ``O(N p^2)`` of forming it from ``Z``)."""
+    v = Z0.T @ g
+    nv = np.sqrt(v @ v)
+    u = v.copy()
+    u[0] += np.copysign(nv, v[0])
+    u /= np.sqrt(u @ u)
+    Ku = KZ0 @ u
+    uKu = u @ Ku
+    QKQ = KZ0 - 2.0 * np.outer(u, Ku) - 2.0 * np.outer(Ku, u) + 4.0 * uKu * np.outer(u, u)
+    return np.ascontiguousarray(QKQ[1:, 1:])
+
+
 def normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h, jump_weight, P,
                      r, d0, Z):
     """The Gauss-Newton matrix and gradient of the step in the rows' null space ``Z``
@@ -431,7 +509,7 @@ def step(P, d1, d2, d3, r, R123, support, K, Z0, KZ0, rows, var):
     gl, b = rows_at(A0, targets, target_length, Rr1, wr, Rr1c, lor, P)
     d0 = smooth(A0, WA0, G0inv, Kinv, well_posed, gl, b)
     Z, reduced = null_space(Z0, gl, well_posed)
-    KZ = Z.T @ metric(K, Z) if reduced else KZ0
+    KZ = reduced_metric(KZ0, Z0, gl) if reduced else KZ0
     finite, H, g = normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h,
                                     jump_weight, P, r, d0, Z)
     ok = np.all(np.isfinite(r)) and finite
@@ -470,10 +548,11 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
-KERNELS = ("cross", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
+KERNELS = ("cross", "_point", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
-           "_lstsq_smooth", "smooth", "restore", "null_space", "gram_loops", "_interleaved",
+           "_lstsq_smooth", "smooth", "restore", "null_space", "reduced_metric", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
+         "dk_ds": "dk_ds_loops", "dk_ds_gradient": "dk_ds_gradient_loops",
          "derivatives": "derivatives_loops", "_length": "_length_loops"}
