@@ -66,9 +66,11 @@ def test_the_sure_bounds_of_a_state_hold_at_every_dense_parameter(k, n, rational
         s = R._with_poles(c, P)
         assert np.all(np.linalg.norm(s(u) - c(u), axis=1) <= moved[0] * (1 + 1e-12) + 1e-15)
         assert np.all(np.linalg.norm(s(u, 1) - c(u, 1), axis=1) <= moved[1] * (1 + 1e-12) + 1e-12)
-        if F.surely_regular(moved):
+        regular, inside = F.sure(P, moved[0] * (1 + 1e-12))
+        assert inside and not F.sure(P, 0.99 * moved[0])[1]
+        if regular:
             assert F.regular(s)
-    assert F.surely_regular(F.moved(c.poles + 1e-9))  # a tiny move is decided without evaluating
+    assert F.sure(c.poles + 1e-9, 0.0)[0]  # a tiny move is decided without evaluating
 
 
 @pytest.mark.parametrize("k,n,rational", [(2, 5, True), (3, 9, False), (10, 14, True)])

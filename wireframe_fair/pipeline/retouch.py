@@ -133,8 +133,10 @@ class _Space:
         Km = 0.5 * (Km + Km.T)
         self.K = Km / max(float(np.abs(Km).max()), 1e-300)
         self.Kinv = np.linalg.pinv(self.K, hermitian=True)
-        dense = dense_params(curve)
+        self.dense = dense = dense_params(curve)
+        dense.setflags(write=False)
         self.speed0 = np.linalg.norm(curve(dense, 1), axis=1)
+        self.floor = SPEED_FLOOR * self.speed0
         # |basis| and |its derivative| at the dense parameters, for the sure bounds below
         dense_abs = np.abs(basis_matrices(curve, dense, 1))
         self.P0, self.dense_abs = curve.poles.copy(), (dense_abs[0].copy(), dense_abs[1].copy())
@@ -196,18 +198,20 @@ class _Variation:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
         of the input's at every dense sample (a minimiser of ``F`` can otherwise hide
         curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
-        sp = np.linalg.norm(curve(dense_params(curve), 1), axis=1)
-        return bool(np.all(sp >= SPEED_FLOOR * self.speed0))
+        sp = np.linalg.norm(curve(self.dense, 1), axis=1)
+        return bool(np.all(sp >= self.floor))
 
     def moved(self, P):
         """Upper bounds, at the dense parameters, of how far a state's point and first
         derivative are from the input's: ``sum_i |R_i| |P_i - P0_i|``."""
         return self.k.moved(*self.dense_abs, P, self.P0)
 
-    def surely_regular(self, moved) -> bool:
-        """:meth:`regular` without evaluating the state: its speed is at least the
-        input's less the bound on the change of ``x'``."""
-        return bool(np.all(self.speed0 - moved[1] >= SPEED_FLOOR * self.speed0))
+    def sure(self, P, room):
+        """``(regular, inside)`` decided from :meth:`moved`'s bounds without evaluating
+        the state: its speed is at least the input's less the bound on the change of
+        ``x'`` (then :meth:`regular`), and its points moved less than ``room``."""
+        regular, inside = self.k.surely(*self.dense_abs, P, self.P0, self.speed0, self.floor, room)
+        return bool(regular), bool(inside)
 
     def keep(self, P, d, r):
         """Remember a state's derivatives and residual (its next step starts there)."""
@@ -355,8 +359,9 @@ def _step(F, rows, P, lam):
     return damped()
 
 
-def _in_tube(curve: NurbsData, distance, tol) -> bool:
-    return bool(np.max(distance(curve, dense_params(curve))) <= TUBE * tol)
+def _in_tube(curve: NurbsData, distance, tol, dense) -> bool:
+    """Every dense sample (``dense``: :func:`dense_params` of ``curve``) in the tube."""
+    return bool(np.max(distance(curve, dense)) <= TUBE * tol)
 
 
 class Path(NamedTuple):
@@ -381,7 +386,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     rows = _ROWS.get(key, lambda: _Rows(curve, F, ends, dirs, length, fixed, normal))
     # the input's own distance to the tube's polyline: a state whose points moved less
     # than the rest of the tube is inside it (triangle inequality), with no tube query
-    room = TUBE * tol - distance(curve, dense_params(curve))
+    room = TUBE * tol - distance(curve, F.dense)
     closed = False if _surely_open(curve, ends, tol) else None
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
@@ -395,9 +400,9 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
             if not fn < f:
                 continue
             cand = _with_poles(curve, Pn)
-            bound = F.moved(Pn)
-            if ((F.surely_regular(bound) or F.regular(cand))
-                    and (np.all(bound[0] <= room) or _in_tube(cand, distance, tol))
+            regular, inside = F.sure(Pn, room)
+            if ((regular or F.regular(cand))
+                    and (inside or _in_tube(cand, distance, tol, F.dense))
                     and (max_extrema is None
                          or M.curvature_extrema(cand, closed=closed, compiled=compiled) <= max_extrema)):
                 P, f, moved = Pn, fn, True

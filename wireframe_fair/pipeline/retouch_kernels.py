@@ -25,8 +25,8 @@ from ..curves.bspline import cross
 
 __all__ = ["KERNELS", "LOOPS", "BANDED_POLES", "derivatives", "residual", "jacobian",
            "jump_jacobian", "rows_at", "smooth", "restore", "null_space", "normal_equations",
-           "gram_loops", "candidate", "moved", "jump_terms", "weigh", "metric", "value", "state",
-           "step"]
+           "gram_loops", "candidate", "moved", "surely", "reduced_metric", "jump_terms", "weigh",
+           "metric", "value", "state", "step"]
 
 #: poles from which the compiled step builds its Gauss-Newton matrix banded
 BANDED_POLES = 32
@@ -526,6 +526,13 @@ def moved(dense_abs0, dense_abs1, P, P0):
     return dense_abs0 @ s, dense_abs1 @ s
 
 
+def surely(dense_abs0, dense_abs1, P, P0, speed0, floor, room):
+    """From :func:`moved`'s bounds: the speed surely stays above ``floor`` and the
+    points surely moved less than ``room``, at every dense parameter."""
+    b0, b1 = moved(dense_abs0, dense_abs1, P, P0)
+    return np.all(speed0 - b1 >= floor), np.all(b0 <= room)
+
+
 def value(r):
     """``|r|^2``, or infinity where the residual is not finite."""
     return r @ r if np.all(np.isfinite(r)) else np.inf
@@ -551,7 +558,7 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 KERNELS = ("cross", "_point", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
            "_lstsq_smooth", "smooth", "restore", "null_space", "reduced_metric", "gram_loops", "_interleaved",
-           "_band_times", "_dense_normal_equations", "normal_equations", "moved", "value", "state", "candidate", "step")
+           "_band_times", "_dense_normal_equations", "normal_equations", "moved", "surely", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
          "dk_ds": "dk_ds_loops", "dk_ds_gradient": "dk_ds_gradient_loops",
