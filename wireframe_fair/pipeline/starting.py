@@ -13,7 +13,7 @@ from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from ..errors import FairingFailed, UsageError
 from ..fitting import denoise
-from ..fitting.fit import fit_curve, outside_tolerance
+from ..fitting.fit import Fitter, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
@@ -152,12 +152,15 @@ def start_degree(options: FairOptions) -> int:
 def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
     """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
     curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
-    the curve exactly as read unless ``strict``)."""
-    g = rec.geometry
+    the curve exactly as read unless ``strict``). A fit with too few control points is
+    refitted at larger counts by the same :class:`.fit.Fitter` (the input's breaks and
+    base samples are made once)."""
     degree = start_degree(options)
     try:
-        r = fit_curve(g, tolerance=fit_tol, degree=degree, fixed_every=options.fix_every or None,
-                      fixed_points=fix_points if len(fix_points) else None)
+        fitter = Fitter(rec.geometry, tolerance=fit_tol, degree=degree,
+                        fixed_every=options.fix_every or None,
+                        fixed_points=fix_points if len(fix_points) else None)
+        r = fitter.search()
     except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     if not r.max_deviation <= tol:
@@ -166,9 +169,7 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
     need = MIN_CONTROL + 4 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
         try:  # the fit places knots at the input's kinks: not every count fits them
-            r = fit_curve(g, tolerance=fit_tol, degree=degree, n_control=n,
-                          fixed_every=options.fix_every or None,
-                          fixed_points=fix_points if len(fix_points) else None)
+            r = fitter.at(n)
         except UsageError:
             continue
         curve = r.curve
