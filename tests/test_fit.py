@@ -370,6 +370,25 @@ def test_screened_counts_decide_as_the_measured_ones():
     assert any(decisions) and not all(decisions)
 
 
+def test_curve_at_is_the_fit_of_at_and_of_fit_curve():
+    """Fitter.curve_at(n) is the curve of at(n) and of fit_curve(..., n_control=n), after
+    a search and other counts on the same Fitter, and raises as they do on a count that
+    does not fit the breaks."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    g = smooth_spline(60)
+    f = Fitter(g, tolerance=0.05 * size(g), degree=3)
+    f.search()
+    for n in (12, 9, 17):
+        c = f.curve_at(n)
+        assert np.array_equal(c.control, f.at(n).curve.control)
+        assert np.array_equal(c.knots, f.at(n).curve.knots)
+        one = fit_curve(g, tolerance=0.05 * size(g), degree=3, n_control=n).curve
+        assert np.array_equal(c.control, one.control)
+    with pytest.raises(UsageError):
+        f.curve_at(3)
+
+
 def test_pool_adds_samples_where_histogram_counts_are_short():
     """The pool's span counts (two searchsorted on its sorted samples) are np.histogram's:
     it adds ``per_span`` samples to exactly the spans histogram finds short, with knots

@@ -334,6 +334,26 @@ class Fitter:
         one of :meth:`sure_distance`, without Newton) is returned, and
         a measurement that comes within the tolerance stops there (an upper bound within
         it: the same decision as the full measurement, :func:`_fit_deviation`)."""
+        pb = self.pb
+        t, P, pool = self._solved(n_control)
+        if screen:
+            curve = BSplineCurve.construct_fast(t, P, pb.degree, False)
+            bound = float(pool.residuals(curve).max())   # the largest span error
+            if bound > self.tolerance:
+                low = self.sure_distance(curve)
+                bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
+            return _result(pb, t, P, self.tolerance, bound)
+        return _result(pb, t, P, self.tolerance)
+
+    def curve_at(self, n_control: int) -> BSplineCurve:
+        """The curve of :meth:`at` alone, its deviation not measured: for a caller that
+        takes the fit at a count whatever its deviation (the same errors as :meth:`at`)."""
+        t, P, _ = self._solved(n_control)
+        return BSplineCurve(t, P, self.pb.degree, closed=False)
+
+    def _solved(self, n_control: int):
+        """``(knots, control points, samples)`` of the fit with ``n_control`` control
+        points (:meth:`at`'s errors)."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
@@ -347,14 +367,7 @@ class Fitter:
         if sol is None:
             raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met with "
                                 f"n_control={n_control}")
-        if screen:
-            curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
-            bound = float(pool.residuals(curve).max())   # the largest span error
-            if bound > self.tolerance:
-                low = self.sure_distance(curve)
-                bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
-            return _result(pb, t, sol[0], self.tolerance, bound)
-        return _result(pb, t, sol[0], self.tolerance)
+        return t, sol[0], pool
 
     def sure_distance(self, curve: BSplineCurve) -> float:
         """A lower bound of :func:`_fit_deviation`'s fit side, from the samples it

@@ -154,7 +154,8 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
     curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
     the curve exactly as read unless ``strict``). A fit with too few control points is
     refitted at larger counts by the same :class:`.fit.Fitter` (the input's breaks and
-    base samples are made once)."""
+    base samples are made once), its deviation unmeasured: the count is taken whatever it
+    is, and the fixed points are the same at every count."""
     degree = start_degree(options)
     try:
         fitter = Fitter(rec.geometry, tolerance=fit_tol, degree=degree,
@@ -169,10 +170,9 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
     need = MIN_CONTROL + 4 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
         try:  # the fit places knots at the input's kinks: not every count fits them
-            r = fitter.at(n)
+            curve = fitter.curve_at(n)
         except UsageError:
             continue
-        curve = r.curve
         break
     fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
     return curve, fixed
