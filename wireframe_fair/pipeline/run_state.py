@@ -14,8 +14,9 @@ from ..model import join_targets
 from ..model.graph import build_graph, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
 from ..modes import Continuity, G1Mode, LengthMode, Only
-from ..quality.metrics import curvature_jumps, end_curvature_vectors
+from ..quality.metrics import curvature_jumps, end_curvature_vectors, load_compiled
 from ..quality.tube import TubeBounds
+from .finishing import COMPILED_METRICS
 from .options import FairOptions
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
@@ -75,8 +76,13 @@ class RunState:
         #: curve index -> why no fit matched it: kept exactly as read, as boundary data
         self.kept_exact = {}
         starting = [i for i in self.faired if i not in self.held]
+        # as many curves as the finishing measures compiled: their inputs' metrics too,
+        # the machine code loaded before the workers fork
+        compiled = len(starting) >= COMPILED_METRICS
+        if compiled:
+            load_compiled()
         jobs = [StartJob(wf.curves[i], options, self.tol, self.fit_tol, fixes.get(i, np.zeros((0, 3))),
-                         self.mode, self.band) for i in starting]
+                         self.mode, self.band, compiled) for i in starting]
         for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers,
                                                  cost=lambda job: job.rec.geometry.n_poles)):
             if st.failure is not None:

@@ -68,7 +68,8 @@ def length_within(mode: LengthMode, band: float, L: float, L_in: float) -> bool:
 @dataclass(frozen=True, eq=False)
 class StartJob:
     """What one faired curve's start needs (:func:`start_curve`): the input record, the
-    options, the tolerance and the fit's, the user's fixed points on it, the length rule."""
+    options, the tolerance and the fit's, the user's fixed points on it, the length rule,
+    whether the input's metrics run compiled (the same values)."""
 
     rec: object
     options: FairOptions
@@ -77,6 +78,7 @@ class StartJob:
     fix: np.ndarray
     mode: LengthMode
     band: float
+    compiled: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,7 +124,7 @@ def start_curve(job: StartJob) -> Start:
         # the input's length is mostly noise: holding it would put the noise back
         released = job.mode != LengthMode.FREE and not length_within(job.mode, job.band, curve.length(), L)
     if not sigma or (job.mode != LengthMode.FREE and not released):
-        m_in = curve_metrics(rec.geometry)
+        m_in = curve_metrics(rec.geometry, compiled=job.compiled)
         L = m_in.length
     return Start(ref, curve, fixed, sigma, m_in, L, released)
 

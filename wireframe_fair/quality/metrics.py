@@ -60,6 +60,7 @@ __all__ = [
     "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "tangent_angle_deg", "derivatives3", "is_closed", "span_params",
     "arc_length_params", "quadrature", "curvature_jumps", "cumulative_length",
     "extrema_params", "integrals", "is_less_fair", "points_and_curvature", "check_curve",
+    "load_compiled",
 ]
 
 #: Gauss points per quadrature piece.
@@ -338,6 +339,12 @@ def is_less_fair(curve, before: CurveMetrics, known: tuple | None = None,
     if v > allowed_curvature_variation(before):
         return True
     return curvature_extrema(curve, _length=L, compiled=compiled) > before.curvature_extrema
+
+
+def load_compiled() -> None:
+    """Load the machine code of ``compiled=True`` in this process now (numba's cache):
+    worker processes forked after it share it instead of each loading it again."""
+    jit.compiled(metrics_kernels)
 
 
 def curve_metrics(curve, n_gauss: int | None = None, subdivide: int | None = None,

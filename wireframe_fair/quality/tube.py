@@ -120,13 +120,25 @@ def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
     ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
     segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
     polyline)."""
+    vertex = pts[i]
+    d = p - vertex
     for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
-        seg = pts[j] - pts[i]
-        ss = np.einsum("qc,qc->q", seg, seg)
-        s = np.clip(np.divide(np.einsum("qc,qc->q", p - pts[i], seg), ss,
-                              out=np.zeros_like(ss), where=ss > 0), 0, 1)
-        best = np.minimum(best, row_norms(p - pts[i] - s[:, None] * seg))
+        seg = pts[j] - vertex
+        s = np.clip(_along(np.einsum("qc,qc->q", d, seg), np.einsum("qc,qc->q", seg, seg)), 0, 1)
+        best = np.minimum(best, row_norms(d - s[:, None] * seg))
     return best
+
+
+def _along(dot: np.ndarray, ss: np.ndarray) -> np.ndarray:
+    """``dot / ss``, 0 where the segment is a point (``ss`` 0): the division unmasked
+    (numpy's masked loop is the slower one), the zeros set after."""
+    point = ss == 0
+    if not point.any():
+        return dot / ss
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = dot / ss
+    q[point] = 0.0
+    return q
 
 
 class Tube:
