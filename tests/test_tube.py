@@ -235,3 +235,35 @@ def test_tube_bounds_measure_each_state_once():
     finally:
         T.deviation = real
     assert [c is moved for c in calls] == [True, False]
+
+
+def test_refinement_loop_plain_and_compiled_is_the_numpy_one():
+    """tube_kernels.refine, as plain Python and compiled, gives refine_to_segments' numpy
+    distances bit for bit: points on, near and far from a helix polyline with a
+    zero-length segment, its ends, one polyline or many (Tube's per-point bounds)."""
+    from scipy.spatial import cKDTree
+
+    from wireframe_fair import jit
+    from wireframe_fair.quality import tube, tube_kernels
+
+    rng = np.random.default_rng(23)
+    th = np.linspace(0.0, 9.0, 3000)
+    pts = np.c_[np.cos(th), np.sin(th), 0.2 * th]
+    pts[700] = pts[701]
+    tree = cKDTree(pts)
+    compiled = jit.compiled(tube_kernels)
+    for scale in (0.0, 1e-7, 1e-3, 0.3):
+        t = rng.uniform(0.0, 9.0, 500)
+        p = np.vstack([np.c_[np.cos(t), np.sin(t), 0.2 * t] + rng.normal(0.0, scale, (500, 3)),
+                       pts[695:706], pts[:3], pts[-3:]])
+        d, i = tree.query(p)
+        want = tube.refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
+        assert np.array_equal(tube.refine_to_segments(p, pts, i, d, 0, len(pts) - 1, True), want)
+        lo, hi = np.array([0]), np.array([len(pts) - 1])
+        assert np.array_equal(tube_kernels.refine(p, pts, i, d, lo, hi), want)
+        # per point bounds: the polyline cut in two at vertex 1500
+        lo = np.where(i < 1500, 0, 1500).astype(np.int64)
+        hi = np.where(i < 1500, 1499, len(pts) - 1).astype(np.int64)
+        want = tube.refine_to_segments(p, pts, i, d, lo, hi)
+        assert np.array_equal(compiled.refine(p, pts, i, d, lo, hi), want)
+        assert np.array_equal(tube.refine_to_segments(p, pts, i, d, lo, hi, True), want)

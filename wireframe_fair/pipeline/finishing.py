@@ -142,7 +142,7 @@ def run_retouch(job: RetouchJob):
     the tolerance of its plane; a free or released length free where the result is still
     forced at its own length, else held at the state's); else ``None``."""
     def distance(c, u, ref=job.ref):
-        return distances(c, ref, u)
+        return distances(c, ref, u, job.compiled)
     for normal in job.normals:
         out = retouch.retouch(job.curve, job.ends, list(job.dirs), distance, job.tol,
                               length=job.length, fixed=list(job.fixed),
@@ -239,7 +239,7 @@ def finish(state, steps, t, steady, message):
             continue
         if p.retouched is not None:
             after, fixed = p.retouched, p.fixed_in
-            dev = float(distances(after, p.ref, retouch.dense_params(after)).max())
+            dev = float(distances(after, p.ref, retouch.dense_params(after), state.compiled).max())
         else:
             after, fixed = NurbsData.from_bspline(p.curve), p.fixed
             dev = state.tube_bounds.deviation(i, p.curve, p.ref)

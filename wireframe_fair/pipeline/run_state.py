@@ -76,13 +76,14 @@ class RunState:
         #: curve index -> why no fit matched it: kept exactly as read, as boundary data
         self.kept_exact = {}
         starting = [i for i in self.faired if i not in self.held]
-        # as many curves as the finishing measures compiled: their inputs' metrics too,
-        # the machine code loaded before the workers fork
-        compiled = len(starting) >= COMPILED_METRICS
-        if compiled:
+        # as many curves as the finishing measures compiled: their inputs' metrics and
+        # the run's tube queries too (the same values), the machine code loaded before
+        # the workers fork
+        self.compiled = len(starting) >= COMPILED_METRICS
+        if self.compiled:
             load_compiled()
         jobs = [StartJob(wf.curves[i], options, self.tol, self.fit_tol, fixes.get(i, np.zeros((0, 3))),
-                         self.mode, self.band, compiled) for i in starting]
+                         self.mode, self.band, self.compiled) for i in starting]
         for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers,
                                                  cost=lambda job: job.rec.geometry.n_poles)):
             if st.failure is not None:

@@ -65,7 +65,7 @@ def stacked(state, active):
         if state.tube_all is None:  # every faired curve's tube, the active sets' from it
             tubed = [i for i, p in state.plans.items() if p.ref is not None]
             state.tube_all = ({i: k for k, i in enumerate(tubed)},
-                              Tube([state.plans[i].ref for i in tubed]))
+                              Tube([state.plans[i].ref for i in tubed], state.compiled))
         pos, whole = state.tube_all
         hit = (st, T[st.row_curve], whole.subset([pos[i] for i in active]))
         state.stack_cache = {key: hit}  # the active set only shrinks

@@ -7,8 +7,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .. import jit
 from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
+from . import tube_kernels
 
 __all__ = ["reference", "deviation", "tube_params", "distances", "point_distances", "surely_within",
            "sure_bounds", "distances_above", "refine_to_segments", "Tube", "TubeBounds", "spacing",
@@ -103,23 +105,28 @@ def tube_params(curve: BSplineCurve) -> np.ndarray:
     return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
 
 
-def distances(curve: BSplineCurve, ref, u) -> np.ndarray:
-    """Distance of ``curve(u)`` to the dense input polyline ``ref``."""
-    return point_distances(curve(u), ref)
+def distances(curve: BSplineCurve, ref, u, compiled: bool = False) -> np.ndarray:
+    """Distance of ``curve(u)`` to the dense input polyline ``ref`` (``compiled``: as
+    :func:`refine_to_segments`)."""
+    return point_distances(curve(u), ref, compiled)
 
 
-def point_distances(p: np.ndarray, ref) -> np.ndarray:
+def point_distances(p: np.ndarray, ref, compiled: bool = False) -> np.ndarray:
     """Distance of points ``p (m, 3)`` to the dense input polyline ``ref``."""
     tree, pts = ref
     d, i = tree.query(p)
-    return refine_to_segments(p, pts, i, d, 0, len(pts) - 1)
+    return refine_to_segments(p, pts, i, d, 0, len(pts) - 1, compiled)
 
 
-def refine_to_segments(p, pts, i, best, lo, hi) -> np.ndarray:
+def refine_to_segments(p, pts, i, best, lo, hi, compiled: bool = False) -> np.ndarray:
     """Distances of points ``p`` to a polyline ``pts`` whose nearest vertex to each is
     ``pts[i]`` (at distance ``best``): the smaller of that and the distances to the two
     segments at ``pts[i]`` (vertex indices kept within ``[lo, hi]``, each point's own
-    polyline)."""
+    polyline). ``compiled``: by :mod:`.tube_kernels`' loop as machine code (the same
+    values; for runs that load numba anyway)."""
+    if compiled:
+        return jit.compiled(tube_kernels).refine(p, pts, i, best, np.atleast_1d(lo).astype(np.int64),
+                                                 np.atleast_1d(hi).astype(np.int64))
     vertex = pts[i]
     d = p - vertex
     for j in (np.maximum(i - 1, lo), np.minimum(i + 1, hi)):
@@ -146,8 +153,10 @@ class Tube:
     curve's own dense input polyline (its KD-tree, refined to the two neighbouring
     segments), every curve at once but for the tree queries."""
 
-    def __init__(self, refs):
-        """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input."""
+    def __init__(self, refs, compiled: bool = False):
+        """``refs``: per curve ``(cKDTree, points (m, 3))`` of its input; ``compiled``:
+        the refinement as machine code (:func:`refine_to_segments`)."""
+        self.compiled = compiled
         self.trees = [t for t, _ in refs]
         self.points = np.vstack([p for _, p in refs]) if refs else np.zeros((0, 3))
         offsets = np.concatenate([[0], np.cumsum([len(p) for _, p in refs])]).astype(np.int64)
@@ -156,7 +165,7 @@ class Tube:
     def subset(self, curves) -> "Tube":
         """The tubes of ``curves`` (positions in this one), sharing its points: a run
         builds the tube of all its curves once and one for each active set from it."""
-        out = Tube([])
+        out = Tube([], self.compiled)
         c = np.asarray(curves, np.int64)
         out.trees = [self.trees[k] for k in c]
         out.points, out.starts, out.ends = self.points, self.starts[c], self.ends[c]
@@ -172,7 +181,7 @@ class Tube:
             if b > a:
                 best[a:b], i[a:b] = tree.query(p[a:b])
         lo, hi = self.starts[point_curve], self.ends[point_curve] - 1
-        return refine_to_segments(p, self.points, i + lo, best, lo, hi)
+        return refine_to_segments(p, self.points, i + lo, best, lo, hi, self.compiled)
 
     def deviations(self, st, P: np.ndarray, curves=None) -> np.ndarray:
         """Largest distance of each curve of the stack ``st`` (a :class:`.flows.stack.Stack`,
