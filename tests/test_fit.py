@@ -389,6 +389,28 @@ def test_curve_at_is_the_fit_of_at_and_of_fit_curve():
         f.curve_at(3)
 
 
+def test_deciding_search_is_the_full_search():
+    """Fitter.search(decide=True) returns the full search's fit and decision; its
+    deviation is an upper bound of the full one within the tolerance, or the full one."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    rng = np.random.default_rng(5)
+    th = np.linspace(0.0, 4.0, 120)
+    noisy = NurbsData.from_bspline(BSplineCurve.clamped(
+        np.c_[np.cos(th), np.sin(th), 0.3 * th] + rng.normal(0.0, 0.002, (120, 3))))
+    for g, rel in ((smooth_spline(60), 1e-3), (rational_circle(), 1e-5), (noisy, 1e-3), (noisy, 1e-5)):
+        tol = rel * size(g)
+        full = Fitter(g, tolerance=tol).search()
+        fast = Fitter(g, tolerance=tol).search(decide=True)
+        assert np.array_equal(full.curve.control, fast.curve.control)
+        assert np.array_equal(full.curve.knots, fast.curve.knots)
+        assert full.within_tolerance == fast.within_tolerance
+        if full.within_tolerance:
+            assert full.max_deviation <= fast.max_deviation <= tol
+        else:
+            assert fast.max_deviation == full.max_deviation
+
+
 def test_pool_adds_samples_where_histogram_counts_are_short():
     """The pool's span counts (two searchsorted on its sorted samples) are np.histogram's:
     it adds ``per_span`` samples to exactly the spans histogram finds short, with knots

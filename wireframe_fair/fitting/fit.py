@@ -314,10 +314,14 @@ class Fitter:
             self._pool = _Pool(self.pb)
         return self._pool.copy()
 
-    def search(self, screen: bool = False) -> FitResult:
+    def search(self, screen: bool = False, decide: bool = False) -> FitResult:
         """The automatic count (:func:`_search`); ``screen`` as in :meth:`at` (a count
-        within the tolerance may report an upper bound within it as ``max_deviation``)."""
-        return _search(self.pb, self.tolerance, self.pool(), screen)
+        within the tolerance may report an upper bound within it as ``max_deviation``).
+        ``decide``: each measurement stops once it shows the fit within the tolerance
+        (``max_deviation`` is then an upper bound within it, :func:`_fit_deviation`'s
+        ``enough``) and a fit outside it is measured in full: the same fits, decisions
+        and result as without, but for that bound."""
+        return _search(self.pb, self.tolerance, self.pool(), screen, decide)
 
     def at(self, n_control: int, screen: bool = False) -> FitResult:
         """The fit with ``n_control`` control points (``within_tolerance`` says whether
@@ -389,7 +393,8 @@ class Fitter:
         return float(np.max(d)) - half_gap
 
 
-def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
+def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False,
+            decide: bool = False) -> FitResult:
     """Adaptive refinement: fit, estimate the error per span, split the spans above the
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
     deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
@@ -416,7 +421,9 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
         if not bad.any():
             if screen and work == tol:   # every span's sampled residual within tol
                 return _result(pb, knots, P, tol, float(err.max()))
-            last = _result(pb, knots, P, tol, enough=tol if screen else None)
+            last = _result(pb, knots, P, tol, enough=tol if screen or decide else None)
+            if decide and not screen and not last.within_tolerance:
+                last = _result(pb, knots, P, tol)
             if last.within_tolerance or retries >= MAX_RETRIES:
                 return last
             # the measured deviation sees what the samples did not: tighten both, boundedly

@@ -163,7 +163,7 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
         fitter = Fitter(rec.geometry, tolerance=fit_tol, degree=degree,
                         fixed_every=options.fix_every or None,
                         fixed_points=fix_points if len(fix_points) else None)
-        r = fitter.search()
+        r = fitter.search(decide=True)   # the deviation serves the decision alone
     except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     if not r.max_deviation <= tol:
