@@ -314,10 +314,14 @@ class Fitter:
             self._pool = _Pool(self.pb)
         return self._pool.copy()
 
-    def search(self, screen: bool = False) -> FitResult:
+    def search(self, screen: bool = False, decide: bool = False) -> FitResult:
         """The automatic count (:func:`_search`); ``screen`` as in :meth:`at` (a count
-        within the tolerance may report an upper bound within it as ``max_deviation``)."""
-        return _search(self.pb, self.tolerance, self.pool(), screen)
+        within the tolerance may report an upper bound within it as ``max_deviation``).
+        ``decide``: each measurement stops once it shows the fit within the tolerance
+        (``max_deviation`` is then an upper bound within it, :func:`_fit_deviation`'s
+        ``enough``) and a fit outside it is measured in full: the same fits, decisions
+        and result as without, but for that bound."""
+        return _search(self.pb, self.tolerance, self.pool(), screen, decide)
 
     def at(self, n_control: int, screen: bool = False) -> FitResult:
         """The fit with ``n_control`` control points (``within_tolerance`` says whether
@@ -334,6 +338,26 @@ class Fitter:
         one of :meth:`sure_distance`, without Newton) is returned, and
         a measurement that comes within the tolerance stops there (an upper bound within
         it: the same decision as the full measurement, :func:`_fit_deviation`)."""
+        pb = self.pb
+        t, P, pool = self._solved(n_control)
+        if screen:
+            curve = BSplineCurve.construct_fast(t, P, pb.degree, False)
+            bound = float(pool.residuals(curve).max())   # the largest span error
+            if bound > self.tolerance:
+                low = self.sure_distance(curve)
+                bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
+            return _result(pb, t, P, self.tolerance, bound)
+        return _result(pb, t, P, self.tolerance)
+
+    def curve_at(self, n_control: int) -> BSplineCurve:
+        """The curve of :meth:`at` alone, its deviation not measured: for a caller that
+        takes the fit at a count whatever its deviation (the same errors as :meth:`at`)."""
+        t, P, _ = self._solved(n_control)
+        return BSplineCurve(t, P, self.pb.degree, closed=False)
+
+    def _solved(self, n_control: int):
+        """``(knots, control points, samples)`` of the fit with ``n_control`` control
+        points (:meth:`at`'s errors)."""
         pb, degree = self.pb, self.pb.degree
         _check(pb.g, self.tolerance, degree, n_control, None)
         spans = int(n_control) - degree
@@ -347,14 +371,7 @@ class Fitter:
         if sol is None:
             raise FairingFailed(f"the {pb.fixed_s.size} fixed points cannot be met with "
                                 f"n_control={n_control}")
-        if screen:
-            curve = BSplineCurve.construct_fast(t, sol[0], degree, False)
-            bound = float(pool.residuals(curve).max())   # the largest span error
-            if bound > self.tolerance:
-                low = self.sure_distance(curve)
-                bound = low if low > self.tolerance else _fit_deviation(curve, pb, self.tolerance, self.tolerance)
-            return _result(pb, t, sol[0], self.tolerance, bound)
-        return _result(pb, t, sol[0], self.tolerance)
+        return t, sol[0], pool
 
     def sure_distance(self, curve: BSplineCurve) -> float:
         """A lower bound of :func:`_fit_deviation`'s fit side, from the samples it
@@ -376,7 +393,8 @@ class Fitter:
         return float(np.max(d)) - half_gap
 
 
-def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitResult:
+def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False,
+            decide: bool = False) -> FitResult:
     """Adaptive refinement: fit, estimate the error per span, split the spans above the
     (working) tolerance into ``ceil((err/tol)^(1/(k+1)))`` parts, until the measured
     deviation is within ``tol``, or ``MAX_SPANS`` / ``MAX_RETRIES`` is reached (then the
@@ -403,7 +421,9 @@ def _search(pb: _Problem, tol: float, pool: _Pool, screen: bool = False) -> FitR
         if not bad.any():
             if screen and work == tol:   # every span's sampled residual within tol
                 return _result(pb, knots, P, tol, float(err.max()))
-            last = _result(pb, knots, P, tol, enough=tol if screen else None)
+            last = _result(pb, knots, P, tol, enough=tol if screen or decide else None)
+            if decide and not screen and not last.within_tolerance:
+                last = _result(pb, knots, P, tol)
             if last.within_tolerance or retries >= MAX_RETRIES:
                 return last
             # the measured deviation sees what the samples did not: tighten both, boundedly

@@ -13,7 +13,7 @@ from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from ..errors import FairingFailed, UsageError
 from ..fitting import denoise
-from ..fitting.fit import fit_curve, outside_tolerance
+from ..fitting.fit import Fitter, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
@@ -68,7 +68,8 @@ def length_within(mode: LengthMode, band: float, L: float, L_in: float) -> bool:
 @dataclass(frozen=True, eq=False)
 class StartJob:
     """What one faired curve's start needs (:func:`start_curve`): the input record, the
-    options, the tolerance and the fit's, the user's fixed points on it, the length rule."""
+    options, the tolerance and the fit's, the user's fixed points on it, the length rule,
+    whether the input's metrics run compiled (the same values)."""
 
     rec: object
     options: FairOptions
@@ -77,6 +78,7 @@ class StartJob:
     fix: np.ndarray
     mode: LengthMode
     band: float
+    compiled: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,7 +124,7 @@ def start_curve(job: StartJob) -> Start:
         # the input's length is mostly noise: holding it would put the noise back
         released = job.mode != LengthMode.FREE and not length_within(job.mode, job.band, curve.length(), L)
     if not sigma or (job.mode != LengthMode.FREE and not released):
-        m_in = curve_metrics(rec.geometry)
+        m_in = curve_metrics(rec.geometry, compiled=job.compiled)
         L = m_in.length
     return Start(ref, curve, fixed, sigma, m_in, L, released)
 
@@ -152,12 +154,16 @@ def start_degree(options: FairOptions) -> int:
 def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float = np.inf):
     """The starting fit of a curve: ``(curve, fixed)``; :class:`FairingFailed` naming the
     curve when no fit exists or the best one leaves the ``tol`` tube (the caller keeps
-    the curve exactly as read unless ``strict``)."""
-    g = rec.geometry
+    the curve exactly as read unless ``strict``). A fit with too few control points is
+    refitted at larger counts by the same :class:`.fit.Fitter` (the input's breaks and
+    base samples are made once), its deviation unmeasured: the count is taken whatever it
+    is, and the fixed points are the same at every count."""
     degree = start_degree(options)
     try:
-        r = fit_curve(g, tolerance=fit_tol, degree=degree, fixed_every=options.fix_every or None,
-                      fixed_points=fix_points if len(fix_points) else None)
+        fitter = Fitter(rec.geometry, tolerance=fit_tol, degree=degree,
+                        fixed_every=options.fix_every or None,
+                        fixed_points=fix_points if len(fix_points) else None)
+        r = fitter.search(decide=True)   # the deviation serves the decision alone
     except (FairingFailed, UsageError) as exc:
         raise FairingFailed(f"curve {rec.label}: {exc.message}") from exc
     if not r.max_deviation <= tol:
@@ -166,12 +172,9 @@ def start_fit(rec, options: FairOptions, fit_tol: float, fix_points, tol: float 
     need = MIN_CONTROL + 4 * (degree - 3) + 3 * max(len(r.fixed_params) - 2, 0)
     for n in range(need, need + 8) if curve.n_control < need else ():
         try:  # the fit places knots at the input's kinks: not every count fits them
-            r = fit_curve(g, tolerance=fit_tol, degree=degree, n_control=n,
-                          fixed_every=options.fix_every or None,
-                          fixed_points=fix_points if len(fix_points) else None)
+            curve = fitter.curve_at(n)
         except UsageError:
             continue
-        curve = r.curve
         break
     fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
     return curve, fixed
