@@ -86,12 +86,7 @@ def dk_ds_loops(d1, d2, d3):
     dk, sps = np.empty(m), np.empty(m)
     for q in range(m):
         x0, x1, x2, y0, y1, y2, z0, z1, z2 = _point(d1, d2, d3, q)
-        sp = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
-        e0, e1, e2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
-        cn = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        cdot = c0 * e0 + c1 * e1 + c2 * e2
-        d12 = x0 * y0 + x1 * y1 + x2 * y2
+        sp, c0, c1, c2, e0, e1, e2, cn, cdot, d12 = _products(x0, x1, x2, y0, y1, y2, z0, z1, z2)
         dk[q] = (cdot / (cn * sp**3) - 3.0 * cn * d12 / sp**5) / sp
         sps[q] = sp
     return dk, sps
@@ -105,12 +100,7 @@ def dk_ds_gradient_loops(d1, d2, d3, sw):
     dcdot, dcn, dd12, dsp = np.empty((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
     for q in range(m):
         x0, x1, x2, y0, y1, y2, z0, z1, z2 = _point(d1, d2, d3, q)
-        sp = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
-        e0, e1, e2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
-        cn = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        cdot = c0 * e0 + c1 * e1 + c2 * e2
-        d12 = x0 * y0 + x1 * y1 + x2 * y2
+        sp, c0, c1, c2, e0, e1, e2, cn, cdot, d12 = _products(x0, x1, x2, y0, y1, y2, z0, z1, z2)
         # d1 x e, d1 x c, d2 x e + d3 x c, d2 x c (as in dk_ds_gradient)
         dcdot[0, 0] = (y1 * e2 - y2 * e1) + (z1 * c2 - z2 * c1)
         dcdot[0, 1] = (y2 * e0 - y0 * e2) + (z2 * c0 - z0 * c2)
@@ -135,6 +125,18 @@ def dk_ds_gradient_loops(d1, d2, d3, sw):
                 g[q, j, c] = sw[q] * (ddk / rs - f * dsp[j, c])
         r[q] = sw[q] * dk_du / rs
     return r, g
+
+
+def _products(x0, x1, x2, y0, y1, y2, z0, z1, z2):
+    """At one point (``x = d1``, ``y = d2``, ``z = d3``): ``|x|``, ``c = x X y``,
+    ``e = x X z``, ``|c|``, ``c . e`` and ``x . y``, as :func:`dk_ds` forms them."""
+    sp = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    c0, c1, c2 = x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
+    e0, e1, e2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
+    cn = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    cdot = c0 * e0 + c1 * e1 + c2 * e2
+    d12 = x0 * y0 + x1 * y1 + x2 * y2
+    return sp, c0, c1, c2, e0, e1, e2, cn, cdot, d12
 
 
 def _point(d1, d2, d3, q):
@@ -555,7 +557,7 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
-KERNELS = ("cross", "_point", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
+KERNELS = ("cross", "_point", "_products", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
            "_lstsq_smooth", "smooth", "restore", "null_space", "reduced_metric", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "surely", "value", "state", "candidate", "step")
