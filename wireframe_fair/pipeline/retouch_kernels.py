@@ -357,10 +357,16 @@ def null_space(Z0, g, well_posed):
     nv = np.sqrt(v @ v)
     if not nv > well_posed * np.sqrt(g @ g):
         return Z0, False
+    u = _reflector(v, nv)
+    return np.ascontiguousarray((Z0 - 2.0 * np.outer(Z0 @ u, u))[:, 1:]), True
+
+
+def _reflector(v, nv):
+    """The unit Householder vector ``u`` that maps ``v`` (norm ``nv``) onto the first axis."""
     u = v.copy()
     u[0] += np.copysign(nv, v[0])
     u /= np.sqrt(u @ u)
-    return np.ascontiguousarray((Z0 - 2.0 * np.outer(Z0 @ u, u))[:, 1:]), True
+    return u
 
 
 def reduced_metric(KZ0, Z0, g):
@@ -369,10 +375,7 @@ def reduced_metric(KZ0, Z0, g):
     ``KZ0 = Z0^T K3 Z0`` on both sides, its first row and column dropped (``O(p^2)``
     instead of the ``O(N p^2)`` of forming it from ``Z``)."""
     v = Z0.T @ g
-    nv = np.sqrt(v @ v)
-    u = v.copy()
-    u[0] += np.copysign(nv, v[0])
-    u /= np.sqrt(u @ u)
+    u = _reflector(v, np.sqrt(v @ v))
     Ku = KZ0 @ u
     uKu = u @ Ku
     QKQ = KZ0 - 2.0 * np.outer(u, Ku) - 2.0 * np.outer(Ku, u) + 4.0 * uKu * np.outer(u, u)
@@ -559,7 +562,7 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "_point", "_products", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
-           "_lstsq_smooth", "smooth", "restore", "null_space", "reduced_metric", "gram_loops", "_interleaved",
+           "_lstsq_smooth", "smooth", "restore", "_reflector", "null_space", "reduced_metric", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "surely", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
