@@ -15,6 +15,7 @@ degrees of freedom, kept out of the weak forms), each with a label:
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -77,6 +78,9 @@ class Rows:
         self._rhs = []  # (row, value) of those
         self._holds, self._lines, self._pairs, self._blocks = [], [], [], []
         self._labels = []  # (first row, rows, label)
+        self._length_rows = []  # (index in _blocks, target) of the :meth:`length` rows
+        #: no row's values depend on the poles other than through :meth:`moved`'s inputs
+        self.movable = True
 
     def _reserve(self, n: int, label: str) -> int:
         r = self.count
@@ -160,6 +164,7 @@ class Rows:
     def curvature_line(self, c: int, curve: BSplineCurve, end: int, target, d, label: str):
         """End ``end`` of curve ``c``: curvature vector ``target`` (its components normal to
         the tangent direction ``d``), linearised about the current poles."""
+        self.movable = False
         kv, J, idx = net.end_curvature(curve, end)
         for e in perp_basis(np.asarray(d, float)):
             g = np.einsum("r,rkj->kj", np.asarray(e), J)
@@ -171,6 +176,7 @@ class Rows:
         """The curvature vector of curve ``c`` jumps by ``jump`` (right less left) at an
         interior knot (``basis``: its :func:`knot_basis`), in the plane normal to its
         tangent there (linearised)."""
+        self.movable = False
         kl, Jl, il = net.curvature_jacobian(curve, *basis[0])
         kr, Jr, ir = net.curvature_jacobian(curve, *basis[1])
         d = basis[1][0] @ curve.control[ir]
@@ -185,6 +191,7 @@ class Rows:
     def curvature_coupled(self, a: tuple, b: tuple, d, label: str):
         """``a``, ``b``: ``(row curve, curve, end)``; their end curvature vectors equal in
         the plane normal to ``d`` (linearised about both curves' current poles)."""
+        self.movable = False
         (ca, A, ea), (cb, B, eb) = a, b
         ka, Ja, ia = net.end_curvature(A, ea)
         kb, Jb, ib = net.end_curvature(B, eb)
@@ -208,7 +215,25 @@ class Rows:
             L = current
         else:
             L = net.precise_length(curve) if precise else net.rule_length(curve, 12, 1)
+        self._length_rows.append((len(self._blocks), float(target)))
         self.add_block(c, g, float(np.sum(g * curve.control)) + (target - L), label)
+
+    def moved(self, controls, gradients=None, lengths=None) -> "Rows":
+        """These rows about new poles ``controls`` (the same curves, knots and rows; only
+        where :attr:`movable`): the G1 legs' directions from ``controls`` and each length
+        row linearised again with its curve's ``gradients[c]`` and current ``lengths[c]``,
+        the values :meth:`length` would compute, without building the rows again."""
+        if not self.movable:
+            raise ValueError("rows linearised about their poles (curvature) cannot be moved")
+        new = copy.copy(self)
+        new.controls = controls
+        if self._length_rows:
+            new._blocks = list(self._blocks)
+            for k, target in self._length_rows:
+                r, c, _, _ = self._blocks[k]
+                g = np.asarray(gradients[c], float)
+                new._blocks[k] = (r, c, g, float(np.sum(g * controls[c])) + (target - float(lengths[c])))
+        return new
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
         base = np.asarray(self.layout.base, np.int64)

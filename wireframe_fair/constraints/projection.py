@@ -65,11 +65,13 @@ def project(state, iterations: int = NEWTON_ITERATIONS):
             state.plans[i].spread *= 8.0
 
 
-def exact_residual(state, active, lengths=None):
+def exact_residual(state, active, lengths=None, layout=None):
     """The exact constraint rows of the ``active`` curves at their current state:
     ``(layout, rows, C, z, r)`` with ``r = d - C z``; ``lengths``: their
-    :class:`.stack.ExactLengths`, when the rows are built again and again."""
-    layout = net.Layout(tuple(state.plans[i].curve.n_control for i in active), (0,) * len(active))
+    :class:`.stack.ExactLengths`, and ``layout`` the one returned before, when the rows
+    are built again and again."""
+    if layout is None:
+        layout = net.Layout(tuple(state.plans[i].curve.n_control for i in active), (0,) * len(active))
     known = None if lengths is None else lengths([state.plans[i].curve for i in active])
     rows = constraint_rows.rows(state, active, layout, exact=True, lengths=known)
     C, d = rows.matrix()
@@ -157,11 +159,11 @@ def project_once(state, iterations: int):
     active = [i for i in state.plans if not state.plans[i].kept]
     if not active:
         return None
-    W, last, r_last = None, None, np.inf
+    W, last, r_last, layout = None, None, np.inf, None
     lengths = exact_lengths(state, active)
     for _ in range(iterations):
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked next
-            layout, rows, C, z, r = exact_residual(state, active, lengths)
+            layout, rows, C, z, r = exact_residual(state, active, lengths, layout)
         r_max = float(np.max(np.abs(r))) if r.size else 0.0
         if last is not None and not (r_max <= DIVERGED * r_last):
             # an iterate collapsed a leg to a point (no tangent left, non-finite rows) or

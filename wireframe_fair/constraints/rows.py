@@ -6,6 +6,8 @@ at C1 knots (:class:`.linear.Rows`)."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..curves.bspline import end_indices, outgoing
@@ -18,8 +20,58 @@ __all__ = ["rows", "tangent_rows", "curvature_rows", "knot_jump_rows", "length_r
 
 def rows(state, active, layout, exact: bool, lengths=None):
     """Constraint rows of the ``active`` curves; ``lengths``: their length gradients
-    and current lengths when already computed for the whole network (a stacked step)."""
-    rows = linear.Rows(layout, [state.plans[i].curve.control for i in active])
+    and current lengths when already computed for the whole network (a stacked step,
+    a projection). Rows whose structure and fixed values are those of the last call
+    (:class:`Template`) are that call's, moved to the new poles."""
+    controls = [state.plans[i].curve.control for i in active]
+    hit = state.rows_template
+    if hit is not None and hit.fits(state, active, layout, exact, lengths):
+        return hit.rows.moved(controls, *(lengths or ()))
+    rows = build(state, active, layout, exact, lengths, controls)
+    movable = rows.movable and state.mode != LengthMode.BAND and \
+        (lengths is not None or state.mode == LengthMode.FREE)
+    state.rows_template = Template.of(state, active, layout, exact, rows) if movable else None
+    return rows
+
+
+class Template(NamedTuple):
+    """The rows of one call of :func:`rows`, to be moved to new poles while a call asks
+    for the same: the same active curves, layout and kind, the same released lengths,
+    and every partner outside the active set (whose tangent a G1 row continues) still
+    the same curve. Targets, kept curves and fixed points change only with the active
+    set (:meth:`.RunState.can_keep_input`)."""
+
+    active: tuple
+    layout: object
+    exact: bool
+    released: tuple
+    outside: tuple  # (plan index, its curve) of every faired partner outside the set
+    rows: linear.Rows
+
+    @classmethod
+    def of(cls, state, active, layout, exact, rows):
+        return cls(tuple(active), layout, exact, _released(state), _outside(state, active), rows)
+
+    def fits(self, state, active, layout, exact, lengths) -> bool:
+        return (layout is self.layout and exact == self.exact and tuple(active) == self.active
+                and (lengths is not None or state.mode == LengthMode.FREE)
+                and _released(state) == self.released
+                and all(state.plans[j].curve is c for j, c in self.outside))
+
+
+def _released(state) -> tuple:
+    return (frozenset(state.length_released), frozenset(state.noisy_length_released))
+
+
+def _outside(state, active) -> tuple:
+    inside = set(active)
+    mates = {state.partner[(i, e)][0] for i in active for e in (0, 1) if (i, e) in state.partner}
+    return tuple((j, state.plans[j].curve) for j in sorted(mates - inside) if not state.boundary(j))
+
+
+def build(state, active, layout, exact: bool, lengths, controls):
+    """The rows of :func:`rows`, built curve by curve."""
+    rows = linear.Rows(layout, controls)
     pos = {i: k for k, i in enumerate(active)}
     done, done_g2 = set(), set()
     g2 = state.opt.continuity == Continuity.G2

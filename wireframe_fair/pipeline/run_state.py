@@ -67,6 +67,7 @@ class RunState:
         self.fixed_dirs = {}  # input end directions of curves kept as they are
         self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
+        self.rows_template = None  # the last constraint rows (:func:`.constraints.rows.rows`)
         self.tube_bounds = TubeBounds()  # sure bounds of the curves' tube distances
         self.tube_all = None  # (plan indices, the tube of all of them): :func:`.stages.stacked`
         self.mu = 0.0  # the fidelity weight of the current stage
