@@ -151,25 +151,27 @@ def torsion(q: QuadData) -> np.ndarray:
 
 def block_diag(blocks) -> sp.csr_matrix:
     """``scipy.sparse.block_diag(blocks, format="csr")``, the same matrix entry for entry
-    (a sparse block keeps its stored entries, a dense one all of them), in one conversion:
+    (a sparse block keeps its stored entries, a dense one all of them): the blocks' CSR
+    arrays joined, then sorted and summed as scipy's conversion from coordinates does.
     scipy converts and checks every block, which costs more than the solve it feeds when
     a network has hundreds of curves."""
-    rows, cols, vals = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)]
-    r0 = c0 = 0
+    indptr, cols, vals = [np.zeros(1, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)]
+    r0 = c0 = nnz = 0
     for b in blocks:
         if sp.issparse(b):
-            b = b if b.format == "csr" else b.tocoo()
+            b = b if b.format == "csr" else sp.csr_matrix(b.tocoo())
             m, n = b.shape
-            r = np.repeat(np.arange(m), np.diff(b.indptr)) if b.format == "csr" else b.row
-            cols.append(np.asarray(b.indices if b.format == "csr" else b.col, np.int64) + c0)
-            vals.append(b.data)
+            ptr, idx, data = b.indptr[1:], b.indices, b.data
         else:
             b = np.asarray(b, float)
             m, n = b.shape
-            r = np.repeat(np.arange(m), n)
-            cols.append(np.tile(np.arange(n), m) + c0)
-            vals.append(b.ravel())
-        rows.append(r + r0)
+            ptr, idx, data = n * np.arange(1, m + 1), np.tile(np.arange(n), m), b.ravel()
+        indptr.append(np.asarray(ptr, np.int64) + nnz)
+        cols.append(np.asarray(idx, np.int64) + c0)
+        vals.append(data)
         r0, c0 = r0 + m, c0 + n
-    return sp.csr_matrix((np.concatenate(vals).astype(float, copy=False),
-                          (np.concatenate(rows), np.concatenate(cols))), shape=(r0, c0))
+        nnz += data.size
+    out = sp.csr_matrix((np.concatenate(vals).astype(float, copy=False), np.concatenate(cols),
+                         np.concatenate(indptr)), shape=(r0, c0))
+    out.sum_duplicates()
+    return out

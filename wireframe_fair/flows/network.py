@@ -19,7 +19,7 @@ import scipy.sparse.linalg as spla
 
 from ..curves.bspline import BSplineCurve, span_quadrature
 from ..errors import ConstraintError
-from .assembly import block_diag, quad_data
+from .assembly import block_diag, linear, quad_data
 
 __all__ = ["Layout", "solve_network", "length_gradient", "length_rule", "rule_length", "precise_length",
            "singular_message", "end_curvature", "knot_curvature",
@@ -147,9 +147,7 @@ def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
     """``dL/dP_i = int N_i' . t du`` (= ``K P`` with ``K`` the stiffness form):
     ``(n, 3)``, summed directly at the Gauss points of ``q``."""
     q = quad_data(curve) if q is None else q
-    g = np.zeros((curve.n_control, 3))
-    np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
-    return g
+    return linear(q, q.t, q.dsN)
 
 
 def block_system(systems, curves, layout: Layout):

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 from ..errors import ConstraintError
 from . import forms
 from . import network as net
-from .assembly import Basis, QuadData, block_diag, quad_from_basis
+from .assembly import Basis, QuadData, block_diag, linear, quad_from_basis
 
 __all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis",
            "step_system", "solve_kkt"]
@@ -84,9 +84,7 @@ class Stack:
 
     def length_gradients(self, q: QuadData) -> np.ndarray:
         """``dL/dP_i = int N_i' . t du`` of every curve, stacked ``(N, 3)``."""
-        g = np.zeros((self.layout.n, 3))
-        np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
-        return g
+        return linear(q, q.t, q.dsN)
 
 
 def stacked_basis(bases) -> tuple[StackLayout, Basis]:
@@ -144,8 +142,7 @@ class ExactLengths:
         grads = [None] * self.n
         for idx, layout, basis in self.groups:
             q = quad_from_basis(basis, np.vstack([curves[j].control for j in idx]))
-            g = np.zeros((layout.n, 3))
-            np.add.at(g, q.index, (q.dsN * q.ds[:, None])[:, :, None] * q.t[:, None, :])
+            g = linear(q, q.t, q.dsN)
             for k, j in enumerate(idx):
                 grads[j] = g[layout.starts[k]: layout.starts[k + 1]]
         return grads, lengths
