@@ -169,3 +169,69 @@ def test_projection_returns_the_residual_of_its_final_state():
             again = projection.exact_residual(state, active)
             assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
             assert projection.residual_curves(state, done) == projection.residual_curves(state)
+
+
+def _two_curve_state(length):
+    """Two faired cubics meeting at a 1.7-degree kink (a G1 join the run closes)."""
+    from wireframe_fair.curves.nurbs import NurbsData
+    from wireframe_fair.model.wireframe import CurveRecord, Wireframe
+    from wireframe_fair.pipeline.options import FairOptions
+    from wireframe_fair.pipeline.run_state import RunState
+
+    s = np.linspace(0.0, 1.0, 12)
+    a = np.c_[s, 0.2 * np.sin(3 * s), 0.0 * s]
+    ta = np.array([1.0, 0.6 * np.cos(3.0), 0.0])
+    ta /= np.linalg.norm(ta)
+    b = a[-1] + np.outer(s, ta + np.array([0.0, 0.0, 0.03])) + np.outer(0.1 * s ** 2, [0.0, 1.0, 0.0])
+    recs = tuple(CurveRecord(f"c{i}", None, "bspline", NurbsData.from_bspline(
+        BSplineCurve(uniform_clamped_knots(12, 3), P, 3))) for i, P in enumerate((a, b)))
+    return RunState(Wireframe(recs), FairOptions(length=length, tolerance=0.05), {}, 1)
+
+
+def test_rows_moved_to_new_poles_are_the_rows_built_again():
+    """:func:`.constraints.rows.rows` asked again for the same curves hands back the
+    last call's rows moved to the new poles: entry for entry the rows built afresh, for
+    a G1 pair of faired curves and for a curve whose partner is outside the active set
+    (a stopped curve: a change of its state must reach the rows)."""
+    from wireframe_fair.constraints import rows as R
+
+    rng = np.random.default_rng(5)
+    for length, active in (("keep", [0, 1]), ("free", [0, 1]), ("keep", [0])):
+        state = _two_curve_state(length)
+        layout = net.Layout(tuple(state.plans[i].curve.n_control for i in active), (0,) * len(active))
+
+        def lengths():
+            if length == "free":
+                return None
+            curves = [state.plans[i].curve for i in active]
+            return ExactLengths(curves, [basis_at_gauss(c) for c in curves])(curves)
+
+        R.rows(state, active, layout, True, lengths())
+        for step in range(3):
+            for i in state.plans:  # every curve moves, the one outside the set too
+                p = state.plans[i]
+                p.curve = p.curve.with_control(p.curve.control + 1e-3 * rng.normal(size=p.curve.control.shape))
+            known = lengths()
+            template = state.rows_template
+            got = R.rows(state, active, layout, True, known)
+            controls = [state.plans[i].curve.control for i in active]
+            want = R.build(state, active, layout, True, known, controls)
+            hit = template is not None and state.rows_template is template
+            assert hit == (active == [0, 1])  # the outside partner moved: built again
+            (Cg, dg), (Cw, dw) = got.matrix(), want.matrix()
+            assert np.array_equal(dg, dw) and (Cg != Cw).nnz == 0 and got.labels == want.labels
+
+
+def test_control_sizes_of_stacked_curves_are_each_curves_own():
+    from wireframe_fair.curves.bspline import control_size, control_sizes
+
+    rng = np.random.default_rng(9)
+    curves = [c.with_control(c.control * 10.0 ** rng.uniform(-6, 6)) for c in _curves()]
+    point = curves[0].with_control(np.ones_like(curves[0].control))  # a point: size 1
+    curves.append(point)
+    P = np.vstack([c.control for c in curves])
+    starts = np.concatenate([[0], np.cumsum([c.n_control for c in curves])[:-1]])
+    sizes = control_sizes(P, starts)
+    assert list(sizes) == [control_size(c) for c in curves] and sizes[-1] == 1.0
+    for c, s in zip(curves[:-1], sizes):  # the bounding box's diagonal
+        assert abs(s - np.linalg.norm(np.ptp(c.control, axis=0))) <= 1e-15 * s

@@ -105,6 +105,18 @@ def test_a_recorded_tube_distance_bounds_every_moved_state():
     # a state with other knots has no bound
     other = BSplineCurve(uniform_clamped_knots(n + 1, 3), np.vstack([P, P[-1] + 1]), 3, closed=False)
     assert known.bound(0, other) is None
+    # all at once (a step's curves): the same bounds and decisions to the last bit,
+    # none for a curve with no record or other knots
+    states = [curve.with_control(P + s * rng.normal(size=P.shape)) for s in np.geomspace(1e-3, 3.0, 9)]
+    for k in range(1, len(states)):
+        known.record(k, curve if k % 2 else other, 0.1 * k)
+    indices = list(range(len(states)))
+    got = known.bounds(indices, states, [c.control for c in states])
+    want = [known.bound(i, c) for i, c in zip(indices, states)]
+    assert [None if np.isnan(g) else float(g) for g in got] == want
+    assert any(w is None for w in want) and any(w is not None for w in want)
+    sure = known.inside_all(indices, [ref] * len(states), got, limit)
+    assert list(sure) == [known.inside(i, ref, w, limit) for i, w in zip(indices, want)]
 
 
 def _wave():

@@ -25,7 +25,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
-           "end_indices", "control_size", "outgoing", "cross", "row_norms", "interpolate_points",
+           "end_indices", "control_size", "control_sizes", "outgoing", "cross", "row_norms", "interpolate_points",
            "least_squares_points"]
 
 
@@ -537,8 +537,16 @@ def end_indices(n: int):
 def control_size(curve: BSplineCurve) -> float:
     """The diagonal of the control points' bounding box (1 for a point): the scale of a
     curve's pole changes."""
-    c = curve.control
-    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+    return float(control_sizes(curve.control, np.zeros(1, np.int64))[0])
+
+
+def control_sizes(P: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """:func:`control_size` of every curve of stacked control points ``P (N, 3)``, curve
+    ``c`` from row ``starts[c]`` (the diagonal's squares summed left to right)."""
+    e = np.maximum.reduceat(P, starts) - np.minimum.reduceat(P, starts)
+    out = np.sqrt((e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]) + e[:, 2] * e[:, 2])
+    out[out == 0.0] = 1.0
+    return out
 
 
 def outgoing(curve: BSplineCurve, end: int) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constraints import projection, rows as constraint_rows
-from ..curves.bspline import control_size, end_indices
+from ..curves.bspline import control_size, control_sizes, end_indices
 from ..errors import ConstraintError, FlowBlowUp
 from ..flows import network as net
 from ..flows import stack
@@ -325,10 +325,11 @@ def overshoots(state, active, new) -> list:
     took a step too large for the lagged linearisation (noisy input at the first
     steps), to be retried smaller rather than stopped on the tube."""
     known = state.tube_bounds
-    devs = []
-    for i, P in zip(active, new):  # a step that surely stays inside needs no query
-        b = known.bound(i, state.plans[i].curve.with_control(P))
-        devs.append(b if known.inside(i, state.plans[i].ref, b, 0.9 * state.tol) else None)
+    plans = [state.plans[i] for i in active]
+    bounds = known.bounds(active, [p.curve for p in plans], new)
+    sure = known.inside_all(active, [p.ref for p in plans], bounds, 0.9 * state.tol)
+    # a step that surely stays inside needs no query
+    devs = [float(b) if ok else None for b, ok in zip(bounds, sure)]
     todo = [k for k, d in enumerate(devs) if d is None]
     if not todo:
         return devs
@@ -349,17 +350,22 @@ def accept(state, active, new, tau, devs=None, factors=None):
     the largest velocity, relative to each curve's size and own step."""
     vel = 0.0
     f = np.ones(len(active)) if factors is None else factors
+    before = [state.plans[i].curve for i in active]
+    P0 = np.vstack([c.control for c in before])
+    starts = np.concatenate([[0], np.cumsum([c.n_control for c in before])[:-1]])
+    moved = np.maximum.reduceat(np.abs(np.vstack(new) - P0), starts).max(axis=1)
+    sizes = control_sizes(P0, starts)
     for k, (i, P) in enumerate(zip(active, new)):
-        p = state.plans[i]
-        old = p.curve
+        p, old = state.plans[i], before[k]
         cand = old.with_control(P)
         dev = devs[k] if devs is not None else deviation(cand, p.ref)
         if dev > 0.9 * state.tol:
             cand = blend_to_tube(state, p, old, cand)
             p.frozen = True
+            moved[k] = np.abs(cand.control - old.control).max()
         else:
             state.tube_bounds.record(i, cand, dev)
-        vel = max(vel, float(np.abs(cand.control - old.control).max()) / (tau * f[k] * control_size(old)))
+        vel = max(vel, float(moved[k]) / (tau * f[k] * float(sizes[k])))
         p.curve = cand
     return vel
 

@@ -230,6 +230,29 @@ class TubeBounds:
         d = control - rec[0].control
         return rec[1] + float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
 
+    def bounds(self, indices, curves, controls) -> np.ndarray:
+        """:meth:`bound` of new poles ``controls`` of the curves ``indices`` (states
+        ``curves`` of the same knots), all at once: NaN where none is known."""
+        out = np.full(len(indices), np.nan)
+        recs = [self._known.get(i) for i in indices]
+        ok = [k for k, (r, c) in enumerate(zip(recs, curves)) if r is not None
+              and (r[0].knots is c.knots or np.array_equal(r[0].knots, c.knots))]
+        if ok:
+            d = np.vstack([controls[k] for k in ok]) - np.vstack([recs[k][0].control for k in ok])
+            starts = np.concatenate([[0], np.cumsum([len(controls[k]) for k in ok])[:-1]])
+            far = np.sqrt(np.maximum.reduceat(np.einsum("ij,ij->i", d, d), starts))
+            out[ok] = np.array([recs[k][1] for k in ok]) + far
+        return out
+
+    def inside_all(self, indices, refs, bounds: np.ndarray, limit: float) -> np.ndarray:
+        """:meth:`inside` of every curve ``indices`` (polylines ``refs``, :meth:`bounds`)."""
+        for i, ref in zip(indices, refs):
+            if i not in self._half:
+                self._half[i] = 0.5 * spacing(ref)
+        half = np.array([self._half[i] for i in indices])
+        with np.errstate(invalid="ignore"):  # (NaN: no bound, not inside)
+            return bounds + half <= limit * (1.0 - 1e-9)
+
     def inside(self, i: int, ref, bound: float | None, limit: float) -> bool:
         """Whether a state of curve ``i`` within ``bound`` of its polyline ``ref`` has a
         computed tube deviation surely at most ``limit`` (round-off aside)."""
