@@ -84,7 +84,9 @@ def residual_curves(state, known=None) -> set:
     ``known``: :func:`exact_residual` of the current state, as :func:`project_once`
     returns it when it has it (the same rows: computed once)."""
     active = [i for i in state.plans if not state.plans[i].kept]
-    layout, _, C, _, r = exact_residual(state, active) if known is None else known
+    if known is None:
+        known = exact_residual(state, active, exact_lengths(state, active))
+    layout, _, C, _, r = known
     if not r.size:
         return set()
     r = np.abs(r)
@@ -204,12 +206,16 @@ def project_once(state, iterations: int):
 
 def exact_lengths(state, active):
     """The :class:`.stack.ExactLengths` of the ``active`` curves (on the Gauss bases
-    their length rows use), or None where the run holds no length."""
+    their length rows use), or None where the run holds no length; one per active set
+    (their knots do not change)."""
     if state.mode == LengthMode.FREE:
         return None
-    curves = [state.plans[i].curve for i in active]
-    return stack.ExactLengths(curves, [basis_for(c, state.plans[i].ctx.get("basis"))
-                                       for i, c in zip(active, curves)])
+    key = tuple(active)
+    if state.lengths_cache is None or state.lengths_cache[0] != key:
+        curves = [state.plans[i].curve for i in active]
+        state.lengths_cache = (key, stack.ExactLengths(
+            curves, [basis_for(c, state.plans[i].ctx.get("basis")) for i, c in zip(active, curves)]))
+    return state.lengths_cache[1]
 
 
 def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:

@@ -68,6 +68,7 @@ class RunState:
         self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
         self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
         self.rows_template = None  # the last constraint rows (:func:`.constraints.rows.rows`)
+        self.lengths_cache = None  # (active curves, their exact lengths): projection.exact_lengths
         self.tube_bounds = TubeBounds()  # sure bounds of the curves' tube distances
         self.tube_all = None  # (plan indices, the tube of all of them): :func:`.stages.stacked`
         self.mu = 0.0  # the fidelity weight of the current stage
