@@ -235,3 +235,15 @@ def test_control_sizes_of_stacked_curves_are_each_curves_own():
     assert list(sizes) == [control_size(c) for c in curves] and sizes[-1] == 1.0
     for c, s in zip(curves[:-1], sizes):  # the bounding box's diagonal
         assert abs(s - np.linalg.norm(np.ptp(c.control, axis=0))) <= 1e-15 * s
+
+
+def test_curve_sums_are_each_curves_own_sum_bit_for_bit():
+    from wireframe_fair.flows.stack import curve_sums
+
+    rng = np.random.default_rng(4)
+    sizes = np.r_[0, 1, 7, 8, 9, 128, 129, 3564, 9000, rng.integers(0, 300, 60)]  # numpy's pairwise blocks
+    cuts = np.concatenate([[0], np.cumsum(sizes)])
+    s = rng.normal(size=cuts[-1]) * 10.0 ** rng.uniform(-8, 8, cuts[-1])
+    got = curve_sums(s, cuts)
+    assert [float(g) for g in got] == [float(np.sum(s[a:b])) for a, b in zip(cuts[:-1], cuts[1:])]
+    assert not np.array_equal(got, np.add.reduceat(s, cuts[:-1]) * (sizes > 0))  # the order matters

@@ -141,8 +141,9 @@ def metric_blocks(curves, bases, spreads) -> list:
         q = quad_from_basis(basis, np.vstack([curves[j].control for j in idx]))
         B, M = forms.bilaplace(q), forms.mass(q)  # one sparsity pattern: the basis's
         points = np.concatenate([[0], np.cumsum([bases[j].u.size for j in idx])])
+        lengths = stack.curve_sums(q.ds, points)
         for m, j in enumerate(idx):
-            L = max(float(np.sum(q.ds[points[m]: points[m + 1]])), 1e-300)
+            L = max(float(lengths[m]), 1e-300)
             f = (spreads[j] * 2 * np.pi / L) ** 4
             a, b = layout.starts[m], layout.starts[m + 1]
             seg = slice(B.indptr[a], B.indptr[b])

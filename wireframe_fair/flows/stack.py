@@ -24,7 +24,7 @@ from . import forms
 from . import network as net
 from .assembly import Basis, QuadData, block_diag, linear, quad_from_basis
 
-__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis",
+__all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis", "curve_sums",
            "step_system", "solve_kkt"]
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
@@ -135,7 +135,7 @@ class ExactLengths:
         L = []
         for D, w, cuts in self.rules:
             s = w * np.linalg.norm(D @ P, axis=1)  # each curve's sum on its own: np.sum's order
-            L.append(np.array([float(np.sum(s[a:b])) for a, b in zip(cuts[:-1], cuts[1:])]))
+            L.append(curve_sums(s, cuts))
         lengths = L[1].copy()
         for j in np.nonzero(~(np.abs(L[1] - L[0]) <= 1e-13 * np.abs(L[1])))[0]:
             lengths[j] = net.precise_length(curves[j])
@@ -146,6 +146,20 @@ class ExactLengths:
             for k, j in enumerate(idx):
                 grads[j] = g[layout.starts[k]: layout.starts[k + 1]]
         return grads, lengths
+
+
+def curve_sums(s: np.ndarray, cuts: np.ndarray) -> np.ndarray:
+    """``np.sum(s[cuts[c]:cuts[c + 1]])`` of every curve ``c``, each to the last bit: the
+    curves with as many terms summed as rows of one array (numpy sums each row as it
+    sums one curve's terms alone)."""
+    cuts = np.asarray(cuts, np.int64)
+    sizes = np.diff(cuts)
+    out = np.zeros(sizes.size)
+    order = np.argsort(sizes, kind="stable")
+    for group in np.split(order, np.flatnonzero(np.diff(sizes[order])) + 1):
+        if group.size and sizes[group[0]]:
+            out[group] = s[cuts[group][:, None] + np.arange(sizes[group[0]])].sum(axis=1)
+    return out
 
 
 def stack(bases, length_rules, samples) -> Stack:
