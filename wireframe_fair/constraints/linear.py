@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from ..curves.bspline import BSplineCurve
 from ..flows import network as net
 from ..flows.assembly import quad_data
+from ..flows.stack import curve_sums
 
 __all__ = ["Rows", "perp_basis", "perp_bases"]
 
@@ -81,11 +82,13 @@ class Rows:
         self._length_rows = []  # (index in _blocks, target) of the :meth:`length` rows
         #: no row's values depend on the poles other than through :meth:`moved`'s inputs
         self.movable = True
+        self._static = None  # the entries that do not depend on the poles (:meth:`matrix`)
 
     def _reserve(self, n: int, label: str) -> int:
         r = self.count
         self.count += n
         self._labels.append((r, n, label))
+        self._static = None  # (a row added: the fixed entries assembled again)
         return r
 
     @property
@@ -229,53 +232,37 @@ class Rows:
         new.controls = controls
         if self._length_rows:
             new._blocks = list(self._blocks)
-            for k, target in self._length_rows:
-                r, c, _, _ = self._blocks[k]
-                g = np.asarray(gradients[c], float)
-                new._blocks[k] = (r, c, g, float(np.sum(g * controls[c])) + (target - float(lengths[c])))
+            ks, targets = zip(*self._length_rows)
+            cs = [self._blocks[k][1] for k in ks]
+            gs = [np.asarray(gradients[c], float) for c in cs]
+            # each curve's sum of g * P as np.sum takes it, all curves at once
+            products = (np.vstack(gs) * np.vstack([controls[c] for c in cs])).ravel()
+            cuts = np.concatenate([[0], np.cumsum([3 * g.shape[0] for g in gs])])
+            rhs = curve_sums(products, cuts) + (np.array(targets) - np.array([float(lengths[c]) for c in cs]))
+            for k, c, g, value in zip(ks, cs, gs, rhs):
+                new._blocks[k] = (self._blocks[k][0], c, g, float(value))
         return new
 
     def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
-        base = np.asarray(self.layout.base, np.int64)
-        stride = np.asarray(self.layout.stride, np.int64)
-        rows, cols, vals = ([np.asarray(x, t)] for x, t in zip(self._entries, (np.int64, np.int64, float)))
-        rhs = np.zeros(self.count)
-        if self._rhs:
-            r, v = zip(*self._rhs)
-            rhs[list(r)] = v
-        k3 = np.arange(3)
+        """``(C, d)``: the rows' matrix (CSR) and right-hand side. The entries that do not
+        depend on the poles are assembled once for the rows and every :meth:`moved` copy
+        of them; no two entries share a place, so the matrix does not depend on their
+        order."""
+        if self._static is None:
+            self._static = self._fixed_entries()
+        rows, cols, vals, rhs = self._static
+        rows, cols, vals, rhs = [rows], [cols], [vals], rhs.copy()
         lines, pairs = self._resolved_legs()
-        if self._holds:
-            h = np.array(self._holds)
-            r, c, i = (h[:, j].astype(np.int64) for j in range(3))
-            rows.append((r[:, None] + k3).ravel())
-            cols.append((base[c][:, None] + k3 * stride[c][:, None] + i[:, None]).ravel())
-            vals.append(np.ones(3 * r.size))
-            rhs[rows[-1]] = h[:, 3:].ravel()
-        legs = []  # (rows, curve, neighbour, end, weights (m, 3)): + w at P_nb, - w at P_end
-        if self._lines or lines.size:
-            g = np.vstack([np.array(self._lines).reshape(-1, 7), lines])
-            r, c, end, nb = (g[:, j].astype(np.int64) for j in range(4))
-            for dr, e in enumerate(perp_bases(g[:, 4:7])):
-                legs.append((r + dr, c, nb, end, e))
-        if self._pairs or pairs.size:
-            g = np.vstack([np.array(self._pairs).reshape(-1, 12), pairs])
-            r, ca, ea, na, cb, eb, nb = (g[:, j].astype(np.int64) for j in range(7))
-            for dr, e in enumerate(perp_bases(g[:, 7:10])):
-                legs.append((r + dr, ca, na, ea, e / g[:, 10:11]))
-                legs.append((r + dr, cb, nb, eb, e / g[:, 11:12]))
-        for r, c, nb, end, w in legs:
-            col0 = base[c][:, None] + k3 * stride[c][:, None]
-            for i, sign in ((nb, 1.0), (end, -1.0)):
-                rows.append(np.repeat(r, 3))
-                cols.append((col0 + i[:, None]).ravel())
-                vals.append((sign * w).ravel())
-        rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
-        keep = vals != 0.0  # a block row keeps its zeros: its sparsity is the curve's
-        rows, cols, vals = [rows[keep]], [cols[keep]], [vals[keep]]
-        if self._blocks:  # every block row at once: its values coordinate-major
-            r, c, values, value = zip(*self._blocks)
+        for r, c, v in self._leg_entries(lines, pairs):
+            keep = v != 0.0
+            rows.append(r[keep])
+            cols.append(c[keep])
+            vals.append(v[keep])
+        if self._blocks:  # every block row at once (its zeros kept: its sparsity is the
+            r, c, values, value = zip(*self._blocks)  # curve's), values coordinate-major
             r, c = np.array(r, np.int64), np.array(c, np.int64)
+            base = np.asarray(self.layout.base, np.int64)
+            stride = np.asarray(self.layout.stride, np.int64)
             n = np.array([v.shape[0] for v in values], np.int64)
             block = np.repeat(np.arange(r.size), 3 * n)
             local = np.arange(block.size) - np.repeat(np.cumsum(3 * n) - 3 * n, 3 * n)
@@ -287,3 +274,54 @@ class Rows:
         C = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(self.count, self.layout.size))
         return C, rhs
+
+    def _fixed_entries(self):
+        """``(rows, cols, values, rhs)`` of the rows added entry by entry, the held
+        points and the tangent lines and coupled pairs given with their directions
+        (zero entries left out), and the right-hand side of all but the length rows."""
+        base = np.asarray(self.layout.base, np.int64)
+        stride = np.asarray(self.layout.stride, np.int64)
+        rows, cols, vals = ([np.asarray(x, t)] for x, t in zip(self._entries, (np.int64, np.int64, float)))
+        rhs = np.zeros(self.count)
+        if self._rhs:
+            r, v = zip(*self._rhs)
+            rhs[list(r)] = v
+        if self._holds:
+            h = np.array(self._holds)
+            r, c, i = (h[:, j].astype(np.int64) for j in range(3))
+            k3 = np.arange(3)
+            rows.append((r[:, None] + k3).ravel())
+            cols.append((base[c][:, None] + k3 * stride[c][:, None] + i[:, None]).ravel())
+            vals.append(np.ones(3 * r.size))
+            rhs[rows[-1]] = h[:, 3:].ravel()
+        for r, c, v in self._leg_entries(np.array(self._lines).reshape(-1, 7),
+                                         np.array(self._pairs).reshape(-1, 12)):
+            rows.append(r)
+            cols.append(c)
+            vals.append(v)
+        rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
+        keep = vals != 0.0
+        return rows[keep], cols[keep], vals[keep], rhs
+
+    def _leg_entries(self, lines: np.ndarray, pairs: np.ndarray):
+        """``(rows, cols, values)`` of tangent lines ``(m, 7)`` and coupled pairs
+        ``(m, 12)`` (the layouts of ``_lines`` and ``_pairs``): ``+ w`` at a leg's
+        neighbour pole, ``- w`` at its end, ``w`` the two unit normals of the direction
+        (over the leg's length for a pair)."""
+        base = np.asarray(self.layout.base, np.int64)
+        stride = np.asarray(self.layout.stride, np.int64)
+        k3 = np.arange(3)
+        legs = []  # (rows, curve, neighbour, end, weights (m, 3))
+        if lines.size:
+            r, c, end, nb = (lines[:, j].astype(np.int64) for j in range(4))
+            for dr, e in enumerate(perp_bases(lines[:, 4:7])):
+                legs.append((r + dr, c, nb, end, e))
+        if pairs.size:
+            r, ca, ea, na, cb, eb, nb = (pairs[:, j].astype(np.int64) for j in range(7))
+            for dr, e in enumerate(perp_bases(pairs[:, 7:10])):
+                legs.append((r + dr, ca, na, ea, e / pairs[:, 10:11]))
+                legs.append((r + dr, cb, nb, eb, e / pairs[:, 11:12]))
+        for r, c, nb, end, w in legs:
+            col0 = base[c][:, None] + k3 * stride[c][:, None]
+            for i, sign in ((nb, 1.0), (end, -1.0)):
+                yield np.repeat(r, 3), (col0 + i[:, None]).ravel(), (sign * w).ravel()

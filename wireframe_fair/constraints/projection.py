@@ -104,21 +104,33 @@ def smooth_metric(state, active):
     ``L / (2 pi s)`` from a join), so the correction that makes the joins exact is the
     smoothest one, spread along the curve, not piled on the control points next to the
     join (which bends the curve there and multiplies its curvature variation)."""
-    import scipy.linalg as sla
-
     blocks = []
     curves = [state.plans[i].curve for i in active]
     bases = [basis_for(c, state.plans[i].ctx.get("basis")) for i, c in zip(active, curves)]
     for K in metric_blocks(curves, bases, [state.plans[i].spread for i in active]):
         L = K.length
-        K = 0.5 * (K.dense + K.dense.T)
-        try:
-            Wi = sla.cho_solve(sla.cho_factor(K), np.eye(K.shape[0]))
-        except np.linalg.LinAlgError:
-            Wi = np.eye(K.shape[0]) * L ** 4
+        Wi = spd_inverse(0.5 * (K.dense + K.dense.T))
+        if Wi is None:
+            Wi = np.eye(K.dense.shape[0]) * L ** 4
         Wi /= max(float(np.abs(Wi).max()), 1e-300)  # scale: only the shape matters
         blocks += [Wi] * 3
     return block_diag(blocks)
+
+
+def spd_inverse(K: np.ndarray) -> np.ndarray | None:
+    """``cho_solve(cho_factor(K), I)`` by the same two LAPACK calls without scipy's
+    checks and wrappers (which cost more than the factorisation of a curve's block);
+    None where ``K`` is not positive definite."""
+    from scipy.linalg import lapack
+
+    K = np.asarray_chkfinite(K)
+    c, info = lapack.dpotrf(K, lower=0, clean=0)
+    if info > 0:
+        return None
+    Wi, info = lapack.dpotrs(c, np.eye(K.shape[0]), lower=0)
+    if info != 0:
+        raise ValueError(f"illegal value in {-info}th argument of internal potrs")
+    return Wi
 
 
 class MetricBlock(NamedTuple):

@@ -155,6 +155,8 @@ def block_diag(blocks) -> sp.csr_matrix:
     arrays joined, then sorted and summed as scipy's conversion from coordinates does.
     scipy converts and checks every block, which costs more than the solve it feeds when
     a network has hundreds of curves."""
+    if blocks and not any(sp.issparse(b) for b in blocks):
+        return _dense_block_diag([np.asarray(b, float) for b in blocks])
     indptr, cols, vals = [np.zeros(1, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0)]
     r0 = c0 = nnz = 0
     for b in blocks:
@@ -175,3 +177,17 @@ def block_diag(blocks) -> sp.csr_matrix:
                          np.concatenate(indptr)), shape=(r0, c0))
     out.sum_duplicates()
     return out
+
+
+def _dense_block_diag(blocks) -> sp.csr_matrix:
+    """:func:`block_diag` of dense blocks: every entry stored, rows in order, the
+    columns of each row ascending (already scipy's sorted form)."""
+    m = np.array([b.shape[0] for b in blocks], np.int64)
+    n = np.array([b.shape[1] for b in blocks], np.int64)
+    c0 = np.concatenate([[0], np.cumsum(n)[:-1]])
+    row_block = np.repeat(np.arange(len(blocks)), m)
+    width = n[row_block]
+    indptr = np.concatenate([[0], np.cumsum(width)])
+    indices = np.arange(indptr[-1]) - np.repeat(indptr[:-1] - c0[row_block], width)
+    data = np.concatenate([b.ravel() for b in blocks])
+    return sp.csr_matrix((data, indices, indptr), shape=(int(m.sum()), int(n.sum())))
