@@ -221,7 +221,7 @@ def exact_lengths(state, active):
     """The :class:`.stack.ExactLengths` of the ``active`` curves (on the Gauss bases
     their length rows use), or None where the run holds no length; one per active set
     (their knots do not change)."""
-    if state.mode == LengthMode.FREE:
+    if state.mode == LengthMode.FREE or not active:
         return None
     key = tuple(active)
     if state.lengths_cache is None or state.lengths_cache[0] != key:
