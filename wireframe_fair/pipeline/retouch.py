@@ -89,6 +89,8 @@ JUMP_HELD = 100.0
 LEG_ROUND_OFF = 16.0
 #: Newton rounds that make a step's nonlinear rows (the length) exact again
 RESTORE_ROUNDS = 3
+#: relative margin of a sure bound from a measured state for the round-off of its values
+SURE_MARGIN = 1e-9
 
 
 def dense_params(curve: NurbsData) -> np.ndarray:
@@ -198,8 +200,11 @@ class _Variation:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
         of the input's at every dense sample (a minimiser of ``F`` can otherwise hide
         curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
-        sp = np.linalg.norm(curve(self.dense, 1), axis=1)
-        return bool(np.all(sp >= self.floor))
+        return bool(np.all(self.speeds(curve) >= self.floor))
+
+    def speeds(self, curve) -> np.ndarray:
+        """A state's speeds at the dense samples (what :meth:`regular` checks)."""
+        return np.linalg.norm(curve(self.dense, 1), axis=1)
 
     def moved(self, P):
         """Upper bounds, at the dense parameters, of how far a state's point and first
@@ -359,9 +364,47 @@ def _step(F, rows, P, lam):
     return damped()
 
 
-def _in_tube(curve: NurbsData, distance, tol, dense) -> bool:
-    """Every dense sample (``dense``: :func:`dense_params` of ``curve``) in the tube."""
-    return bool(np.max(distance(curve, dense)) <= TUBE * tol)
+class _Checks:
+    """The speed and tube checks of a minimisation's candidates where the input's sure
+    bounds (:meth:`_Variation.sure`) do not decide them: first by the same bounds from
+    the last candidate measured to pass each check (its own speeds, its own rest of the
+    tube), which lies much nearer to the candidates after it than the input does, and
+    only then measured. The bounds keep a relative ``SURE_MARGIN`` for the round-off of
+    the measured values, so a decision is the one the measurement gives."""
+
+    def __init__(self, F: _Variation, distance, tol):
+        self.F, self.distance, self.limit = F, distance, TUBE * tol
+        self.speed_ref = self.tube_ref = None
+
+    def regular(self, cand: NurbsData) -> bool:
+        """:meth:`_Variation.regular` of ``cand``."""
+        F = self.F
+        if self.speed_ref is not None and self._sure(cand, *self.speed_ref)[0]:
+            return True
+        sp = F.speeds(cand)
+        ok = bool(np.all(sp >= F.floor))
+        if ok:
+            self.speed_ref = (cand.poles, sp * (1.0 - SURE_MARGIN), self._no_room())
+        return ok
+
+    def inside(self, cand: NurbsData) -> bool:
+        """Every dense sample of ``cand`` within ``TUBE x tol`` of the input."""
+        F = self.F
+        if self.tube_ref is not None and self._sure(cand, *self.tube_ref)[1]:
+            return True
+        d = self.distance(cand, F.dense)
+        ok = bool(np.max(d) <= self.limit)
+        if ok:
+            self.tube_ref = (cand.poles, np.full(F.floor.shape, np.inf),
+                             (self.limit - d) - SURE_MARGIN * self.limit)
+        return ok
+
+    def _sure(self, cand, P, speed, room):
+        regular, inside = self.F.k.surely(*self.F.dense_abs, cand.poles, P, speed, self.F.floor, room)
+        return bool(regular), bool(inside)
+
+    def _no_room(self):
+        return np.full(self.F.floor.shape, -np.inf)
 
 
 class Path(NamedTuple):
@@ -388,6 +431,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     # than the rest of the tube is inside it (triangle inequality), with no tube query
     room = TUBE * tol - distance(curve, F.dense)
     closed = False if _surely_open(curve, ends, tol) else None
+    checks = _Checks(F, distance, tol)
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
@@ -401,8 +445,8 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
                 continue
             cand = _with_poles(curve, Pn)
             regular, inside = F.sure(Pn, room)
-            if ((regular or F.regular(cand))
-                    and (inside or _in_tube(cand, distance, tol, F.dense))
+            if ((regular or checks.regular(cand))
+                    and (inside or checks.inside(cand))
                     and (max_extrema is None
                          or M.curvature_extrema(cand, closed=closed, compiled=compiled) <= max_extrema)):
                 P, f, moved = Pn, fn, True
