@@ -59,6 +59,7 @@ from ..quality import metrics as M
 from ..quality.curve_jet import sample_size_bound
 from .. import jit
 from . import retouch_kernels as K
+from .retouch_checks import Checks, Trail
 
 __all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLES", "JUMP_HELD"]
 
@@ -89,8 +90,6 @@ JUMP_HELD = 100.0
 LEG_ROUND_OFF = 16.0
 #: Newton rounds that make a step's nonlinear rows (the length) exact again
 RESTORE_ROUNDS = 3
-#: relative margin of a sure bound from a measured state for the round-off of its values
-SURE_MARGIN = 1e-9
 
 
 def dense_params(curve: NurbsData) -> np.ndarray:
@@ -341,8 +340,9 @@ def _gram_inverse(G0):
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
-    in turn, rows restored (a generator of ``(lam, poles, F)``: the caller usually takes
-    the first), or ``None`` if the residual is not finite."""
+    in turn, rows restored (a generator of ``(lam, poles, F, derivatives at the Gauss
+    points, residual)``: the caller usually takes the first), or ``None`` if the
+    residual is not finite."""
     k = F.k
     _, d, r = F.state(P)
     with np.errstate(all="ignore"):
@@ -359,52 +359,8 @@ def _step(F, rows, P, lam):
                                                          rows.args, F.args, RESTORE_ROUNDS)
             except np.linalg.LinAlgError:
                 continue
-            F.keep(Pn, (d1, d2, d3), rn)
-            yield lam_k, Pn, float(fn)
+            yield lam_k, Pn, float(fn), (d1, d2, d3), rn
     return damped()
-
-
-class _Checks:
-    """The speed and tube checks of a minimisation's candidates where the input's sure
-    bounds (:meth:`_Variation.sure`) do not decide them: first by the same bounds from
-    the last candidate measured to pass each check (its own speeds, its own rest of the
-    tube), which lies much nearer to the candidates after it than the input does, and
-    only then measured. The bounds keep a relative ``SURE_MARGIN`` for the round-off of
-    the measured values, so a decision is the one the measurement gives."""
-
-    def __init__(self, F: _Variation, distance, tol):
-        self.F, self.distance, self.limit = F, distance, TUBE * tol
-        self.speed_ref = self.tube_ref = None
-
-    def regular(self, cand: NurbsData) -> bool:
-        """:meth:`_Variation.regular` of ``cand``."""
-        F = self.F
-        if self.speed_ref is not None and self._sure(cand, *self.speed_ref)[0]:
-            return True
-        sp = F.speeds(cand)
-        ok = bool(np.all(sp >= F.floor))
-        if ok:
-            self.speed_ref = (cand.poles, sp * (1.0 - SURE_MARGIN), self._no_room())
-        return ok
-
-    def inside(self, cand: NurbsData) -> bool:
-        """Every dense sample of ``cand`` within ``TUBE x tol`` of the input."""
-        F = self.F
-        if self.tube_ref is not None and self._sure(cand, *self.tube_ref)[1]:
-            return True
-        d = self.distance(cand, F.dense)
-        ok = bool(np.max(d) <= self.limit)
-        if ok:
-            self.tube_ref = (cand.poles, np.full(F.floor.shape, np.inf),
-                             (self.limit - d) - SURE_MARGIN * self.limit)
-        return ok
-
-    def _sure(self, cand, P, speed, room):
-        regular, inside = self.F.k.surely(*self.F.dense_abs, cand.poles, P, speed, self.F.floor, room)
-        return bool(regular), bool(inside)
-
-    def _no_room(self):
-        return np.full(self.F.floor.shape, -np.inf)
 
 
 class Path(NamedTuple):
@@ -417,38 +373,41 @@ class Path(NamedTuple):
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
               max_extrema: int | None = None, normal=None, jump_weight: float = 1.0,
-              kernels=K, compiled: bool = False) -> Path:
+              kernels=K, compiled: bool = False, trail: Trail | None = None) -> Path:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
     ``max_extrema`` curvature extrema), in order, as a :class:`Path` (``compiled``: their
-    extrema counted by machine code, the same counts)."""
+    extrema counted by machine code, the same counts). ``trail``: the steps of earlier
+    minimisations from ``curve`` with the same rows and ``jump_weight``, reused."""
     F = _Variation(curve, jump_weight, kernels)
     key = (_curve_key(curve), np.asarray(ends, float).tobytes(),
            tuple(None if d is None else np.asarray(d, float).tobytes() for d in dirs), length,
            tuple((float(u), np.asarray(x, float).tobytes()) for u, x in fixed),
            None if normal is None else np.asarray(normal, float).tobytes())
     rows = _ROWS.get(key, lambda: _Rows(curve, F, ends, dirs, length, fixed, normal))
-    # the input's own distance to the tube's polyline: a state whose points moved less
-    # than the rest of the tube is inside it (triangle inequality), with no tube query
-    room = TUBE * tol - distance(curve, F.dense)
+    trail = Trail() if trail is None else trail
+    if trail.checks is None:
+        # the input's own distance to the tube's polyline: a state whose points moved less
+        # than the rest of the tube is inside it (triangle inequality), with no tube query
+        room = TUBE * tol - distance(curve, F.dense)
+        trail.checks = Checks(F, room, distance, TUBE * tol)
     closed = False if _surely_open(curve, ends, tol) else None
-    checks = _Checks(F, distance, tol)
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
-        tries = lam * 8.0 ** np.arange(8)
-        cands = _step(F, rows, P, tries)
+        cands = trail.step(P, lam, lambda: _step(F, rows, P, lam * 8.0 ** np.arange(8)))
         if cands is None:
             break
         f_old, moved = f, False
-        for lam_k, Pn, fn in cands:
+        for lam_k, Pn, fn, d, rn, seen in cands:
+            F.keep(Pn, d, rn)
             if not fn < f:
                 continue
-            cand = _with_poles(curve, Pn)
-            regular, inside = F.sure(Pn, room)
-            if ((regular or checks.regular(cand))
-                    and (inside or checks.inside(cand))
-                    and (max_extrema is None
-                         or M.curvature_extrema(cand, closed=closed, compiled=compiled) <= max_extrema)):
+            if "state" not in seen:
+                seen["state"] = _with_poles(curve, Pn)
+                seen["ok"] = trail.checks.admissible(seen["state"])
+            cand = seen["state"]
+            if seen["ok"] and (max_extrema is None or M.curvature_extrema(
+                    cand, closed=closed, compiled=compiled) <= max_extrema):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
                 r = F.residual(Pn)[:F.w.size]  # the Gauss points' rows, not the jumps'
@@ -526,9 +485,11 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         # extrema (each finds cases the other misses: the extremum-free trajectory can
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
+        trail = Trail()
         for cap in caps:
             out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal,
-                                         kernels=kernels, compiled=compiled), reference, compiled)
+                                         kernels=kernels, compiled=compiled, trail=trail),
+                               reference, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known):
                 return out
     return None
@@ -546,9 +507,10 @@ def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, 
     kernels = _kernels(compiled)
     best, best_f = None, np.inf
     for c in _spaces(curve, dirs, fixed, length, normal, True):
+        trail = Trail()
         for cap in (None, current.curvature_extrema):
             path = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
-                             kernels, compiled)
+                             kernels, compiled, trail)
             out, known = _pick(path, current, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
                 f = known[2]
