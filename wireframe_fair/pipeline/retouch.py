@@ -49,6 +49,7 @@ those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
 from __future__ import annotations
 
 from collections import OrderedDict
+from contextlib import nullcontext
 from typing import NamedTuple
 
 import numpy as np
@@ -67,6 +68,9 @@ __all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLE
 MAX_POLES = 160
 #: Gauss-Newton iterations, relative decrease of F that stops them
 MAX_ITER, RTOL = 40, 1e-9
+#: the dampings a step tries in turn, relative to the first
+DAMPINGS = 8.0 ** np.arange(8)
+DAMPINGS.setflags(write=False)
 #: a step must keep the curve within TUBE x tolerance of its input
 TUBE = 0.9
 #: reach of the smooth metric (as the driver's projection) and the lowest speed, relative
@@ -224,7 +228,7 @@ class _Variation:
     def state(self, P):
         """``(P, derivatives at the Gauss points, residual)``, the last state kept."""
         if self._last is None or self._last[0] is not P:
-            with np.errstate(all="ignore"):
+            with _quiet(self.k):
                 *d, r = self.k.state(P, self.args)
             self._last = (P, tuple(d), r)
         return self._last
@@ -241,7 +245,7 @@ class _Variation:
         partials are taken in forward mode (the jump terms' by complex step) and
         chained with the basis matrices."""
         d = self.state(P)[1]
-        with np.errstate(all="ignore"):
+        with _quiet(self.k):
             return self.k.jacobian(*d, self.w, self.R123, *self.sides, self.h, self.jump_weight, P)
 
 
@@ -345,7 +349,7 @@ def _step(F, rows, P, lam):
     residual is not finite."""
     k = F.k
     _, d, r = F.state(P)
-    with np.errstate(all="ignore"):
+    with _quiet(k):
         ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.support, F.K, rows.Z0,
                                                  rows.KZ0, rows.args, F.args)
     if not ok:
@@ -354,13 +358,19 @@ def _step(F, rows, P, lam):
     def damped():
         for lam_k in lam:
             try:
-                with np.errstate(all="ignore"):
+                with _quiet(k):
                     Pn, d1, d2, d3, rn, fn = k.candidate(P, d0, Z, H, KZ, g, Kd0, lam_k * scale,
                                                          rows.args, F.args, RESTORE_ROUNDS)
             except np.linalg.LinAlgError:
                 continue
             yield lam_k, Pn, float(fn), (d1, d2, d3), rn
     return damped()
+
+
+def _quiet(kernels):
+    """numpy's floating-point warnings silenced around the numpy kernels (the compiled
+    ones raise none, and the context costs more than some of their calls)."""
+    return np.errstate(all="ignore") if kernels is K else nullcontext()
 
 
 class Path(NamedTuple):
@@ -394,7 +404,7 @@ def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
-        cands = trail.step(P, lam, lambda: _step(F, rows, P, lam * 8.0 ** np.arange(8)))
+        cands = trail.step(P, lam, lambda: _step(F, rows, P, lam * DAMPINGS))
         if cands is None:
             break
         f_old, moved = f, False
