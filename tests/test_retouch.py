@@ -391,3 +391,19 @@ def test_the_quadrature_of_F_screens_what_the_pick_measures():
     for state, v in zip(path.states, path.variation):
         exact = M.integrals(state)[2]
         assert abs(v - exact) <= 0.1 * R.SCREEN * exact
+
+
+def test_the_compiled_jump_chain_is_the_numpy_one():
+    """The compiled chain of the jump terms' partials with the sides' basis rows sums the
+    same products in the same order as the numpy form: equal to the last bit."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels as RK
+
+    rng = np.random.default_rng(12)
+    for m, n in ((1, 5), (3, 9), (12, 57)):
+        gk = rng.normal(size=(12 * m, 6))
+        sides = [np.ascontiguousarray(rng.normal(size=(m, n)) * (rng.uniform(size=(m, n)) < 0.5))
+                 for _ in range(4)]
+        want = RK.jump_chain(gk, *sides)
+        assert want.shape == (m, 6, 3 * n)
+        assert np.array_equal(jit.compiled(RK).jump_chain(gk, *sides), want)

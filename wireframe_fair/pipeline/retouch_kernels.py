@@ -24,7 +24,7 @@ import numpy as np
 from ..curves.bspline import cross
 
 __all__ = ["KERNELS", "LOOPS", "BANDED_POLES", "derivatives", "residual", "jacobian",
-           "jump_jacobian", "rows_at", "smooth", "restore", "null_space", "normal_equations",
+           "jump_jacobian", "jump_chain", "rows_at", "smooth", "restore", "null_space", "normal_equations",
            "gram_loops", "candidate", "moved", "surely", "reduced_metric", "jump_terms", "weigh",
            "metric", "value", "state", "step"]
 
@@ -241,12 +241,37 @@ def jump_jacobian(RL1, RL2, RR1, RR2, h, P):
     for k in range(12):
         hh[k * m:(k + 1) * m] = h
     gk = jump_terms(dd[0], dd[1], dd[2], dd[3], hh).imag / COMPLEX_STEP
+    return jump_chain(gk, RL1, RL2, RR1, RR2).reshape(6 * m, 3 * n)
+
+
+def jump_chain(gk, RL1, RL2, RR1, RR2):
+    """``(m, 6, 3 n)``: the jump terms' partials ``gk`` by the twelve (side, derivative,
+    coordinate) of their ``m`` knots, ``(12 m, 6)``, chained with the basis rows of the
+    sides: the sum over them, in that order, of ``gk * R`` in the coordinate's block."""
+    m, n = RL1.shape
     mats = (RL1, RL2, RR1, RR2)
     Jk = np.zeros((m, 6, 3 * n))
     for k in range(12):
         c = k % 3
         Jk[:, :, c * n:(c + 1) * n] += gk[k * m:(k + 1) * m][:, :, None] * mats[k // 3][:, None, :]
-    return Jk.reshape(6 * m, 3 * n)
+    return Jk
+
+
+def jump_chain_loops(gk, RL1, RL2, RR1, RR2):
+    """:func:`jump_chain` as loops (what the compiled kernels use: the same products
+    summed in the same order, without a temporary array per term)."""
+    m, n = RL1.shape
+    mats = (RL1, RL2, RR1, RR2)
+    Jk = np.zeros((m, 6, 3 * n))
+    for k in range(12):
+        c = k % 3
+        R = mats[k // 3]
+        for q in range(m):
+            for t in range(6):
+                gv = gk[k * m + q, t]
+                for i in range(n):
+                    Jk[q, t, c * n + i] += gv * R[q, i]
+    return Jk
 
 
 def _length(R1, Rc, lo, w, P):
@@ -561,10 +586,11 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "_point", "_products", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
-           "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
+           "jump_chain", "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
            "_lstsq_smooth", "smooth", "restore", "_reflector", "null_space", "reduced_metric", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "surely", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
          "dk_ds": "dk_ds_loops", "dk_ds_gradient": "dk_ds_gradient_loops",
-         "derivatives": "derivatives_loops", "_length": "_length_loops"}
+         "derivatives": "derivatives_loops", "_length": "_length_loops",
+         "jump_chain": "jump_chain_loops"}
