@@ -407,3 +407,20 @@ def test_the_compiled_jump_chain_is_the_numpy_one():
         want = RK.jump_chain(gk, *sides)
         assert want.shape == (m, 6, 3 * n)
         assert np.array_equal(jit.compiled(RK).jump_chain(gk, *sides), want)
+
+
+def test_the_compiled_reflection_of_the_metric_is_the_numpy_one():
+    """The compiled ``Q KZ0 Q`` of the length-reduced null space forms each kept entry
+    by the same operations as the numpy form: equal to the last bit."""
+    from wireframe_fair import jit
+    from wireframe_fair.pipeline import retouch_kernels as RK
+
+    rng = np.random.default_rng(13)
+    for p in (2, 9, 120):
+        KZ0 = rng.normal(size=(p, p))
+        u = rng.normal(size=p)
+        u /= np.linalg.norm(u)
+        Ku = KZ0 @ u
+        want = RK.reflected(KZ0, u, Ku, u @ Ku)
+        assert want.shape == (p - 1, p - 1)
+        assert np.array_equal(jit.compiled(RK).reflected(KZ0, u, Ku, u @ Ku), want)

@@ -25,7 +25,7 @@ from ..curves.bspline import cross
 
 __all__ = ["KERNELS", "LOOPS", "BANDED_POLES", "derivatives", "residual", "jacobian",
            "jump_jacobian", "jump_chain", "rows_at", "smooth", "restore", "null_space", "normal_equations",
-           "gram_loops", "candidate", "moved", "surely", "reduced_metric", "jump_terms", "weigh",
+           "gram_loops", "candidate", "moved", "surely", "reduced_metric", "reflected", "jump_terms", "weigh",
            "metric", "value", "state", "step"]
 
 #: poles from which the compiled step builds its Gauss-Newton matrix banded
@@ -402,9 +402,27 @@ def reduced_metric(KZ0, Z0, g):
     v = Z0.T @ g
     u = _reflector(v, np.sqrt(v @ v))
     Ku = KZ0 @ u
-    uKu = u @ Ku
+    return reflected(KZ0, u, Ku, u @ Ku)
+
+
+def reflected(KZ0, u, Ku, uKu):
+    """``Q KZ0 Q`` for the reflection ``Q = I - 2 u u^T`` (``Ku = KZ0 u``, ``uKu = u^T KZ0
+    u``), its first row and column dropped."""
     QKQ = KZ0 - 2.0 * np.outer(u, Ku) - 2.0 * np.outer(Ku, u) + 4.0 * uKu * np.outer(u, u)
     return np.ascontiguousarray(QKQ[1:, 1:])
+
+
+def reflected_loops(KZ0, u, Ku, uKu):
+    """:func:`reflected` as loops (what the compiled kernels use: each entry by the same
+    operations, only the kept ones, without the temporary outer products)."""
+    p = u.shape[0]
+    c = 4.0 * uKu
+    out = np.empty((p - 1, p - 1))
+    for i in range(1, p):
+        for j in range(1, p):
+            out[i - 1, j - 1] = ((KZ0[i, j] - 2.0 * (u[i] * Ku[j])) - 2.0 * (Ku[i] * u[j])
+                                 + c * (u[i] * u[j]))
+    return out
 
 
 def normal_equations(d1, d2, d3, w, R123, Rc, lo, u, RL1, RL2, RR1, RR2, h, jump_weight, P,
@@ -587,10 +605,10 @@ def candidate(P, d0, Z, H, KZ, g, Kd0, lam_scale, rows, var, rounds):
 #: the functions :func:`wireframe_fair.jit.compiled` compiles, callees first
 KERNELS = ("cross", "_point", "_products", "dk_ds", "dk_ds_gradient", "_side", "jump_terms", "chain", "derivatives",
            "jump_chain", "jump_jacobian", "residual", "jacobian", "_dense_length", "_length", "rows_at", "weigh", "metric",
-           "_lstsq_smooth", "smooth", "restore", "_reflector", "null_space", "reduced_metric", "gram_loops", "_interleaved",
+           "_lstsq_smooth", "smooth", "restore", "_reflector", "null_space", "reflected", "reduced_metric", "gram_loops", "_interleaved",
            "_band_times", "_dense_normal_equations", "normal_equations", "moved", "surely", "value", "state", "candidate", "step")
 #: compiled in place of the named kernels
 LOOPS = {"chain": "chain_loops", "normal_equations": "normal_equations_loops",
          "dk_ds": "dk_ds_loops", "dk_ds_gradient": "dk_ds_gradient_loops",
          "derivatives": "derivatives_loops", "_length": "_length_loops",
-         "jump_chain": "jump_chain_loops"}
+         "jump_chain": "jump_chain_loops", "reflected": "reflected_loops"}
