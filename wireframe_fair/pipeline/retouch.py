@@ -49,6 +49,7 @@ those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
 from __future__ import annotations
 
 from collections import OrderedDict
+from contextlib import nullcontext
 from typing import NamedTuple
 
 import numpy as np
@@ -59,6 +60,7 @@ from ..quality import metrics as M
 from ..quality.curve_jet import sample_size_bound
 from .. import jit
 from . import retouch_kernels as K
+from .retouch_checks import Checks, Trail
 
 __all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLES", "JUMP_HELD"]
 
@@ -66,6 +68,9 @@ __all__ = ["retouch", "retouch_forced", "retouchable", "dense_params", "MAX_POLE
 MAX_POLES = 160
 #: Gauss-Newton iterations, relative decrease of F that stops them
 MAX_ITER, RTOL = 40, 1e-9
+#: the dampings a step tries in turn, relative to the first
+DAMPINGS = 8.0 ** np.arange(8)
+DAMPINGS.setflags(write=False)
 #: a step must keep the curve within TUBE x tolerance of its input
 TUBE = 0.9
 #: reach of the smooth metric (as the driver's projection) and the lowest speed, relative
@@ -198,8 +203,11 @@ class _Variation:
         """The parametrisation did not degenerate: the speed stays above ``SPEED_FLOOR``
         of the input's at every dense sample (a minimiser of ``F`` can otherwise hide
         curvature jumps where ``x'`` nearly vanishes, between the quadrature points)."""
-        sp = np.linalg.norm(curve(self.dense, 1), axis=1)
-        return bool(np.all(sp >= self.floor))
+        return bool(np.all(self.speeds(curve) >= self.floor))
+
+    def speeds(self, curve) -> np.ndarray:
+        """A state's speeds at the dense samples (what :meth:`regular` checks)."""
+        return np.linalg.norm(curve(self.dense, 1), axis=1)
 
     def moved(self, P):
         """Upper bounds, at the dense parameters, of how far a state's point and first
@@ -220,7 +228,7 @@ class _Variation:
     def state(self, P):
         """``(P, derivatives at the Gauss points, residual)``, the last state kept."""
         if self._last is None or self._last[0] is not P:
-            with np.errstate(all="ignore"):
+            with _quiet(self.k):
                 *d, r = self.k.state(P, self.args)
             self._last = (P, tuple(d), r)
         return self._last
@@ -237,7 +245,7 @@ class _Variation:
         partials are taken in forward mode (the jump terms' by complex step) and
         chained with the basis matrices."""
         d = self.state(P)[1]
-        with np.errstate(all="ignore"):
+        with _quiet(self.k):
             return self.k.jacobian(*d, self.w, self.R123, *self.sides, self.h, self.jump_weight, P)
 
 
@@ -336,11 +344,12 @@ def _gram_inverse(G0):
 
 def _step(F, rows, P, lam):
     """The constrained, damped Gauss-Newton steps from ``P``, one per damping of ``lam``
-    in turn, rows restored (a generator of ``(lam, poles, F)``: the caller usually takes
-    the first), or ``None`` if the residual is not finite."""
+    in turn, rows restored (a generator of ``(lam, poles, F, derivatives at the Gauss
+    points, residual)``: the caller usually takes the first), or ``None`` if the
+    residual is not finite."""
     k = F.k
     _, d, r = F.state(P)
-    with np.errstate(all="ignore"):
+    with _quiet(k):
         ok, d0, Z, KZ, H, g, Kd0, scale = k.step(P, *d, r, F.R123, F.support, F.K, rows.Z0,
                                                  rows.KZ0, rows.args, F.args)
     if not ok:
@@ -349,19 +358,19 @@ def _step(F, rows, P, lam):
     def damped():
         for lam_k in lam:
             try:
-                with np.errstate(all="ignore"):
+                with _quiet(k):
                     Pn, d1, d2, d3, rn, fn = k.candidate(P, d0, Z, H, KZ, g, Kd0, lam_k * scale,
                                                          rows.args, F.args, RESTORE_ROUNDS)
             except np.linalg.LinAlgError:
                 continue
-            F.keep(Pn, (d1, d2, d3), rn)
-            yield lam_k, Pn, float(fn)
+            yield lam_k, Pn, float(fn), (d1, d2, d3), rn
     return damped()
 
 
-def _in_tube(curve: NurbsData, distance, tol, dense) -> bool:
-    """Every dense sample (``dense``: :func:`dense_params` of ``curve``) in the tube."""
-    return bool(np.max(distance(curve, dense)) <= TUBE * tol)
+def _quiet(kernels):
+    """numpy's floating-point warnings silenced around the numpy kernels (the compiled
+    ones raise none, and the context costs more than some of their calls)."""
+    return np.errstate(all="ignore") if kernels is K else nullcontext()
 
 
 class Path(NamedTuple):
@@ -374,37 +383,41 @@ class Path(NamedTuple):
 
 def _minimise(curve: NurbsData, ends, dirs, length, fixed, distance, tol,
               max_extrema: int | None = None, normal=None, jump_weight: float = 1.0,
-              kernels=K, compiled: bool = False) -> Path:
+              kernels=K, compiled: bool = False, trail: Trail | None = None) -> Path:
     """The accepted iterates (rows exact, inside the tube, ``F`` decreasing, at most
     ``max_extrema`` curvature extrema), in order, as a :class:`Path` (``compiled``: their
-    extrema counted by machine code, the same counts)."""
+    extrema counted by machine code, the same counts). ``trail``: the steps of earlier
+    minimisations from ``curve`` with the same rows and ``jump_weight``, reused."""
     F = _Variation(curve, jump_weight, kernels)
     key = (_curve_key(curve), np.asarray(ends, float).tobytes(),
            tuple(None if d is None else np.asarray(d, float).tobytes() for d in dirs), length,
            tuple((float(u), np.asarray(x, float).tobytes()) for u, x in fixed),
            None if normal is None else np.asarray(normal, float).tobytes())
     rows = _ROWS.get(key, lambda: _Rows(curve, F, ends, dirs, length, fixed, normal))
-    # the input's own distance to the tube's polyline: a state whose points moved less
-    # than the rest of the tube is inside it (triangle inequality), with no tube query
-    room = TUBE * tol - distance(curve, F.dense)
+    trail = Trail() if trail is None else trail
+    if trail.checks is None:
+        # the input's own distance to the tube's polyline: a state whose points moved less
+        # than the rest of the tube is inside it (triangle inequality), with no tube query
+        room = TUBE * tol - distance(curve, F.dense)
+        trail.checks = Checks(F, room, distance, TUBE * tol)
     closed = False if _surely_open(curve, ends, tol) else None
     P, f, states, spans = curve.poles.copy(), np.inf, [], []
     lam = 1e-3
     for _ in range(MAX_ITER):
-        tries = lam * 8.0 ** np.arange(8)
-        cands = _step(F, rows, P, tries)
+        cands = trail.step(P, lam, lambda: _step(F, rows, P, lam * DAMPINGS))
         if cands is None:
             break
         f_old, moved = f, False
-        for lam_k, Pn, fn in cands:
+        for lam_k, Pn, fn, d, rn, seen in cands:
+            F.keep(Pn, d, rn)
             if not fn < f:
                 continue
-            cand = _with_poles(curve, Pn)
-            regular, inside = F.sure(Pn, room)
-            if ((regular or F.regular(cand))
-                    and (inside or _in_tube(cand, distance, tol, F.dense))
-                    and (max_extrema is None
-                         or M.curvature_extrema(cand, closed=closed, compiled=compiled) <= max_extrema)):
+            if "state" not in seen:
+                seen["state"] = _with_poles(curve, Pn)
+                seen["ok"] = trail.checks.admissible(seen["state"])
+            cand = seen["state"]
+            if seen["ok"] and (max_extrema is None or M.curvature_extrema(
+                    cand, closed=closed, compiled=compiled) <= max_extrema):
                 P, f, moved = Pn, fn, True
                 states.append(cand)
                 r = F.residual(Pn)[:F.w.size]  # the Gauss points' rows, not the jumps'
@@ -482,9 +495,11 @@ def retouch(curve: NurbsData, ends, dirs, distance, tol: float, *, length=None, 
         # extrema (each finds cases the other misses: the extremum-free trajectory can
         # be blocked at its first step, the plain one can end with an extremum too many)
         caps = (None,) if reference is None else (None, reference.curvature_extrema)
+        trail = Trail()
         for cap in caps:
             out, known = _pick(_minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal,
-                                         kernels=kernels, compiled=compiled), reference, compiled)
+                                         kernels=kernels, compiled=compiled, trail=trail),
+                               reference, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known):
                 return out
     return None
@@ -502,9 +517,10 @@ def retouch_forced(curve: NurbsData, ends, dirs, distance, tol: float, current, 
     kernels = _kernels(compiled)
     best, best_f = None, np.inf
     for c in _spaces(curve, dirs, fixed, length, normal, True):
+        trail = Trail()
         for cap in (None, current.curvature_extrema):
             path = _minimise(c, ends, dirs, length, fixed, distance, tol, cap, normal, JUMP_HELD,
-                             kernels, compiled)
+                             kernels, compiled, trail)
             out, known = _pick(path, current, compiled)
             if out is not None and _exact(out, ends, dirs, length, fixed, known) and _near(out, plane):
                 f = known[2]
