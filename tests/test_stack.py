@@ -247,3 +247,54 @@ def test_curve_sums_are_each_curves_own_sum_bit_for_bit():
     got = curve_sums(s, cuts)
     assert [float(g) for g in got] == [float(np.sum(s[a:b])) for a, b in zip(cuts[:-1], cuts[1:])]
     assert not np.array_equal(got, np.add.reduceat(s, cuts[:-1]) * (sizes > 0))  # the order matters
+
+
+def _saddle_problem(seed=2):
+    """A stacked step's ``L`` (banded, symmetric positive definite, time scales of many
+    orders) and rows ``C z = d`` holding two poles and coupling coordinates."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    scale = 10.0 ** rng.uniform(-4, 4, n)
+    L = sp.diags([np.full(n - 2, 1.0), np.full(n - 1, -4.0), np.full(n, 6.5), np.full(n - 1, -4.0),
+                  np.full(n - 2, 1.0)], [-2, -1, 0, 1, 2]) + sp.diags(scale)
+    C = sp.random(9, 3 * n, density=0.05, random_state=rng, format="csr")
+    C = sp.vstack([C, sp.csr_matrix((np.ones(2), ([0, 1], [0, n + 5])), shape=(2, 3 * n))]).tocsr()
+    return L.tocsr(), rng.normal(size=(n, 3)), C, rng.normal(size=C.shape[0])
+
+
+def test_stacked_kkt_solve_meets_rows_and_stationarity(monkeypatch):
+    """:func:`.stack.solve_kkt` solves the equilibrated saddle-point system: its rows
+    hold and the step is stationary (``L z - rhs`` in the rows' span), with the sparse
+    ordering and threshold pivoting, and with partial pivoting where a solve is not
+    :func:`.stack.accurate` (here: forced)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from wireframe_fair.flows import stack
+
+    L, rhs, C, d = _saddle_problem()
+    Lz = sp.block_diag([L] * 3).tocsr()
+    calls, splu = [], spla.splu
+
+    def recorded(K, **kw):
+        calls.append(kw)
+        return splu(K, **kw)
+
+    monkeypatch.setattr(stack.spla, "splu", recorded)
+    for forced in (False, True):
+        if forced:
+            monkeypatch.setattr(stack, "accurate", lambda K, z, r: False)
+        calls.clear()
+        z = stack.solve_kkt(L, rhs, C, d).T.ravel()
+        assert calls == [stack.KKT_PIVOTING] + ([{}] if forced else [])
+        assert np.max(np.abs(C @ z - d)) <= 1e-9 * np.max(np.abs(d))
+        g = Lz @ z - rhs.T.ravel()
+        y, *_ = np.linalg.lstsq(C.toarray().T, g, rcond=None)  # g = C^T y exactly
+        assert np.max(np.abs(C.T @ y - g)) <= 1e-8 * np.max(np.abs(rhs))
+    monkeypatch.undo()
+    K = sp.random(5, 5, density=1.0, random_state=1, format="csc") + sp.identity(5)
+    assert stack.accurate(K, np.linalg.solve(K.toarray(), np.ones(5)), np.ones(5))
+    assert not stack.accurate(K, np.ones(5), np.ones(5))
+    assert not stack.accurate(K, np.full(5, np.nan), np.ones(5))

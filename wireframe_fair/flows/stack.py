@@ -198,6 +198,22 @@ def step_system(flow, st: Stack, q: QuadData, P: np.ndarray, tau_rows: np.ndarra
     return L.tocsr(), rhs
 
 
+#: the saddle-point matrix is structurally symmetric: a minimum-degree ordering of
+#: ``K + K^T`` keeps its factors much sparser than the default column ordering, and
+#: threshold pivoting (a diagonal pivot down to 1 % of its column's largest entry, as
+#: the symmetric indefinite solvers do) keeps that ordering where the diagonal allows
+KKT_PIVOTING = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01)
+#: a solve whose residual exceeds this fraction of the right-hand side is redone with
+#: partial pivoting (far above the round-off of a well-posed step)
+KKT_RESIDUAL = 1e-6
+
+
+def accurate(K, z: np.ndarray, r: np.ndarray) -> bool:
+    """``K z = r`` to :data:`KKT_RESIDUAL` of ``r``'s largest entry (and finite)."""
+    res = float(np.max(np.abs(K @ z - r))) if r.size else 0.0
+    return res <= KKT_RESIDUAL * max(float(np.max(np.abs(r))) if r.size else 0.0, 1e-300)
+
+
 def solve_kkt(L, rhs, C, d):
     """Solve ``(I_3 (x) L) z + C^T y = rhs``, ``C z = d`` in one sparse factorisation.
 
@@ -238,7 +254,9 @@ def solve_kkt(L, rhs, C, d):
     K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(3 * n + m,) * 2).tocsc()
     try:
-        z = spla.splu(K).solve(r)
+        z = spla.splu(K, **KKT_PIVOTING).solve(r)
+        if not accurate(K, z, r):  # a pivot the threshold let through: partial pivoting
+            z = spla.splu(K).solve(r)
     except RuntimeError as exc:
         raise ConstraintError("the network's step system is singular") from exc
     if not np.all(np.isfinite(z)):
