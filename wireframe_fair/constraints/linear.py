@@ -26,7 +26,7 @@ from ..flows import network as net
 from ..flows.assembly import quad_data
 from ..flows.stack import curve_sums
 
-__all__ = ["Rows", "perp_basis", "perp_bases"]
+__all__ = ["Rows", "perp_basis", "perp_bases", "resolved_legs", "leg_entries", "block_entries"]
 
 
 def perp_basis(d):
@@ -140,25 +140,6 @@ class Rows:
         (ca, ea, na), (cb, eb, nb) = a, b
         self._legs.append((self._reserve(2, label), ca, int(ea), int(na), cb, int(eb), int(nb), coupled))
 
-    def _resolved_legs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The :meth:`g1_legs` as rows of tangent lines ``(m, 7)`` and of coupled pairs
-        ``(m, 12)`` (the layouts of ``_lines`` and ``_pairs``): the same operations as
-        ``outgoing`` and ``np.linalg.norm`` per leg, for all legs at once."""
-        if not self._legs:
-            return np.zeros((0, 7)), np.zeros((0, 12))
-        g = np.array(self._legs, dtype=np.int64)
-        P = np.vstack(self.controls)
-        start = np.concatenate([[0], np.cumsum(self.layout.ns)])
-        units, lengths = [], []
-        for c, end, nb in ((g[:, 1], g[:, 2], g[:, 3]), (g[:, 4], g[:, 5], g[:, 6])):
-            v = P[start[c] + nb] - P[start[c] + end]
-            n = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
-            units.append(v / n[:, None])
-            lengths.append(n[:, None])
-        d, coupled = units[0] - units[1], g[:, 7] == 1
-        pairs = np.hstack([g[:, :7], d, lengths[0], lengths[1]])[coupled]
-        return np.hstack([g[:, :4], d])[~coupled], pairs
-
     def interpolate(self, curve: BSplineCurve, c: int, u: float, point, label: str):
         _, ders, index = curve.local_basis(np.array([u]), 0)
         for k in range(3):
@@ -252,25 +233,17 @@ class Rows:
             self._static = self._fixed_entries()
         rows, cols, vals, rhs = self._static
         rows, cols, vals, rhs = [rows], [cols], [vals], rhs.copy()
-        lines, pairs = self._resolved_legs()
-        for r, c, v in self._leg_entries(lines, pairs):
+        for r, c, v in leg_entries(self.layout, *resolved_legs(self._legs, self.controls, self.layout)):
             keep = v != 0.0
             rows.append(r[keep])
             cols.append(c[keep])
             vals.append(v[keep])
-        if self._blocks:  # every block row at once (its zeros kept: its sparsity is the
-            r, c, values, value = zip(*self._blocks)  # curve's), values coordinate-major
-            r, c = np.array(r, np.int64), np.array(c, np.int64)
-            base = np.asarray(self.layout.base, np.int64)
-            stride = np.asarray(self.layout.stride, np.int64)
-            n = np.array([v.shape[0] for v in values], np.int64)
-            block = np.repeat(np.arange(r.size), 3 * n)
-            local = np.arange(block.size) - np.repeat(np.cumsum(3 * n) - 3 * n, 3 * n)
-            nb = n[block]
-            rows.append(r[block])
-            cols.append(base[c][block] + stride[c][block] * (local // nb) + local % nb)
-            vals.append(np.concatenate([v.T.ravel() for v in values]))
-            rhs[r] = value
+        if self._blocks:  # every block row at once (its zeros kept: its sparsity is the curve's)
+            r, c, v, value = block_entries(self.layout, self._blocks)
+            rows.append(r)
+            cols.append(c)
+            vals.append(v)
+            rhs[np.array([b[0] for b in self._blocks], np.int64)] = value
         C = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(self.count, self.layout.size))
         return C, rhs
@@ -294,8 +267,8 @@ class Rows:
             cols.append((base[c][:, None] + k3 * stride[c][:, None] + i[:, None]).ravel())
             vals.append(np.ones(3 * r.size))
             rhs[rows[-1]] = h[:, 3:].ravel()
-        for r, c, v in self._leg_entries(np.array(self._lines).reshape(-1, 7),
-                                         np.array(self._pairs).reshape(-1, 12)):
+        for r, c, v in leg_entries(self.layout, np.array(self._lines).reshape(-1, 7),
+                                   np.array(self._pairs).reshape(-1, 12)):
             rows.append(r)
             cols.append(c)
             vals.append(v)
@@ -303,25 +276,62 @@ class Rows:
         keep = vals != 0.0
         return rows[keep], cols[keep], vals[keep], rhs
 
-    def _leg_entries(self, lines: np.ndarray, pairs: np.ndarray):
-        """``(rows, cols, values)`` of tangent lines ``(m, 7)`` and coupled pairs
-        ``(m, 12)`` (the layouts of ``_lines`` and ``_pairs``): ``+ w`` at a leg's
-        neighbour pole, ``- w`` at its end, ``w`` the two unit normals of the direction
-        (over the leg's length for a pair)."""
-        base = np.asarray(self.layout.base, np.int64)
-        stride = np.asarray(self.layout.stride, np.int64)
-        k3 = np.arange(3)
-        legs = []  # (rows, curve, neighbour, end, weights (m, 3))
-        if lines.size:
-            r, c, end, nb = (lines[:, j].astype(np.int64) for j in range(4))
-            for dr, e in enumerate(perp_bases(lines[:, 4:7])):
-                legs.append((r + dr, c, nb, end, e))
-        if pairs.size:
-            r, ca, ea, na, cb, eb, nb = (pairs[:, j].astype(np.int64) for j in range(7))
-            for dr, e in enumerate(perp_bases(pairs[:, 7:10])):
-                legs.append((r + dr, ca, na, ea, e / pairs[:, 10:11]))
-                legs.append((r + dr, cb, nb, eb, e / pairs[:, 11:12]))
-        for r, c, nb, end, w in legs:
-            col0 = base[c][:, None] + k3 * stride[c][:, None]
-            for i, sign in ((nb, 1.0), (end, -1.0)):
-                yield np.repeat(r, 3), (col0 + i[:, None]).ravel(), (sign * w).ravel()
+
+def resolved_legs(legs, controls, layout) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Rows.g1_legs` ``legs`` as rows of tangent lines ``(m, 7)`` and of coupled
+    pairs ``(m, 12)`` (the layouts of ``Rows._lines`` and ``Rows._pairs``) about the poles
+    ``controls``: the same operations as ``outgoing`` and ``np.linalg.norm`` per leg, for
+    all legs at once."""
+    if not legs:
+        return np.zeros((0, 7)), np.zeros((0, 12))
+    g = np.array(legs, dtype=np.int64)
+    P = np.vstack(controls)
+    start = np.concatenate([[0], np.cumsum(layout.ns)])
+    units, lengths = [], []
+    for c, end, nb in ((g[:, 1], g[:, 2], g[:, 3]), (g[:, 4], g[:, 5], g[:, 6])):
+        v = P[start[c] + nb] - P[start[c] + end]
+        n = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
+        units.append(v / n[:, None])
+        lengths.append(n[:, None])
+    d, coupled = units[0] - units[1], g[:, 7] == 1
+    pairs = np.hstack([g[:, :7], d, lengths[0], lengths[1]])[coupled]
+    return np.hstack([g[:, :4], d])[~coupled], pairs
+
+
+def leg_entries(layout, lines: np.ndarray, pairs: np.ndarray):
+    """``(rows, cols, values)`` of tangent lines ``(m, 7)`` and coupled pairs ``(m, 12)``
+    (the layouts of ``Rows._lines`` and ``Rows._pairs``): ``+ w`` at a leg's neighbour
+    pole, ``- w`` at its end, ``w`` the two unit normals of the direction (over the leg's
+    length for a pair)."""
+    base = np.asarray(layout.base, np.int64)
+    stride = np.asarray(layout.stride, np.int64)
+    k3 = np.arange(3)
+    legs = []  # (rows, curve, neighbour, end, weights (m, 3))
+    if lines.size:
+        r, c, end, nb = (lines[:, j].astype(np.int64) for j in range(4))
+        for dr, e in enumerate(perp_bases(lines[:, 4:7])):
+            legs.append((r + dr, c, nb, end, e))
+    if pairs.size:
+        r, ca, ea, na, cb, eb, nb = (pairs[:, j].astype(np.int64) for j in range(7))
+        for dr, e in enumerate(perp_bases(pairs[:, 7:10])):
+            legs.append((r + dr, ca, na, ea, e / pairs[:, 10:11]))
+            legs.append((r + dr, cb, nb, eb, e / pairs[:, 11:12]))
+    for r, c, nb, end, w in legs:
+        col0 = base[c][:, None] + k3 * stride[c][:, None]
+        for i, sign in ((nb, 1.0), (end, -1.0)):
+            yield np.repeat(r, 3), (col0 + i[:, None]).ravel(), (sign * w).ravel()
+
+
+def block_entries(layout, blocks):
+    """``(rows, cols, values, rhs)`` of block rows ``(row, curve, values (n, 3), rhs)``:
+    every value of each, coordinate-major (zeros kept)."""
+    r, c, values, value = zip(*blocks)
+    r, c = np.array(r, np.int64), np.array(c, np.int64)
+    base = np.asarray(layout.base, np.int64)
+    stride = np.asarray(layout.stride, np.int64)
+    n = np.array([v.shape[0] for v in values], np.int64)
+    block = np.repeat(np.arange(r.size), 3 * n)
+    local = np.arange(block.size) - np.repeat(np.cumsum(3 * n) - 3 * n, 3 * n)
+    nb = n[block]
+    return (r[block], base[c][block] + stride[c][block] * (local // nb) + local % nb,
+            np.concatenate([v.T.ravel() for v in values]), np.array(value, float))
