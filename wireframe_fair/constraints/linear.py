@@ -21,7 +21,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, row_norms
 from ..flows import network as net
 from ..flows.assembly import quad_data
 from ..flows.stack import curve_sums
@@ -239,11 +239,12 @@ class Rows:
             cols.append(c[keep])
             vals.append(v[keep])
         if self._blocks:  # every block row at once (its zeros kept: its sparsity is the curve's)
-            r, c, v, value = block_entries(self.layout, self._blocks)
+            r, c, v = block_entries(self.layout, self._blocks)
             rows.append(r)
             cols.append(c)
             vals.append(v)
-            rhs[np.array([b[0] for b in self._blocks], np.int64)] = value
+            r, _, _, value = zip(*self._blocks)
+            rhs[list(r)] = value
         C = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(self.count, self.layout.size))
         return C, rhs
@@ -290,7 +291,7 @@ def resolved_legs(legs, controls, layout) -> tuple[np.ndarray, np.ndarray]:
     units, lengths = [], []
     for c, end, nb in ((g[:, 1], g[:, 2], g[:, 3]), (g[:, 4], g[:, 5], g[:, 6])):
         v = P[start[c] + nb] - P[start[c] + end]
-        n = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
+        n = row_norms(v)
         units.append(v / n[:, None])
         lengths.append(n[:, None])
     d, coupled = units[0] - units[1], g[:, 7] == 1
@@ -323,9 +324,9 @@ def leg_entries(layout, lines: np.ndarray, pairs: np.ndarray):
 
 
 def block_entries(layout, blocks):
-    """``(rows, cols, values, rhs)`` of block rows ``(row, curve, values (n, 3), rhs)``:
-    every value of each, coordinate-major (zeros kept)."""
-    r, c, values, value = zip(*blocks)
+    """``(rows, cols, values)`` of block rows ``(row, curve, values (n, 3), rhs)``: every
+    value of each, coordinate-major (zeros kept)."""
+    r, c, values, _ = zip(*blocks)
     r, c = np.array(r, np.int64), np.array(c, np.int64)
     base = np.asarray(layout.base, np.int64)
     stride = np.asarray(layout.stride, np.int64)
@@ -334,4 +335,4 @@ def block_entries(layout, blocks):
     local = np.arange(block.size) - np.repeat(np.cumsum(3 * n) - 3 * n, 3 * n)
     nb = n[block]
     return (r[block], base[c][block] + stride[c][block] * (local // nb) + local % nb,
-            np.concatenate([v.T.ravel() for v in values]), np.array(value, float))
+            np.concatenate([v.T.ravel() for v in values]))

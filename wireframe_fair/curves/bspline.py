@@ -542,9 +542,8 @@ def control_size(curve: BSplineCurve) -> float:
 
 def control_sizes(P: np.ndarray, starts: np.ndarray) -> np.ndarray:
     """:func:`control_size` of every curve of stacked control points ``P (N, 3)``, curve
-    ``c`` from row ``starts[c]`` (the diagonal's squares summed left to right)."""
-    e = np.maximum.reduceat(P, starts) - np.minimum.reduceat(P, starts)
-    out = np.sqrt((e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]) + e[:, 2] * e[:, 2])
+    ``c`` from row ``starts[c]``."""
+    out = row_norms(np.maximum.reduceat(P, starts) - np.minimum.reduceat(P, starts))
     out[out == 0.0] = 1.0
     return out
 

@@ -223,12 +223,8 @@ class TubeBounds:
     def bound(self, i: int, curve) -> float | None:
         """An upper bound of the polyline distance of ``curve`` (a state of curve ``i``),
         or None when no state of it with the same knots is recorded."""
-        rec = self._known.get(i)
-        if rec is None or not (rec[0].knots is curve.knots or np.array_equal(rec[0].knots, curve.knots)):
-            return None
-        control = curve.control
-        d = control - rec[0].control
-        return rec[1] + float(np.sqrt(np.max(np.einsum("ij,ij->i", d, d))))
+        b = self.bounds([i], [curve], [curve.control])[0]
+        return None if np.isnan(b) else float(b)
 
     def bounds(self, indices, curves, controls) -> np.ndarray:
         """:meth:`bound` of new poles ``controls`` of the curves ``indices`` (states
@@ -256,11 +252,7 @@ class TubeBounds:
     def inside(self, i: int, ref, bound: float | None, limit: float) -> bool:
         """Whether a state of curve ``i`` within ``bound`` of its polyline ``ref`` has a
         computed tube deviation surely at most ``limit`` (round-off aside)."""
-        if bound is None:
-            return False
-        if i not in self._half:
-            self._half[i] = 0.5 * spacing(ref)
-        return bound + self._half[i] <= limit * (1.0 - 1e-9)
+        return bound is not None and bool(self.inside_all([i], [ref], np.array([bound]), limit)[0])
 
     def exceeds(self, i: int, curve, ref, limit: float) -> bool:
         """``deviation(curve, ref) > limit`` for a state of curve ``i``, without the query
