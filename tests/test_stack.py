@@ -141,9 +141,9 @@ def test_metric_blocks_are_the_per_curve_forms_bit_for_bit():
 
 def test_projection_returns_the_residual_of_its_final_state():
     """:func:`.projection.project_once` hands back the exact residual it ended on when
-    that is of the final state (length free): bit for bit what
-    :func:`.projection.exact_residual` gives again, so :func:`.projection.residual_curves`
-    decides the same from it; with length rows it hands back nothing."""
+    it converged: bit for bit what :func:`.projection.exact_residual` gives again (with
+    the same length rows where the length is held), so
+    :func:`.projection.residual_curves` decides the same from it."""
     from wireframe_fair.constraints import projection
     from wireframe_fair.curves.nurbs import NurbsData
     from wireframe_fair.model.wireframe import CurveRecord, Wireframe
@@ -158,17 +158,17 @@ def test_projection_returns_the_residual_of_its_final_state():
     b = a[-1] + np.outer(s, tb) + np.outer(0.1 * s ** 2, [0.0, 1.0, 0.0])
     recs = tuple(CurveRecord(f"c{i}", None, "bspline", NurbsData.from_bspline(
         BSplineCurve(uniform_clamped_knots(12, 3), P, 3))) for i, P in enumerate((a, b)))
-    for length, returned in (("free", True), ("keep", False)):
+    for length in ("free", "keep"):
         state = RunState(Wireframe(recs), FairOptions(length=length, tolerance=0.05), {}, 1)
         before = [p.curve.control.copy() for p in state.plans.values()]
         done = projection.project_once(state, projection.NEWTON_ITERATIONS)
-        assert (done is not None) == returned
+        assert done is not None
         assert any(not np.array_equal(p.curve.control, c) for p, c in zip(state.plans.values(), before))
-        if returned:
-            active = [i for i in state.plans if not state.plans[i].kept]
-            again = projection.exact_residual(state, active)
-            assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
-            assert projection.residual_curves(state, done) == projection.residual_curves(state)
+        active = [i for i in state.plans if not state.plans[i].kept]
+        again = projection.exact_residual(state, active, projection.exact_lengths(state, active))
+        assert np.max(np.abs(again[4])) <= projection.CONVERGED * max(state.diag, 1.0)
+        assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
+        assert projection.residual_curves(state, done) == projection.residual_curves(state)
 
 
 def _two_curve_state(length):

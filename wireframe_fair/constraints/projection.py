@@ -22,6 +22,10 @@ __all__ = ["project", "exact_residual", "residual_curves", "smooth_metric", "met
 
 #: Newton iterations of one projection onto the exact rows
 NEWTON_ITERATIONS = 8
+#: a largest residual within this fraction of the model's size (a hundredth of what
+#: :func:`residual_curves` calls beyond round-off) is round-off: Newton has converged, and
+#: iterating on would only move the poles by round-off
+CONVERGED = 1e-14
 #: growth of the largest residual from one Newton iterate to the next that counts as
 #: diverging (the iterate before is kept); Newton from a far start may grow it a little
 #: before it converges, so only a blow-up counts
@@ -168,9 +172,9 @@ def metric_blocks(curves, bases, spreads) -> list:
 
 def project_once(state, iterations: int):
     """Newton on the exact rows (smoothest correction, :func:`smooth_metric`), at most
-    ``iterations`` times. Returns :func:`exact_residual` of the final state when the
-    last one computed is of it and is that function's own (no length rows: the
-    residual :func:`residual_curves` would compute again), else ``None``."""
+    ``iterations`` times. Returns :func:`exact_residual` of the final state when it
+    converged (the residual :func:`residual_curves` would compute again, with the same
+    length rows), else ``None``."""
     active = [i for i in state.plans if not state.plans[i].kept]
     if not active:
         return None
@@ -187,9 +191,9 @@ def project_once(state, iterations: int):
                 state.plans[i].curve = c  # the correction or releases the length
             return
         r_last = r_max
-        if r_max <= 1e-15 * max(state.diag, 1.0):
-            # nothing to hold (free ends, length free) or already exact
-            return (layout, rows, C, z, r) if lengths is None else None
+        if r_max <= CONVERGED * max(state.diag, 1.0):
+            # nothing to hold (free ends, length free) or exact to round-off
+            return layout, rows, C, z, r
         last = {i: state.plans[i].curve for i in active}
         import scipy.sparse as sp
         import scipy.sparse.linalg as spla
