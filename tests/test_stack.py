@@ -38,6 +38,7 @@ def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
     for c, b, g, L in zip(curves, bases, grads, lengths):
         assert L == net.precise_length(c)
         assert np.array_equal(g, net.length_gradient(c, quad_data(c, b)))
+        assert np.array_equal(g, net.length_gradient(c))  # (from the first derivatives alone)
     # and after the poles move (the same knots: the projection's Newton iterations)
     rng = np.random.default_rng(1)
     moved = [c.with_control(c.control + 1e-3 * rng.normal(size=c.control.shape)) for c in curves]

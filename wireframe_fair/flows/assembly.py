@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from ..curves.bspline import BSplineCurve
 
 __all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear",
-           "block_diag"]
+           "length_gradient_on", "block_diag"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,6 +139,19 @@ def linear(q: QuadData, f: np.ndarray, b: np.ndarray) -> np.ndarray:
     idx = q.index.ravel()
     out = np.stack([np.bincount(idx, contrib[:, c], minlength=q.n) for c in range(f2.shape[1])], 1)
     return out[:, 0] if f.ndim == 1 else out
+
+
+def length_gradient_on(basis: Basis, control: np.ndarray) -> np.ndarray:
+    """``dL/dP_i = int N_i' . t du`` on ``basis`` (one curve's or a stack's) at
+    ``control``: :func:`linear` ``(q, q.t, q.dsN)`` from the first derivatives alone,
+    the same operations as through :func:`quad_from_basis`."""
+    ders, index = basis.ders, basis.index
+    d1 = np.einsum("qj,qjc->qc", ders[:, 1], control[index])
+    speed = np.sqrt(np.einsum("qc,qc->q", d1, d1))
+    contrib = ((basis.w * speed)[:, None, None] * (ders[:, 1] / speed[:, None])[:, :, None]
+               * (d1 / speed[:, None])[:, None, :]).reshape(-1, 3)
+    idx = index.ravel()
+    return np.stack([np.bincount(idx, contrib[:, c], minlength=basis.n) for c in range(3)], 1)
 
 
 def torsion(q: QuadData) -> np.ndarray:

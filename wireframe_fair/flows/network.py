@@ -19,7 +19,7 @@ import scipy.sparse.linalg as spla
 
 from ..curves.bspline import BSplineCurve, span_quadrature
 from ..errors import ConstraintError
-from .assembly import block_diag, linear, quad_data
+from .assembly import basis_at_gauss, block_diag, length_gradient_on, linear, quad_data
 
 __all__ = ["Layout", "solve_network", "length_gradient", "length_rule", "rule_length", "precise_length",
            "singular_message", "end_curvature", "knot_curvature",
@@ -146,8 +146,7 @@ def rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:
 def length_gradient(curve: BSplineCurve, q=None) -> np.ndarray:
     """``dL/dP_i = int N_i' . t du`` (= ``K P`` with ``K`` the stiffness form):
     ``(n, 3)``, summed directly at the Gauss points of ``q``."""
-    q = quad_data(curve) if q is None else q
-    return linear(q, q.t, q.dsN)
+    return length_gradient_on(basis_at_gauss(curve), curve.control) if q is None else linear(q, q.t, q.dsN)
 
 
 def block_system(systems, curves, layout: Layout):

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 from ..errors import ConstraintError
 from . import forms
 from . import network as net
-from .assembly import Basis, QuadData, block_diag, linear, quad_from_basis
+from .assembly import Basis, QuadData, block_diag, length_gradient_on, linear, quad_from_basis
 
 __all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis", "curve_sums",
            "step_system", "solve_kkt"]
@@ -141,8 +141,7 @@ class ExactLengths:
             lengths[j] = net.precise_length(curves[j])
         grads = [None] * self.n
         for idx, layout, basis in self.groups:
-            q = quad_from_basis(basis, np.vstack([curves[j].control for j in idx]))
-            g = linear(q, q.t, q.dsN)
+            g = length_gradient_on(basis, np.vstack([curves[j].control for j in idx]))
             for k, j in enumerate(idx):
                 grads[j] = g[layout.starts[k]: layout.starts[k + 1]]
         return grads, lengths
