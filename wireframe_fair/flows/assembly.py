@@ -44,8 +44,23 @@ class Basis:
         return self.n == curve.n_control and np.array_equal(self.knots, curve.knots)
 
 
+#: the bases computed, by knot vector: many curves of a part share one (every cubic
+#: fitted with as few poles as allowed has the same uniform knots)
+_BASES: dict = {}
+
+
 def basis_at_gauss(curve: BSplineCurve, n_gauss: int | None = None) -> Basis:
     """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span)."""
+    key = (curve.degree, curve.closed, curve.n_control, n_gauss, curve.knots.tobytes())
+    basis = _BASES.get(key)
+    if basis is None:
+        if len(_BASES) > 4096:
+            _BASES.clear()
+        basis = _BASES[key] = _basis_at_gauss(curve, n_gauss)
+    return basis
+
+
+def _basis_at_gauss(curve: BSplineCurve, n_gauss: int | None) -> Basis:
     k = curve.degree
     u, w = curve.quadrature(n_gauss or k + 2)
     _, ders, index = curve.local_basis(u, min(3, k))

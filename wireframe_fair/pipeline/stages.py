@@ -18,7 +18,7 @@ from ..flows import network as net
 from ..flows import stack
 from ..flows.assembly import basis_for, quad_data
 from ..modes import Continuity, LengthMode
-from ..quality.tube import Tube, deviation, tube_params
+from ..quality.tube import Tube, deviation, sample_matrix
 from . import polish
 
 __all__ = ["run", "step", "stage", "pseudo_time_steps", "physical_time_steps", "NetworkStep",
@@ -58,7 +58,7 @@ def stacked(state, active):
             b = ctx["basis"] = basis_for(c, ctx.get("basis"))
             bases.append(b)
             if ctx.get("tube_samples", (None,))[0] is not b:  # (knots fixed with the basis)
-                ctx["tube_samples"] = (b, c.basis_matrix(tube_params(c)))
+                ctx["tube_samples"] = (b, sample_matrix(c))
             samples.append(ctx["tube_samples"][1])
         st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
         T = np.array([state.plans[i].T for i in active])

@@ -12,7 +12,7 @@ from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 from . import tube_kernels
 
-__all__ = ["reference", "deviation", "tube_params", "distances", "point_distances", "surely_within",
+__all__ = ["reference", "deviation", "tube_params", "sample_matrix", "distances", "point_distances", "surely_within",
            "sure_bounds", "distances_above", "refine_to_segments", "Tube", "TubeBounds", "spacing",
            "REFERENCE_MAX"]
 
@@ -103,6 +103,22 @@ def distances_above(curve: BSplineCurve, ref, u, floor: float, known=None) -> np
 def tube_params(curve: BSplineCurve) -> np.ndarray:
     """Parameters where the flow checks a curve's tube: at least 200, 6 per control point."""
     return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
+
+
+#: the sample matrices computed, by knot vector (many curves share one)
+_SAMPLES: dict = {}
+
+
+def sample_matrix(curve: BSplineCurve):
+    """``B`` with ``B @ control`` the curve's points at :func:`tube_params`, where the
+    flow measures its tube (sparse: the stacked step measures every curve at once)."""
+    key = (curve.degree, curve.closed, curve.n_control, curve.knots.tobytes())
+    B = _SAMPLES.get(key)
+    if B is None:
+        if len(_SAMPLES) > 4096:
+            _SAMPLES.clear()
+        B = _SAMPLES[key] = curve.basis_matrix(tube_params(curve))
+    return B
 
 
 def distances(curve: BSplineCurve, ref, u, compiled: bool = False) -> np.ndarray:
