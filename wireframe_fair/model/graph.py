@@ -170,6 +170,8 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
 #: distance of the end and by HOOK_RATIO times more there than over the next 9 merge
 #: distances (an arc of any radius turns 9x more over the second stretch than the first)
 HOOK_DEG, HOOK_RATIO = 1.0, 10.0
+#: where the hook test looks: fractions of the domain from each end, 1e-13 to 1
+HOOK_FRACTIONS = np.geomspace(1e-13, 1.0, 79)
 
 
 def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
@@ -185,7 +187,7 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
     if not reach > 0:
         return None
     a, b = geometry.domain
-    f = np.geomspace(1e-13, 1.0, 79)
+    f = HOOK_FRACTIONS
     out, hooked, ends = geometry.end_directions.copy(), False, geometry.end_points()
     for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
         x, d1 = geometry.derivatives(u, 1)
