@@ -5,6 +5,7 @@ representation), then each curve's outcome and the run's record."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 
@@ -64,6 +65,7 @@ def no_less_fair(state):
     states and its start, by ``int (dk/ds)^2 ds``); then the final projection restores
     the joins. Returns how many curves changed state or were kept as their input."""
     reverted, compiled = 0, _compiled_metrics(state)
+    _measure_all([p.curve for p in state.plans.values() if not (p.kept or p.noise)], compiled, state.workers)
     for i, p in state.plans.items():
         # a denoised curve is not reverted: its input is noise (the report still
         # compares them; the estimate drops both measures: tests/test_denoise.py)
@@ -311,3 +313,17 @@ def _metrics(curve, compiled=False):
             _METRICS.clear()
         m = _METRICS[key] = curve_metrics(curve, compiled=compiled)
     return m
+
+
+def _measure_all(curves, compiled: bool, workers: int):
+    """Measure the ``curves`` not measured yet into the cache :func:`_less_fair` reads,
+    in ``workers`` processes (each curve on its own: the same values as one by one)."""
+    todo = {}
+    for c in curves:
+        todo.setdefault((c.knots.tobytes(), c.control.tobytes()), c)
+    todo = {k: c for k, c in todo.items() if k not in _METRICS}
+    if len(_METRICS) + len(todo) > 20000:
+        _METRICS.clear()
+    found = map_jobs(partial(curve_metrics, compiled=compiled), list(todo.values()), workers,
+                     cost=lambda c: c.n_control)
+    _METRICS.update(zip(todo, found))
