@@ -299,3 +299,35 @@ def test_stacked_kkt_solve_meets_rows_and_stationarity(monkeypatch):
     assert stack.accurate(K, np.linalg.solve(K.toarray(), np.ones(5)), np.ones(5))
     assert not stack.accurate(K, np.ones(5), np.ones(5))
     assert not stack.accurate(K, np.full(5, np.nan), np.ones(5))
+
+
+def test_saddle_matrix_is_the_coordinate_lists_matrix():
+    """:func:`.stack.saddle_matrix` assembles, column by column, exactly the CSC matrix
+    of the equilibrated saddle-point system's coordinate list (the same entries, order
+    and values; an explicitly stored zero of the rows left out)."""
+    import scipy.sparse as sp
+
+    from wireframe_fair.flows import stack
+
+    L, _, C, _ = _saddle_problem()
+    C = C.tolil()
+    C[3, 7] = 0.0
+    C = sp.csr_matrix((np.r_[C.tocsr().data, 0.0], np.r_[C.tocsr().indices, 11],
+                       np.r_[C.tocsr().indptr[:-1], C.tocsr().indptr[-1] + 1]), shape=C.shape)
+    n, m = L.shape[0], C.shape[0]
+    dl = np.sqrt(np.abs(L.diagonal()))
+    K, rn = stack.saddle_matrix(L, C, dl)
+    Lc, Cc, dz = L.tocoo(), C.tocoo(), np.tile(dl, 3)
+    lv = (1 / dl)[Lc.row] * Lc.data * (1 / dl)[Lc.col]
+    cv = Cc.data * (1.0 / dz)[Cc.col]
+    keep = cv != 0
+    cr, cc, cv = Cc.row[keep], Cc.col[keep], cv[keep]
+    want_rn = np.sqrt(np.bincount(cr, cv * cv, minlength=m))
+    cv = (1.0 / rn)[cr] * cv
+    rows = np.concatenate([Lc.row + c * n for c in range(3)] + [cc, 3 * n + cr, 3 * n + np.arange(m)])
+    cols = np.concatenate([Lc.col + c * n for c in range(3)] + [3 * n + cr, cc, 3 * n + np.arange(m)])
+    vals = np.concatenate([lv] * 3 + [cv, cv, np.full(m, -1e-13)])
+    want = sp.coo_matrix((vals, (rows, cols)), shape=(3 * n + m,) * 2).tocsc()
+    assert np.allclose(rn, want_rn, rtol=1e-15, atol=0)
+    assert K.nnz == want.nnz and np.array_equal(K.indptr, want.indptr)
+    assert np.array_equal(K.indices, want.indices) and np.array_equal(K.data, want.data)

@@ -25,7 +25,7 @@ from . import network as net
 from .assembly import Basis, QuadData, block_diag, length_gradient_on, linear, quad_from_basis
 
 __all__ = ["BATCHED_FLOWS", "Stack", "StackLayout", "ExactLengths", "stack", "stacked_basis", "curve_sums",
-           "step_system", "solve_kkt"]
+           "step_system", "saddle_matrix", "solve_kkt"]
 
 #: flows whose step is ``(M + tau A) P = M P^m + tau F`` with ``A, F`` pointwise forms
 #: (no per-curve integral, plane or multiplier), so their whole-network step is stacked
@@ -213,6 +213,50 @@ def accurate(K, z: np.ndarray, r: np.ndarray) -> bool:
     return res <= KKT_RESIDUAL * max(float(np.max(np.abs(r))) if r.size else 0.0, 1e-300)
 
 
+def saddle_matrix(L, C, dl):
+    """``(K, rn)``: the equilibrated saddle-point matrix of :func:`solve_kkt` in CSC
+    (unknowns scaled by ``dl`` per control point, rows of ``C`` to unit norm ``rn``,
+    entries that are zero left out), assembled column by column from ``L``'s and
+    ``C``'s own columns, each in row order: the matrix a coordinate list would give
+    (scipy's conversion of one costs more than the factorisation's ordering)."""
+    n, m = L.shape[0], C.shape[0]
+    inv = 1.0 / dl
+    Lc = L.tocsc()
+    Lc.sort_indices()
+    lcol = np.repeat(np.arange(n), np.diff(Lc.indptr))
+    lv = inv[Lc.indices] * Lc.data * inv[lcol]
+    keep = lv != 0
+    lrow, lcol, lv = Lc.indices[keep], lcol[keep], lv[keep]
+    Cc = C.tocsc()
+    Cc.sort_indices()
+    ccol = np.repeat(np.arange(3 * n), np.diff(Cc.indptr))
+    cv = Cc.data * (1.0 / np.tile(dl, 3))[ccol]
+    keep = cv != 0
+    crow, ccol, cv = Cc.indices[keep], ccol[keep], cv[keep]
+    rn = np.sqrt(np.asarray(sp.csr_matrix((cv * cv, (crow, ccol)), shape=C.shape).sum(axis=1)).ravel())
+    rn[rn == 0] = 1.0
+    cv = (1.0 / rn)[crow] * cv
+    Cr = sp.csr_matrix((cv, (crow, ccol)), shape=C.shape)  # its rows: the last columns
+    # a column below 3 n: its L column (in coordinate block c), then its C column; a
+    # column 3 n + r: row r of C, then the ridge on the diagonal
+    lcount, ccount = np.bincount(lcol, minlength=n), np.bincount(ccol, minlength=3 * n)
+    lead = np.tile(lcount, 3)
+    indptr = np.concatenate([[0], np.cumsum(np.concatenate([lead + ccount, np.diff(Cr.indptr) + 1]))])
+    indices, data = np.empty(indptr[-1], np.int64), np.empty(indptr[-1])
+    within = np.arange(lrow.size) - np.concatenate([[0], np.cumsum(lcount)])[lcol]
+    for c in range(3):
+        pos = indptr[c * n + lcol] + within
+        indices[pos], data[pos] = lrow + c * n, lv
+    pos = indptr[ccol] + lead[ccol] + np.arange(crow.size) - np.concatenate([[0], np.cumsum(ccount)])[ccol]
+    indices[pos], data[pos] = 3 * n + crow, cv
+    rrow = np.repeat(np.arange(m), np.diff(Cr.indptr))
+    pos = indptr[3 * n + rrow] + np.arange(Cr.indices.size) - Cr.indptr[rrow]
+    indices[pos], data[pos] = Cr.indices, Cr.data
+    indices[indptr[3 * n + 1:] - 1], data[indptr[3 * n + 1:] - 1] = 3 * n + np.arange(m), -1e-13
+    K = sp.csc_matrix((data, indices.astype(np.int32), indptr.astype(np.int32)), shape=(3 * n + m,) * 2)
+    return K, rn
+
+
 def solve_kkt(L, rhs, C, d):
     """Solve ``(I_3 (x) L) z + C^T y = rhs``, ``C z = d`` in one sparse factorisation.
 
@@ -222,36 +266,12 @@ def solve_kkt(L, rhs, C, d):
     held control point that a fixed-point row also pins) solvable, as the per-curve Schur
     solve does. Returns ``(N, 3)``; raises :class:`ConstraintError` when singular."""
     n = L.shape[0]
-    m = C.shape[0]
     dl = np.sqrt(np.abs(L.diagonal()))
     if not np.all(dl > 0):
         raise ConstraintError("the network's step matrix has a zero diagonal")
-    # the saddle-point matrix assembled from coordinates in one conversion (scipy's
-    # products and block stacking cost more than the factorisation); entries that are
-    # zero are left out, as sparse products leave them out
-    inv = 1.0 / dl
-    Lc = L.tocoo()
-    lv = inv[Lc.row] * Lc.data * inv[Lc.col]
-    nz = lv != 0
-    lr, lc, lv = Lc.row[nz], Lc.col[nz], lv[nz]
+    K, rn = saddle_matrix(L, C, dl)
     dz = np.tile(dl, 3)
-    r = rhs.T.ravel() / dz
-    off = (np.arange(3) * n)[:, None]
-    rows, cols, vals = [(lr + off).ravel()], [(lc + off).ravel()], [np.tile(lv, 3)]
-    if m:
-        Cc = C.tocoo()
-        cv = Cc.data * (1.0 / dz)[Cc.col]
-        nz = cv != 0
-        cr, cc, cv = Cc.row[nz], Cc.col[nz], cv[nz]
-        rn = np.sqrt(np.asarray(sp.csr_matrix((cv * cv, (cr, cc)), shape=C.shape).sum(axis=1)).ravel())
-        rn[rn == 0] = 1.0
-        cv = (1.0 / rn)[cr] * cv
-        rows += [cc, 3 * n + cr, 3 * n + np.arange(m)]
-        cols += [3 * n + cr, cc, 3 * n + np.arange(m)]
-        vals += [cv, cv, np.full(m, -1e-13)]
-        r = np.concatenate([r, d / rn])
-    K = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(3 * n + m,) * 2).tocsc()
+    r = np.concatenate([rhs.T.ravel() / dz, d / rn])
     try:
         z = spla.splu(K, **KKT_PIVOTING).solve(r)
         if not accurate(K, z, r):  # a pivot the threshold let through: partial pivoting
