@@ -51,6 +51,9 @@ HISTORY_TRIED = 4
 #: retouches from which they run compiled: below it, loading the machine code in each
 #: worker costs more than it saves (docs/performance.md)
 COMPILED_JOBS = 48
+#: curves to measure from which the no-less-fair check measures them in the run's
+#: workers: below it, starting the workers costs more than it saves
+PARALLEL_METRICS = 200
 #: curves of a run from which their fairness metrics run compiled (:mod:`..quality.metrics_kernels`,
 #: the same values): below it, loading numba costs more than it saves (docs/performance.md)
 COMPILED_METRICS = 200
@@ -317,13 +320,14 @@ def _metrics(curve, compiled=False):
 
 def _measure_all(curves, compiled: bool, workers: int):
     """Measure the ``curves`` not measured yet into the cache :func:`_less_fair` reads,
-    in ``workers`` processes (each curve on its own: the same values as one by one)."""
+    in ``workers`` processes where there are :data:`PARALLEL_METRICS` of them (each
+    curve on its own: the same values as one by one)."""
     todo = {}
     for c in curves:
         todo.setdefault((c.knots.tobytes(), c.control.tobytes()), c)
     todo = {k: c for k, c in todo.items() if k not in _METRICS}
     if len(_METRICS) + len(todo) > 20000:
         _METRICS.clear()
-    found = map_jobs(partial(curve_metrics, compiled=compiled), list(todo.values()), workers,
-                     cost=lambda c: c.n_control)
+    found = map_jobs(partial(curve_metrics, compiled=compiled), list(todo.values()),
+                     workers if len(todo) >= PARALLEL_METRICS else 1, cost=lambda c: c.n_control)
     _METRICS.update(zip(todo, found))
