@@ -5,7 +5,6 @@ representation), then each curve's outcome and the run's record."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import partial
 
 import numpy as np
 
@@ -51,9 +50,6 @@ HISTORY_TRIED = 4
 #: retouches from which they run compiled: below it, loading the machine code in each
 #: worker costs more than it saves (docs/performance.md)
 COMPILED_JOBS = 48
-#: curves to measure from which the no-less-fair check measures them in the run's
-#: workers: below it, starting the workers costs more than it saves
-PARALLEL_METRICS = 200
 #: curves of a run from which their fairness metrics run compiled (:mod:`..quality.metrics_kernels`,
 #: the same values): below it, loading numba costs more than it saves (docs/performance.md)
 COMPILED_METRICS = 200
@@ -68,7 +64,6 @@ def no_less_fair(state):
     states and its start, by ``int (dk/ds)^2 ds``); then the final projection restores
     the joins. Returns how many curves changed state or were kept as their input."""
     reverted, compiled = 0, _compiled_metrics(state)
-    _measure_all([p.curve for p in state.plans.values() if not (p.kept or p.noise)], compiled, state.workers)
     for i, p in state.plans.items():
         # a denoised curve is not reverted: its input is noise (the report still
         # compares them; the estimate drops both measures: tests/test_denoise.py)
@@ -316,18 +311,3 @@ def _metrics(curve, compiled=False):
             _METRICS.clear()
         m = _METRICS[key] = curve_metrics(curve, compiled=compiled)
     return m
-
-
-def _measure_all(curves, compiled: bool, workers: int):
-    """Measure the ``curves`` not measured yet into the cache :func:`_less_fair` reads,
-    in ``workers`` processes where there are :data:`PARALLEL_METRICS` of them (each
-    curve on its own: the same values as one by one)."""
-    todo = {}
-    for c in curves:
-        todo.setdefault((c.knots.tobytes(), c.control.tobytes()), c)
-    todo = {k: c for k, c in todo.items() if k not in _METRICS}
-    if len(_METRICS) + len(todo) > 20000:
-        _METRICS.clear()
-    found = map_jobs(partial(curve_metrics, compiled=compiled), list(todo.values()),
-                     workers if len(todo) >= PARALLEL_METRICS else 1, cost=lambda c: c.n_control)
-    _METRICS.update(zip(todo, found))
