@@ -38,6 +38,7 @@ def test_exact_lengths_equal_the_per_curve_ones_bit_for_bit():
     for c, b, g, L in zip(curves, bases, grads, lengths):
         assert L == net.precise_length(c)
         assert np.array_equal(g, net.length_gradient(c, quad_data(c, b)))
+        assert np.array_equal(g, net.length_gradient(c))  # (from the first derivatives alone)
     # and after the poles move (the same knots: the projection's Newton iterations)
     rng = np.random.default_rng(1)
     moved = [c.with_control(c.control + 1e-3 * rng.normal(size=c.control.shape)) for c in curves]
@@ -141,9 +142,9 @@ def test_metric_blocks_are_the_per_curve_forms_bit_for_bit():
 
 def test_projection_returns_the_residual_of_its_final_state():
     """:func:`.projection.project_once` hands back the exact residual it ended on when
-    that is of the final state (length free): bit for bit what
-    :func:`.projection.exact_residual` gives again, so :func:`.projection.residual_curves`
-    decides the same from it; with length rows it hands back nothing."""
+    it converged: bit for bit what :func:`.projection.exact_residual` gives again (with
+    the same length rows where the length is held), so
+    :func:`.projection.residual_curves` decides the same from it."""
     from wireframe_fair.constraints import projection
     from wireframe_fair.curves.nurbs import NurbsData
     from wireframe_fair.model.wireframe import CurveRecord, Wireframe
@@ -158,17 +159,17 @@ def test_projection_returns_the_residual_of_its_final_state():
     b = a[-1] + np.outer(s, tb) + np.outer(0.1 * s ** 2, [0.0, 1.0, 0.0])
     recs = tuple(CurveRecord(f"c{i}", None, "bspline", NurbsData.from_bspline(
         BSplineCurve(uniform_clamped_knots(12, 3), P, 3))) for i, P in enumerate((a, b)))
-    for length, returned in (("free", True), ("keep", False)):
+    for length in ("free", "keep"):
         state = RunState(Wireframe(recs), FairOptions(length=length, tolerance=0.05), {}, 1)
         before = [p.curve.control.copy() for p in state.plans.values()]
         done = projection.project_once(state, projection.NEWTON_ITERATIONS)
-        assert (done is not None) == returned
+        assert done is not None
         assert any(not np.array_equal(p.curve.control, c) for p, c in zip(state.plans.values(), before))
-        if returned:
-            active = [i for i in state.plans if not state.plans[i].kept]
-            again = projection.exact_residual(state, active)
-            assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
-            assert projection.residual_curves(state, done) == projection.residual_curves(state)
+        active = [i for i in state.plans if not state.plans[i].kept]
+        again = projection.exact_residual(state, active, projection.exact_lengths(state, active))
+        assert np.max(np.abs(again[4])) <= projection.CONVERGED * max(state.diag, 1.0)
+        assert np.array_equal(done[4], again[4]) and (done[2] != again[2]).nnz == 0
+        assert projection.residual_curves(state, done) == projection.residual_curves(state)
 
 
 def _two_curve_state(length):
@@ -298,3 +299,35 @@ def test_stacked_kkt_solve_meets_rows_and_stationarity(monkeypatch):
     assert stack.accurate(K, np.linalg.solve(K.toarray(), np.ones(5)), np.ones(5))
     assert not stack.accurate(K, np.ones(5), np.ones(5))
     assert not stack.accurate(K, np.full(5, np.nan), np.ones(5))
+
+
+def test_saddle_matrix_is_the_coordinate_lists_matrix():
+    """:func:`.stack.saddle_matrix` assembles, column by column, exactly the CSC matrix
+    of the equilibrated saddle-point system's coordinate list (the same entries, order
+    and values; an explicitly stored zero of the rows left out)."""
+    import scipy.sparse as sp
+
+    from wireframe_fair.flows import stack
+
+    L, _, C, _ = _saddle_problem()
+    C = C.tolil()
+    C[3, 7] = 0.0
+    C = sp.csr_matrix((np.r_[C.tocsr().data, 0.0], np.r_[C.tocsr().indices, 11],
+                       np.r_[C.tocsr().indptr[:-1], C.tocsr().indptr[-1] + 1]), shape=C.shape)
+    n, m = L.shape[0], C.shape[0]
+    dl = np.sqrt(np.abs(L.diagonal()))
+    K, rn = stack.saddle_matrix(L, C, dl)
+    Lc, Cc, dz = L.tocoo(), C.tocoo(), np.tile(dl, 3)
+    lv = (1 / dl)[Lc.row] * Lc.data * (1 / dl)[Lc.col]
+    cv = Cc.data * (1.0 / dz)[Cc.col]
+    keep = cv != 0
+    cr, cc, cv = Cc.row[keep], Cc.col[keep], cv[keep]
+    want_rn = np.sqrt(np.bincount(cr, cv * cv, minlength=m))
+    cv = (1.0 / rn)[cr] * cv
+    rows = np.concatenate([Lc.row + c * n for c in range(3)] + [cc, 3 * n + cr, 3 * n + np.arange(m)])
+    cols = np.concatenate([Lc.col + c * n for c in range(3)] + [3 * n + cr, cc, 3 * n + np.arange(m)])
+    vals = np.concatenate([lv] * 3 + [cv, cv, np.full(m, -1e-13)])
+    want = sp.coo_matrix((vals, (rows, cols)), shape=(3 * n + m,) * 2).tocsc()
+    assert np.allclose(rn, want_rn, rtol=1e-15, atol=0)
+    assert K.nnz == want.nnz and np.array_equal(K.indptr, want.indptr)
+    assert np.array_equal(K.indices, want.indices) and np.array_equal(K.data, want.data)

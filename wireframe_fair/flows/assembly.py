@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from ..curves.bspline import BSplineCurve
 
 __all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear",
-           "block_diag"]
+           "length_gradient_on", "block_diag"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,8 +44,23 @@ class Basis:
         return self.n == curve.n_control and np.array_equal(self.knots, curve.knots)
 
 
+#: the bases computed, by knot vector: many curves of a part share one (every cubic
+#: fitted with as few poles as allowed has the same uniform knots)
+_BASES: dict = {}
+
+
 def basis_at_gauss(curve: BSplineCurve, n_gauss: int | None = None) -> Basis:
     """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span)."""
+    key = (curve.degree, curve.closed, curve.n_control, n_gauss, curve.knots.tobytes())
+    basis = _BASES.get(key)
+    if basis is None:
+        if len(_BASES) > 4096:
+            _BASES.clear()
+        basis = _BASES[key] = _basis_at_gauss(curve, n_gauss)
+    return basis
+
+
+def _basis_at_gauss(curve: BSplineCurve, n_gauss: int | None) -> Basis:
     k = curve.degree
     u, w = curve.quadrature(n_gauss or k + 2)
     _, ders, index = curve.local_basis(u, min(3, k))
@@ -139,6 +154,19 @@ def linear(q: QuadData, f: np.ndarray, b: np.ndarray) -> np.ndarray:
     idx = q.index.ravel()
     out = np.stack([np.bincount(idx, contrib[:, c], minlength=q.n) for c in range(f2.shape[1])], 1)
     return out[:, 0] if f.ndim == 1 else out
+
+
+def length_gradient_on(basis: Basis, control: np.ndarray) -> np.ndarray:
+    """``dL/dP_i = int N_i' . t du`` on ``basis`` (one curve's or a stack's) at
+    ``control``: :func:`linear` ``(q, q.t, q.dsN)`` from the first derivatives alone,
+    the same operations as through :func:`quad_from_basis`."""
+    ders, index = basis.ders, basis.index
+    d1 = np.einsum("qj,qjc->qc", ders[:, 1], control[index])
+    speed = np.sqrt(np.einsum("qc,qc->q", d1, d1))
+    contrib = ((basis.w * speed)[:, None, None] * (ders[:, 1] / speed[:, None])[:, :, None]
+               * (d1 / speed[:, None])[:, None, :]).reshape(-1, 3)
+    idx = index.ravel()
+    return np.stack([np.bincount(idx, contrib[:, c], minlength=basis.n) for c in range(3)], 1)
 
 
 def torsion(q: QuadData) -> np.ndarray:
