@@ -175,13 +175,19 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     d = np.r_[0.0, np.cumsum(row_norms(np.diff(X, axis=0)))]
     u = d / d[-1]
     curve = BSplineCurve(uniform_clamped_knots(n, 3), np.zeros((n, 3)), 3, closed=False)
-    B = curve.basis_matrix(u).tocsc()
-    Bf = B[:, 1:-1]
-    Y = X - B[:, [0]].toarray() * X[0] - B[:, [n - 1]].toarray() * X[-1]
+    _, ders, index = curve.local_basis(u, 0)
+    first = np.where(index[:, 0] == 0, ders[:, 0, 0], 0.0)          # the end poles' columns
+    last = np.where(index[:, -1] == n - 1, ders[:, 0, -1], 0.0)
+    Y = X - first[:, None] * X[0] - last[:, None] * X[-1]
     D = np.diff(np.eye(n), n=PENALTY_ORDER, axis=0)
     Df = D[:, 1:-1]
     dY = -(np.outer(D[:, 0], X[0]) + np.outer(D[:, -1], X[-1]))
-    G = (Bf.T @ Bf).toarray()
+    # Bf^T Bf and Bf^T Y (Bf: the free poles' columns) from the banded normal equations:
+    # the sums of the sparse products, in the same order (samples ascending)
+    ne = normal_equations(curve, u, Y, basis=(ders, index))
+    free = np.arange(1, n - 1)
+    G = ne.dense_rows(free, free)
+    BfY = ne.R[1:-1]
     G += 1e-12 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])
     R = np.linalg.cholesky(G)
     Ri = sla.solve_triangular(R, np.eye(G.shape[0]), lower=True)
@@ -189,12 +195,14 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     s, U = np.linalg.eigh(0.5 * (S + S.T))
     s = np.maximum(s, 0.0)
     M = Ri.T @ U          # free control points M diag(f) (a + lam c), M^T G M = I
-    a = U.T @ (Ri @ (Bf.T @ Y))
+    a = U.T @ (Ri @ BfY)
     c = U.T @ (Ri @ (Df.T @ dY))
     yy = float(np.sum(Y * Y))
     lam = 10.0 ** LOG_WEIGHTS[:, None]
     f = 1.0 / (1.0 + lam * s[None, :])                       # (weights, modes)
-    coef = f[:, :, None] * (a[None] + lam[:, :, None] * c[None])
+    coef = np.multiply(lam[:, :, None], c[None])   # f (a + lam c), in place: no
+    coef += a[None]                                # temporaries of this size
+    coef *= f[:, :, None]
     # |Y - Bf M coef|^2 = |Y|^2 - 2 a.coef + |coef|^2 (M^T Bf^T Y = a, M^T G M = I)
     rss = yy - 2.0 * np.einsum("mc,wmc->w", a, coef) + np.einsum("wmc,wmc->w", coef, coef)
     rss = np.maximum(rss, 0.0)

@@ -56,10 +56,12 @@ class Normal:
         return out
 
 
-def normal_equations(curve: BSplineCurve, u: np.ndarray, X: np.ndarray, weights=None) -> Normal:
+def normal_equations(curve: BSplineCurve, u: np.ndarray, X: np.ndarray, weights=None,
+                     basis=None) -> Normal:
     """The normal equations of ``sum_q w_q |curve(u_q) - X_q|^2`` in the poles of
-    ``curve`` (its knots and degree; open curves)."""
-    _, ders, index = curve.local_basis(u, 0)
+    ``curve`` (its knots and degree; open curves); ``basis``: ``(ders, index)`` of
+    ``curve.local_basis(u, 0)``, when already computed."""
+    ders, index = curve.local_basis(u, 0)[1:] if basis is None else basis
     N = ders[:, 0, :]                              # (m, k + 1)
     if weights is not None:
         WN = N * np.asarray(weights, float)[:, None]
