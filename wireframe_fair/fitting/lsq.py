@@ -17,7 +17,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg.lapack import dpbtrf, dpbtrs
 
 from ..curves.bspline import BSplineCurve
 
@@ -90,18 +90,22 @@ def _pairs(k1: int):
 
 
 def _factor(ne: Normal, lo: int, hi: int):
-    """Banded Cholesky of ``H[lo:hi, lo:hi]``; ``None`` when not positive definite."""
+    """Banded Cholesky of ``H[lo:hi, lo:hi]``; ``None`` when not positive definite.
+    LAPACK's ``pbtrf`` called as ``scipy.linalg.cholesky_banded`` calls it, without its
+    wrappers (which cost more than the factorisation of a fit's few poles)."""
     sub = ne.band[:, lo:hi].copy()
     for d in range(1, sub.shape[0]):   # entries whose row falls outside the block
         sub[d, sub.shape[1] - d:] = 0.0
-    try:
-        return sla.cholesky_banded(sub, lower=True, check_finite=False)
-    except np.linalg.LinAlgError:
-        return None
+    cf, info = dpbtrf(sub, lower=1)
+    return cf if info == 0 else None
 
 
 def _solve(cf, rhs):
-    return sla.cho_solve_banded((cf, True), rhs, check_finite=False)
+    """``scipy.linalg.cho_solve_banded((cf, True), rhs)``: LAPACK's ``pbtrs`` directly."""
+    x, info = dpbtrs(cf, rhs, lower=1)
+    if info != 0:
+        raise ValueError(f"illegal value in {-info}th argument of internal pbtrs")
+    return x
 
 
 def held_ends(ne: Normal, first: np.ndarray, last: np.ndarray) -> np.ndarray | None:

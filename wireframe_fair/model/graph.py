@@ -150,8 +150,7 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
     p = np.asarray(points, float)
     n = p.shape[0]
     pairs = cKDTree(p).query_pairs(r=tol, output_type="ndarray") if tol > 0 else np.empty((0, 2), int)
-    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(adj, directed=False)
+    label = _components(n, pairs)
     _, first = np.unique(label, return_index=True)
     order = np.argsort(first)           # components by first occurrence
     relabel = np.empty_like(order)
@@ -161,6 +160,32 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
     verts = np.zeros((counts.size, 3))
     np.add.at(verts, index, p)
     return verts / counts[:, None], index
+
+
+#: most point pairs whose components :func:`_components` joins by a loop (scipy's graph
+#: routine beyond: its set-up costs more than a few unions)
+FEW_PAIRS = 64
+
+
+def _components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """A component label per point of the graph of ``pairs``, ``0 .. C - 1`` (in any
+    order: the caller numbers the components by first occurrence). Few pairs (a part of a few curves) by
+    union-find, else scipy's ``connected_components``."""
+    if len(pairs) > FEW_PAIRS:
+        return connected_components(sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                                                  shape=(n, n)), directed=False)[1]
+    root = list(range(n))
+
+    def find(i):
+        while root[i] != i:
+            i = root[i]
+        return i
+
+    for i, j in pairs.tolist():
+        a, b = find(i), find(j)
+        if a != b:
+            root[max(a, b)] = min(a, b)
+    return np.unique(np.array([find(i) for i in range(n)], np.int64), return_inverse=True)[1]
 
 
 # --------------------------------------------------------------------------- directions
@@ -187,8 +212,9 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
     a, b = geometry.domain
     f = np.geomspace(1e-13, 1.0, 79)
     out, hooked, ends = geometry.end_directions.copy(), False, geometry.end_points()
-    for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
-        x, d1 = geometry.derivatives(u, 1)
+    both = geometry.derivatives(np.concatenate([a + (b - a) * f, b - (b - a) * f]), 1)  # one call
+    for e in (0, 1):
+        x, d1 = both[:, e * f.size:(e + 1) * f.size]
         dist = np.linalg.norm(x - ends[e], axis=1)
         k1 = int(np.argmax(dist >= reach))
         k10 = int(np.argmax(dist >= 10 * reach))
