@@ -436,3 +436,38 @@ def test_pool_adds_samples_where_histogram_counts_are_short():
         p.s, p.X = p.s[::-1].copy(), p.X[::-1].copy()       # not sorted: histogram's counts
         p.ensure(np.r_[np.zeros(6), 0.5, np.ones(6)], per_span)
         assert p.s.size == base.s.size + per_span * np.count_nonzero(counts < per_span)
+
+
+def test_fitter_at_another_tolerance_fits_as_a_new_one():
+    """:meth:`.fit.Fitter.with_tolerance` gives the fits, searches and screened decisions
+    of a new :class:`.fit.Fitter` at that tolerance, bit for bit: sharing the base samples
+    where the input's breaks stay (a smooth input), made anew where the tolerance moves
+    a break next to an end (a micro end span that one tolerance takes for the end; its
+    kink then allows no count below the search's but the same errors)."""
+    from wireframe_fair.fitting.fit import Fitter
+
+    s = np.linspace(0.0, 1.0, 40)
+    smooth = NurbsData.from_bspline(BSplineCurve.interpolate(
+        np.stack([np.cos(3 * s), np.sin(3 * s), s * s], axis=1), degree=3))
+    _, micro = _with_micro_end_span(1e-7)
+    for g, (t1, t2), shared in ((smooth, (1e-3, 2e-4), True), (micro, (1e-3, 1e-6), False)):
+        first = Fitter(g, tolerance=t1, degree=5, samples_per_span=8)
+        first.search(screen=True)
+        again, new = first.with_tolerance(t2), Fitter(g, tolerance=t2, degree=5, samples_per_span=8)
+        assert (again._pool is first._pool) == shared
+        def at(f, n):
+            try:
+                return f.at(n, screen=True)
+            except UsageError as exc:   # a count the breaks do not allow: for both
+                return exc.message
+
+        pairs = [(again.search(screen=True), new.search(screen=True))]
+        pairs += [(at(again, n), at(new, n)) for n in range(6, 40)]
+        assert sum(not isinstance(a, str) for a, _ in pairs) > (3 if shared else 0)
+        for a, b in pairs:
+            if isinstance(a, str) or isinstance(b, str):
+                assert a == b
+                continue
+            assert np.array_equal(a.curve.knots, b.curve.knots)
+            assert np.array_equal(a.curve.control, b.curve.control)
+            assert a.max_deviation == b.max_deviation and a.within_tolerance == b.within_tolerance

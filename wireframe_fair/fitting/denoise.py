@@ -55,7 +55,7 @@ from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
 
-__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "refine",
+__all__ = ["is_noisy", "noise_samples", "NoiseSamples", "smooth_estimate", "Estimate", "samples", "wiggles", "MIN_POLES", "WIGGLES_PER_POLE", "DEGREE", "REDUCE", "REDUCE_SAMPLES", "reduce", "reducer", "refine",
            "sample_params", "foot_params", "NEWTON_STEPS", "POLY_SAMPLES"]
 
 #: fewer poles than this: too few samples to tell noise from shape
@@ -145,12 +145,14 @@ def is_noisy(g: NurbsData, samples=None) -> bool:
 class Estimate:
     """The P-splines of one curve's samples for every weight of :data:`LOG_WEIGHTS`.
 
-    best : index of the weight generalised cross-validation picks; sigma : the noise
+    samples : the input's samples it fits (:func:`samples`); best : index of the weight
+    generalised cross-validation picks; sigma : the noise
     estimated there (model units, per coordinate); trace : its effective degrees of
     freedom. :meth:`curve` gives the spline at any weight index (a smaller index smooths
     less: the fairing driver steps back when the estimate leaves the tolerance tube)."""
 
     template: BSplineCurve
+    samples: np.ndarray
     ends: np.ndarray
     M: np.ndarray
     coef: np.ndarray
@@ -209,24 +211,35 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     trace = f.sum(axis=1)
     rdof = np.maximum(N - trace, 1e-9)
     k = int(np.argmin(N * rss / rdof ** 2))
-    return Estimate(curve, np.array([X[0], X[-1]]), M, coef, k,
+    return Estimate(curve, X, np.array([X[0], X[-1]]), M, coef, k,
                     float(np.sqrt(rss[k] / (3.0 * rdof[k]))), float(trace[k]))
 
 
-def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
+def reducer(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None):
+    """The :class:`.fit.Fitter` of :func:`reduce` (``curve`` within ``REDUCE * sigma``):
+    without fixed points its fits take :data:`REDUCE_SAMPLES` samples per span of
+    ``curve``, else the fit's own density (the result is then the start)."""
+    from .fit import SAMPLES_PER_SPAN, Fitter
+
+    free = fixed_every is None and fixed_points is None   # refined afterwards (module doc)
+    return Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
+                  fixed_every=fixed_every, fixed_points=fixed_points,
+                  samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
+
+
+def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=None, fits=None):
     """Step 3 of the module doc: the :class:`.fit.FitResult` with the fewest degree
     :data:`DEGREE` control points within ``REDUCE * sigma`` of ``curve`` (bisection on
     the count from the knot search's; a count is decided by :meth:`.fit.Fitter.at`'s
     screen where it can be, so ``max_deviation`` may be the screen's bound, not the
-    measurement). Without fixed points its fits take :data:`REDUCE_SAMPLES` samples per
-    span of ``curve``, else the fit's own density (the result is then the start)."""
+    measurement). ``fits``: :func:`reducer` of the same ``curve`` and fixed points at
+    another ``sigma`` (its arc length and base samples serve again), else made here."""
     from ..errors import FairingFailed, UsageError
-    from .fit import SAMPLES_PER_SPAN, Fitter
 
-    free = fixed_every is None and fixed_points is None   # refined afterwards (module doc)
-    fits = Fitter(NurbsData.from_bspline(curve), tolerance=REDUCE * sigma, degree=DEGREE,
-                  fixed_every=fixed_every, fixed_points=fixed_points,
-                  samples_per_span=REDUCE_SAMPLES if free else SAMPLES_PER_SPAN)
+    if fits is None:
+        fits = reducer(curve, sigma, fixed_every=fixed_every, fixed_points=fixed_points)
+    else:
+        fits = fits.with_tolerance(REDUCE * sigma)
     best = fits.search(screen=True)     # the knot search: within the bound, an upper count
     lo, hi = DEGREE + 1, best.n_control
     while lo < hi:
@@ -244,19 +257,21 @@ def reduce(curve: BSplineCurve, sigma: float, *, fixed_every=None, fixed_points=
 
 
 def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
-           params: np.ndarray | None = None) -> BSplineCurve:
+           params: np.ndarray | None = None, basis=None) -> BSplineCurve:
     """Step 4 of the module doc: least squares of the samples ``X`` (optionally
     weighted) in the space of ``curve`` (its degree and knots), end control points held,
     parameters at the samples' foot points on the current curve (:func:`sample_params`),
     ``rounds`` times. ``params``: those of the first round, when already known (they do
-    not depend on the weights: a caller reweighting the same start computes them once).
+    not depend on the weights: a caller reweighting the same start computes them once),
+    and ``basis`` their ``curve.local_basis(params, 0)[1:]`` (likewise).
     A later round's Newton starts from the round before's feet: a curve one least-squares
     step away has its feet within Newton's reach of them (no nearest-point search)."""
     u = params
     for i in range(rounds):
         if i > 0 or u is None:
             u = sample_params(curve, X, start=u)
-        P = held_ends(normal_equations(curve, u, X, weights), curve.control[0], curve.control[-1])
+        ne = normal_equations(curve, u, X, weights, basis=basis if i == 0 and params is not None else None)
+        P = held_ends(ne, curve.control[0], curve.control[-1])
         if P is None:
             return curve
         curve = curve.with_control(P)

@@ -20,6 +20,7 @@ tolerance.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -306,8 +307,27 @@ class Fitter:
         self.tolerance = float(tolerance)
         self.pb = _problem(g, degree, fixed_every, fixed_params, fixed_points, self.tolerance,
                            samples_per_span)
+        self._args = dict(degree=degree, fixed_every=fixed_every, fixed_params=fixed_params,
+                          fixed_points=fixed_points, samples_per_span=samples_per_span)
         self._pool = None
         self._near = None   # (KD-tree of the base samples, half their widest gap)
+
+    def with_tolerance(self, tolerance: float) -> "Fitter":
+        """The fits of the same input at another ``tolerance``: the same as a new
+        :class:`Fitter`, sharing this one's problem, base samples and their tree where the
+        tolerance leaves the input's breaks as they are (it decides only which break is
+        too near an end to count, :data:`MICRO_END`)."""
+        pb = self.pb
+        _check(pb.g, tolerance, pb.degree, None, self._args["fixed_every"])
+        breaks, kinks, _ = input_breaks(pb.g, pb.arc, max(END_GAP, MICRO_END * tolerance / pb.arc.length))
+        if not (np.array_equal(breaks, pb.breaks) and np.array_equal(kinks, pb.kinks)):
+            return Fitter(pb.g, tolerance=tolerance, **self._args)
+        out = copy.copy(self)
+        out.tolerance = float(tolerance)
+        if self._pool is None:      # made once for both
+            self._pool = _Pool(pb)
+        out._pool = self._pool
+        return out
 
     def pool(self) -> _Pool:
         if self._pool is None:

@@ -190,12 +190,14 @@ def start_denoised(rec, options: FairOptions, tol: float, fix_points, ref):
         est = denoise.smooth_estimate(rec.geometry)
     except np.linalg.LinAlgError:
         return None  # the ordinary fit takes it
-    X = denoise.samples(rec.geometry)
+    X = est.samples
     m = max(200, 8 * rec.geometry.n_poles)  # the distance to a zigzag input varies per span
     for k in range(est.best, -1, -4)[:DENOISE_TRIES]:
+        smooth = est.curve(k)
         try:
-            r = denoise.reduce(est.curve(k), max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
-                               fixed_points=fix_points if len(fix_points) else None)
+            fits = denoise.reducer(smooth, max(est.sigma, 1e-9 * tol), fixed_every=options.fix_every or None,
+                                   fixed_points=fix_points if len(fix_points) else None)
+            r = denoise.reduce(smooth, max(est.sigma, 1e-9 * tol), fits=fits)
         except (FairingFailed, UsageError):
             return None
         fixed = [(float(u), np.asarray(p, float)) for u, p in zip(r.fixed_params[1:-1], r.fixed_points[1:-1])]
@@ -205,8 +207,9 @@ def start_denoised(rec, options: FairOptions, tol: float, fix_points, ref):
             continue
         # a coarser space cannot bend locally into the tube: finer reductions next
         for scale in (1.0, 0.5, 0.25):
-            if scale < 1.0:
-                r = denoise.reduce(est.curve(k), max(scale * est.sigma, 1e-9 * tol))
+            if scale < 1.0:   # the same estimate, no fixed points: its set-up serves again
+                free = not options.fix_every and not len(fix_points)
+                r = denoise.reduce(smooth, max(scale * est.sigma, 1e-9 * tol), fits=fits if free else None)
             curve = refined_in_tube(r.curve, X, m, ref, tol)
             if curve is not None:
                 return curve, [], max(est.sigma, 1e-300)
@@ -224,9 +227,10 @@ def refined_in_tube(curve, X, m, ref, tol):
     w = np.ones(X.shape[0])
     fast = X.shape[0] >= denoise.POLY_SAMPLES   # the refinement's own evaluation (its docs)
     L0 = curve.length()
-    u0 = denoise.sample_params(curve, X)   # the first round's: the same for every weighting
+    u0 = denoise.sample_params(curve, X)   # the first round's: the same for every weighting,
+    basis = curve.local_basis(u0, 0)[1:]    # and so is their basis
     for _ in range(TUBE_REWEIGHTS + 1):
-        c = denoise.refine(curve, X, weights=w, params=u0)
+        c = denoise.refine(curve, X, weights=w, params=u0, basis=basis)
         if c.length() > (1.0 + REFINE_MAX_GROWTH) * L0:
             break  # the refinement follows the noise: keep the reduced estimate
         u = np.linspace(*c.domain, m)
