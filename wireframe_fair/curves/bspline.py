@@ -56,19 +56,11 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
     # right[j] = t[span + j] - x, the same differences as one j at a time
     left[1:] = x - t[spans[None, :] + (1 - np.arange(1, k + 1))[:, None]]
     right[1:] = t[spans[None, :] + np.arange(1, k + 1)[:, None]] - x
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for j in range(1, k + 1):
-            # A2.2's inner loop over r at once: its divisions do not depend on the running
-            # sum, which is then the products shifted by one (the same operations; the
-            # first row's sum 0 + R[0] temp[0] and the last one's L[j-1] temp[j-1])
-            R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
-            ndu[j, :j] = R + L
-            temp = _divided(ndu[:j, j - 1], ndu[j, :j])
-            Lt = L * temp
-            Rt = R * temp
-            ndu[0, j] = Rt[0] + 0.0
-            ndu[1:j, j] = Lt[:j - 1] + Rt[1:]
-            ndu[j, j] = Lt[j - 1]
+    _triangle(ndu, left, right, k, np.divide)
+    lower = _lower(k)
+    safe = bool(np.any(ndu[lower[0], lower[1]] == 0.0))   # a zero knot difference (rare):
+    if safe:                                               # its quotients are 0, as A2.2's
+        _triangle(ndu, left, right, k, _divided)
     ders = np.zeros((nder + 1, k + 1, m))
     ders[0] = ndu[:, k]
     if nder == 0:
@@ -77,9 +69,10 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         # A2.3 at d = 1 for every r at once (its a-table is e_0, no inner j loop):
         # r >= 1 adds ndu[r-1, k-1] / ndu[k, r-1], r <= k-1 adds -ndu[r, k-1] / ndu[k, r]
         ones = np.ones((k, m))
+        div = _divided if safe else np.divide   # ndu[k, :k]: in the triangle checked above
         with np.errstate(divide="ignore", invalid="ignore"):
-            up = _divided(ones, ndu[k, :k]) * ndu[:k, k - 1]
-            down = _divided(-ones, ndu[k, :k]) * ndu[:k, k - 1]
+            up = div(ones, ndu[k, :k]) * ndu[:k, k - 1]
+            down = div(-ones, ndu[k, :k]) * ndu[:k, k - 1]
         ders[1, 0] = np.zeros(m) + down[0]
         ders[1, 1:k] = up[:k - 1] + down[1:k]
         ders[1, k] = up[k - 1]
@@ -111,6 +104,35 @@ def basis_functions(t: np.ndarray, k: int, x: np.ndarray, spans: np.ndarray, nde
         ders[d] *= fac
         fac *= k - d
     return np.ascontiguousarray(ders.transpose(2, 0, 1))
+
+
+def _triangle(ndu, left, right, k: int, divide):
+    """A2.2's table ``ndu`` (``(k + 1, k + 1, m)``, ``ndu[0, 0] = 1``) from the knot
+    differences ``left``, ``right``, with ``divide`` for its quotients (numpy's, or
+    :func:`_divided` where a knot difference is 0). The inner loop over r at once: its
+    divisions do not depend on the running sum, which is then the products shifted by
+    one (the same operations; the first row's sum 0 + R[0] temp[0] and the last one's
+    L[j-1] temp[j-1]); the knot differences ``R + L`` fill the strict lower triangle."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for j in range(1, k + 1):
+            R, L = right[1:j + 1], left[j:0:-1]            # right[r + 1], left[j - r]
+            ndu[j, :j] = R + L
+            temp = divide(ndu[:j, j - 1], ndu[j, :j])
+            Lt = L * temp
+            Rt = R * temp
+            ndu[0, j] = Rt[0] + 0.0
+            ndu[1:j, j] = Lt[:j - 1] + Rt[1:]
+            ndu[j, j] = Lt[j - 1]
+
+
+@functools.lru_cache(maxsize=None)
+def _lower(k: int):
+    """The strict lower triangle of a ``(k + 1, k + 1)`` table (where A2.2 keeps its knot
+    differences), read-only, once per degree."""
+    out = np.tril_indices(k + 1, -1)
+    for x in out:
+        x.setflags(write=False)
+    return out
 
 
 def cross(a, b):
