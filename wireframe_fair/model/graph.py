@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from ..curves.bspline import cross
 from ..curves.nurbs import NurbsData
 from ..errors import UsageError
 from ..tolerances import TOL
@@ -254,18 +255,24 @@ def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
             return "line"
     a, b, m = p[0], p[-1], p[samples // 2]
     u, v = m - a, b - a
-    n = np.cross(u, v)
+    n = _cross(u, v)
     nn = float(n @ n)
     if nn <= (tol * size) ** 2:
         return None
     # circumcentre of a, m, b
-    centre = a + ((u @ u) * np.cross(v, n) + (v @ v) * np.cross(n, u)) / (2 * nn)
+    centre = a + ((u @ u) * _cross(v, n) + (v @ v) * _cross(n, u)) / (2 * nn)
     radius = np.linalg.norm(a - centre)
     nrm = n / np.sqrt(nn)
     if (np.max(np.abs(np.linalg.norm(p - centre, axis=1) - radius)) <= tol
             and np.max(np.abs((p - centre) @ nrm)) <= tol):
         return "circle"
     return None
+
+
+def _cross(a, b):
+    """``np.cross`` of two 3-vectors (the same products and differences,
+    :func:`.bspline.cross`), without its axis handling."""
+    return cross(a[None], b[None])[0]
 
 
 def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
