@@ -184,8 +184,8 @@ def smooth_estimate(g: NurbsData, n_control: int | None = None) -> Estimate:
     D = np.diff(np.eye(n), n=PENALTY_ORDER, axis=0)
     Df = D[:, 1:-1]
     dY = -(np.outer(D[:, 0], X[0]) + np.outer(D[:, -1], X[-1]))
-    # Bf^T Bf and Bf^T Y (Bf: the free poles' columns) from the banded normal equations:
-    # the sums of the sparse products, in the same order (samples ascending)
+    # Bf^T Bf and Bf^T Y (Bf: the basis' columns of the free poles) from the banded
+    # normal equations: each entry a sum over the samples in their order
     ne = normal_equations(curve, u, Y, basis=(ders, index))
     free = np.arange(1, n - 1)
     G = ne.dense_rows(free, free)
