@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from ..curves.bspline import cross
 from ..curves.nurbs import NurbsData
 from ..errors import UsageError
 from ..tolerances import TOL
@@ -150,8 +151,7 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
     p = np.asarray(points, float)
     n = p.shape[0]
     pairs = cKDTree(p).query_pairs(r=tol, output_type="ndarray") if tol > 0 else np.empty((0, 2), int)
-    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, label = connected_components(adj, directed=False)
+    label = _components(n, pairs)
     _, first = np.unique(label, return_index=True)
     order = np.argsort(first)           # components by first occurrence
     relabel = np.empty_like(order)
@@ -161,6 +161,32 @@ def merge_points(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray
     verts = np.zeros((counts.size, 3))
     np.add.at(verts, index, p)
     return verts / counts[:, None], index
+
+
+#: most point pairs whose components :func:`_components` joins by a loop (scipy's graph
+#: routine beyond: its set-up costs more than a few unions)
+FEW_PAIRS = 64
+
+
+def _components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """A component label per point of the graph of ``pairs``, ``0 .. C - 1`` (in any
+    order: the caller numbers the components by first occurrence). Few pairs (a part of a few curves) by
+    union-find, else scipy's ``connected_components``."""
+    if len(pairs) > FEW_PAIRS:
+        return connected_components(sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                                                  shape=(n, n)), directed=False)[1]
+    root = list(range(n))
+
+    def find(i):
+        while root[i] != i:
+            i = root[i]
+        return i
+
+    for i, j in pairs.tolist():
+        a, b = find(i), find(j)
+        if a != b:
+            root[max(a, b)] = min(a, b)
+    return np.unique(np.array([find(i) for i in range(n)], np.int64), return_inverse=True)[1]
 
 
 # --------------------------------------------------------------------------- directions
@@ -189,8 +215,9 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
     a, b = geometry.domain
     f = HOOK_FRACTIONS
     out, hooked, ends = geometry.end_directions.copy(), False, geometry.end_points()
-    for e, u in enumerate((a + (b - a) * f, b - (b - a) * f)):
-        x, d1 = geometry.derivatives(u, 1)
+    both = geometry.derivatives(np.concatenate([a + (b - a) * f, b - (b - a) * f]), 1)  # one call
+    for e in (0, 1):
+        x, d1 = both[:, e * f.size:(e + 1) * f.size]
         dist = np.linalg.norm(x - ends[e], axis=1)
         k1 = int(np.argmax(dist >= reach))
         k10 = int(np.argmax(dist >= 10 * reach))
@@ -230,18 +257,24 @@ def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
             return "line"
     a, b, m = p[0], p[-1], p[samples // 2]
     u, v = m - a, b - a
-    n = np.cross(u, v)
+    n = _cross(u, v)
     nn = float(n @ n)
     if nn <= (tol * size) ** 2:
         return None
     # circumcentre of a, m, b
-    centre = a + ((u @ u) * np.cross(v, n) + (v @ v) * np.cross(n, u)) / (2 * nn)
+    centre = a + ((u @ u) * _cross(v, n) + (v @ v) * _cross(n, u)) / (2 * nn)
     radius = np.linalg.norm(a - centre)
     nrm = n / np.sqrt(nn)
     if (np.max(np.abs(np.linalg.norm(p - centre, axis=1) - radius)) <= tol
             and np.max(np.abs((p - centre) @ nrm)) <= tol):
         return "circle"
     return None
+
+
+def _cross(a, b):
+    """``np.cross`` of two 3-vectors (the same products and differences,
+    :func:`.bspline.cross`), without its axis handling."""
+    return cross(a[None], b[None])[0]
 
 
 def pair_angle_deg(o_i: np.ndarray, o_j: np.ndarray) -> float:
