@@ -26,7 +26,7 @@ import scipy.sparse.linalg as spla
 __all__ = ["BSplineCurve", "basis_functions", "find_spans", "gauss_legendre", "uniform_clamped_knots",
            "span_breaks", "split_spans", "span_pieces", "gauss_rule", "span_quadrature",
            "end_indices", "control_size", "control_sizes", "outgoing", "cross", "row_norms", "interpolate_points",
-           "least_squares_points"]
+           "least_squares_points", "KnotCache"]
 
 
 # --------------------------------------------------------------------------- basis
@@ -145,6 +145,25 @@ def cross(a, b):
     out = np.empty((c0.shape[0], 3), c0.dtype)
     out[:, 0], out[:, 1], out[:, 2] = c0, c1, c2
     return out
+
+
+class KnotCache:
+    """``make(curve, *extra)`` for values that depend on a curve's knot vector alone
+    (with its degree, pole count, closedness and the ``extra`` arguments), computed
+    once per knot vector: many curves of a part share one. Holds at most ``size``
+    values, then starts afresh."""
+
+    def __init__(self, make, size: int = 4096):
+        self._make, self._size, self._values = make, int(size), {}
+
+    def __call__(self, curve: "BSplineCurve", *extra):
+        key = (curve.degree, curve.closed, curve.n_control, *extra, curve.knots.tobytes())
+        value = self._values.get(key)
+        if value is None:
+            if len(self._values) > self._size:
+                self._values.clear()
+            value = self._values[key] = self._make(curve, *extra)
+        return value
 
 
 def row_norms(x: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, KnotCache
 
 __all__ = ["Basis", "QuadData", "basis_at_gauss", "basis_for", "quad_data", "quad_from_basis", "bilinear", "linear",
            "length_gradient_on", "block_diag"]
@@ -44,20 +44,11 @@ class Basis:
         return self.n == curve.n_control and np.array_equal(self.knots, curve.knots)
 
 
-#: the bases computed, by knot vector: many curves of a part share one (every cubic
-#: fitted with as few poles as allowed has the same uniform knots)
-_BASES: dict = {}
-
-
 def basis_at_gauss(curve: BSplineCurve, n_gauss: int | None = None) -> Basis:
-    """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span)."""
-    key = (curve.degree, curve.closed, curve.n_control, n_gauss, curve.knots.tobytes())
-    basis = _BASES.get(key)
-    if basis is None:
-        if len(_BASES) > 4096:
-            _BASES.clear()
-        basis = _BASES[key] = _basis_at_gauss(curve, n_gauss)
-    return basis
+    """Precompute :class:`Basis` for ``curve``'s knots (``degree + 2`` points per span),
+    once per knot vector (every cubic fitted with as few poles as allowed has the same
+    uniform knots)."""
+    return _bases(curve, n_gauss)
 
 
 def _basis_at_gauss(curve: BSplineCurve, n_gauss: int | None) -> Basis:
@@ -75,6 +66,9 @@ def _basis_at_gauss(curve: BSplineCurve, n_gauss: int | None) -> Basis:
     indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=n))])
     return Basis(curve.knots, n, u, w, ders, index, slot.ravel(), c.astype(np.int32),
                  indptr.astype(np.int32), uniq.size)
+
+
+_bases = KnotCache(_basis_at_gauss)
 
 
 @dataclass(frozen=True, eq=False)

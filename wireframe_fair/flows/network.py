@@ -17,7 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..curves.bspline import BSplineCurve, span_quadrature
+from ..curves.bspline import BSplineCurve, KnotCache, span_quadrature
 from ..errors import ConstraintError
 from .assembly import basis_at_gauss, block_diag, length_gradient_on, linear, quad_data
 
@@ -100,9 +100,6 @@ class Layout:
         return self.offsets[c] + np.asarray(k) * self.ns[c] + np.asarray(i)
 
 
-_LENGTH_RULES: dict = {}
-
-
 #: pieces per span of :func:`precise_length`'s rules, tried in turn until two agree
 LENGTH_PIECES = (2, 8, 64)
 
@@ -128,14 +125,15 @@ def length_rule(curve: BSplineCurve, n_gauss: int = 12, pieces: int = 1):
     """``(D, w)``: first-derivative basis matrix and weights of ``n_gauss``-point Gauss on
     every span cut into ``pieces``, so that the length is ``sum w |D P|`` (cached per knot
     vector: a run evaluates the same knots thousands of times)."""
-    key = (curve.degree, curve.closed, curve.n_control, n_gauss, pieces, curve.knots.tobytes())
-    rule = _LENGTH_RULES.get(key)
-    if rule is None:
-        if len(_LENGTH_RULES) > 4096:
-            _LENGTH_RULES.clear()
-        u, w = span_quadrature(curve, n_gauss, pieces)
-        rule = _LENGTH_RULES[key] = (curve.basis_matrix(u, 1), w)
-    return rule
+    return _length_rules(curve, n_gauss, pieces)
+
+
+def _length_rule(curve: BSplineCurve, n_gauss: int, pieces: int):
+    u, w = span_quadrature(curve, n_gauss, pieces)
+    return curve.basis_matrix(u, 1), w
+
+
+_length_rules = KnotCache(_length_rule)
 
 
 def rule_length(curve: BSplineCurve, n_gauss: int, pieces: int) -> float:

@@ -57,9 +57,7 @@ def stacked(state, active):
             ctx = state.plans[i].ctx
             b = ctx["basis"] = basis_for(c, ctx.get("basis"))
             bases.append(b)
-            if ctx.get("tube_samples", (None,))[0] is not b:  # (knots fixed with the basis)
-                ctx["tube_samples"] = (b, sample_matrix(c))
-            samples.append(ctx["tube_samples"][1])
+            samples.append(sample_matrix(c))
         st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
         T = np.array([state.plans[i].T for i in active])
         if state.tube_all is None:  # every faired curve's tube, the active sets' from it

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import jit
-from ..curves.bspline import BSplineCurve, row_norms
+from ..curves.bspline import BSplineCurve, KnotCache, row_norms
 from ..curves.nurbs import NurbsData
 from . import tube_kernels
 
@@ -105,20 +105,14 @@ def tube_params(curve: BSplineCurve) -> np.ndarray:
     return np.linspace(*curve.domain, max(200, 6 * curve.n_control))
 
 
-#: the sample matrices computed, by knot vector (many curves share one)
-_SAMPLES: dict = {}
-
-
 def sample_matrix(curve: BSplineCurve):
     """``B`` with ``B @ control`` the curve's points at :func:`tube_params`, where the
-    flow measures its tube (sparse: the stacked step measures every curve at once)."""
-    key = (curve.degree, curve.closed, curve.n_control, curve.knots.tobytes())
-    B = _SAMPLES.get(key)
-    if B is None:
-        if len(_SAMPLES) > 4096:
-            _SAMPLES.clear()
-        B = _SAMPLES[key] = curve.basis_matrix(tube_params(curve))
-    return B
+    flow measures its tube (sparse: the stacked step measures every curve at once),
+    once per knot vector."""
+    return _samples(curve)
+
+
+_samples = KnotCache(lambda curve: curve.basis_matrix(tube_params(curve)))
 
 
 def distances(curve: BSplineCurve, ref, u, compiled: bool = False) -> np.ndarray:
