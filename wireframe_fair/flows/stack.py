@@ -233,10 +233,13 @@ def saddle_matrix(L, C, dl):
     cv = Cc.data * (1.0 / np.tile(dl, 3))[ccol]
     keep = cv != 0
     crow, ccol, cv = Cc.indices[keep], ccol[keep], cv[keep]
-    rn = np.sqrt(np.asarray(sp.csr_matrix((cv * cv, (crow, ccol)), shape=C.shape).sum(axis=1)).ravel())
+    Cr = sp.csr_matrix((cv, (crow, ccol)), shape=C.shape)  # its rows: the last columns
+    rrow = np.repeat(np.arange(m), np.diff(Cr.indptr))
+    rn = np.sqrt(np.asarray(sp.csr_matrix((Cr.data * Cr.data, Cr.indices, Cr.indptr),
+                                          shape=C.shape).sum(axis=1)).ravel())
     rn[rn == 0] = 1.0
     cv = (1.0 / rn)[crow] * cv
-    Cr = sp.csr_matrix((cv, (crow, ccol)), shape=C.shape)  # its rows: the last columns
+    Cr.data = (1.0 / rn)[rrow] * Cr.data
     # a column below 3 n: its L column (in coordinate block c), then its C column; a
     # column 3 n + r: row r of C, then the ridge on the diagonal
     lcount, ccount = np.bincount(lcol, minlength=n), np.bincount(ccol, minlength=3 * n)
@@ -249,7 +252,6 @@ def saddle_matrix(L, C, dl):
         indices[pos], data[pos] = lrow + c * n, lv
     pos = indptr[ccol] + lead[ccol] + np.arange(crow.size) - np.concatenate([[0], np.cumsum(ccount)])[ccol]
     indices[pos], data[pos] = 3 * n + crow, cv
-    rrow = np.repeat(np.arange(m), np.diff(Cr.indptr))
     pos = indptr[3 * n + rrow] + np.arange(Cr.indices.size) - Cr.indptr[rrow]
     indices[pos], data[pos] = Cr.indices, Cr.data
     indices[indptr[3 * n + 1:] - 1], data[indptr[3 * n + 1:] - 1] = 3 * n + np.arange(m), -1e-13
