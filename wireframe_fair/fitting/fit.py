@@ -317,6 +317,8 @@ class Fitter:
         :class:`Fitter`, sharing this one's problem, base samples and their tree where the
         tolerance leaves the input's breaks as they are (it decides only which break is
         too near an end to count, :data:`MICRO_END`)."""
+        if float(tolerance) == self.tolerance:
+            return self
         pb = self.pb
         _check(pb.g, tolerance, pb.degree, None, self._args["fixed_every"])
         breaks, kinks, _ = input_breaks(pb.g, pb.arc, max(END_GAP, MICRO_END * tolerance / pb.arc.length))
