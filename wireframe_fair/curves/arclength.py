@@ -265,8 +265,10 @@ def as_nurbs(c) -> NurbsData:
     raise UsageError(f"expected NurbsData or BSplineCurve, got {type(c).__name__}")
 
 
-def project_points(g: NurbsData, arc: ArcLength, points) -> np.ndarray:
-    """Input parameters of the feet of ``points`` (nearest of dense samples, then Newton)."""
+def project_points(g: NurbsData, points) -> np.ndarray:
+    """Parameters of the feet of ``points`` on ``g``: the nearest of dense samples (40
+    per span, at least 800), then Newton on ``(x(u) - p) . x'(u) = 0``, clipped to the
+    domain (a point beyond an end has its foot there)."""
     q = np.asarray(points, float).reshape(-1, 3)
     u_s = span_samples(g, 40, 800)
     c = g(u_s)

@@ -523,7 +523,7 @@ def _fixed_input_params(g, arc, base, fixed_every, fixed_params, fixed_points) -
                              f"[{u.min()}, {u.max()}]")
         out.append(u)
     if fixed_points is not None:
-        out.append(project_points(g, arc, fixed_points))
+        out.append(project_points(g, fixed_points))
     return np.concatenate(out) if out else np.zeros(0)
 
 

@@ -20,7 +20,7 @@ from ..quality.metrics import curve_metrics, length
 from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions
 
-__all__ = ["Plan", "foot", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
+__all__ = ["Plan", "start_fit", "start_denoised", "refined_in_tube", "assign_fix_points",
            "StartJob", "Start", "start_curve", "start_degree", "length_within", "in_tube", "MIN_CONTROL", "DENOISE_TRIES", "TUBE_REWEIGHTS", "REFINE_MAX_GROWTH"]
 
 #: fewest control points of a faired cubic (four more per degree above: the sixth-order
@@ -127,20 +127,6 @@ def start_curve(job: StartJob) -> Start:
         m_in = curve_metrics(rec.geometry, compiled=job.compiled)
         L = m_in.length
     return Start(ref, curve, fixed, sigma, m_in, L, released)
-
-
-def foot(curve: NurbsData, x) -> float:
-    """Parameter of the point of ``curve`` nearest to ``x`` (dense samples, then Newton)."""
-    u = np.linspace(*curve.domain, 4001)
-    t = float(u[np.argmin(np.linalg.norm(curve(u) - x, axis=1))])
-    for _ in range(8):
-        d = curve.derivatives(np.array([t]), 2)[:, 0]
-        r = d[0] - x
-        h = float(d[1] @ d[1] + r @ d[2])
-        if h <= 0:
-            break
-        t = float(np.clip(t - (r @ d[1]) / h, *curve.domain))
-    return t
 
 
 def start_degree(options: FairOptions) -> int:
