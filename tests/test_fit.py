@@ -269,23 +269,23 @@ def test_arc_length_inverse_holds_at_a_slow_end():
 
 
 def test_projected_feet_recover_parameters_and_are_orthogonal():
-    """``project_points`` (the one foot-point search of the fit's fixed points and the
-    retouch's): points on a rational curve with one short span give back their
+    """``distance.feet`` (the foot-point search of the fit's fixed points, the retouch's
+    and the acceptance): points on a rational curve with one short span give back their
     parameters; points pushed off the curve along a normal come back to the same foot
     (the residual is orthogonal to the tangent there); points beyond an end get the end.
     A foot from the dense samples alone misses by up to a sample cell (1e-3 here)."""
-    from wireframe_fair.curves.arclength import project_points
+    from wireframe_fair.quality.distance import feet
 
     P = np.array([[0, 0, 0], [1, 2, 0], [3, -1, 1], [4, 1, 0], [6, 0, 2.0], [7, 1, 1]])
     g = NurbsData(3, np.r_[0, 0, 0, 0, 0.01, 0.6, 1, 1, 1, 1.0], P, np.array([1, 0.8, 1.3, 1, 0.9, 1.0]),
                   (0.0, 1.0))
     u = np.r_[0.003, 0.007, np.linspace(0.02, 0.98, 23)]
     x, d1, d2 = g.derivatives(u, 2)
-    assert np.max(np.abs(project_points(g, x) - u)) <= 1e-12
+    assert np.max(np.abs(feet(x, g)[0] - u)) <= 1e-12
     normal = np.cross(d1, np.cross(d1, d2))
     off = x + 1e-3 * normal / np.linalg.norm(normal, axis=1)[:, None]
-    assert np.max(np.abs(project_points(g, off) - u)) <= 1e-9
-    assert np.allclose(project_points(g, [P[0] - [1, 0, 0], P[-1] + [1, 1, 0]]), [0.0, 1.0])
+    assert np.max(np.abs(feet(off, g)[0] - u)) <= 1e-9
+    assert np.allclose(feet([P[0] - [1, 0, 0], P[-1] + [1, 1, 0]], g)[0], [0.0, 1.0])
 
 
 def test_arc_length_inverse_reaches_a_root_on_a_grid_node():

@@ -1,6 +1,6 @@
-"""Arc length along a NURBS curve and back (:class:`ArcLength`), the nearest points of a
-curve to given points (Newton from a start, :func:`project_points`), and the two-sided
-deviation between two curves measured through them (:func:`deviation`)."""
+"""Arc length along a NURBS curve and back (:class:`ArcLength`), and the two-sided
+deviation between two curves (:func:`deviation`: each one's samples to the other by
+Newton from their arc-length-matched parameters)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, 
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
-           "project_points", "span_samples", "derivs_on_span", "as_nurbs"]
+           "span_samples", "derivs_on_span", "as_nurbs"]
 
 
 def derivs_on_span(g: NurbsData, u: np.ndarray, spans: np.ndarray, nder: int) -> np.ndarray:
@@ -263,21 +263,3 @@ def as_nurbs(c) -> NurbsData:
     if isinstance(c, BSplineCurve):
         return NurbsData.from_bspline(c)
     raise UsageError(f"expected NurbsData or BSplineCurve, got {type(c).__name__}")
-
-
-def project_points(g: NurbsData, points) -> np.ndarray:
-    """Parameters of the feet of ``points`` on ``g``: the nearest of dense samples (40
-    per span, at least 800), then Newton on ``(x(u) - p) . x'(u) = 0``, clipped to the
-    domain (a point beyond an end has its foot there)."""
-    q = np.asarray(points, float).reshape(-1, 3)
-    u_s = span_samples(g, 40, 800)
-    c = g(u_s)
-    u = u_s[np.argmin(((q[:, None, :] - c[None]) ** 2).sum(-1), axis=1)]
-    a, b = g.domain
-    for _ in range(8):
-        x, d1, d2 = g.derivatives(u, 2)
-        r = x - q
-        fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
-        fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
-        u = np.clip(u - np.einsum("qc,qc->q", r, d1) / np.maximum(fp, 1e-300), a, b)
-    return u

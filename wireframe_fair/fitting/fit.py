@@ -27,12 +27,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..curves.arclength import (ArcLength, UnitSpeed, deviation, one_sided_deviation,
-                                project_points, span_samples)
+from ..curves.arclength import ArcLength, UnitSpeed, deviation, one_sided_deviation, span_samples
 from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 from ..errors import FairingFailed, UsageError
 from ..model.wireframe import Wireframe
+from ..quality.distance import feet
 from ..tolerances import TOL
 from . import lsq
 from .knots import END_GAP, clamp_to_domain, fit_knots, input_breaks, split_knots
@@ -523,7 +523,7 @@ def _fixed_input_params(g, arc, base, fixed_every, fixed_params, fixed_points) -
                              f"[{u.min()}, {u.max()}]")
         out.append(u)
     if fixed_points is not None:
-        out.append(project_points(g, fixed_points))
+        out.append(feet(fixed_points, g)[0])
     return np.concatenate(out) if out else np.zeros(0)
 
 

@@ -9,10 +9,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..constraints import projection
-from ..curves.arclength import project_points
 from ..curves.bspline import outgoing
 from ..curves.nurbs import NurbsData
 from ..modes import Continuity, LengthMode
+from ..quality.distance import feet
 from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import distances
@@ -204,8 +204,8 @@ def _retouch_job(state, i, p) -> RetouchJob | None:
             continue
         held = mate is not None or state.graph.valence[v] > 1
         dirs.append(outgoing(p.curve, e) if held else None)
-    feet = project_points(g, [x for _, x in p.fixed]) if p.fixed else []
-    fixed = [(float(u), x) for u, (_, x) in zip(feet, p.fixed)]
+    u = feet([x for _, x in p.fixed], g)[0] if p.fixed else []
+    fixed = [(float(t), x) for t, (_, x) in zip(u, p.fixed)]
     hold = state.mode != LengthMode.FREE and i not in state.length_released  # a band: the input length
     frame = planar_frame(g, atol=PLANE_FRACTION * state.tol)
     # in its plane first; where that leaves no result as fair as the input, free

@@ -1,5 +1,5 @@
-"""How far one curve is from another: nearest points on a reference curve (``project``)
-and the one-sided Hausdorff distance (``max_deviation``), which the acceptance measures
+"""How far one curve is from another: nearest points on a reference curve (``feet``,
+``project``) and the one-sided Hausdorff distance (``max_deviation``), which the acceptance measures
 on the written file and the benchmarks use to compare curves."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 from ..curves.bspline import span_pieces
 from .metrics import check_curve, derivatives3, span_params
 
-__all__ = ["project", "max_deviation", "SEEDS", "ARC_SEEDS", "MAX_SEEDS"]
+__all__ = ["project", "feet", "max_deviation", "SEEDS", "ARC_SEEDS", "MAX_SEEDS"]
 
 
 def _seed(points, ref_pts):
@@ -52,7 +52,14 @@ def _arc_dense(curve, u) -> np.ndarray:
 
 
 def project(points, reference, iterations: int = 12) -> np.ndarray:
-    """Distances of ``points`` ``(m, 3)`` to the curve ``reference``.
+    """Distances of ``points`` ``(m, 3)`` to the curve ``reference`` (:func:`feet`)."""
+    return feet(points, reference, iterations)[1]
+
+
+def feet(points, reference, iterations: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, d)``: the parameters on the curve ``reference`` of the nearest points to
+    ``points`` ``(m, 3)``, and their distances: the one foot-point search of the
+    acceptance, the fit's fixed points and the retouch's.
 
     Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all, and
     ``SEEDS`` uniform in the parameter). Then
@@ -83,7 +90,7 @@ def project(points, reference, iterations: int = 12) -> np.ndarray:
         if not np.any(better):
             break
         u, d = np.where(better, un, u), np.where(better, dn, d)
-    return d
+    return u, d
 
 
 def _dist(curve, p, u):
