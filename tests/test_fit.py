@@ -491,3 +491,24 @@ def test_fitter_at_another_tolerance_fits_as_a_new_one():
             assert np.array_equal(a.curve.knots, b.curve.knots)
             assert np.array_equal(a.curve.control, b.curve.control)
             assert a.max_deviation == b.max_deviation and a.within_tolerance == b.within_tolerance
+
+
+def test_a_fixed_point_between_dense_samples_is_on_its_curve():
+    """A user fixed point that lies on a long curve between two of the dense samples is
+    assigned to it even where the tolerance is below the samples' spacing (the exact
+    distance decides, not the nearest sample's); one beyond the tolerance is refused
+    with both distances named."""
+    from wireframe_fair.pipeline.starting import FIX_SAMPLES, assign_fix_points
+
+    P = np.array([[0, 0, 0], [300, 80, 0], [700, -80, 10], [1000, 0, 0.0]])
+    g = NurbsData(3, np.r_[0, 0, 0, 0, 1, 1, 1, 1.0], P, None, (0.0, 1.0))
+    wf = Wireframe([CurveRecord("long", 1, "bspline", g, None, None, None)])
+    u = (FIX_SAMPLES // 2 + 0.5) / (FIX_SAMPLES - 1)   # halfway between two samples
+    p = g(np.array([u]))[0]
+    gap = float(np.min(np.linalg.norm(g.sample(FIX_SAMPLES) - p, axis=1)))
+    tol = 0.01
+    assert gap > 10 * tol            # the nearest sample alone would refuse it
+    got = assign_fix_points(wf, [0], [p], tol)
+    assert np.array_equal(got[0], [p])
+    with pytest.raises(UsageError, match=r"fixed point \(500\.5.* is 1 from .* tolerance 0\.01"):
+        assign_fix_points(wf, [0], [p + [0, 0, 1.0]], tol)

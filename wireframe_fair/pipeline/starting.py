@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve
+from ..curves.bspline import BSplineCurve, row_norms
 from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from ..errors import FairingFailed, UsageError
@@ -17,6 +17,7 @@ from ..fitting.fit import Fitter, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
 from ..quality.metrics import curve_metrics, length
+from ..quality.distance import feet
 from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions
 
@@ -33,6 +34,8 @@ DENOISE_TRIES, TUBE_REWEIGHTS = 12, 6
 #: a refinement of a denoised curve that lengthens it by more than this (relative)
 #: follows the noise, not the data's shape (measured: docs/benchmarks.md)
 REFINE_MAX_GROWTH = 0.03
+#: samples per curve that find the candidates for a user fixed point
+FIX_SAMPLES = 2000
 
 
 @dataclass(eq=False)
@@ -247,17 +250,26 @@ def in_tube(curve, ref, m: int, limit: float) -> bool:
 
 
 def assign_fix_points(wf: Wireframe, faired: list, points, tol: float) -> dict:
-    """Each user fixed point goes to the nearest faired curve (within ``tol``)."""
+    """Each user fixed point goes to the nearest faired curve, which must be within
+    ``tol`` of it. Dense samples find the candidates (a curve is one where its nearest
+    sample is within one sample spacing of the closest sample of any curve); their exact
+    distances (:func:`.distance.feet`) decide, so that a point on a long curve between
+    two samples is not turned away for the gap between them."""
     out = {i: [] for i in faired}
+    samples = {i: wf.curves[i].geometry.sample(FIX_SAMPLES) for i in faired}
+    spacing = {i: float(np.max(row_norms(np.diff(x, axis=0)))) for i, x in samples.items()}
     for p in points:
         p = np.asarray(p, float)
+        near = {i: float(np.min(row_norms(x - p))) for i, x in samples.items()}
+        closest = min(near.values(), default=np.inf)
         best, where = np.inf, None
-        for i in faired:
-            d = np.min(np.linalg.norm(wf.curves[i].geometry.sample(2000) - p, axis=1))
+        for i in (i for i in faired if near[i] - spacing[i] <= closest):
+            d = float(feet(p[None], wf.curves[i].geometry)[1][0])
             if d < best:
                 best, where = d, i
         if where is None or best > tol:
-            raise UsageError(f"fixed point {tuple(p)} is {best:.3g} from the nearest free-form "
+            at = ", ".join(f"{x:.9g}" for x in p)
+            raise UsageError(f"fixed point ({at}) is {best:.3g} from the nearest free-form "
                              f"curve (more than the tolerance {tol:.3g})")
         out[where].append(p)
     return {i: np.array(v) for i, v in out.items() if v}
