@@ -268,6 +268,26 @@ def test_arc_length_inverse_holds_at_a_slow_end():
     assert np.max(np.abs(arc.s_of_u(u) - s)) <= 1e-12 * arc.length
 
 
+def test_projected_feet_recover_parameters_and_are_orthogonal():
+    """``distance.feet`` (the foot-point search of the fit's fixed points, the retouch's
+    and the acceptance): points on a rational curve with one short span give back their
+    parameters; points pushed off the curve along a normal come back to the same foot
+    (the residual is orthogonal to the tangent there); points beyond an end get the end.
+    A foot from the dense samples alone misses by up to a sample cell (1e-3 here)."""
+    from wireframe_fair.quality.distance import feet
+
+    P = np.array([[0, 0, 0], [1, 2, 0], [3, -1, 1], [4, 1, 0], [6, 0, 2.0], [7, 1, 1]])
+    g = NurbsData(3, np.r_[0, 0, 0, 0, 0.01, 0.6, 1, 1, 1, 1.0], P, np.array([1, 0.8, 1.3, 1, 0.9, 1.0]),
+                  (0.0, 1.0))
+    u = np.r_[0.003, 0.007, np.linspace(0.02, 0.98, 23)]
+    x, d1, d2 = g.derivatives(u, 2)
+    assert np.max(np.abs(feet(x, g)[0] - u)) <= 1e-12
+    normal = np.cross(d1, np.cross(d1, d2))
+    off = x + 1e-3 * normal / np.linalg.norm(normal, axis=1)[:, None]
+    assert np.max(np.abs(feet(off, g)[0] - u)) <= 1e-9
+    assert np.allclose(feet([P[0] - [1, 0, 0], P[-1] + [1, 1, 0]], g)[0], [0.0, 1.0])
+
+
 def test_arc_length_inverse_reaches_a_root_on_a_grid_node():
     """Where the root of ``s_of_u(u) = s`` lies on a node of the arc-length grid (``s`` a
     tabulated length, or a rounding below it), Newton's step lands on the bracket's end.
@@ -471,3 +491,24 @@ def test_fitter_at_another_tolerance_fits_as_a_new_one():
             assert np.array_equal(a.curve.knots, b.curve.knots)
             assert np.array_equal(a.curve.control, b.curve.control)
             assert a.max_deviation == b.max_deviation and a.within_tolerance == b.within_tolerance
+
+
+def test_a_fixed_point_between_dense_samples_is_on_its_curve():
+    """A user fixed point that lies on a long curve between two of the dense samples is
+    assigned to it even where the tolerance is below the samples' spacing (the exact
+    distance decides, not the nearest sample's); one beyond the tolerance is refused
+    with both distances named."""
+    from wireframe_fair.pipeline.starting import FIX_SAMPLES, assign_fix_points
+
+    P = np.array([[0, 0, 0], [300, 80, 0], [700, -80, 10], [1000, 0, 0.0]])
+    g = NurbsData(3, np.r_[0, 0, 0, 0, 1, 1, 1, 1.0], P, None, (0.0, 1.0))
+    wf = Wireframe([CurveRecord("long", 1, "bspline", g, None, None, None)])
+    u = (FIX_SAMPLES // 2 + 0.5) / (FIX_SAMPLES - 1)   # halfway between two samples
+    p = g(np.array([u]))[0]
+    gap = float(np.min(np.linalg.norm(g.sample(FIX_SAMPLES) - p, axis=1)))
+    tol = 0.01
+    assert gap > 10 * tol            # the nearest sample alone would refuse it
+    got = assign_fix_points(wf, [0], [p], tol)
+    assert np.array_equal(got[0], [p])
+    with pytest.raises(UsageError, match=r"fixed point \(500\.5.* is 1 from .* tolerance 0\.01"):
+        assign_fix_points(wf, [0], [p + [0, 0, 1.0]], tol)
