@@ -16,8 +16,8 @@ from ..fitting import denoise
 from ..fitting.fit import Fitter, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
-from ..quality.metrics import curve_metrics, length
 from ..quality.distance import feet
+from ..quality.metrics import curve_metrics, length
 from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions
 
