@@ -11,9 +11,13 @@ fair / (read + write) over the files with faired curves, the speed-up of the lar
 files, and every file whose acceptance is worse than the base's.
 
 ``--base-options`` / ``--options`` (JSON) compare options instead of, or as well as, trees.
+``--rounds N`` fairs each file N times per tree, the trees alternating (the written
+files are measured once: a run's result does not depend on the round), and reports the
+median and pooled speed-up of the rounds: a short run on a shared machine moves by tens
+of per cent from one run to the next, a long one by a few.
 ``--write`` replaces ``## Fairing A/B`` in ``docs/performance.md``.
 
-    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--file occt/x.stp ...] [--write] [--json out.json]
+    python benchmarks/bench_fair_ab.py --base /work/wt-base [--limit N] [--file occt/x.stp ...] [--rounds 3] [--write] [--json out.json]
     python benchmarks/bench_fair_ab.py --options '{"flow": "mv"}'     # two flows, this tree
 """
 
@@ -103,15 +107,32 @@ def _child(code: str, tmp: str, name: str, args, timeout: float) -> dict:
     return out
 
 
-def fair_and_measure(tree: Path, row, tmp: str, timeout: float, options: str = "{}") -> dict:
+def fair_and_measure(tree: Path, row, tmp: str, timeout: float, options: str = "{}",
+                     measure: bool = True) -> dict:
     """Fair one corpus file with ``tree``'s code and ``options`` (JSON); measure the
-    written file with this tree's."""
+    written file with this tree's (unless ``measure`` is false)."""
     src, dst, rep = CORPUS / row["file"], f"{tmp}/out.step", f"{tmp}/report.json"
     Path(dst).unlink(missing_ok=True)
     r = _child(FAIR_CHILD, tmp, "fair", [tree, src, dst, rep, options], timeout)
-    if "error" not in r and r.get("faired_curves"):
+    if measure and "error" not in r and r.get("faired_curves"):
         r["acc"] = _child(MEASURE_CHILD, tmp, "measure", [ROOT, src, dst, rep], timeout)
     return r
+
+
+def rounds_line(results) -> list[str]:
+    """Per file fairing more than once: each round's seconds and speed-up, their median
+    and the pooled one (all base seconds over all of this tree's)."""
+    out = []
+    for row, a, b in results:
+        ta, tb = a.get("rounds") or [], b.get("rounds") or []
+        if len(ta) < 2 or len(ta) != len(tb) or not all(ta + tb):
+            continue
+        each = [x / y for x, y in zip(ta, tb)]
+        out.append(f"{row['file']}, {len(ta)} rounds: base " + " / ".join(f"{x:.1f}" for x in ta)
+                   + " s, now " + " / ".join(f"{y:.1f}" for y in tb) + " s; speed-ups "
+                   + " / ".join(f"{r:.1f}x" for r in each) + f", median **{np.median(each):.1f}x**, "
+                   f"pooled **{sum(ta) / sum(tb):.1f}x**.")
+    return ["", *out] if out else []
 
 
 def worse(a: dict, b: dict) -> list[str]:
@@ -194,6 +215,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-kb", type=float, help="skip larger files")
     ap.add_argument("--file", action="append", help="only this corpus file (its path as in MANIFEST.csv; repeatable)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per file and tree")
+    ap.add_argument("--rounds", type=int, default=1, help="fair each file this many times per tree, "
+                    "alternating (default 1); the median and pooled speed-ups are reported")
     ap.add_argument("--write", action="store_true", help="update docs/performance.md")
     ap.add_argument("--json", type=Path, help="also write every file's results here")
     args = ap.parse_args(argv)
@@ -208,13 +231,19 @@ def main(argv=None) -> int:
     load0, results = loadavg(), []
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         for row in rows:
-            a = {"error": "not run (--no-base)"} if args.no_base else \
-                fair_and_measure(args.base, row, tmp, args.timeout, args.base_options)
-            b = fair_and_measure(ROOT, row, tmp, args.timeout, args.options)
+            runs = []
+            for k in range(max(args.rounds, 1)):
+                a = {"error": "not run (--no-base)"} if args.no_base else \
+                    fair_and_measure(args.base, row, tmp, args.timeout, args.base_options, k == 0)
+                b = fair_and_measure(ROOT, row, tmp, args.timeout, args.options, k == 0)
+                runs.append((a, b))
+            a, b = runs[0]
+            if len(runs) > 1:
+                a["rounds"], b["rounds"] = ([r[j].get("fair_seconds") for r in runs] for j in (0, 1))
             results.append((row, a, b))
             print(f"{row['file']:48} base {_s(a, 'fair_seconds')} now {_s(b, 'fair_seconds')} "
                   f"{'; '.join(worse(a, b))}", flush=True)
-    lines = table(results) + ["", f"Base: {base} ({args.base}). Options: base {args.base_options}, now "
+    lines = table(results) + rounds_line(results) + ["", f"Base: {base} ({args.base}). Options: base {args.base_options}, now "
                                   f"{args.options}; each file and tree in a fresh interpreter, base first. 1-minute load "
                                   f"average at start / end: {load0[0]} / {loadavg()[0]}."]
     print("\n".join(lines))
