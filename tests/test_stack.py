@@ -213,11 +213,11 @@ def test_rows_moved_to_new_poles_are_the_rows_built_again():
                 p = state.plans[i]
                 p.curve = p.curve.with_control(p.curve.control + 1e-3 * rng.normal(size=p.curve.control.shape))
             known = lengths()
-            template = state.rows_template
+            template = state.caches.rows
             got = R.rows(state, active, layout, True, known)
             controls = [state.plans[i].curve.control for i in active]
             want = R.build(state, active, layout, True, known, controls)
-            hit = template is not None and state.rows_template is template
+            hit = template is not None and state.caches.rows is template
             assert hit == (active == [0, 1])  # the outside partner moved: built again
             (Cg, dg), (Cw, dw) = got.matrix(), want.matrix()
             assert np.array_equal(dg, dw) and (Cg != Cw).nnz == 0 and got.labels == want.labels
@@ -331,3 +331,21 @@ def test_saddle_matrix_is_the_coordinate_lists_matrix():
     assert np.allclose(rn, want_rn, rtol=1e-15, atol=0)
     assert K.nnz == want.nnz and np.array_equal(K.indptr, want.indptr)
     assert np.array_equal(K.indices, want.indices) and np.array_equal(K.data, want.data)
+
+
+def test_a_run_cache_makes_its_value_once_per_key():
+    """``LastOf`` keeps the value made for the last key: the same key (an active set)
+    does not make it again, even when the value is None (a mixed-degree set has no
+    stack); a new key does, and the old one is then made again if it comes back."""
+    from wireframe_fair.pipeline.caches import LastOf
+
+    made = []
+
+    def make(v):
+        return lambda: made.append(v) or v
+
+    c = LastOf()
+    assert c.get((0, 1), make(None)) is None and c.get((0, 1), make("again")) is None
+    assert c.get((0,), make("b")) == "b" and c.get((0,), make("again")) == "b"
+    assert c.get((0, 1), make("a")) == "a"
+    assert made == [None, "b", "a"]

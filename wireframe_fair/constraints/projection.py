@@ -227,12 +227,11 @@ def exact_lengths(state, active):
     (their knots do not change)."""
     if state.mode == LengthMode.FREE or not active:
         return None
-    key = tuple(active)
-    if state.lengths_cache is None or state.lengths_cache[0] != key:
+    def make():
         curves = [state.plans[i].curve for i in active]
-        state.lengths_cache = (key, stack.ExactLengths(
-            curves, [basis_for(c, state.plans[i].ctx.get("basis")) for i, c in zip(active, curves)]))
-    return state.lengths_cache[1]
+        return stack.ExactLengths(curves, [basis_for(c, state.plans[i].ctx.get("basis"))
+                                           for i, c in zip(active, curves)])
+    return state.caches.lengths.get(tuple(active), make)
 
 
 def leg_collapsed(before: BSplineCurve, after: BSplineCurve) -> bool:

@@ -24,13 +24,13 @@ def rows(state, active, layout, exact: bool, lengths=None):
     a projection). Rows whose structure and fixed values are those of the last call
     (:class:`Template`) are that call's, moved to the new poles."""
     controls = [state.plans[i].curve.control for i in active]
-    hit = state.rows_template
+    hit = state.caches.rows
     if hit is not None and hit.fits(state, active, layout, exact, lengths):
         return hit.rows.moved(controls, *(lengths or ()))
     rows = build(state, active, layout, exact, lengths, controls)
     movable = rows.movable and state.mode != LengthMode.BAND and \
         (lengths is not None or state.mode == LengthMode.FREE)
-    state.rows_template = Template.of(state, active, layout, exact, rows) if movable else None
+    state.caches.rows = Template.of(state, active, layout, exact, rows) if movable else None
     return rows
 
 

@@ -17,6 +17,7 @@ from ..modes import Continuity, G1Mode, LengthMode, Only
 from ..quality.metrics import curvature_jumps, end_curvature_vectors, load_compiled
 from ..quality.tube import TubeBounds
 from .finishing import COMPILED_METRICS
+from .caches import RunCaches
 from .options import FairOptions
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
@@ -66,11 +67,8 @@ class RunState:
         self.noisy_length_released = set()  # noisy curves whose smooth estimate is outside the band
         self.fixed_dirs = {}  # input end directions of curves kept as they are
         self.fixed_kvec = {}  # and their end curvature vectors (G2 joins)
-        self.stack_cache = {}  # active curves -> their stack (:func:`.stages.stacked`)
-        self.rows_template = None  # the last constraint rows (:func:`.constraints.rows.rows`)
-        self.lengths_cache = None  # (active curves, their exact lengths): projection.exact_lengths
+        self.caches = RunCaches()  # stacks, exact lengths, tubes and rows kept between steps
         self.tube_bounds = TubeBounds()  # sure bounds of the curves' tube distances
-        self.tube_all = None  # (plan indices, the tube of all of them): :func:`.stages.stacked`
         self.mu = 0.0  # the fidelity weight of the current stage
         self.stage_steps, self.smallest_step, self.reverted = [], np.inf, 0
         fixes = assign_fix_points(wf, self.faired, options.fix_points, self.tol) if options.fix_points else {}

@@ -46,28 +46,30 @@ def stacked(state, active):
     degrees do not allow one."""
     if state.flow.paper_id not in stack.BATCHED_FLOWS or state.flow.eps_relative:
         return None
-    key = tuple(active)
-    hit = state.stack_cache.get(key)
-    if hit is None:
-        curves = [state.plans[i].curve for i in active]
-        if len({c.degree for c in curves}) != 1:
-            return None
-        bases, samples = [], []
-        for i, c in zip(active, curves):
-            ctx = state.plans[i].ctx
-            b = ctx["basis"] = basis_for(c, ctx.get("basis"))
-            bases.append(b)
-            samples.append(sample_matrix(c))
-        st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
-        T = np.array([state.plans[i].T for i in active])
-        if state.tube_all is None:  # every faired curve's tube, the active sets' from it
-            tubed = [i for i, p in state.plans.items() if p.ref is not None]
-            state.tube_all = ({i: k for k, i in enumerate(tubed)},
-                              Tube([state.plans[i].ref for i in tubed], state.compiled))
-        pos, whole = state.tube_all
-        hit = (st, T[st.row_curve], whole.subset([pos[i] for i in active]))
-        state.stack_cache = {key: hit}  # the active set only shrinks
-    return hit
+    return state.caches.stack.get(tuple(active), lambda: _stacked(state, active))
+
+
+def _stacked(state, active):
+    curves = [state.plans[i].curve for i in active]
+    if len({c.degree for c in curves}) != 1:
+        return None
+    bases, samples = [], []
+    for i, c in zip(active, curves):
+        ctx = state.plans[i].ctx
+        b = ctx["basis"] = basis_for(c, ctx.get("basis"))
+        bases.append(b)
+        samples.append(sample_matrix(c))
+    st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
+    T = np.array([state.plans[i].T for i in active])
+    pos, whole = state.caches.tube.get("all", lambda: _whole_tube(state))
+    return st, T[st.row_curve], whole.subset([pos[i] for i in active])
+
+
+def _whole_tube(state):
+    """Every faired curve's tube (the active sets' are taken from it), and each
+    curve's position in it."""
+    tubed = [i for i, p in state.plans.items() if p.ref is not None]
+    return {i: k for k, i in enumerate(tubed)}, Tube([state.plans[i].ref for i in tubed], state.compiled)
 
 
 def step(state, active, tau, factors=None):
