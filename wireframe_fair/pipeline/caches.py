@@ -12,18 +12,21 @@ from dataclasses import dataclass, field
 __all__ = ["LastOf", "RunCaches"]
 
 
+_NOTHING = object()  # the key before the first one asked
+
+
 class LastOf:
     """The value made for the last key asked: ``get(key, make)`` calls ``make()`` only
     when ``key`` differs from the last one."""
 
-    __slots__ = ("key", "value", "made")
+    __slots__ = ("key", "value")
 
     def __init__(self):
-        self.key, self.value, self.made = None, None, False
+        self.key, self.value = _NOTHING, None
 
     def get(self, key, make):
-        if not self.made or self.key != key:
-            self.key, self.value, self.made = key, make(), True
+        if self.key != key:  # (never equal to _NOTHING)
+            self.key, self.value = key, make()
         return self.value
 
 
@@ -33,5 +36,5 @@ class RunCaches:
 
     stack: LastOf = field(default_factory=LastOf)     # active curves -> (stack, T per row, tube)
     lengths: LastOf = field(default_factory=LastOf)   # active curves -> their ExactLengths
-    tube: LastOf = field(default_factory=LastOf)      # (plan indices, the tube of all of them)
+    tube: tuple = None                                # (plan indices, the tube of all of them)
     rows: object = None                               # the last rows' Template, or None

@@ -16,8 +16,8 @@ from ..model.wireframe import Wireframe
 from ..modes import Continuity, G1Mode, LengthMode, Only
 from ..quality.metrics import curvature_jumps, end_curvature_vectors, load_compiled
 from ..quality.tube import TubeBounds
-from .finishing import COMPILED_METRICS
 from .caches import RunCaches
+from .finishing import COMPILED_METRICS
 from .options import FairOptions
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs

@@ -61,7 +61,9 @@ def _stacked(state, active):
         samples.append(sample_matrix(c))
     st = stack.stack(bases, [net.length_rule(c) for c in curves], samples)
     T = np.array([state.plans[i].T for i in active])
-    pos, whole = state.caches.tube.get("all", lambda: _whole_tube(state))
+    if state.caches.tube is None:
+        state.caches.tube = _whole_tube(state)
+    pos, whole = state.caches.tube
     return st, T[st.row_curve], whole.subset([pos[i] for i in active])
 
 

@@ -1,6 +1,6 @@
 """How far one curve is from another: nearest points on a reference curve (``feet``,
-``project``) and the one-sided Hausdorff distance (``max_deviation``), which the acceptance measures
-on the written file and the benchmarks use to compare curves."""
+``project``) and the one-sided Hausdorff distance (``max_deviation``), which the
+acceptance measures on the written file and the benchmarks use to compare curves."""
 
 from __future__ import annotations
 
