@@ -9,6 +9,7 @@ from scipy.interpolate import PPoly
 
 from ..errors import UsageError
 from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
+from .feet import newton_step
 from .nurbs import NurbsData
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
@@ -165,21 +166,11 @@ def newton_distances(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: in
         best = np.minimum(best, row_norms(r))
         if it == iterations:
             break
-        u_new = _newton_step(u, r, d1, d2, a, b)
+        u_new = newton_step(u, r, d1, d2, (a, b))
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
             return np.minimum(best, row_norms(g(u_new) - q))
         u = u_new
     return best
-
-
-def _newton_step(u, r, d1, d2, a, b):
-    """One Newton step on ``(C(u) - q) . C'(u) = 0`` from ``r = C(u) - q`` and the
-    derivatives at ``u`` (Gauss-Newton's slope where Newton's is not positive), clipped
-    to ``[a, b]``."""
-    f = np.einsum("qc,qc->q", r, d1)
-    fp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
-    fp = np.where(fp > 0, fp, np.einsum("qc,qc->q", d1, d1))
-    return np.clip(u - f / np.maximum(fp, 1e-300), a, b)
 
 
 def _screened(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
@@ -208,7 +199,7 @@ def _screened(g: NurbsData, q: np.ndarray, u0: np.ndarray, iterations: int,
             d1, d2 = d1[keep], d2[keep]
         else:
             d1, d2 = g(u, 1), g(u, 2)
-        u_new = _newton_step(u, r, d1, d2, a, b)
+        u_new = newton_step(u, r, d1, d2, (a, b))
         if np.max(np.abs(u_new - u)) <= 1e-13 * (b - a):
             best[live] = np.minimum(best[live], row_norms(g(u_new) - ql))
             return best

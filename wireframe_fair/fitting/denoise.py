@@ -51,6 +51,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..curves.bspline import BSplineCurve, row_norms, uniform_clamped_knots
+from ..curves.feet import nearest, newton_step
 from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from .lsq import held_ends, normal_equations
@@ -279,8 +280,8 @@ def refine(curve: BSplineCurve, X: np.ndarray, rounds: int = 2, weights=None,
 
 
 def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
-    """Parameters of the foot points of the samples ``X`` on ``curve``: Newton on
-    ``(x(u) - X) . x'(u) = 0`` from ``start``, by default from the nearest of
+    """Parameters of the foot points of the samples ``X`` on ``curve``: Newton
+    (:func:`wireframe_fair.curves.feet.newton_step`) from ``start``, by default from the nearest of
     :func:`foot_params`. Below :data:`POLY_SAMPLES` samples: four steps of de Boor's
     evaluation from the nearest of four curve points per sample. From there (where
     de Boor per point and order dominated the refinement) the curve is evaluated span by
@@ -297,10 +298,7 @@ def sample_params(curve: BSplineCurve, X: np.ndarray, start: np.ndarray | None =
         u = np.asarray(start, float)
     for i in range(NEWTON_STEPS if fast else 4):
         x, d1, d2 = poly(u, 2) if fast else curve.derivatives(u, 2)
-        r = x - X
-        f = np.einsum("ij,ij->i", r, d1)
-        fp = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-        new = np.clip(u - f / np.where(fp > 0, fp, 1.0), a, b)
+        new = newton_step(u, x - X, d1, d2, (a, b))
         step = float(np.max(np.abs(new - u))) if u.size else 0.0
         u = new
         if i >= 3 and step <= 1e-12 * (b - a):
@@ -314,9 +312,7 @@ def foot_params(curve: BSplineCurve, X: np.ndarray, poly: SpanPolynomials | None
     ``per_sample`` per sample, uniform in the parameter: within half their spacing of
     the foot on the smooth curves used here, a start for Newton); ``poly``: the curve's
     :class:`.pieces.SpanPolynomials` to evaluate them with, else de Boor's."""
-    from scipy.spatial import cKDTree
-
     a, b = curve.domain
     dense = np.linspace(a, b, per_sample * X.shape[0] + 1)
     pts = curve(dense) if poly is None else poly.points(dense)
-    return dense[cKDTree(pts).query(X)[1]]
+    return dense[nearest(X, pts)]

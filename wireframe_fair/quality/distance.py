@@ -7,18 +7,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..curves.bspline import span_pieces
+from ..curves.feet import nearest, newton_step
 from .metrics import check_curve, derivatives3, span_params
 
 __all__ = ["project", "feet", "max_deviation", "SEEDS", "ARC_SEEDS", "MAX_SEEDS"]
-
-
-def _seed(points, ref_pts):
-    """Index of the nearest reference sample (k-d tree: exact; the expansion
-    ``|r|^2 - 2 p.r`` loses the distance to cancellation when coordinates are large
-    against it, and picked seeds on the wrong branch of a part 1 m from its origin)."""
-    from scipy.spatial import cKDTree
-
-    return cKDTree(ref_pts).query(points)[1].astype(np.int64)
 
 
 #: uniform parameter samples added to the per-span seeds of :func:`project`
@@ -62,10 +54,8 @@ def feet(points, reference, iterations: int = 12) -> tuple[np.ndarray, np.ndarra
     acceptance, the fit's fixed points and the retouch's.
 
     Seeds: nearest of dense reference samples (>= 8 per span, >= 400 in all, and
-    ``SEEDS`` uniform in the parameter). Then
-    safeguarded Newton on ``g(u) = (R(u) - p) . R'(u)``, ``g' = |R'|^2 + (R - p) . R''``,
-    steps limited to one seed cell and accepted only when the distance decreases;
-    parameters are clipped to the domain (open curves project onto their ends).
+    ``SEEDS`` uniform in the parameter). Then Newton (:func:`wireframe_fair.curves.feet.newton_step`),
+    steps limited to one seed cell and accepted only where the distance decreases.
     """
     check_curve(reference)
     p = np.asarray(points, float).reshape(-1, 3)
@@ -75,16 +65,12 @@ def feet(points, reference, iterations: int = 12) -> tuple[np.ndarray, np.ndarra
     # place): uniform samples in the parameter as well
     ug = _arc_dense(reference, np.unique(np.concatenate([ug, span_pieces(reference, 8),
                                                          np.linspace(lo, hi, SEEDS)])))
-    u = ug[_seed(p, derivatives3(reference, ug)[0])]
+    u = ug[nearest(p, derivatives3(reference, ug)[0])]
     cell = float(np.max(np.diff(ug)))
     d = _dist(reference, p, u)
     for _ in range(iterations):
         x, d1, d2, _ = derivatives3(reference, u)
-        r = x - p
-        g = np.einsum("qc,qc->q", r, d1)
-        gp = np.einsum("qc,qc->q", d1, d1) + np.einsum("qc,qc->q", r, d2)
-        step = np.where(gp > 0, -g / np.where(gp > 0, gp, 1.0), -np.sign(g) * cell)
-        un = np.clip(u + np.clip(step, -cell, cell), lo, hi)
+        un = newton_step(u, x - p, d1, d2, (lo, hi), limit=cell)
         dn = _dist(reference, p, un)
         better = dn < d
         if not np.any(better):
