@@ -70,10 +70,7 @@ class ArcLength:
 
     def __init__(self, g: NurbsData, per_span: int = 8, minimum: int = 256):
         self.g = g
-        br = g.breakpoints()
-        cells = max(per_span, -(-minimum // (br.size - 1)))
-        frac = np.linspace(0.0, 1.0, cells + 1)[:-1]
-        self.grid = np.append((br[:-1, None] + np.diff(br)[:, None] * frac).ravel(), br[-1])
+        self.grid = span_samples(g, per_span, minimum)
         xg, wg = gauss_legendre(6)
         h = np.diff(self.grid)
         uq = (self.grid[:-1, None] + h[:, None] * xg).ravel()
@@ -143,6 +140,8 @@ class ArcLength:
 
 
 def span_samples(g: NurbsData, per_span: int, minimum: int) -> np.ndarray:
+    """Parameters cutting every span of ``g`` into the same number of equal cells,
+    ``per_span`` or more, at least ``minimum`` cells in all (ends included)."""
     br = g.breakpoints()
     cells = max(per_span, -(-minimum // (br.size - 1)))
     frac = np.linspace(0.0, 1.0, cells + 1)[:-1]
