@@ -33,9 +33,10 @@ def dump(path, out) -> None:
     from wireframe_fair.errors import WireframeFairError
     from wireframe_fair.step import read_step
 
-    t0 = time.process_time()
     try:
-        res = fair(read_step(path), {}, workers=1)
+        wf = read_step(path)
+        t0 = time.process_time()
+        res = fair(wf, {}, workers=1)
     except WireframeFairError as exc:
         with open(out, "wb") as f:
             pickle.dump({"curves": [], "error": f"{type(exc).__name__}: {exc}"}, f)
