@@ -21,7 +21,7 @@ __all__ = ["nearest", "newton_step"]
 def nearest(points: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Index of the sample nearest to each point (a k-d tree, exact: the expansion
     ``|s|^2 - 2 p . s`` loses the distance to cancellation when coordinates are large
-    against it, and picked seeds on the wrong branch of a part 1 m from its origin)."""
+    against it, and then picks a sample on the wrong branch of the curve)."""
     from scipy.spatial import cKDTree
 
     return cKDTree(samples).query(points)[1].astype(np.int64)
