@@ -196,6 +196,7 @@ def test_resume_does_no_work(local_run, tmp_path):
 def test_jobs2_gives_identical_geometry(local_run, tmp_path):
     out1, s1, _, _ = local_run
     s2 = batch(_files(SMALL), tmp_path, job=JOB, jobs=2)
+    assert _strays(tmp_path) == []  # each worker stopped the reader's fork server it started
     assert [e["status"] for e in s2["files"]] == ["ok"] * 3
     assert _assert_same_geometry(out1, tmp_path, s1) == s1["totals"]["curves"] > 0
 
@@ -292,6 +293,15 @@ def test_faults_fail_alone(local_run, tmp_path, monkeypatch):
     assert "for the test suite only" in refused["files"][0]["error"]
 
 
+def _strays(out: Path) -> list:
+    """Live processes whose command line names ``out`` (workers, the reader's fork server;
+    zombies have no command line)."""
+    import psutil
+
+    return [p for p in psutil.process_iter(["cmdline"])
+            if any(str(out) in a for a in (p.info["cmdline"] or []))]
+
+
 def _default_sigint():
     """A child of a background shell inherits SIGINT ignored; Ctrl-C must reach it."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
@@ -299,8 +309,6 @@ def _default_sigint():
 
 @pytest.mark.corpus
 def test_ctrl_c_stops_cleanly(tmp_path):
-    import psutil
-
     out = tmp_path / "out"
     files = _files(SMALL) + _files([BIG])
     proc = subprocess.Popen([sys.executable, "-m", "wireframe_fair.cli", "batch", *files, "-o",
@@ -327,10 +335,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
             assert e["status"] == "skipped" and not Path(out / (Path(e["relative"]).stem
                                                                 + ".step")).exists()
     assert _leftovers(out) == []
-    time.sleep(0.5)
-    stray = [p for p in psutil.process_iter(["cmdline"])
-             if any(str(out) in a for a in (p.info["cmdline"] or []))]
-    assert stray == []
+    assert _strays(out) == []  # the moment the batch has returned
     assert "interrupted" in stdout
 
 

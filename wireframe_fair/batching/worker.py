@@ -17,9 +17,9 @@ Parent side, :func:`run_isolated` (runs in a batch thread or on a Dask worker):
 
 Child side, :func:`main`: asks the kernel to kill it if its parent dies
 (``PR_SET_PDEATHSIG``), caps its address space with ``RLIMIT_AS = memory_mb`` MiB, runs the
-job, and writes a small result JSON (with the worker's peak resident and address-space
-sizes). ``MemoryError`` becomes ``memory limit of M MB
-exceeded``; a :class:`~wireframe_fair.errors.WireframeFairError` keeps its one-line message
+job, stops the processes the job left running, and writes a small result JSON (with the
+worker's peak resident and address-space sizes). ``MemoryError`` becomes ``memory limit
+of M MB exceeded``; a :class:`~wireframe_fair.errors.WireframeFairError` keeps its one-line message
 and exit code; anything else is an internal error of that file.
 """
 
@@ -214,24 +214,45 @@ def _read_result(path: str):
         return None
 
 
-def _kill_group(proc) -> None:
+def _kill_group(proc, grace: float = 10.0) -> None:
     """SIGKILL the worker's process group and every descendant (the STEP layer may run
-    OCCT in a grandchild with a session of its own)."""
-    for pid in [*_descendants(proc.pid), proc.pid]:
+    OCCT in a grandchild with a session of its own), then wait until they are gone: a
+    killed process with gigabytes mapped takes a while to exit, and a batch that returns
+    from Ctrl-C must leave none of its processes behind."""
+    victims = _processes(proc.pid)
+    for pid in [p.pid for p in victims] or [proc.pid]:
         for kill in (os.killpg, os.kill):
             try:
                 kill(pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError, OSError):
                 pass
+    _wait_gone(victims, grace)
 
 
-def _descendants(pid: int) -> list[int]:
+def _processes(pid: int) -> list:
+    """The descendants of process ``pid``, then the process (empty once it is gone)."""
+    import psutil
+
     try:
-        import psutil
-
-        return [c.pid for c in psutil.Process(pid).children(recursive=True)]
-    except Exception:  # psutil missing or the process already gone
+        root = psutil.Process(pid)
+        return [*root.children(recursive=True), root]
+    except psutil.Error:
         return []
+
+
+def _wait_gone(processes: list, grace: float) -> None:
+    """Wait up to ``grace`` s until none of ``processes`` runs (a zombie has exited; only
+    its parent's wait is left, which is not ours to do)."""
+    import psutil
+
+    end = time.monotonic() + grace
+    for process in processes:
+        try:
+            while (process.is_running() and process.status() != psutil.STATUS_ZOMBIE
+                   and time.monotonic() < end):
+                time.sleep(0.02)
+        except psutil.Error:  # gone
+            continue
 
 
 def _unpublish(spec: dict) -> None:
@@ -271,6 +292,7 @@ def main(argv=None) -> int:
     _die_with_parent()
     _limit_memory(spec.get("memory_mb"))
     result = _run_job(spec)
+    _stop_children()
     result["peak_rss_mb"], result["peak_vm_mb"] = _peak_rss_mb(), _peak_vm_mb()
     tmp = spec["staged"]["result"] + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:
@@ -309,6 +331,20 @@ def _json_default(value):
         return float(value)
     except (TypeError, ValueError):
         return str(value)
+
+
+def _stop_children(grace: float = 10.0) -> None:
+    """Kill what the job left running (the STEP reader's fork server and its resource
+    tracker) and wait for it: left alone they outlive the worker while they shut down."""
+    import psutil
+
+    children = psutil.Process().children(recursive=True)
+    for child in children:
+        try:
+            child.kill()
+        except psutil.Error:
+            pass
+    psutil.wait_procs(children, timeout=grace)
 
 
 def _die_with_parent() -> None:
