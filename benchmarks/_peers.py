@@ -189,7 +189,7 @@ def curve_errors(result, clean, sigma: float, samples: int = 2000) -> dict:
     relative length error; ``extrema``: curvature extrema of result minus clean;
     ``end``: worst end-point distance / sigma; ``tangent``: worst end-tangent angle (deg).
     """
-    from wireframe_fair.quality import distance as D
+    from wireframe_fair.curves import distance as D
     from wireframe_fair.quality import metrics as M
 
     pr = result(M.arc_length_params(result, samples)[0])

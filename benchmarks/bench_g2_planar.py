@@ -42,9 +42,10 @@ import numpy as np
 
 from _peers import ROOT, command_line, loadavg, md_table, update_section
 
+from wireframe_fair.curves import distance as D
+from wireframe_fair.curves import evaluation
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 HEADING = "## G2 against OCCT's minimal variation"
@@ -142,7 +143,7 @@ def wireframe_of(case):
 
 
 def _kvec(g, u):
-    return M.curvature_vectors(g, np.array([u]))[0]
+    return evaluation.curvature_vectors(g, np.array([u]))[0]
 
 
 def measure(curve, case) -> dict:

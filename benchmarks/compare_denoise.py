@@ -77,7 +77,7 @@ def run(cases_file, out, only=None):
 def diff(cases_file, a_file, b_file):
     import numpy as np
     from _peers import curve_errors
-    from wireframe_fair.quality import distance as D
+    from wireframe_fair.curves import distance as D
     cases = pickle.load(open(cases_file, "rb"))
     A, B = pickle.load(open(a_file, "rb")), pickle.load(open(b_file, "rb"))
     ident = total = 0

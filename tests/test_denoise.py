@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from conftest import corpus_dir
+from wireframe_fair.curves import distance as D
 from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.fitting import denoise
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline.fair_file import fair_file
 from wireframe_fair.pipeline.options import FairOptions
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality.acceptance import measure, violations
 from wireframe_fair.step import read_step, write_step

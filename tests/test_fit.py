@@ -274,7 +274,7 @@ def test_projected_feet_recover_parameters_and_are_orthogonal():
     parameters; points pushed off the curve along a normal come back to the same foot
     (the residual is orthogonal to the tangent there); points beyond an end get the end.
     A foot from the dense samples alone misses by up to a sample cell (1e-3 here)."""
-    from wireframe_fair.quality.distance import feet
+    from wireframe_fair.curves.distance import feet
 
     P = np.array([[0, 0, 0], [1, 2, 0], [3, -1, 1], [4, 1, 0], [6, 0, 2.0], [7, 1, 1]])
     g = NurbsData(3, np.r_[0, 0, 0, 0, 0.01, 0.6, 1, 1, 1, 1.0], P, np.array([1, 0.8, 1.3, 1, 0.9, 1.0]),
@@ -337,7 +337,7 @@ def test_micro_end_span_is_the_end_not_a_break(degree):
     span that short, and its end curvature round-off), the end knot is not repeated
     beyond ``degree + 1``, and the fit stays within the tolerance; a tail of half the
     tolerance is still a break."""
-    from wireframe_fair.quality.metrics import end_curvature_vectors
+    from wireframe_fair.curves.evaluation import end_curvature_vectors
 
     tol = 1e-3
     body, micro = _with_micro_end_span(1e-7)

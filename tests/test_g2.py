@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wireframe_fair.curves import distance as D
+from wireframe_fair.curves import evaluation
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.errors import UsageError
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline.options import FairOptions
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -55,7 +56,7 @@ def test_a_faired_end_takes_a_kept_lines_zero_and_a_kept_arcs_curvature():
     from wireframe_fair import fair
 
     wf, centre = line_curve_arc()
-    k = lambda g, u: M.curvature_vectors(g, np.array([u]))[0]
+    k = lambda g, u: evaluation.curvature_vectors(g, np.array([u]))[0]
     free_in = wf.curves[1].geometry
     assert np.linalg.norm(k(free_in, 0.0)) > 1e-3 and abs(np.linalg.norm(k(free_in, 1.0)) - 1 / 8) > 1e-3
     res = fair(wf, {"continuity": "g2", "tolerance": 0.5}, workers=1)

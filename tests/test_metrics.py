@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves import distance as D
+from wireframe_fair.curves import evaluation
+from wireframe_fair.curves.bspline import BSplineCurve, span_breaks
 from wireframe_fair.curves.nurbs import NurbsData
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 
 
@@ -60,7 +61,7 @@ def test_circle_energy_variation_extrema(r):
     assert m.bending_energy == pytest.approx(2 * np.pi / r, rel=1e-12)
     assert m.curvature_variation < 1e-20 / r**3
     assert m.curvature_extrema == 0
-    assert np.allclose(M.curvature(c, np.linspace(0, 4, 50)), 1 / r, rtol=1e-13)
+    assert np.allclose(evaluation.curvature(c, np.linspace(0, 4, 50)), 1 / r, rtol=1e-13)
 
 
 def test_straight_line_has_zero_everything():
@@ -159,8 +160,8 @@ def test_nurbs_and_bspline_paths_agree_and_third_derivative_is_exact():
     e = ellipse(3.0, 1.0)
     u, h = np.array([0.3, 1.4, 2.7, 3.6]), 1e-5
     fd = (e(u + h, 2) - e(u - h, 2)) / (2 * h)
-    assert np.allclose(M.derivatives3(e, u)[3], fd, rtol=1e-7, atol=1e-7)
-    assert np.allclose(M.derivatives3(e, u)[:3], e.derivatives(u, 2), rtol=1e-13, atol=1e-13)
+    assert np.allclose(evaluation.derivatives3(e, u)[3], fd, rtol=1e-7, atol=1e-7)
+    assert np.allclose(evaluation.derivatives3(e, u)[:3], e.derivatives(u, 2), rtol=1e-13, atol=1e-13)
 
 
 # --------------------------------------------------------------------------- extrema
@@ -329,7 +330,7 @@ def test_length_and_curvature_agree_with_occt_on_real_step_curves():
         for x in u:
             props.SetParameter(float(x))
             occ.append(props.Curvature())
-        k = M.curvature(nd, u)
+        k = evaluation.curvature(nd, u)
         assert np.allclose(k, occ, rtol=1e-8, atol=1e-10 / L)
         assert D.max_deviation(nd, nd) < 1e-9 * L
     assert rational > 0
@@ -339,7 +340,7 @@ def test_singular_end_parametrisation_is_tolerated():
     # a double end pole makes x'(0) = 0: k is undefined there, the integrals are not
     P = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0], [4, 0, 0.5]], float)
     c = BSplineCurve.clamped(P)
-    assert np.isnan(M.curvature(c, [0.0]))[0]
+    assert np.isnan(evaluation.curvature(c, [0.0]))[0]
     with np.errstate(all="raise"):
         m = M.curve_metrics(c)
         s, k = M.curvature_profile(c, 50)
@@ -358,7 +359,7 @@ def test_micro_spans_of_real_cad_curves_cost_milliseconds():
     from conftest import corpus_dir
 
     edges = _occt_bspline_edges(corpus_dir() / "occt" / "trj4_pm2-ec-214.stp", limit=5000)
-    micro = [nd for _, nd in edges if np.min(np.diff(M._breaks(nd))) < 1e-6 * np.ptp(nd.domain)]
+    micro = [nd for _, nd in edges if np.min(np.diff(span_breaks(nd.knots, nd.domain))) < 1e-6 * np.ptp(nd.domain)]
     assert len(micro) >= 4
     for nd in micro[:6]:
         t0 = time.process_time()
@@ -394,12 +395,12 @@ def test_end_curvature_round_off_bounds_the_change_from_pole_round_off(offset, s
     P = offset + size * base
     curve = NurbsData(5, np.r_[[0.0] * 6, [1.0] * 6], P, None)
     floor = M.end_curvature_round_off(curve)
-    k0 = np.linalg.norm(M.end_curvature_vectors(curve), axis=1)
+    k0 = np.linalg.norm(evaluation.end_curvature_vectors(curve), axis=1)
     d = 1e-3 * float(np.abs(P).max())
     worst = np.zeros(2)
     for _ in range(400):
         moved = NurbsData(5, curve.knots, P + d * rng.choice([-1.0, 1.0], P.shape), None)
-        worst = np.maximum(worst, np.abs(np.linalg.norm(M.end_curvature_vectors(moved), axis=1) - k0))
+        worst = np.maximum(worst, np.abs(np.linalg.norm(evaluation.end_curvature_vectors(moved), axis=1) - k0))
     scaled = floor * 1e-3 / M.POLE_PRECISION
     assert np.all(worst <= scaled * 1.05) and np.all(worst >= 0.1 * scaled)
     if offset:
@@ -414,7 +415,7 @@ def test_fixed_rule_length_is_the_sum_of_weighted_speeds_of_the_full_local_pass(
     the pass that also computes curvature and dk/ds (what it computed before)."""
     for n_gauss, sub in ((None, 1), (8, 3)):
         u, w = M.quadrature(curve, M.N_GAUSS if n_gauss is None else n_gauss, sub)
-        speed = np.linalg.norm(M.derivatives3(curve, u)[1], axis=1)
+        speed = np.linalg.norm(evaluation.derivatives3(curve, u)[1], axis=1)
         assert M.length(curve, n_gauss, sub) == float(np.sum(w * speed))
         assert M.length(curve, n_gauss, sub) == pytest.approx(M.length(curve), rel=1e-3)
 
@@ -422,6 +423,6 @@ def test_fixed_rule_length_is_the_sum_of_weighted_speeds_of_the_full_local_pass(
 @pytest.mark.parametrize("curve", [random_curve(60, seed=5), ellipse(3.0, 1.0)])
 def test_points_and_curvature_are_the_curve_and_its_curvature(curve):
     u = M.extrema_params(curve)
-    x, k = M.points_and_curvature(curve, u)
+    x, k = evaluation.points_and_curvature(curve, u)
     assert np.array_equal(x, curve(u))
-    assert np.array_equal(k, M.curvature(curve, u), equal_nan=True)
+    assert np.array_equal(k, evaluation.curvature(curve, u), equal_nan=True)

@@ -9,12 +9,12 @@ import pytest
 from scipy.integrate import quad
 
 from wireframe_fair import jit
-from wireframe_fair.curves.bspline import BSplineCurve, span_pieces
+from wireframe_fair.curves import evaluation
+from wireframe_fair.curves.bspline import BSplineCurve, cross, span_pieces
+from wireframe_fair.curves.jet import Jet, cached_pieces, sample_size_bound
 from wireframe_fair.curves.nurbs import NurbsData, insert_knots
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality import metrics_kernels as K
-from wireframe_fair.curves.bspline import cross
-from wireframe_fair.quality.curve_jet import Jet, cached_pieces, sample_size_bound
 
 
 def parabola(a=1.5, spans=3):
@@ -65,11 +65,11 @@ def test_jet_is_the_curves_own_evaluation_bit_for_bit(i):
     a, b = c.domain
     u = np.r_[np.linspace(a - 0.1, b + 0.1, 97), a, b]  # outside: clipped or wrapped
     for nder in (2, 3):
-        assert np.array_equal(np.array(Jet(c)(u, nder)), M.derivatives3(c, u, nder), equal_nan=True)
+        assert np.array_equal(np.array(Jet(c)(u, nder)), evaluation.derivatives3(c, u, nder), equal_nan=True)
     w = np.sqrt(0.5)  # and a rational quarter circle, by its own quotient rule
     circle = NurbsData(2, np.array([0, 0, 0, 1, 1, 1], float), np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0]], float),
                        np.array([1, w, 1]))
-    assert np.array_equal(np.array(Jet(circle)(u / (b - a), 3)), M.derivatives3(circle, u / (b - a)))
+    assert np.array_equal(np.array(Jet(circle)(u / (b - a), 3)), evaluation.derivatives3(circle, u / (b - a)))
 
 
 def test_the_row_cross_product_is_np_cross_and_pieces_are_kept_read_only():
@@ -103,7 +103,7 @@ def test_plain_kernels_are_the_numpy_path():
     assert np.allclose(got, M.integrals(c), rtol=1e-12, atol=0)
     u = M.extrema_params(c)
     x, k = K.points_and_curvature(*Jet(c).kernel_args, u)
-    x0, k0 = M.points_and_curvature(c, u)
+    x0, k0 = evaluation.points_and_curvature(c, u)
     assert np.allclose(x, x0, rtol=1e-14, atol=1e-14) and np.allclose(k, k0, rtol=1e-12, atol=0)
 
 
@@ -150,7 +150,7 @@ def test_rational_cubic_circle_compiled_is_exact_and_the_numpy_path(r):
     assert np.allclose((L, E, V), M.integrals(c), rtol=1e-12, atol=1e-24 / r**3)
     u = M.extrema_params(c)
     _, k = jit.compiled(K).points_and_curvature(*Jet(c).kernel_args, u)
-    assert np.allclose(k, 1 / r, rtol=1e-13) and np.allclose(k, M.points_and_curvature(c, u)[1], rtol=1e-13)
+    assert np.allclose(k, 1 / r, rtol=1e-13) and np.allclose(k, evaluation.points_and_curvature(c, u)[1], rtol=1e-13)
     assert M.curvature_extrema(c, compiled=True) == M.curvature_extrema(c) == 0
 
 

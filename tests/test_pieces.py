@@ -68,12 +68,12 @@ def test_span_index_by_counting_is_bisections():
 
 
 def test_curvature_is_the_metrics_curvature_to_round_off():
-    from wireframe_fair.quality import metrics as M
+    from wireframe_fair.curves import evaluation
 
     c = _curve(3, 60, 11)
     u = np.linspace(0, 1, 3001)
     x, k = SpanPolynomials(c).points_and_curvature(u)
-    x0, k0 = M.points_and_curvature(NurbsData.from_bspline(c), u)
+    x0, k0 = evaluation.points_and_curvature(NurbsData.from_bspline(c), u)
     assert np.max(np.abs(x - x0)) <= 1e-12 * np.max(np.abs(x0))
     assert np.max(np.abs(k - k0) / k0) <= 1e-9
     line = BSplineCurve(np.r_[0, 0, 1, 1.0], np.array([[0, 0, 0], [2, 1, 0.0]]), 1)

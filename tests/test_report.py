@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
+from wireframe_fair.curves import distance as D
 from wireframe_fair.curves.bspline import BSplineCurve
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.errors import InvalidInput, UnreadableInput, WriteFailed
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.report import record as R
 from wireframe_fair.report.html import format_value, render_html, summary_checks, write_html

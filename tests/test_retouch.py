@@ -12,11 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wireframe_fair.curves import distance as D
+from wireframe_fair.curves import evaluation
 from wireframe_fair.curves.nurbs import NurbsData, basis_matrices, insert_knots
 from wireframe_fair.model.wireframe import CurveRecord, Wireframe
 from wireframe_fair.pipeline import retouch as R
 from wireframe_fair.pipeline.fairing import fair
-from wireframe_fair.quality import distance as D
 from wireframe_fair.quality import metrics as M
 from wireframe_fair.quality.tube import distances, reference
 
@@ -45,7 +46,7 @@ def test_basis_matrices_reproduce_the_quotient_rule_derivatives(k, n, rational):
     c = _random_nurbs(k, n, rational, seed=k * 100 + n)
     u = np.linspace(0, 1, 301)
     R3 = basis_matrices(c, u, 3)
-    D = M.derivatives3(c, u)
+    D = evaluation.derivatives3(c, u)
     for j in range(4):
         assert np.abs(R3[j] @ c.poles - D[j]).max() <= 1e-13 * np.abs(D[j]).max()
     assert np.allclose(R3[0].sum(axis=1), 1.0, atol=1e-14)  # a partition of unity
@@ -81,7 +82,7 @@ def test_knot_insertion_keeps_the_curve(k, n, rational):
     assert d.n_poles == n + 3 * spans and d.domain == c.domain
     u = np.linspace(0, 1, 997)
     assert np.abs(d(u) - c(u)).max() <= 1e-13 * np.abs(c.poles).max()
-    assert np.abs(M.derivatives3(d, u)[2] - M.derivatives3(c, u)[2]).max() <= 1e-9 * np.abs(M.derivatives3(c, u)[2]).max()
+    assert np.abs(evaluation.derivatives3(d, u)[2] - evaluation.derivatives3(c, u)[2]).max() <= 1e-9 * np.abs(evaluation.derivatives3(c, u)[2]).max()
 
 
 def test_the_jump_term_is_the_spread_change_of_the_curvature_jump():
@@ -96,7 +97,7 @@ def test_the_jump_term_is_the_spread_change_of_the_curvature_jump():
     P = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-2, 1, 0], [-2, -1, 0.0]])
     c = NurbsData(2, t, P, w)
     half = NurbsData(2, t, np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 1, 0], [-1, 0, 0.0]]), w)
-    k = M.curvature(c, np.array([0.1, 0.4, 0.6, 0.9]))
+    k = evaluation.curvature(c, np.array([0.1, 0.4, 0.6, 0.9]))
     assert np.allclose(k, [1, 1, 0.5, 0.5], rtol=1e-12)
     F, F_half = R._Variation(c), R._Variation(half)
     h, h_half = 0.5 * (np.pi / 2 * 1 + np.pi / 2 * 2), np.pi / 2
@@ -265,7 +266,7 @@ def _two_arcs():
 
 
 def _knot_jump(curve, u=0.5, eps=1e-9):
-    k = M.curvature(curve, np.array([u - eps, u + eps]))
+    k = evaluation.curvature(curve, np.array([u - eps, u + eps]))
     return float(k[1] - k[0])
 
 

@@ -50,8 +50,8 @@ def digitised_network():
 
 @pytest.mark.slow
 def test_noise_beyond_the_tolerance_is_held_by_the_tube_not_fatal(tmp_path):
+    from wireframe_fair.curves.distance import max_deviation
     from wireframe_fair.quality.acceptance import measure
-    from wireframe_fair.quality.distance import max_deviation
     from wireframe_fair.step import read_step, write_step
 
     src, out, rep = tmp_path / "scan.step", tmp_path / "out.step", tmp_path / "r.json"

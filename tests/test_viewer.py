@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, corpus_dir
+from wireframe_fair.curves import distance, evaluation
 from wireframe_fair.model.wireframe import CurveRecord
 from wireframe_fair.pipeline.cases import load_case
-from wireframe_fair.quality import distance, metrics
 
 CHROMIUM = Path("/usr/bin/chromium")
 #: Hostile names patched into the sample's STEP file (no apostrophes: STEP strings).
@@ -65,7 +65,7 @@ def test_glb_reloads_with_names_and_the_written_curves_to_double_precision(run):
     written = [c.geometry for c in read_step(d / "out.step").curves]
     inputs = [c.geometry for c in read_step(d / "input.step").curves]
     assert len(written) == len(inputs) == len(labels)
-    samples = np.vstack([metrics.derivatives3(c, metrics.span_params(c, 200), 0)[0] for c in written])
+    samples = np.vstack([evaluation.derivatives3(c, evaluation.span_params(c, 200), 0)[0] for c in written])
     diag = float(np.linalg.norm(samples.max(axis=0) - samples.min(axis=0)))
     nodes = set(scene.graph.nodes_geometry)
     for state, curves in (("before", inputs), ("after", written)):
@@ -78,7 +78,7 @@ def test_glb_reloads_with_names_and_the_written_curves_to_double_precision(run):
             exact = hi + path.vertex_attributes[LO_ATTRIBUTE].reshape(-1, 3) + T[:3, 3]
             # every vertex on the written curve, the polyline from end to end
             assert distance.project(exact, curve).max() <= 1e-9 * diag, (state, i)
-            ends = metrics.derivatives3(curve, np.array(curve.domain), 0)[0]
+            ends = evaluation.derivatives3(curve, np.array(curve.domain), 0)[0]
             assert np.linalg.norm(exact[[0, -1]] - ends, axis=1).max() <= 1e-9 * diag
             # what a viewer sees (float32 positions) is within float32 rounding
             assert distance.project(hi + T[:3, 3], curve).max() <= 1e-6 * diag
@@ -344,12 +344,12 @@ def test_polylines_follow_the_turning_of_the_curve():
                        [1, w, 1, w, 1, w, 1, w, 1])
     u = polyline_params(circle, 2.0)
     assert u.size >= 360 / TURN_DEG
-    pts = metrics.derivatives3(circle, u, 0)[0]
+    pts = evaluation.derivatives3(circle, u, 0)[0]
     assert np.abs(np.linalg.norm(pts, axis=1) - 1).max() < 1e-12
     turn = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(pts[:, 1], pts[:, 0])))))
     assert turn.max() <= 1.5 * TURN_DEG
     t = np.linspace(0, 1, 40)  # a hook: straight, then a tight bend at the end
     hook = BSplineCurve.interpolate(np.c_[10 * t, np.where(t > 0.9, (t - 0.9) ** 2 * 100, 0), 0 * t])
     u = polyline_params(hook, 10.0)
-    x = metrics.derivatives3(hook, u, 0)[0][:, 0]
+    x = evaluation.derivatives3(hook, u, 0)[0][:, 0]
     assert np.sum(x > 9) > np.sum(x < 5)

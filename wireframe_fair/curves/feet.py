@@ -3,7 +3,7 @@
 A search starts each point at the nearest of dense samples of the curve (:func:`nearest`)
 and then takes Newton steps on ``g(u) = (C(u) - p) . C'(u) = 0`` (:func:`newton_step`).
 The searches differ in policy, not in arithmetic: the acceptance's
-(:func:`wireframe_fair.quality.distance.feet`) takes a step only where it brings the point
+(:func:`wireframe_fair.curves.distance.feet`) takes a step only where it brings the point
 closer and at most one seed cell long; the fit's deviation screen
 (:func:`.arclength.newton_distances`) starts from arc-length-matched parameters and keeps
 the smallest distance of its iterates; the denoising refinement

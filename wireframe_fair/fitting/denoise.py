@@ -108,12 +108,13 @@ def noise_samples(g: NurbsData) -> NoiseSamples:
     input is evaluated span by span (:class:`.pieces.SpanPolynomials`: a few array
     operations for its thousands of samples instead of de Boor at each; the same values
     to round-off, which neither the count nor the polyline resolves)."""
+    from ..curves import evaluation
     from ..quality import metrics as M
 
     u = M.extrema_params(g)
     poly = None if g.is_rational else SpanPolynomials(g)
     if poly is None:
-        pts, k = M.points_and_curvature(g, u)
+        pts, k = evaluation.points_and_curvature(g, u)
     else:   # u: the spans cut into EXTREMA_SAMPLES pieces, where the polynomials are fastest
         pts, k = poly.points_and_curvature(per_span=M.EXTREMA_SAMPLES)
         assert pts.shape[0] == u.size

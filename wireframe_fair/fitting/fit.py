@@ -29,10 +29,10 @@ import scipy.sparse.linalg as spla
 
 from ..curves.arclength import ArcLength, UnitSpeed, deviation, one_sided_deviation, span_samples
 from ..curves.bspline import BSplineCurve, row_norms
+from ..curves.distance import feet
 from ..curves.nurbs import NurbsData
 from ..errors import FairingFailed, UsageError
 from ..model.wireframe import Wireframe
-from ..quality.distance import feet
 from ..tolerances import TOL
 from . import lsq
 from .knots import END_GAP, clamp_to_domain, fit_knots, input_breaks, split_knots

@@ -19,7 +19,7 @@ import scipy.sparse.linalg as spla
 
 from ..curves.bspline import BSplineCurve, KnotCache, span_quadrature
 from ..errors import ConstraintError
-from .assembly import basis_at_gauss, block_diag, length_gradient_on, linear, quad_data
+from .assembly import basis_at_gauss, block_diag, length_gradient_on, linear
 
 __all__ = ["Layout", "solve_network", "length_gradient", "length_rule", "rule_length", "precise_length",
            "singular_message", "end_curvature", "knot_curvature",

@@ -20,7 +20,7 @@ def _written_curves(wf: Wireframe, res: FairResult, vr, g2: bool = False) -> lis
     """Per input curve, the report's curve dict with its deviation measured on the curve
     as re-read from the WRITTEN file (and, with ``g2``, which of its ends are at joins
     made curvature continuous: the fairness bound holds their curvature)."""
-    from ..quality.distance import max_deviation
+    from ..curves.distance import max_deviation
 
     g2_ends = {end for j in res.joins if g2 and j.kind == "g1" and len(j.ends) == 2 for end in j.ends}
 

@@ -10,9 +10,9 @@ import numpy as np
 
 from ..constraints import projection
 from ..curves.bspline import outgoing
+from ..curves.distance import feet
 from ..curves.nurbs import NurbsData
 from ..modes import Continuity, LengthMode
-from ..quality.distance import feet
 from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import distances

@@ -42,7 +42,8 @@ def join_outcomes(graph, before: Wireframe, after: Wireframe, partner: dict, tar
     """A :class:`JoinOutcome` per join of ``graph``: kind, tangent angle in and out
     (degrees, atan2-accurate), same sense, position error of the curve ends to their
     targets (``end_targets`` per end, else ``targets`` per vertex, else the vertex)."""
-    from ..quality.metrics import curvature_jumps, end_curvature_vectors, tangent_angle_deg
+    from ..curves.evaluation import end_curvature_vectors
+    from ..quality.metrics import curvature_jumps, tangent_angle_deg
 
     hooks, dirs = {}, {}  # (wireframe, curve) -> directions: a corner set asks per pair
     floor = 1.0 / max(before.diagonal(), 1e-300)  # curvature below 1 / diagonal: straight

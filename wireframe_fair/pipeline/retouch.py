@@ -54,11 +54,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import jit
 from ..curves.bspline import span_quadrature
+from ..curves.jet import sample_size_bound
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M
-from ..quality.curve_jet import sample_size_bound
-from .. import jit
 from . import retouch_kernels as K
 from .retouch_checks import Checks, Trail
 

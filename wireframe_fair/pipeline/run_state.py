@@ -8,13 +8,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..curves.bspline import end_indices, outgoing
+from ..curves.evaluation import end_curvature_vectors
 from ..errors import FairingFailed, UsageError
 from ..flows import get_flow
 from ..model import join_targets
 from ..model.graph import build_graph, exact_shape, pair_angle_deg
 from ..model.wireframe import Wireframe
-from ..modes import Continuity, G1Mode, LengthMode, Only
-from ..quality.metrics import curvature_jumps, end_curvature_vectors, load_compiled
+from ..modes import Continuity, G1Mode, Only
+from ..quality.metrics import curvature_jumps, load_compiled
 from ..quality.tube import TubeBounds
 from .caches import RunCaches
 from .finishing import COMPILED_METRICS

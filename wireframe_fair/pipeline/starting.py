@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..curves.bspline import BSplineCurve, row_norms
+from ..curves.distance import feet
 from ..curves.nurbs import NurbsData
 from ..curves.pieces import SpanPolynomials
 from ..errors import FairingFailed, UsageError
@@ -16,7 +17,6 @@ from ..fitting import denoise
 from ..fitting.fit import Fitter, outside_tolerance
 from ..model.wireframe import Wireframe
 from ..modes import Denoise, LengthMode
-from ..quality.distance import feet
 from ..quality.metrics import curve_metrics, length
 from ..quality.tube import distances_above, reference, sure_bounds
 from .options import FairOptions

@@ -18,7 +18,7 @@ fairing driver and of its report:
   vertex whose kept ends are themselves apart (``spread_vertices``) has no single
   target and is held to the next bound instead;
 * every faired curve: the largest distance of its points from its input curve (what
-  ``--tolerance`` bounds; :func:`~wireframe_fair.quality.distance.max_deviation` at ``per_span``
+  ``--tolerance`` bounds; :func:`~wireframe_fair.curves.distance.max_deviation` at ``per_span``
   samples per control point, each projected onto the input), its
   relative length change (the maximum leaves out curves whose length the run released
   and named, ``length_released``) and whether it is less fair than its input
@@ -40,8 +40,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..curves import distance, evaluation
 from ..model.graph import build_graph, pair_angle_deg
-from . import distance, metrics
+from . import metrics
 from .fairness_bound import PLANE_FRACTION, REASONS, assess
 
 __all__ = ["measure", "violations", "BOUNDS"]
@@ -88,7 +89,7 @@ def measure(input_path, output_path, report: dict, *, per_span: int = 40) -> dic
         oj = dirs[cj, ej] * (1.0 if ej == 0 else -1.0)
         angle = pair_angle_deg(oi, oj)
         ga, gb = wf_out.curves[ci].geometry, wf_out.curves[cj].geometry
-        kv = (metrics.end_curvature_vectors(ga)[ei], metrics.end_curvature_vectors(gb)[ej])
+        kv = (evaluation.end_curvature_vectors(ga)[ei], evaluation.end_curvature_vectors(gb)[ej])
         g1.append(dict(curves=(ci, cj), faired=faired[ci] or faired[cj], angle_in_deg=j.angle_deg,
                        angle_out_deg=angle, same_sense=bool(np.dot(oi, oj) < 0),
                        g2_jump_out=metrics.curvature_jumps(*kv, 1.0 / diag)[0],

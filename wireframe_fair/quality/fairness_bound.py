@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..curves import evaluation
 from ..curves.bspline import span_pieces
 from . import metrics as M
 
@@ -86,7 +87,7 @@ def tangent_angles(curve, frame, m: int = NODES):
     """``(phi, L)``: the unwrapped tangent angle at ``m + 1`` nodes uniform in arc length
     (in the basis ``frame[1], frame[2]``) and the length."""
     u, s = M.arc_length_params(curve, m + 1)
-    d = M.derivatives3(curve, u, 1)[1]
+    d = evaluation.derivatives3(curve, u, 1)[1]
     _, e1, e2 = frame
     return np.unwrap(np.arctan2(d @ e2, d @ e1)), float(s[-1])
 
@@ -95,8 +96,8 @@ def signed_end_curvatures(curve, frame) -> np.ndarray:
     """``(2,)``: the curvature at the start and the end of ``curve``, signed about the
     normal ``e1 x e2`` of ``frame`` (positive turning from ``e1`` to ``e2``)."""
     n = np.cross(frame[1], frame[2])
-    k = M.end_curvature_vectors(curve)
-    t = np.array([M.derivatives3(curve, np.array([u]), 1)[1][0] for u in curve.domain])
+    k = evaluation.end_curvature_vectors(curve)
+    t = np.array([evaluation.derivatives3(curve, np.array([u]), 1)[1][0] for u in curve.domain])
     t /= np.linalg.norm(t, axis=1)[:, None]
     return np.einsum("ij,ij->i", k, np.cross(n, t))
 

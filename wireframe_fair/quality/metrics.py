@@ -5,9 +5,9 @@ A curve is a :class:`~wireframe_fair.curves.nurbs.NurbsData` or a
 the parametrisation) and in the curve's length unit: curvature ``k`` in 1/length, arc
 length ``s`` in length.
 
-Derivatives. Both types are evaluated here from their knots and poles up to the **third**
-derivative (de Boor's algorithm on the homogeneous poles, scipy's ``BSpline``; Piegl &
-Tiller A4.2 for the rational quotient rule
+Derivatives. Both types are evaluated (:mod:`wireframe_fair.curves.evaluation`) from
+their knots and poles up to the **third** derivative (de Boor's algorithm on the
+homogeneous poles, scipy's ``BSpline``; Piegl & Tiller A4.2 for the rational quotient rule
 ``C^(j) = (A^(j) - sum_{i=1..j} binom(j, i) w^(i) C^(j-i)) / w``), so ``dk/ds`` uses the
 exact formula, with ``c = x' x x''`` and ``c' = x' x x'''``::
 
@@ -47,20 +47,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves.bspline import BSplineCurve, cross, gauss_legendre, row_norms, span_breaks, span_pieces, span_quadrature
-from ..curves.nurbs import NurbsData, basis_matrices
-from ..model.graph import pair_angle_deg
 from .. import jit
+from ..curves.bspline import BSplineCurve, cross, gauss_legendre, row_norms, span_pieces, span_quadrature
+from ..curves.evaluation import check_curve, curvature, derivatives3, is_rational, points_and_curvature
+from ..curves.jet import Jet, cached_pieces, sample_size_bound
+from ..curves.nurbs import basis_matrices
+from ..model.graph import pair_angle_deg
 from . import metrics_kernels
-from .curve_jet import Jet, cached_pieces, sample_size_bound
 
 __all__ = [
     "CurveMetrics", "curve_metrics", "length", "bending_energy", "curvature_variation",
-    "curvature_extrema", "count_extrema", "curvature_profile", "curvature", "curvature_vectors",
-    "end_curvature_vectors", "end_curvature_round_off", "POLE_PRECISION", "tangent_angle_deg", "derivatives3", "is_closed", "CLOSED_RTOL", "span_params",
-    "arc_length_params", "quadrature", "curvature_jumps", "cumulative_length",
-    "extrema_params", "integrals", "is_less_fair", "points_and_curvature", "check_curve",
-    "load_compiled",
+    "curvature_extrema", "count_extrema", "curvature_profile", "end_curvature_round_off",
+    "POLE_PRECISION", "tangent_angle_deg", "is_closed", "CLOSED_RTOL", "arc_length_params",
+    "quadrature", "curvature_jumps", "cumulative_length", "extrema_params", "integrals",
+    "is_less_fair", "load_compiled",
 ]
 
 #: Gauss points per quadrature piece.
@@ -76,43 +76,14 @@ MAX_PIECES_PER_SPAN = 64
 EXTREMA_SAMPLES = 24
 
 
-# --------------------------------------------------------------------------- evaluation
-
-
-def check_curve(curve):
-    """A ``TypeError`` unless ``curve`` is a curve value of :mod:`wireframe_fair.curves`."""
-    if not isinstance(curve, (NurbsData, BSplineCurve)):
-        raise TypeError(f"expected NurbsData or BSplineCurve, got {type(curve).__name__}")
-
-
-def _is_rational(curve) -> bool:
-    return isinstance(curve, NurbsData) and curve.is_rational
-
-
-def derivatives3(curve, u, nder: int = 3) -> np.ndarray:
-    """``(nder + 1, m, 3)``: points and first ``nder`` (default three) derivatives at
-    parameters ``u``.
-
-    Derivatives above the degree are zero inside a span. NurbsData parameters are clipped
-    to the domain; closed BSplineCurve parameters wrap (as their own evaluation does).
-    """
-    check_curve(curve)
-    if isinstance(curve, BSplineCurve):
-        nd = min(nder, curve.degree)
-        d = curve.derivatives(u, nd)
-        return np.concatenate([d, np.zeros((nder - nd,) + d.shape[1:])]) if nd < nder else d
-    return curve.derivatives(u, nder)
-
-
-def _breaks(curve) -> np.ndarray:
-    return span_breaks(curve.knots, curve.domain)
+# --------------------------------------------------------------------------- local quantities
 
 
 def quadrature(curve, n_gauss: int | None = None, subdivide: int | None = None):
     """Fixed rule: Gauss points ``u`` and weights ``w`` (in ``du``), ``subdivide`` pieces
     per knot span (default :data:`SUBDIVIDE`), ``n_gauss`` points per piece."""
     g = N_GAUSS if n_gauss is None else int(n_gauss)
-    s = SUBDIVIDE[_is_rational(curve)] if subdivide is None else int(subdivide)
+    s = SUBDIVIDE[is_rational(curve)] if subdivide is None else int(subdivide)
     if g < 1 or s < 1:
         raise ValueError(f"n_gauss and subdivide must be >= 1, got {g} and {s}")
     return span_quadrature(curve, g, s)
@@ -129,7 +100,7 @@ class _Local:
 
 def _local(curve, u, jet=None) -> _Local:
     """Speed, ``k`` and ``dk/ds`` (module formulas); NaN where ``x' = 0``. ``jet``: the
-    curve's :class:`~.curve_jet.Jet`, when the caller evaluates it many times."""
+    curve's :class:`~wireframe_fair.curves.jet.Jet`, when the caller evaluates it many times."""
     _, d1, d2, d3 = (Jet(curve) if jet is None else jet)(u, 3)
     sp = row_norms(d1)
     c = cross(d1, d2)
@@ -144,51 +115,6 @@ def _local(curve, u, jet=None) -> _Local:
         k, dk_ds = cn / sp3, dk_du / sp
     k[bad], dk_ds[bad] = np.nan, np.nan
     return _Local(sp, k, dk_ds)
-
-
-def curvature(curve, u) -> np.ndarray:
-    """Unsigned curvature ``k = |x' x x''| / |x'|^3`` at parameters ``u``: ``(m,)``;
-    NaN where the parametrisation is singular (``x' = 0``, e.g. a double end pole).
-    (The same values as :func:`_local`'s ``k``, without the third derivative.)"""
-    _, d1, d2 = derivatives3(curve, u, 2)
-    return _curvature(d1, d2)
-
-
-def points_and_curvature(curve, u) -> tuple[np.ndarray, np.ndarray]:
-    """``(points (m, 3), curvature (m,))`` at parameters ``u`` from one evaluation: the
-    same values as ``curve(u)`` and :func:`curvature`."""
-    x, d1, d2 = Jet(curve)(u, 2)
-    return x, _curvature(d1, d2)
-
-
-def _curvature(d1, d2) -> np.ndarray:
-    sp = row_norms(d1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k = row_norms(cross(d1, d2)) / sp**3
-    k[sp == 0] = np.nan
-    return k
-
-
-def curvature_vectors(curve, u) -> np.ndarray:
-    """``(m, 3)`` curvature vectors ``k N = (x'' |x'|^2 - x' (x'.x'')) / |x'|^4``
-    (NaN where ``x' = 0``)."""
-    _, d1, d2, _ = derivatives3(curve, u)
-    return _curvature_vectors(d1, d2)
-
-
-def _curvature_vectors(d1, d2) -> np.ndarray:
-    s2 = np.einsum("qc,qc->q", d1, d1)
-    dot = np.einsum("qc,qc->q", d1, d2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return (d2 * s2[:, None] - d1 * dot[:, None]) / (s2**2)[:, None]
-
-
-def end_curvature_vectors(curve) -> np.ndarray:
-    """``(2, 3)``: the curvature vectors at the start and the end of ``curve``."""
-    if isinstance(curve, NurbsData):
-        _, d1, d2, _ = curve.end_jet
-        return _curvature_vectors(d1, d2)
-    return curvature_vectors(curve, np.asarray(curve.domain, float))
 
 
 #: relative precision of a pole coordinate: 16 significant digits as written, a few
@@ -238,7 +164,7 @@ class CurveMetrics:
 
 def _piece_integrals(jet, a, b, xg, wg):
     """``(pieces, 3)``: Gauss rule for ``int (1, k^2, (dk/ds)^2) |x'| du`` on ``[a, b]``
-    (``jet``: the curve's :class:`~.curve_jet.Jet`)."""
+    (``jet``: the curve's :class:`~wireframe_fair.curves.jet.Jet`)."""
     h = b - a
     loc = _local(None, (a[:, None] + h[:, None] * xg).ravel(), jet)
     f = np.empty((loc.k.size, 3))  # (1, k^2, (dk/ds)^2) x speed, without np.stack
@@ -294,7 +220,7 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL, compil
         loc = _local(curve, u)
         ds = w * loc.speed
         return (float(np.sum(ds)), float(np.sum(loc.k**2 * ds)), float(np.sum(loc.dk_ds**2 * ds)))
-    out = _adaptive(curve, g, SUBDIVIDE[_is_rational(curve)], rtol, max_level, compiled)
+    out = _adaptive(curve, g, SUBDIVIDE[is_rational(curve)], rtol, max_level, compiled)
     return tuple(float(x) for x in out)
 
 
@@ -446,7 +372,7 @@ def extrema_params(curve, per_span=None):
 
 def _extrema_params(curve, per_span=None):
     n = EXTREMA_SAMPLES if per_span is None else int(per_span)
-    return cached_pieces(curve, n * (4 if _is_rational(curve) else 1))
+    return cached_pieces(curve, n * (4 if is_rational(curve) else 1))
 
 
 def curvature_extrema(curve, rel: float = 1e-6, floor: float = 1e-3,
@@ -506,7 +432,7 @@ def arc_length_params(curve, m: int, newton: int = 3,
     steps ``u += (s* - s(u)) / |x'(u)|`` with ``s(u)`` integrated by Gauss from the
     nearest grid node (to ~1e-12 relative on smooth curves).
     """
-    grid = span_pieces(curve, per_span * (4 if _is_rational(curve) else 1))
+    grid = span_pieces(curve, per_span * (4 if is_rational(curve) else 1))
     S = cumulative_length(curve, grid)
     target = np.linspace(0.0, S[-1], m)
     u = np.interp(target, S, grid)
@@ -562,14 +488,7 @@ def _plane_sign(curve, u):
     return np.sign(np.cross(d1, d2) @ n)
 
 
-# --------------------------------------------------------------------------- sampling
-
-
-def span_params(curve, count: int) -> np.ndarray:
-    """At least ``count`` parameters (and >= 2 intervals a knot span) spread evenly over
-    every knot span, knots and domain ends included, sorted."""
-    nspan = _breaks(curve).size - 1
-    return span_pieces(curve, max(2, -(-int(count) // nspan)))
+# --------------------------------------------------------------------------- angles
 
 
 def tangent_angle_deg(a_end_tangent, b_start_tangent) -> float:

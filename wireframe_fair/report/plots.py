@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
+from ..curves import evaluation
 from ..quality import metrics
 
 __all__ = ["chain_profile", "plot_curvature_chains", "plot_combs_3d", "plot_all", "page_paths",
@@ -180,15 +181,15 @@ def _chain_page(curves, profiles, chains, numbers, path, unit, title):
 
 
 def _polyline(curve, m=96):
-    return metrics.derivatives3(curve, metrics.span_params(curve, m))[0]
+    return evaluation.derivatives3(curve, evaluation.span_params(curve, m))[0]
 
 
 def _comb(curve, teeth):
     """Comb roots and curvature vectors at >= ``teeth`` parameters spread over the spans
     (zero teeth where the curvature is undefined)."""
-    u = metrics.span_params(curve, teeth)
-    kvec = metrics.curvature_vectors(curve, u)
-    return metrics.derivatives3(curve, u)[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
+    u = evaluation.span_params(curve, teeth)
+    kvec = evaluation.curvature_vectors(curve, u)
+    return evaluation.derivatives3(curve, u)[0], np.nan_to_num(kvec, nan=0.0, posinf=0.0, neginf=0.0)
 
 
 def _scale(combs, size, fraction):

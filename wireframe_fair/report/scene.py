@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..curves import evaluation
 from ..model.wireframe import CurveRecord
 from ..quality import metrics
 
@@ -99,8 +100,8 @@ def _spans(curve) -> int:
 
 def _dense(curve, per_span: int = DENSE_PER_SPAN):
     rational = bool(getattr(curve, "is_rational", False))  # a rational span turns more
-    u = metrics.span_params(curve, per_span * (4 if rational else 1) * _spans(curve))
-    return u, metrics.derivatives3(curve, u, 1)
+    u = evaluation.span_params(curve, per_span * (4 if rational else 1) * _spans(curve))
+    return u, evaluation.derivatives3(curve, u, 1)
 
 
 def polyline_params(curve, diagonal: float, turn_deg: float = TURN_DEG,
@@ -148,9 +149,9 @@ def _straight(curve, diagonal) -> float | None:
 def _comb(curve, teeth, straight):
     if straight is not None:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    u = metrics.span_params(curve, teeth)
-    kvec = np.nan_to_num(metrics.curvature_vectors(curve, u), nan=0.0, posinf=0.0, neginf=0.0)
-    return metrics.derivatives3(curve, u, 0)[0], kvec
+    u = evaluation.span_params(curve, teeth)
+    kvec = np.nan_to_num(evaluation.curvature_vectors(curve, u), nan=0.0, posinf=0.0, neginf=0.0)
+    return evaluation.derivatives3(curve, u, 0)[0], kvec
 
 
 def _profile(curve, m, straight):
@@ -161,11 +162,11 @@ def _profile(curve, m, straight):
 
 
 def _points(curve, diagonal):
-    return metrics.derivatives3(curve, polyline_params(curve, diagonal), 0)[0]
+    return evaluation.derivatives3(curve, polyline_params(curve, diagonal), 0)[0]
 
 
 def _diagonal(curves) -> float:
-    pts = np.vstack([metrics.derivatives3(c, metrics.span_params(c, 8), 0)[0] for c in curves]) \
+    pts = np.vstack([evaluation.derivatives3(c, evaluation.span_params(c, 8), 0)[0] for c in curves]) \
         if curves else np.zeros((1, 3))
     return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) or 1.0
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..curves.bspline import span_pieces
-from ..curves.feet import nearest, newton_step
-from .metrics import check_curve, derivatives3, span_params
+from .bspline import span_pieces
+from .evaluation import check_curve, derivatives3, span_params
+from .feet import nearest, newton_step
 
 __all__ = ["project", "feet", "max_deviation", "SEEDS", "ARC_SEEDS", "MAX_SEEDS"]
 

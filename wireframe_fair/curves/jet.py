@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from ..curves.bspline import BSplineCurve, span_pieces
-from ..curves.nurbs import NurbsData
+from .bspline import BSplineCurve, span_pieces
+from .nurbs import NurbsData
 
 try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSpline
     from scipy.interpolate._dierckx import evaluate_spline as _evaluate_spline
@@ -34,7 +34,7 @@ def scipy_evaluation(t, c, k, x, nu):
 
 class Jet:
     """``jet(u, nder)``: ``[x, x', ..., x^(nder)]`` (``(m, 3)`` each) of one curve, the
-    values of :func:`~wireframe_fair.quality.metrics.derivatives3` (``nder <= 3``):
+    values of :func:`~wireframe_fair.curves.evaluation.derivatives3` (``nder <= 3``):
     BSplineCurve parameters wrap when closed and derivatives above the degree are zero;
     NurbsData parameters are clipped to the domain; rational curves use their own
     evaluation (the quotient rule)."""
