@@ -108,10 +108,9 @@ def precise_length(curve: BSplineCurve, n_gauss: int = 12) -> float:
     """Arc length to ~1e-15 relative: ``n_gauss``-point Gauss on every span cut into 1
     and 2 pieces, and when those disagree beyond 1e-13, into 8 and 64 pieces in turn
     (the finest that agrees with the one before wins). One rule per span is not enough
-    where the speed varies by orders within a span: a cubic faired from a micro-hooked
-    degree-11 edge of trj4_pm2 (end leg 0.003 mm of 42 mm) measured 1e-7 short, so its
-    length row "held" a curve 1e-7 too long. Rules are cached per knot vector (a run
-    evaluates the same knots thousands of times)."""
+    where the speed varies by orders within a span: a length row would then hold a
+    curve of the wrong length (docs/fairing.md, ``--length keep``). Rules are cached per
+    knot vector (a run evaluates the same knots thousands of times)."""
     prev = rule_length(curve, n_gauss, 1)
     for pieces in LENGTH_PIECES:
         L = rule_length(curve, n_gauss, pieces)

@@ -206,10 +206,10 @@ def hooked_directions(geometry: NurbsData, reach: float) -> np.ndarray | None:
     radius ``reach`` (the merge distance) around that end; the exact end tangent at an
     end without a hook. ``None`` when neither end has one.
 
-    Fitted industrial edges can end in hooks far below any modelling resolution:
-    occt/t4mec.stp has degree-13 Beziers whose tangent turns 91 degrees within the last
-    4e-7 mm (1e-6 of the edge) and a partner hooked the same way, so the exact end
-    tangents agree to 1.5e-6 deg while the edges meet at a 95-degree corner."""
+    Fitted industrial edges can end in hooks far below any modelling resolution: a
+    tangent that turns by tens of degrees within a millionth of the edge, next to a
+    partner hooked the same way, so that the exact end tangents agree while the edges
+    meet at a corner (docs/fairing.md "What happens", step 1)."""
     if not reach > 0:
         return None
     a, b = geometry.domain
@@ -241,7 +241,7 @@ def exact_shape(geometry: NurbsData, samples: int = 97) -> str | None:
     """``"line"`` or ``"circle"`` when a curve of any kind is exactly straight or a
     circular arc (to ``EXACT_SHAPE_RTOL`` of its length, at ``samples`` points and the
     control polygon's extent), else None. CAD exports often write lines and arcs as
-    B-splines (every edge of ANC101-ill.stp): fairing must keep them as they are."""
+    B-splines: fairing must keep them as they are."""
     p = geometry.sample(samples)
     chord = p[-1] - p[0]
     size = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
@@ -364,10 +364,9 @@ def build_graph(wireframe: Wireframe, *, angle_deg: float | None = None,
 def _isolate_slivers(wireframe, ends, verts, curve_ends, tol):
     """Curves whose two ends merged into one vertex and whose length (polyline of 64
     samples, a lower bound) is within the merge distance are slivers, not loops
-    (trj6_b1-ec-214.stp: 1.5e-4 mm long degree-9 edges): forcing both their ends onto
-    one point and pairing them at the vertex collapses them. Each of their ends gets a
-    vertex of its own (valence 1); the other curves at the vertex join as if the sliver
-    were not there. ``ends``: the ``(2 C, 3)`` end points the vertices were merged from."""
+    (docs/fairing.md "What happens", step 1): forcing both their ends onto one point and
+    pairing them at the vertex collapses them. Each of their ends gets a vertex of its
+    own (valence 1); the other curves at the vertex join as if the sliver were not there. ``ends``: the ``(2 C, 3)`` end points the vertices were merged from."""
     out = []
     for c in np.nonzero(curve_ends[:, 0] == curve_ends[:, 1])[0]:
         pts = wireframe.curves[int(c)].geometry.sample(64)

@@ -26,24 +26,20 @@ its joins G1, fixed points, its length), by constrained Gauss-Newton:
   round-off);
 * a step is accepted when ``F`` decreases, the curve stays in the tolerance tube
   (``TUBE`` x tolerance from the input) and its speed nowhere drops below
-  ``SPEED_FLOOR`` of the input's (measured: without it the minimiser of ``F`` on a
-  U_Joint_2.stp edge bunched poles until ``x'`` nearly vanished and hid curvature jumps
-  of 1.5 / mm between the quadrature points), else ``lam`` grows; the iteration stops
+  ``SPEED_FLOOR`` of the input's (without it the minimiser of ``F`` can bunch poles
+  until ``x'`` nearly vanishes and hide curvature jumps between the quadrature points),
+  else ``lam`` grows; the iteration stops
   when ``F`` no longer drops by ``RTOL``; of its states the last one no less fair than
   the input (curvature variation and extrema, :func:`metrics.less_fair`) is taken;
 * when none is, a second run accepts only steps that add no curvature extrema beyond
   the input's (a minimiser of ``F`` alone often turns a monotone curvature into one with
-  a maximum: repatch-hpdc.stp, 0.2x the input's ``F`` with one extremum more; but that
-  rule alone blocks other curves at their first step: trj4_pm2 25 -> 52 less-fair
-  curves, so it is the second try, not the only one).
+  a maximum; but that rule alone blocks other curves at their first step, so it is the
+  second try, not the only one: docs/fairing.md "Already fair inputs").
 
 A curve that is not fair enough in its own space with few poles gets a second try with
 every span split into ``REFINE`` (exact knot insertion: the same curve, more poles).
-Measured on the corpus (docs/fairing.md "Already fair inputs"): curves less fair than
-their input 895 -> 188 over the 54 faired files (component4.stp 10 -> 0,
-trj3_s1-ct-203.stp 33 -> 0, nist_ctc_04 210 -> 1), with G1 and positions exact; all of
-those left sit at joins 0.1-3 degrees off G1 that had to be made G1 (why:
-:mod:`.fairness_bound`).
+What the retouch does on the corpus, and what is left at joins that had to be made G1
+(why: :mod:`.fairness_bound`): docs/fairing.md "Already fair inputs".
 """
 
 from __future__ import annotations

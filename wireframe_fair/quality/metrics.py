@@ -227,9 +227,8 @@ def _integrals(curve, n_gauss, subdivide, rtol=RTOL, max_level=MAX_LEVEL, compil
 #: relative growth of ``int (dk/ds)^2 ds`` that counts as less fair, and the absolute
 #: floor ``CV_FLOOR / L^3`` below which two values are not told apart: the adaptive
 #: quadrature's own absolute accuracy (``RTOL / L^3``, see the module docstring), i.e. a
-#: curvature changing by 3e-5 / L over the length. Below it the comparison was decided
-#: by the quadrature's refinement path: an arc of component4.stp written back unchanged
-#: measured 5.1014016e-14 in and 5.1014151e-14 out after the STEP round trip.
+#: curvature changing by 3e-5 / L over the length. Below it the comparison would be
+#: decided by the quadrature's refinement path (docs/report.md, ``less_fair``).
 LESS_FAIR_RTOL, CV_FLOOR = 1e-9, RTOL
 
 

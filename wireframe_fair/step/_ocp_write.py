@@ -40,10 +40,9 @@ __all__ = ["write_plain", "STEP_UNIT", "STEP_SCHEMA", "WRITE_STATICS", "REAL_FOR
 #: printf format of every real in the written file: 16 significant digits. OCCT's own
 #: writer keeps 12 decimals (13 significant digits; absolute 5e-13 for values in
 #: [0.1, 1000)), which turns a G1 join carried by a control leg of length l at
-#: coordinates |x| by up to ~5e-13 |x| / l rad: 1.8e-6 deg on trj4_pm2 (a 0.003 mm leg
-#: near x = 1000 mm), 0.011 deg on t4mec's 1e-9 legs. "%.15E" is at most 23 characters
-#: for any double (OCCT formats a real into a 24-byte buffer, so "%.16E" with a
-#: three-digit exponent would overflow it), and zero suppression stays off (OCCT's
+#: coordinates |x| by up to ~5e-13 |x| / l rad (docs/step-io.md). "%.15E" is at most
+#: 23 characters for any double (OCCT formats a real into a 24-byte buffer, so "%.16E"
+#: with a three-digit exponent would overflow it), and zero suppression stays off (OCCT
 #: scans only 16 characters for the exponent and cuts a longer number there).
 REAL_FORMAT = "%.15E"
 
