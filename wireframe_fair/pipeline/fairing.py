@@ -36,9 +36,8 @@ from .workers import default_workers
 __all__ = ["FairResult", "fair", "BLAS_THREADS"]
 
 #: BLAS threads during a run: its dense systems are small (at most a few hundred
-#: unknowns), where OpenBLAS's threads cost more than they give: on 2 cores the noisy
-#: curve's P-spline estimate took 8 ms with two threads and 2.7 ms with one at 200
-#: samples, 24 ms and 12 ms at 2000 (and spikes of 90-110 ms under load). Restored after.
+#: unknowns), where OpenBLAS's threads cost more than they give (docs/performance.md,
+#: "one BLAS thread"). Restored after.
 BLAS_THREADS = 1
 
 
