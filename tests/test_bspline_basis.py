@@ -94,7 +94,7 @@ def test_row_norms_are_numpys_norms_bit_for_bit():
 
 
 def test_gauss_legendre_is_made_once_read_only_and_exact():
-    from wireframe_fair.curves.bspline import gauss_legendre
+    from wireframe_fair.curves.quadrature import gauss_legendre
 
     for n in (1, 6, 8, 13):
         x, w = gauss_legendre(n)

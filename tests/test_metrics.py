@@ -10,7 +10,8 @@ from scipy.integrate import quad
 
 from wireframe_fair.curves import distance as D
 from wireframe_fair.curves import evaluation
-from wireframe_fair.curves.bspline import BSplineCurve, span_breaks
+from wireframe_fair.curves.bspline import BSplineCurve
+from wireframe_fair.curves.quadrature import span_breaks
 from wireframe_fair.curves.nurbs import NurbsData
 from wireframe_fair.quality import metrics as M
 

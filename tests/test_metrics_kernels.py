@@ -10,7 +10,8 @@ from scipy.integrate import quad
 
 from wireframe_fair import jit
 from wireframe_fair.curves import evaluation
-from wireframe_fair.curves.bspline import BSplineCurve, cross, span_pieces
+from wireframe_fair.curves.bspline import BSplineCurve, cross
+from wireframe_fair.curves.quadrature import span_pieces
 from wireframe_fair.curves.jet import Jet, cached_pieces, sample_size_bound
 from wireframe_fair.curves.nurbs import NurbsData, insert_knots
 from wireframe_fair.quality import metrics as M

@@ -82,7 +82,7 @@ def test_curvature_is_the_metrics_curvature_to_round_off():
 
 @pytest.mark.parametrize("k", [1, 2, 3, 5])
 def test_curvature_on_pieces_is_at_the_split_spans(k):
-    from wireframe_fair.curves.bspline import split_spans
+    from wireframe_fair.curves.quadrature import split_spans
 
     c = _curve(k, 30, 3 * k, multiple=True)
     p = SpanPolynomials(c)

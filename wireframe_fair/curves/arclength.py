@@ -8,7 +8,8 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from ..errors import UsageError
-from .bspline import BSplineCurve, basis_functions, find_spans, gauss_legendre, row_norms
+from .bspline import BSplineCurve, basis_functions, find_spans, row_norms
+from .quadrature import gauss_legendre
 from .feet import newton_step
 from .nurbs import NurbsData
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bspline import span_pieces
+from .quadrature import span_pieces
 from .evaluation import check_curve, derivatives3, span_params
 from .feet import nearest, newton_step
 

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bspline import BSplineCurve, cross, row_norms, span_breaks, span_pieces
+from .bspline import BSplineCurve, cross, row_norms
+
+from .quadrature import span_breaks, span_pieces
 from .jet import Jet
 from .nurbs import NurbsData
 

@@ -13,7 +13,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from .bspline import BSplineCurve, span_pieces
+from .bspline import BSplineCurve
+
+from .quadrature import span_pieces
 from .nurbs import NurbsData
 
 try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSpline

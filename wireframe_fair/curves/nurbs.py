@@ -16,7 +16,9 @@ from math import comb
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from .bspline import BSplineCurve, basis_functions, find_spans, span_breaks, span_quadrature
+from .bspline import BSplineCurve, basis_functions, find_spans
+
+from .quadrature import span_breaks, span_quadrature
 
 __all__ = ["NurbsData", "basis_matrices", "insert_knots"]
 

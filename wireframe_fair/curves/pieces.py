@@ -17,7 +17,9 @@ from math import factorial
 import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
-from .bspline import cross, row_norms, span_breaks
+from .bspline import cross, row_norms
+
+from .quadrature import span_breaks
 
 __all__ = ["SpanPolynomials", "CHUNK"]
 

@@ -51,7 +51,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import jit
-from ..curves.bspline import span_quadrature
+from ..curves.quadrature import span_quadrature
 from ..curves.jet import sample_size_bound
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
 from ..quality import metrics as M

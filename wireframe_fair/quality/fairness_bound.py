@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..curves import evaluation
-from ..curves.bspline import span_pieces
+from ..curves.quadrature import span_pieces
 from . import metrics as M
 
 __all__ = ["planar_frame", "tangent_angles", "signed_end_curvatures", "fairest_planar", "why_less_fair", "assess", "Verdict",
