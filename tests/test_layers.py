@@ -1,6 +1,7 @@
 """The package's layers: every import inside wireframe_fair stays in its own package or
 points to a lower layer (docs/architecture.md), so no two packages read each other and a
-module's place in the tree says what it may use."""
+module's place in the tree says what it may use; and no module imports another's
+private names."""
 
 from __future__ import annotations
 
@@ -70,6 +71,28 @@ def test_imports_point_down(path):
     upward = [f"line {line}: {name}" for name, line in _imports(path)
               if name in RANK and name != own and RANK[name] >= RANK[own]]
     assert upward == [], f"{path.relative_to(ROOT)} imports from its own or a higher layer"
+
+
+def _private_imports(path: Path) -> list[str]:
+    """Private names (``_x``) ``path`` imports from other wireframe_fair modules."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith(
+                "wireframe_fair")):
+            out += [f"line {node.lineno}: {a.name}" for a in node.names
+                    if a.name.startswith("_") and not a.name.startswith("__")]
+    return out
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_private_name_is_imported_across_modules(path):
+    assert _private_imports(path) == []
+
+
+def test_the_check_sees_a_private_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("from ._ocp import (edge_kind,\n    _flat_knots)\nfrom os import _exit\n")
+    assert _private_imports(bad) == ["line 1: _flat_knots"]
 
 
 def test_the_check_sees_an_upward_or_sideways_import(tmp_path, monkeypatch):

@@ -34,7 +34,8 @@ def _silence_occt():
 _silence_occt()
 
 __all__ = ["set_statics", "nurbs_of_edge", "edge_kind", "label_name", "ext_string",
-           "UNIT_MM", "unit_of_names", "KIND_OF_TYPE"]
+           "UNIT_MM", "unit_of_names", "KIND_OF_TYPE", "bspline_arrays", "exact_bspline",
+           "reversed_arrays"]
 
 #: file unit name -> (our name, millimetres per unit)
 UNIT_MM = {
@@ -116,7 +117,7 @@ def bspline_arrays(bs: Geom_BSplineCurve) -> dict:
             "weights": weights, "domain": (bs.FirstParameter(), bs.LastParameter())}
 
 
-def _to_bspline(curve, first: float, last: float) -> Geom_BSplineCurve:
+def exact_bspline(curve, first: float, last: float) -> Geom_BSplineCurve:
     """The exact B-spline of ``curve`` over [first, last], non-periodic.
 
     B-splines are segmented (knot insertion; periodic ones first, so a range across
@@ -151,7 +152,7 @@ def nurbs_of_edge(edge) -> dict | None:
     if curve is None:
         return None
     first, last = BRep_Tool.Range_s(edge)
-    d = bspline_arrays(_to_bspline(curve, first, last))
+    d = bspline_arrays(exact_bspline(curve, first, last))
     if edge.Orientation() == TopAbs_REVERSED:
         d = reversed_arrays(d)
     return d

@@ -38,8 +38,8 @@ from OCP.UnitsMethods import UnitsMethods_LengthUnit
 from OCP.XCAFDoc import (XCAFDoc_ColorTool, XCAFDoc_ColorType, XCAFDoc_DocumentTool,
                           XCAFDoc_ShapeTool)
 
-from ._ocp import (bspline_arrays, edge_kind, label_name, nurbs_of_edge, reversed_arrays,
-                   set_statics, unit_of_names, _to_bspline)
+from ._ocp import (bspline_arrays, edge_kind, exact_bspline, label_name, nurbs_of_edge,
+                   reversed_arrays, set_statics, unit_of_names)
 
 __all__ = ["READ_STATICS", "read_plain"]
 
@@ -274,7 +274,7 @@ def _recover_curve(ctx, item_index: int, ent):
     if curve is None:
         ctx.lost.append((item_index, "curve-set item not transferred and not rebuildable"))
         return
-    geo = bspline_arrays(_to_bspline(curve, curve.FirstParameter(), curve.LastParameter()))
+    geo = bspline_arrays(exact_bspline(curve, curve.FirstParameter(), curve.LastParameter()))
     if not sense:
         geo = reversed_arrays(geo)
     kind = "bspline" if "BSpline" in ent.DynamicType().Name() else "other"
