@@ -149,14 +149,31 @@ def _progress(step, t, vel):
     print(f"\r  step {step:5d}  t={t:.3g}  velocity {vel:.2e}", end="", file=sys.stderr, flush=True)
 
 
+def _curve_counts(s: dict, r: dict) -> tuple[str, str]:
+    """What became of the curves, in parts that add up: the faired ones re-fitted,
+    denoised, kept as their input or retouched; the rest left exactly as read."""
+    faired, total = s.get("faired_curves") or 0, s["curves"]
+    kept, touched = r.get("kept_input") or 0, r.get("retouched") or 0
+    noisy = len(r.get("denoised") or ())
+    parts = [f"{faired - kept - touched - noisy} re-fitted"]
+    parts += [f"{n} {what}" for n, what in (
+        (noisy, "denoised"), (kept, "kept as their input (already fairer than a re-fit)"),
+        (touched, "retouched in their own representation")) if n]
+    lines = [f"curves: {total} in all, {faired} faired: {', '.join(parts)}"]
+    if total > faired:
+        lines.append(f"        {total - faired} left as read: lines, conics, B-splines that "
+                     "are exact lines or arcs, curves --only leaves out")
+    return tuple(lines)
+
+
 def _print_summary(report, args):
     s, r = report["summary"], report["run"]
     unit = s.get("unit") or ""
     print(f"{args.input} -> {args.output}")
     print(f"  flow {r['flow']} ({r['flow_name']}), {r['steps']} steps, "
           f"{'steady' if r['steady'] else 'not steady'}: {r['message']}")
-    print(f"  curves {s['curves']} (faired {s.get('faired_curves')}), G1 joins {s['g1_joins']}, "
-          f"corners {s.get('corner_joins')}")
+    print(*(f"  {line}" for line in _curve_counts(s, r)), sep="\n")
+    print(f"  joins: {s['g1_joins']} G1, {s.get('corner_joins')} corners")
     fmt = lambda v: "n/a" if v is None else f"{v:.3g}"
     print(f"  max G1 angle {fmt(s['max_g1_angle_deg'])} deg, max deviation {fmt(s['max_deviation'])} {unit} "
           f"(tolerance {fmt(r.get('tolerance'))}), max length change {fmt(s['max_length_change_rel'])}, "
@@ -167,10 +184,6 @@ def _print_summary(report, args):
     if s.get("max_g1_angle_unfaired_deg") is not None:
         print(f"  G1 joins between curves kept exactly (lines, arcs): input angle up to "
               f"{fmt(s['max_g1_angle_unfaired_deg'])} deg, unchanged")
-    r_k, r_t = r.get("kept_input") or 0, r.get("retouched") or 0
-    if r_k or r_t:
-        print(f"  {r_k} free-form curve(s) kept as they are, {r_t} retouched in their own "
-              "representation (already fairer than a re-fit)")
     print(f"  read {s['read_seconds']:.2f} s, fair {s['fair_seconds']:.2f} s, write {s['write_seconds']:.2f} s")
     if s.get("curves_less_fair"):
         print(f"  note: {s['curves_less_fair']} curve(s) have more curvature variation or extrema than "
