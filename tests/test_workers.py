@@ -24,6 +24,16 @@ def test_map_jobs_keeps_order_and_values(monkeypatch):
     assert [list(v) for v in workers.map_jobs(np.cumsum, jobs, 2, cost=lambda j: j[0] % 3)] == want
 
 
+def test_map_jobs_ticks_once_per_result_in_order(monkeypatch):
+    monkeypatch.setattr(workers, "MIN_JOBS", 2)
+    jobs = [np.arange(k, k + 5.0) for k in range(7)]
+    for n in (1, 2):
+        ticks = []
+        workers.map_jobs(np.cumsum, jobs, n, cost=lambda j: j[0] % 3,
+                         tick=lambda done, total: ticks.append((done, total)))
+        assert ticks == [(k, 7) for k in range(1, 8)]
+
+
 def test_default_workers_is_a_usable_count():
     n = workers.default_workers()
     assert 1 <= n <= workers.MAX_DEFAULT_WORKERS
@@ -46,8 +56,8 @@ def test_starts_and_retouches_in_two_processes_are_bit_identical(monkeypatch):
     monkeypatch.setattr(workers, "MIN_JOBS", 1)
     for where in ("finishing", "run_state"):
         monkeypatch.setattr(f"wireframe_fair.pipeline.{where}.map_jobs",
-                            lambda fn, jobs, n, cost=None, where=where:
-                            calls.append((where, len(jobs), n)) or real(fn, jobs, n, cost))
+                            lambda fn, jobs, n, cost=None, tick=None, where=where:
+                            calls.append((where, len(jobs), n)) or real(fn, jobs, n, cost, tick))
     two = fair(wf, opts, workers=2)
     # at least two jobs in each phase, two workers: the pools ran
     assert sorted(c[0] for c in calls) == ["finishing", "run_state"]

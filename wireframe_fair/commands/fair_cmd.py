@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 from ..errors import UsageError
 from ..modes import Continuity, Denoise, G1Mode, Only, Tangent
@@ -132,12 +133,15 @@ def run(args) -> int:
     if Path(args.output).resolve() == Path(args.input).resolve():
         raise UsageError("the output must not be the input file (inputs are never modified)",
                          path=args.output)
-    progress = None if args.quiet or args.json or not sys.stderr.isatty() else _progress
-    report = fair_file(args.input, args.output, opts, report_path=args.report,
-                       plots_dir=args.plots, html_path=args.html, glb_path=args.glb,
-                       progress=progress, workers=args.workers)
-    if progress:
-        print(file=sys.stderr)
+    status = None if args.quiet or args.json or not sys.stderr.isatty() else _Status(sys.stderr)
+    try:
+        report = fair_file(args.input, args.output, opts, report_path=args.report,
+                           plots_dir=args.plots, html_path=args.html, glb_path=args.glb,
+                           progress=status and status.step, phase=status and status.phase,
+                           workers=args.workers)
+    finally:
+        if status:
+            status.close()
     if args.json:
         print(json.dumps(report["summary"], indent=2))
     elif not args.quiet:
@@ -145,8 +149,33 @@ def run(args) -> int:
     return 0
 
 
-def _progress(step, t, vel):
-    print(f"\r  step {step:5d}  t={t:.3g}  velocity {vel:.2e}", end="", file=sys.stderr, flush=True)
+class _Status:
+    """One line on a terminal, redrawn in place: where the run is (its phase, items done)
+    and, while it flows, the step; cleared when the run ends."""
+
+    INTERVAL = 0.1  # seconds between redraws of the same phase
+
+    def __init__(self, stream):
+        self.stream, self.width, self.name, self.last = stream, 0, None, 0.0
+
+    def phase(self, phase) -> None:
+        self._draw(phase.name, phase.text, final=phase.done == phase.total)
+
+    def step(self, step: int, t: float, velocity: float) -> None:
+        self._draw("flow", f"flowing: step {step}  t={t:.3g}  velocity {velocity:.2e}")
+
+    def _draw(self, name: str, text: str, final: bool = False) -> None:
+        now = time.monotonic()
+        if name == self.name and not final and now - self.last < self.INTERVAL:
+            return
+        self.name, self.last = name, now
+        line = f"  {text}"
+        print("\r" + line.ljust(self.width), end="", file=self.stream, flush=True)
+        self.width = len(line)
+
+    def close(self) -> None:
+        if self.width:
+            print("\r" + " " * self.width + "\r", end="", file=self.stream, flush=True)
 
 
 def _curve_counts(s: dict, r: dict) -> tuple[str, str]:

@@ -12,6 +12,7 @@ from ..model.wireframe import Wireframe
 from ..modes import Continuity
 from .fairing import FairResult, fair
 from .options import FairOptions
+from .progress import Phase
 
 __all__ = ["fair_file", "HELD_ROUNDS"]
 
@@ -41,12 +42,17 @@ def _written_curves(wf: Wireframe, res: FairResult, vr, g2: bool = False) -> lis
 HELD_ROUNDS = 3
 
 
+def _silent(phase: Phase) -> None:
+    return None
+
+
 def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
               report_path=None, plots_dir=None, html_path=None, glb_path=None,
-              progress=None, workers: int | None = None) -> dict:
+              progress=None, phase=None, workers: int | None = None) -> dict:
     """Read, fair, write (verified) and report. Returns the report dict (docs/report.md).
     ``glb_path`` (default ``options.glb``) also writes the 3-D scene as binary glTF;
-    ``workers`` as in :func:`.fairing.fair`.
+    ``progress``, ``phase`` and ``workers`` as in :func:`.fairing.fair` (``phase`` also
+    hears of the read, the write, the measuring of the written file and the reports).
 
     The reported deviation of every curve is measured by dense sampling of the curve as
     re-read from the WRITTEN file against the input curve; a curve outside the tolerance
@@ -57,15 +63,19 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
     from ..step import read_step, write_step
 
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
+    phase = phase or _silent
     t0 = _time.perf_counter()
+    phase(Phase("read"))
     wf = read_step(input_path, keep_going=opt.keep_going, codepage=opt.codepage)
     t1 = _time.perf_counter()
     held: dict = {}
     for _ in range(HELD_ROUNDS):
-        res = fair(wf, opt, progress=progress, held=held, workers=workers)
+        res = fair(wf, opt, progress=progress, phase=phase, held=held, workers=workers)
         t2 = _time.perf_counter()
+        phase(Phase("write"))
         vr = write_step(res.wireframe, output_path)
         t3 = _time.perf_counter()
+        phase(Phase("measure"))
         curves = _written_curves(wf, res, vr, opt.continuity == Continuity.G2)
         tol = res.run["tolerance"]
         over = {i: c["deviation"] for i, c in enumerate(curves) if c["deviation"] > tol * (1 + 1e-6)}
@@ -92,6 +102,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
                   radius_jump_in=j.radius_jump_in, radius_jump_out=j.radius_jump_out)
              for j in res.joins]
     run = dict(res.run, input=str(input_path), output=str(output_path), unit=wf.unit)
+    phase(Phase("report"))
     report = make_report(curves, joins, run, dict(read_seconds=t1 - t0, fair_seconds=t2 - t1,
                                                   write_seconds=t3 - t2))
     if report_path is not None:

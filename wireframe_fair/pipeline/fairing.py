@@ -30,6 +30,7 @@ from ..model.wireframe import Wireframe
 from . import finishing, stages
 from .joins import join_outcomes
 from .options import FairOptions
+from .progress import Phase
 from .run_state import RunState
 from .workers import default_workers
 
@@ -64,7 +65,7 @@ class FairResult:
     seconds: float
 
 
-def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
+def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None, phase=None,
          held: dict | None = None, workers: int | None = None) -> FairResult:
     """Fair ``wireframe`` (a :class:`Wireframe`, or build123d / cadquery shapes).
 
@@ -72,7 +73,9 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
     to them), as :func:`fair_file` does with a curve whose faired state left the tube.
     ``workers``: processes for independent per-curve work (default: the usable cores,
     at most 8; 1 keeps everything in this process); the result does not depend on it.
-    Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
+    ``progress(step, t, velocity)`` is called after every flow step, ``phase`` with a
+    :class:`~.progress.Phase` as the run starts its curves (one by one), flows and
+    finishes (retouch by retouch). Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
     (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
     if not isinstance(wireframe, Wireframe):
         from ..step import from_shapes
@@ -81,8 +84,12 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
     t0 = _time.perf_counter()
     with _blas_controller().limit(limits=BLAS_THREADS, user_api="blas"):
-        state = RunState(wireframe, opt, held, default_workers() if workers is None else workers)
-        out, curves, info = finishing.finish(state, *stages.run(state, progress))
+        state = RunState(wireframe, opt, held, default_workers() if workers is None else workers,
+                         phase=phase)
+        state.phase(Phase("flow"))
+        flowed = stages.run(state, progress)
+        state.phase(Phase("finish"))
+        out, curves, info = finishing.finish(state, *flowed)
     joins = join_outcomes(state.graph, wireframe, out, state.partner, state.targets, state.end_targets)
     info["options"] = opt.to_dict()
     return FairResult(out, state.graph, curves, tuple(joins), info, _time.perf_counter() - t0)

@@ -17,6 +17,7 @@ from ..quality.fairness_bound import PLANE_FRACTION, assess, planar_frame
 from ..quality.metrics import curve_metrics, less_fair
 from ..quality.tube import distances
 from . import retouch
+from .progress import Phase
 from .workers import map_jobs
 
 __all__ = ["finish", "no_less_fair", "retouch_less_fair", "run_retouch", "RetouchJob", "CurveOutcome",
@@ -105,8 +106,9 @@ def retouch_less_fair(state):
     jobs = [job for i, p in state.plans.items() if (job := _retouch_job(state, i, p)) is not None]
     if len(jobs) >= COMPILED_JOBS:  # enough work to pay for loading the machine code
         jobs = [replace(job, compiled=True) for job in jobs]
+    tick = lambda done, total: state.phase(Phase("finish", done, total))
     for job, out in zip(jobs, map_jobs(run_retouch, jobs, state.workers,
-                                           cost=lambda job: job.curve.n_poles)):
+                                       cost=lambda job: job.curve.n_poles, tick=tick)):
         if out is not None:
             p = state.plans[job.index]
             p.retouched, p.fixed_in = out, list(job.fixed)

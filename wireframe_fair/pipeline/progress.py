@@ -1,4 +1,11 @@
-"""Progress of a batch: one immutable event value and two renderers for the command.
+"""Progress: of one file's run (:class:`Phase`) and of a batch (:class:`ProgressEvent`,
+with two renderers for the command).
+
+A run calls its ``phase`` callback with a :class:`Phase` as it enters each part of the
+work and as it finishes each item of a part that has items (the faired curves' starts,
+the retouches), so a command can show where a long run is.
+
+A batch:
 
 The library emits :class:`ProgressEvent` values to a callback (``kind`` is ``'start'``,
 ``'file'`` -- one file finished, skipped or failed -- or ``'end'``); it never prints.
@@ -17,7 +24,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["ProgressEvent", "BarRenderer", "LogRenderer", "make_renderer", "format_seconds"]
+__all__ = ["Phase", "PHASES", "ProgressEvent", "BarRenderer", "LogRenderer", "make_renderer",
+           "format_seconds"]
+
+#: the parts of one file's run, in order, with what a command says of them
+PHASES = {"read": "reading", "start": "fitting the faired curves", "flow": "flowing",
+          "finish": "finishing: projection and retouches", "write": "writing",
+          "measure": "measuring the written file", "report": "writing the reports"}
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Where one file's run is: ``name`` a key of :data:`PHASES`; ``done`` of ``total``
+    items (0 of 0 for a part without items)."""
+
+    name: str
+    done: int = 0
+    total: int = 0
+
+    @property
+    def text(self) -> str:
+        items = f" {self.done}/{self.total}" if self.total else ""
+        return PHASES.get(self.name, self.name) + items
 
 
 @dataclass(frozen=True)

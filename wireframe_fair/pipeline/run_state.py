@@ -20,6 +20,7 @@ from ..quality.tube import TubeBounds
 from .caches import RunCaches
 from .finishing import COMPILED_METRICS
 from .options import FairOptions
+from .progress import Phase
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
 
@@ -40,11 +41,14 @@ class RunState:
     """One run's curves, joins and targets (see the module's docstring)."""
 
     def __init__(self, wf: Wireframe, options: FairOptions, held: dict | None = None,
-                 workers: int = 1):
+                 workers: int = 1, phase=None):
         """``held``: curve index -> why it is kept as its input (boundary data), for
         curves whose faired state left the tolerance tube in an earlier run;
-        ``workers``: processes for independent per-curve work (:mod:`.workers`)."""
+        ``workers``: processes for independent per-curve work (:mod:`.workers`);
+        ``phase``: called with a :class:`~.progress.Phase` as the run goes on."""
         self.wf, self.opt, self.workers = wf, options, int(workers)
+        self.phase = phase or (lambda phase: None)
+        self.phase(Phase("start"))
         self.held = dict(held or {})
         self.flow = get_flow(options.flow_id)
         self.graph = build_graph(wf, angle_deg=options.angle)
@@ -85,8 +89,9 @@ class RunState:
             load_compiled()
         jobs = [StartJob(wf.curves[i], options, self.tol, self.fit_tol, fixes.get(i, np.zeros((0, 3))),
                          self.mode, self.band, self.compiled) for i in starting]
+        tick = lambda done, total: self.phase(Phase("start", done, total))
         for i, st in zip(starting, map_jobs(start_curve, jobs, self.workers,
-                                                 cost=lambda job: job.rec.geometry.n_poles)):
+                                            cost=lambda job: job.rec.geometry.n_poles, tick=tick)):
             if st.failure is not None:
                 if options.strict:
                     raise FairingFailed(f"{st.failure} (--strict)")

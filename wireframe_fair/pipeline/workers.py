@@ -41,22 +41,28 @@ def _start_worker():
     _LIMITS.append(threadpool_limits(limits=1, user_api="blas"))
 
 
-def map_jobs(fn, jobs, workers: int, cost=None) -> list:
+def map_jobs(fn, jobs, workers: int, cost=None, tick=None) -> list:
     """``[fn(job) for job in jobs]``, in up to ``workers`` processes when there are at
     least :data:`MIN_JOBS` jobs, the costliest first (``cost(job)``, a guess: the last
     job handed out should be a short one). ``fn`` and the jobs must be picklable (``fn``
-    a module-level function)."""
+    a module-level function). ``tick(done, total)`` is called as each result arrives."""
     jobs = list(jobs)
     workers = min(int(workers), len(jobs))
+    tick = tick or (lambda done, total: None)
+    out = [None] * len(jobs)
     if workers <= 1 or len(jobs) < MIN_JOBS:
-        return [fn(job) for job in jobs]
+        for k, job in enumerate(jobs):
+            out[k] = fn(job)
+            tick(k + 1, len(jobs))
+        return out
     order = sorted(range(len(jobs)), key=lambda k: -cost(jobs[k])) if cost else list(range(len(jobs)))
-    out, ctx = [None] * len(jobs), _context()
+    ctx = _context()
     # a fork inherits this process's BLAS thread limit; a fresh interpreter sets its own
     start = None if ctx.get_start_method() == "fork" else _start_worker
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=start) as pool:
-        for k, value in zip(order, pool.map(fn, [jobs[k] for k in order])):
+        for done, (k, value) in enumerate(zip(order, pool.map(fn, [jobs[k] for k in order])), 1):
             out[k] = value
+            tick(done, len(jobs))
     return out
 
 
