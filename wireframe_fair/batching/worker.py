@@ -19,8 +19,8 @@ Child side, :func:`main`: asks the kernel to kill it if its parent dies
 (``PR_SET_PDEATHSIG``), caps its address space with ``RLIMIT_AS = memory_mb`` MiB, runs the
 job, stops the processes the job left running, and writes a small result JSON (with the
 worker's peak resident and address-space sizes). ``MemoryError`` becomes ``memory limit
-of M MB exceeded``; a :class:`~wireframe_fair.errors.WireframeFairError` keeps its one-line message
-and exit code; anything else is an internal error of that file.
+of M MB exceeded``; a :class:`~wireframe_fair.errors.WireframeFairError` keeps its
+one-line message and exit code; anything else is an internal error of that file.
 """
 
 from __future__ import annotations
@@ -344,7 +344,12 @@ def _stop_children(grace: float = 10.0) -> None:
             child.kill()
         except psutil.Error:
             pass
-    psutil.wait_procs(children, timeout=grace)
+    _wait_gone(children, grace)  # a grandchild's zombie is not ours to reap
+    for child in children:
+        try:
+            os.waitpid(child.pid, os.WNOHANG)
+        except ChildProcessError:
+            pass
 
 
 def _die_with_parent() -> None:

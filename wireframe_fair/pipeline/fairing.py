@@ -75,8 +75,9 @@ def fair(wireframe, options: FairOptions | dict | None = None, *, progress=None,
     at most 8; 1 keeps everything in this process); the result does not depend on it.
     ``progress(step, t, velocity)`` is called after every flow step, ``phase`` with a
     :class:`~.progress.Phase` as the run starts its curves (one by one), flows and
-    finishes (retouch by retouch). Returns a :class:`FairResult`; raises :class:`~wireframe_fair.errors.ConstraintError`
-    (which constraint and why) or :class:`~wireframe_fair.errors.FlowBlowUp`."""
+    finishes (retouch by retouch). Returns a :class:`FairResult`; raises
+    :class:`~wireframe_fair.errors.ConstraintError` (which constraint and why) or
+    :class:`~wireframe_fair.errors.FlowBlowUp`."""
     if not isinstance(wireframe, Wireframe):
         from ..step import from_shapes
 
