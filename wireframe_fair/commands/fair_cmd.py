@@ -178,7 +178,7 @@ class _Status:
             print("\r" + " " * self.width + "\r", end="", file=self.stream, flush=True)
 
 
-def _curve_counts(s: dict, r: dict) -> tuple[str, str]:
+def _curve_counts(s: dict, r: dict) -> tuple[str, ...]:
     """What became of the curves, in parts that add up: the faired ones re-fitted,
     denoised, kept as their input or retouched; the rest left exactly as read."""
     faired, total = s.get("faired_curves") or 0, s["curves"]

@@ -9,9 +9,9 @@ from scipy.interpolate import PPoly
 
 from ..errors import UsageError
 from .bspline import BSplineCurve, basis_functions, find_spans, row_norms
-from .quadrature import gauss_legendre
 from .feet import newton_step
 from .nurbs import NurbsData
+from .quadrature import gauss_legendre
 
 __all__ = ["ArcLength", "UnitSpeed", "deviation", "one_sided_deviation", "newton_distances",
            "span_samples", "derivs_on_span", "as_nurbs"]

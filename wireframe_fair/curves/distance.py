@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quadrature import span_pieces
 from .evaluation import check_curve, derivatives3, span_params
 from .feet import nearest, newton_step
+from .quadrature import span_pieces
 
 __all__ = ["project", "feet", "max_deviation", "SEEDS", "ARC_SEEDS", "MAX_SEEDS"]
 

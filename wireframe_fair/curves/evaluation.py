@@ -11,10 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from .bspline import BSplineCurve, cross, row_norms
-
-from .quadrature import span_breaks, span_pieces
 from .jet import Jet
 from .nurbs import NurbsData
+from .quadrature import span_breaks, span_pieces
 
 __all__ = ["check_curve", "is_rational", "derivatives3", "curvature", "points_and_curvature",
            "curvature_vectors", "end_curvature_vectors", "span_params"]
@@ -91,12 +90,8 @@ def end_curvature_vectors(curve) -> np.ndarray:
     return curvature_vectors(curve, np.asarray(curve.domain, float))
 
 
-def _breaks(curve) -> np.ndarray:
-    return span_breaks(curve.knots, curve.domain)
-
-
 def span_params(curve, count: int) -> np.ndarray:
     """At least ``count`` parameters (and >= 2 intervals a knot span) spread evenly over
     every knot span, knots and domain ends included, sorted."""
-    nspan = _breaks(curve).size - 1
+    nspan = span_breaks(curve.knots, curve.domain).size - 1
     return span_pieces(curve, max(2, -(-int(count) // nspan)))

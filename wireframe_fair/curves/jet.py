@@ -14,9 +14,8 @@ import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
 from .bspline import BSplineCurve
-
-from .quadrature import span_pieces
 from .nurbs import NurbsData
+from .quadrature import span_pieces
 
 try:  # the routine behind BSpline.__call__ (scipy >= 1.15); else through BSpline
     from scipy.interpolate._dierckx import evaluate_spline as _evaluate_spline

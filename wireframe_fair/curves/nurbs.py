@@ -17,7 +17,6 @@ import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
 from .bspline import BSplineCurve, basis_functions, find_spans
-
 from .quadrature import span_breaks, span_quadrature
 
 __all__ = ["NurbsData", "basis_matrices", "insert_knots"]

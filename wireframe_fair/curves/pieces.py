@@ -18,7 +18,6 @@ import numpy as np
 from scipy.interpolate import BSpline as _BSpline
 
 from .bspline import cross, row_norms
-
 from .quadrature import span_breaks
 
 __all__ = ["SpanPolynomials", "CHUNK"]

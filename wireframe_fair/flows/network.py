@@ -18,7 +18,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..curves.bspline import BSplineCurve, KnotCache
-
 from ..curves.quadrature import span_quadrature
 from ..errors import ConstraintError
 from .assembly import basis_at_gauss, block_diag, length_gradient_on, linear

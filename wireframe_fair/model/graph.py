@@ -366,7 +366,8 @@ def _isolate_slivers(wireframe, ends, verts, curve_ends, tol):
     samples, a lower bound) is within the merge distance are slivers, not loops
     (docs/fairing.md "What happens", step 1): forcing both their ends onto one point and
     pairing them at the vertex collapses them. Each of their ends gets a vertex of its
-    own (valence 1); the other curves at the vertex join as if the sliver were not there. ``ends``: the ``(2 C, 3)`` end points the vertices were merged from."""
+    own (valence 1); the other curves at the vertex join as if the sliver were not there.
+    ``ends``: the ``(2 C, 3)`` end points the vertices were merged from."""
     out = []
     for c in np.nonzero(curve_ends[:, 0] == curve_ends[:, 1])[0]:
         pts = wireframe.curves[int(c)].geometry.sample(64)

@@ -51,9 +51,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import jit
-from ..curves.quadrature import span_quadrature
 from ..curves.jet import sample_size_bound
 from ..curves.nurbs import NurbsData, basis_matrices, insert_knots
+from ..curves.quadrature import span_quadrature
 from ..quality import metrics as M
 from . import retouch_kernels as K
 from .retouch_checks import Checks, Trail

@@ -49,10 +49,10 @@ import numpy as np
 
 from .. import jit
 from ..curves.bspline import BSplineCurve, cross, row_norms
-from ..curves.quadrature import gauss_legendre, span_pieces, span_quadrature
 from ..curves.evaluation import check_curve, curvature, derivatives3, is_rational, points_and_curvature
 from ..curves.jet import Jet, cached_pieces, sample_size_bound
 from ..curves.nurbs import basis_matrices
+from ..curves.quadrature import gauss_legendre, span_pieces, span_quadrature
 from ..model.graph import pair_angle_deg
 from . import metrics_kernels
 
