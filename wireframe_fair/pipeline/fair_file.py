@@ -12,7 +12,7 @@ from ..model.wireframe import Wireframe
 from ..modes import Continuity
 from .fairing import FairResult, fair
 from .options import FairOptions
-from .progress import Phase
+from .progress import Phase, silent
 
 __all__ = ["fair_file", "HELD_ROUNDS"]
 
@@ -42,10 +42,6 @@ def _written_curves(wf: Wireframe, res: FairResult, vr, g2: bool = False) -> lis
 HELD_ROUNDS = 3
 
 
-def _silent(phase: Phase) -> None:
-    return None
-
-
 def fair_file(input_path, output_path, options: FairOptions | dict | None = None, *,
               report_path=None, plots_dir=None, html_path=None, glb_path=None,
               progress=None, phase=None, workers: int | None = None) -> dict:
@@ -63,7 +59,7 @@ def fair_file(input_path, output_path, options: FairOptions | dict | None = None
     from ..step import read_step, write_step
 
     opt = options if isinstance(options, FairOptions) else FairOptions.from_dict(options or {})
-    phase = phase or _silent
+    phase = phase or silent
     t0 = _time.perf_counter()
     phase(Phase("read"))
     wf = read_step(input_path, keep_going=opt.keep_going, codepage=opt.codepage)

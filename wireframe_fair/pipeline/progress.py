@@ -24,8 +24,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Phase", "PHASES", "ProgressEvent", "BarRenderer", "LogRenderer", "make_renderer",
-           "format_seconds"]
+__all__ = ["Phase", "PHASES", "silent", "ProgressEvent", "BarRenderer", "LogRenderer",
+           "make_renderer", "format_seconds"]
 
 #: the parts of one file's run, in order, with what a command says of them
 PHASES = {"read": "reading", "start": "fitting the faired curves", "flow": "flowing",
@@ -46,6 +46,10 @@ class Phase:
     def text(self) -> str:
         items = f" {self.done}/{self.total}" if self.total else ""
         return PHASES.get(self.name, self.name) + items
+
+
+def silent(phase: Phase) -> None:
+    """The ``phase`` callback of a run nobody watches."""
 
 
 @dataclass(frozen=True)

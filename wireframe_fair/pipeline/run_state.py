@@ -20,7 +20,7 @@ from ..quality.tube import TubeBounds
 from .caches import RunCaches
 from .finishing import COMPILED_METRICS
 from .options import FairOptions
-from .progress import Phase
+from .progress import Phase, silent
 from .starting import Plan, StartJob, assign_fix_points, length_within, start_curve
 from .workers import map_jobs
 
@@ -47,7 +47,7 @@ class RunState:
         ``workers``: processes for independent per-curve work (:mod:`.workers`);
         ``phase``: called with a :class:`~.progress.Phase` as the run goes on."""
         self.wf, self.opt, self.workers = wf, options, int(workers)
-        self.phase = phase or (lambda phase: None)
+        self.phase = phase or silent
         self.phase(Phase("start"))
         self.held = dict(held or {})
         self.flow = get_flow(options.flow_id)
